@@ -1,0 +1,45 @@
+# roadsense: the whole study as one DAG. `snakemake -j2` runs the default preset;
+# `snakemake -j2 --config preset=tiny` (or paper) picks a preset;
+# `snakemake -j2 --config 'overrides=["ga.population=100"]'` overrides any param (Hydra syntax).
+# Rules take inputs/outputs/params/commands from the stage registry (src/roadsense/dag.py),
+# the same registry dvc.yaml is generated from.
+import os
+import time
+import uuid
+
+from roadsense import config as rs_config
+from roadsense import dag as rs_dag
+from roadsense import tracking as rs_tracking
+
+
+configfile: "params.yaml"
+
+
+# --config may only pick a preset or pass overrides: a nested key there would silently replace a
+# whole section, so it is refused.
+_extra = {k for k in config if k not in ("preset", "overrides")} - set(rs_config.load().model_dump())
+if _extra:
+    raise ValueError(f"--config {', '.join(sorted(_extra))}: unknown; use --config preset=NAME or "
+                     "--config 'overrides=[\"key=value\"]'")
+OVERRIDES = [f"preset={config.get('preset', 'default')}"] + list(config.get("overrides", []))
+CFG = rs_config.load(OVERRIDES)
+R = rs_dag.SnakemakeView(CFG, OVERRIDES)
+# one MLflow parent run per snakemake invocation
+os.environ.setdefault("ROADSENSE_PIPELINE_RUN", f"smk-{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:6]}")
+
+
+wildcard_constraints:
+    road="|".join(CFG.roads),
+
+
+onstart:
+    rs_tracking.init_store()
+
+
+rule all:
+    input:
+        R.targets(),
+    default_target: True
+
+
+include: "workflow/rules/suspension.smk"

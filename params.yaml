@@ -1,0 +1,74 @@
+# roadsense — the one file you edit.
+# Presets in conf/preset/<name>.yaml are layered on top of this file and change only the keys
+# they name: `default` (this file as is, laptop scale), `tiny` (tests) and `paper` (full size).
+# Precedence: this file < preset < command-line overrides (Hydra syntax, e.g. ga.population=100).
+preset: default
+
+car:                              # Table 3
+  body_mass_kg: 410.0
+  wheel_mass_kg: 40.0
+  # Table 3 prints 2000 N/m: body mode 0.35 Hz, 2 m static deflection, at odds with the paper's
+  # "natural frequency range between 1 Hz and 2 Hz". We use 20000 N/m (1.1 Hz with the passive
+  # damper). Set 2000 to run Table 3 literally.
+  spring_n_per_m: 20000.0
+  tyre_n_per_m: 185000.0
+  passive_damping_n_s_per_m: 1700.0
+
+simulation:
+  dt_s: 0.001                     # RK4 step; halving it moves every RMS by < 0.5 % (tested)
+  settle_s: 1.0                   # start-up transient excluded from every RMS and PSD
+  welch_segment_s: 2.0            # Welch segment length for the Fig. 12 PSDs
+
+mr_damper:
+  # eq. 2.2's sgn(x) is regularised as tanh(x / sign_smoothing_m): with the hard sign the relay term
+  # chatters at the step frequency near x = 0 (RMS body accel +28 % at 2 A on class A, not converging
+  # with the step). 10 um converges to the sliding solution. 0 = hard sign.
+  sign_smoothing_m: 1.0e-05
+  # f0 (gas preload) is a constant force at a constant current, balanced by static equilibrium:
+  # it shifts the ride height, not the dynamics, so the quarter car drops it.
+
+damper_test:                      # Fig. 3: the test rig's sinusoidal displacement input
+  currents_a: [0.0, 0.5, 1.0, 1.5, 2.0]
+  frequencies_hz: [0.5, 1.0, 2.0]
+  amplitude_m: 0.02               # 20 mm, as in section 2.2
+
+iso8608:                          # road synthesis (ISO 8608 displacement PSD Gd(n) = Gd(n0) (n/n0)^-w)
+  n0_cycles_per_m: 0.1
+  waviness: 2.0
+  band_cycles_per_m: [0.011, 2.83]
+  gd_n0_m3:                       # geometric mean of each class
+    A: 1.6e-05
+    B: 6.4e-05
+    C: 2.56e-04
+    D: 1.024e-03
+
+# One entry per road type. The paper measured its four profiles (Fig. 4b) but did not publish them:
+# by default we synthesise an ISO 8608 profile of the stated class. `source: csv` reads a measured
+# profile (columns distance_m, elevation_m) from `csv` instead. Speeds are ours (the paper is silent).
+# weights = (w1, w2) of eq. 4.1 from Table 4; paper_current_a is Table 4's result, for comparison.
+roads:
+  asphalt: {source: iso8608, iso_class: A, speed_m_s: 20.0, length_m: 200.0, seed: 11, csv: null,
+            weights: [0.7, 0.3], paper_current_a: 0.0489}
+  cement:  {source: iso8608, iso_class: B, speed_m_s: 20.0, length_m: 200.0, seed: 12, csv: null,
+            weights: [0.6, 0.4], paper_current_a: 0.0887}
+  gravel:  {source: iso8608, iso_class: C, speed_m_s: 15.0, length_m: 150.0, seed: 13, csv: null,
+            weights: [0.3, 0.7], paper_current_a: 0.1976}
+  pebble:  {source: iso8608, iso_class: D, speed_m_s: 10.0, length_m: 100.0, seed: 14, csv: null,
+            weights: [0.2, 0.8], paper_current_a: 0.3094}
+
+ga:                               # section 4.2: one GA per road over the MR-damper current
+  population: 200
+  generations: 50
+  elites: 20                      # passed on unchanged (no crossover, no mutation, not re-evaluated)
+  crossover_p: 0.3
+  mutation_p: 0.1
+  mutation_sigma_a: 0.2           # Gaussian mutation step (the paper is silent)
+  tournament_size: 2              # parent selection (the paper is silent)
+  current_bounds_a: [0.0, 2.0]
+  seed: 2021
+  # Suspension-deflection constraint (the paper names it but gives no number): the damper must keep
+  # deflection_sigmas x RMS suspension deflection within the travel limit; each 1 % over adds
+  # penalty/100 to the eq. 4.1 objective.
+  travel_limit_m: 0.10
+  deflection_sigmas: 3.0
+  penalty: 10.0

@@ -1,0 +1,66 @@
+"""`roadsense <stage> [--road NAME] [hydra overrides...]`: argument parsing only."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .io import InputError
+
+
+def _stages():
+    from . import dag
+
+    return dag.STAGES
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="roadsense", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for stage in _stages().values():
+        p = sub.add_parser(stage.name, help=stage.help)
+        if stage.per_road:
+            p.add_argument("--road", required=True, help="road name (a key of `roads` in params.yaml)")
+        p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. preset=tiny ga.population=50")
+    p = sub.add_parser("dvc-yaml", help="write dvc.yaml from the stage registry")
+    p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
+    sub.add_parser("init-tracking", help="create the MLflow store and experiment (before parallel jobs)")
+    p = sub.add_parser("config", help="print the composed, validated config")
+    p.add_argument("overrides", nargs="*")
+    args = parser.parse_args(argv)
+    try:
+        return _run(args)
+    except InputError as exc:
+        print(f"roadsense {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args) -> int:
+    if args.command == "dvc-yaml":
+        from . import dag
+
+        return dag.write_dvc_yaml(check=args.check)
+    if args.command == "init-tracking":
+        from . import tracking
+
+        tracking.init_store()
+        return 0
+    from . import config
+
+    cfg = config.load(args.overrides)
+    if args.command == "config":
+        import yaml
+
+        print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), end="")
+        return 0
+    stage = _stages()[args.command]
+    if stage.per_road:
+        cfg.road(args.road)  # unknown road: one-line error before any work
+        stage.run(cfg, args.road)
+    else:
+        stage.run(cfg)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

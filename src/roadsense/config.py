@@ -1,0 +1,211 @@
+"""Load params.yaml + a preset + command-line overrides (Hydra), validate once (pydantic).
+
+The one way to get a config: `load(overrides)`. Every error comes back as a one-line
+`InputError` naming the key, the value and what is allowed; nothing is written before it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from . import repo_root
+from .io import InputError, sha256_of
+
+Positive = Annotated[float, Field(gt=0)]
+Probability = Annotated[float, Field(ge=0, le=1)]
+Current = Annotated[float, Field(ge=0, le=2)]  # the RD-8041-1 takes 0-2 A
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class CarCfg(Strict):
+    body_mass_kg: Positive
+    wheel_mass_kg: Positive
+    spring_n_per_m: Positive
+    tyre_n_per_m: Positive
+    passive_damping_n_s_per_m: Positive
+
+
+class SimulationCfg(Strict):
+    dt_s: Annotated[float, Field(gt=0, le=0.01)]
+    settle_s: Annotated[float, Field(ge=0)]
+    welch_segment_s: Positive
+
+
+class MrDamperCfg(Strict):
+    sign_smoothing_m: Annotated[float, Field(ge=0, le=1e-3)]
+
+
+class DamperTestCfg(Strict):
+    currents_a: list[Current] = Field(min_length=1)
+    frequencies_hz: list[Positive] = Field(min_length=1)
+    amplitude_m: Positive
+
+
+class Iso8608Cfg(Strict):
+    n0_cycles_per_m: Positive
+    waviness: Positive
+    band_cycles_per_m: tuple[Positive, Positive]
+    gd_n0_m3: dict[str, Positive]
+
+    @field_validator("band_cycles_per_m")
+    @classmethod
+    def _band_increasing(cls, v):
+        if v[0] >= v[1]:
+            raise ValueError(f"must be [low, high] with low < high, got {list(v)}")
+        return v
+
+
+class RoadCfg(Strict):
+    source: Literal["iso8608", "csv"]
+    iso_class: str
+    speed_m_s: Positive
+    length_m: Positive
+    seed: Annotated[int, Field(ge=0)]
+    csv: str | None
+    weights: tuple[Probability, Probability]
+    paper_current_a: Current | None
+
+    @model_validator(mode="after")
+    def _check(self):
+        if abs(sum(self.weights) - 1.0) > 1e-9:
+            raise ValueError(f"weights {list(self.weights)} must sum to 1 (eq. 4.1: w1 + w2 = 1)")
+        if self.source == "csv" and not self.csv:
+            raise ValueError("source is csv but no csv path is given")
+        return self
+
+
+class GaCfg(Strict):
+    population: Annotated[int, Field(ge=2)]
+    generations: Annotated[int, Field(ge=1)]
+    elites: Annotated[int, Field(ge=0)]
+    crossover_p: Probability
+    mutation_p: Probability
+    mutation_sigma_a: Positive
+    tournament_size: Annotated[int, Field(ge=1)]
+    current_bounds_a: tuple[Current, Current]
+    seed: Annotated[int, Field(ge=0)]
+    travel_limit_m: Positive
+    deflection_sigmas: Positive
+    penalty: Annotated[float, Field(ge=0)]
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.elites >= self.population:
+            raise ValueError(f"elites ({self.elites}) must be < population ({self.population})")
+        lo, hi = self.current_bounds_a
+        if lo >= hi:
+            raise ValueError(f"current_bounds_a [{lo}, {hi}] must have low < high")
+        return self
+
+
+class Config(Strict):
+    preset: str
+    car: CarCfg
+    simulation: SimulationCfg
+    mr_damper: MrDamperCfg
+    damper_test: DamperTestCfg
+    iso8608: Iso8608Cfg
+    roads: dict[str, RoadCfg] = Field(min_length=1)
+    ga: GaCfg
+
+    @model_validator(mode="after")
+    def _classes_known(self):
+        for name, road in self.roads.items():
+            if road.source == "iso8608" and road.iso_class not in self.iso8608.gd_n0_m3:
+                raise ValueError(f"roads.{name}.iso_class '{road.iso_class}' is not in iso8608.gd_n0_m3 "
+                                 f"{sorted(self.iso8608.gd_n0_m3)}")
+        return self
+
+    def road(self, name: str) -> RoadCfg:
+        if name not in self.roads:
+            raise InputError(f"road '{name}' is not configured; roads in params.yaml: {', '.join(self.roads)}")
+        return self.roads[name]
+
+    def subtree(self, *keys: str) -> dict[str, Any]:
+        """Plain-dict params for dotted keys (e.g. 'ga', 'roads.asphalt'): what a stage uses and logs."""
+        data = self.model_dump(mode="json")
+        out = {}
+        for key in keys:
+            node = data
+            for part in key.split("."):
+                node = node[part]
+            out[key] = node
+        return out
+
+    def params_hash(self) -> str:
+        return sha256_of(self.model_dump(mode="json"))[:12]
+
+
+def params_path() -> Path:
+    return repo_root() / "params.yaml"
+
+
+def load(overrides: list[str] | tuple[str, ...] = (), params_file: str | Path | None = None) -> Config:
+    """Compose params.yaml + conf/preset/<preset>.yaml + overrides and validate.
+
+    The preset comes from a `preset=<name>` override, else from params.yaml's `preset` key.
+    """
+    from hydra import compose, initialize_config_dir
+    from hydra.core.config_store import ConfigStore
+    from hydra.errors import HydraException
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    path = Path(params_file) if params_file else params_path()
+    base = _read_params(path)
+    overrides = list(overrides)
+    preset = next((o.split("=", 1)[1] for o in overrides if o.startswith("preset=")), base.pop("preset", "default"))
+    base.pop("preset", None)
+    overrides = [o for o in overrides if not o.startswith("preset=")]
+    conf_dir = repo_root() / "conf"
+    if not (conf_dir / "preset" / f"{preset}.yaml").is_file():
+        known = sorted(p.stem for p in (conf_dir / "preset").glob("*.yaml"))
+        raise InputError(f"{path.name}: preset = '{preset}': no conf/preset/{preset}.yaml; known presets: {', '.join(known)}")
+    ConfigStore.instance().store(name="roadsense_base", node=OmegaConf.create(base))
+    try:
+        with initialize_config_dir(str(conf_dir), version_base=None):
+            composed = compose("roadsense", overrides=[f"preset={preset}", *overrides])
+    except (HydraException, OmegaConfBaseException) as exc:
+        raise InputError(f"override rejected: {' '.join(str(exc).split())}") from None
+    data = OmegaConf.to_container(composed, resolve=True)
+    data["preset"] = preset
+    return validate(data, source=path.name)
+
+
+def validate(data: dict, source: str = "params.yaml") -> Config:
+    try:
+        return Config.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(_one_line(exc, source)) from None
+
+
+def _read_params(path: Path) -> dict:
+    if not path.is_file():
+        raise InputError(f"{path}: params file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise InputError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a mapping of sections at the top level")
+    return data
+
+
+def _one_line(exc: ValidationError, source: str) -> str:
+    err = exc.errors()[0]
+    key = ".".join(str(p) for p in err["loc"])
+    msg = err["msg"].removeprefix("Value error, ")
+    if err["type"] == "extra_forbidden":
+        return f"{source}: unknown key '{key}' (not a roadsense param; check the spelling)"
+    if err["type"] == "missing":
+        return f"{source}: missing key '{key}'"
+    value = err.get("input")
+    shown = "" if isinstance(value, dict) else f" = {value!r}"
+    return f"{source}: {key}{shown}: {msg}"

@@ -1,0 +1,180 @@
+"""The stage registry: one description of the DAG that both front ends read.
+
+The Snakefile's rules take their inputs, outputs, params and command from here
+(`SnakemakeView`), and dvc.yaml is generated from here (`roadsense dvc-yaml`; a test checks the
+committed file is current). A `{road}` in a per-road stage is that stage's wildcard; in an
+all-roads stage it expands over every configured road.
+"""
+
+from __future__ import annotations
+
+import glob
+import importlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import paths, repo_root
+
+CONF_FILES = ["conf/roadsense.yaml", "conf/preset"]
+CORE_CODE = ["src/roadsense/config.py", "src/roadsense/io.py", "src/roadsense/paths.py", "src/roadsense/tracking.py"]
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    help: str
+    func: str                      # "module:function", called as func(cfg) or func(cfg, road)
+    per_road: bool
+    code: tuple[str, ...]          # source files/folders the stage runs (so code edits rerun it)
+    deps: tuple[str, ...]          # data inputs
+    outs: tuple[str, ...]
+    params: tuple[str, ...]        # param keys the stage reads (the subtree Snakemake tracks)
+    metrics: tuple[str, ...] = ()  # outputs that are DVC metrics
+    threads: int = 1
+    mem_mb: int = 1000
+    runtime_min: int = 10
+
+    @property
+    def cmd(self) -> str:
+        return f"roadsense {self.name}" + (" --road {road}" if self.per_road else "")
+
+    def run(self, cfg, *args) -> None:
+        module, func = self.func.split(":")
+        getattr(importlib.import_module(module), func)(cfg, *args)
+
+    def code_files(self) -> list[str]:
+        """The code deps as files (folders expanded), relative to the repo root."""
+        root = repo_root()
+        out = []
+        for entry in (*CORE_CODE, *self.code):
+            if (root / entry).is_dir():
+                out += sorted(str(Path(p).relative_to(root)) for p in glob.glob(str(root / entry / "**/*.py"), recursive=True))
+            else:
+                out.append(entry)
+        return out
+
+
+SUSP = "src/roadsense/suspension/stages.py"
+STAGES: dict[str, Stage] = {s.name: s for s in [
+    Stage("road", "synthesise (ISO 8608) or import (CSV) one road profile", "roadsense.suspension.stages:road", True,
+          (SUSP, "src/roadsense/roads"), (), (paths.ROAD_CSV, paths.ROAD_META),
+          ("roads.{road}", "iso8608", "simulation")),
+    Stage("damper", "MR-damper test-rig loops (Fig. 3 data)", "roadsense.suspension.stages:damper", False,
+          (SUSP, "src/roadsense/suspension/mr_damper.py"), (), (paths.DAMPER_LOOPS,), ("damper_test", "mr_damper")),
+    Stage("ga", "GA-optimise the MR-damper current for one road (eq. 4.1)", "roadsense.suspension.stages:optimise",
+          True, (SUSP, "src/roadsense/suspension", "src/roadsense/roads/profile.py"), (paths.ROAD_CSV,),
+          (paths.GA_RESULT, paths.GA_HISTORY), ("roads.{road}", "car", "simulation", "mr_damper", "ga"),
+          mem_mb=1000, runtime_min=20),
+    Stage("simulate", "passive vs semi-active time series, PSDs and RMS on one road",
+          "roadsense.suspension.stages:simulate", True, (SUSP, "src/roadsense/suspension", "src/roadsense/roads/profile.py"),
+          (paths.ROAD_CSV, paths.GA_RESULT), (paths.SIM_TIMESERIES, paths.SIM_PSD, paths.SIM_RMS),
+          ("roads.{road}", "car", "simulation", "mr_damper")),
+    Stage("suspension_report", "Table 4 next to the paper's, RMS table, Figs. 3/4b/11/12",
+          "roadsense.suspension.stages:report", False, (SUSP, "src/roadsense/plots/suspension.py", "src/roadsense/plots/style.py"),
+          (paths.DAMPER_LOOPS, paths.ROAD_CSV, paths.GA_RESULT, paths.SIM_TIMESERIES, paths.SIM_PSD, paths.SIM_RMS),
+          (paths.TABLE4_CSV, paths.RMS_CSV, paths.TABLE4_MD, paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12),
+          ("roads", "ga"), metrics=(paths.SUSPENSION_METRICS,)),
+]}
+FIGURES = (paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12)
+
+
+def _expand(templates, roads, road: str | None) -> list[str]:
+    out = []
+    for t in templates:
+        if "{road}" not in t:
+            out.append(t)
+        elif road is not None:
+            out.append(t.replace("{road}", road))
+        else:
+            out += [t.replace("{road}", r) for r in roads]
+    return out
+
+
+class SnakemakeView:
+    """What the Snakefile's rules need, from the registry and the composed config."""
+
+    def __init__(self, cfg, overrides: list[str]):
+        self.cfg, self.roads = cfg, list(cfg.roads)
+        self.overrides = " ".join(overrides)
+
+    def inputs(self, name: str) -> list[str]:
+        s = STAGES[name]
+        wild = "{road}" if s.per_road else None
+        return _expand(s.deps, self.roads, wild) + s.code_files() + _conf_files()
+
+    def outputs(self, name: str) -> list[str]:
+        s = STAGES[name]
+        return _expand((*s.outs, *s.metrics), self.roads, "{road}" if s.per_road else None)
+
+    def params(self, name: str):
+        s = STAGES[name]
+        if s.per_road:
+            return lambda wildcards: self.cfg.subtree(*(k.replace("{road}", wildcards.road) for k in s.params))
+        return self.cfg.subtree(*s.params)
+
+    def shell(self, name: str) -> str:
+        s = STAGES[name]
+        cmd = s.cmd.replace("{road}", "{wildcards.road}")
+        return f"ROADSENSE_THREADS={{threads}} {cmd} {self.overrides} > {{log}} 2>&1"
+
+    def log(self, name: str) -> str:
+        return paths.LOG.format(stage=name + ("/{road}" if STAGES[name].per_road else ""))
+
+    def benchmark(self, name: str) -> str:
+        return paths.BENCHMARK.format(stage=name + ("/{road}" if STAGES[name].per_road else ""))
+
+    def targets(self) -> list[str]:
+        return [p for s in STAGES.values() for p in _expand((*s.outs, *s.metrics), self.roads, None)]
+
+
+def _conf_files() -> list[str]:
+    root = repo_root()
+    return ["conf/roadsense.yaml"] + sorted(str(p.relative_to(root)) for p in (root / "conf/preset").glob("*.yaml"))
+
+
+def dvc_yaml(roads: list[str]) -> dict:
+    """dvc.yaml as a dict: same stages, commands, deps (code and conf included), params and outs."""
+    stages = {}
+    for s in STAGES.values():
+        item = "${item}" if s.per_road else None
+        body = {
+            "cmd": s.cmd.replace("{road}", "${item}"),
+            "deps": _expand(s.deps, roads, item) + s.code_files() + CONF_FILES,
+            "params": ["preset", *(k.replace("{road}", "${item}") for k in s.params)],
+            "outs": _expand(s.outs, roads, item),
+        }
+        if s.metrics:
+            body["metrics"] = _expand(s.metrics, roads, item)
+        stages[s.name] = {"foreach": list(roads), "do": body} if s.per_road else body
+    ga_plots = {f"results/suspension/ga/{r}_history.csv": "best_f" for r in roads}
+    return {
+        "stages": stages,
+        "plots": [{"GA convergence (best objective per generation)": {
+            "template": "linear", "x": "generation", "y": ga_plots, "x_label": "generation",
+            "y_label": "eq. 4.1 objective"}}],
+    }
+
+
+HEADER = "# Generated by `roadsense dvc-yaml` from src/roadsense/dag.py: edit the registry, not this file.\n"
+
+
+def render_dvc_yaml(roads: list[str]) -> str:
+    import yaml
+
+    return HEADER + yaml.safe_dump(dvc_yaml(roads), sort_keys=False, width=120)
+
+
+def write_dvc_yaml(check: bool = False) -> int:
+    from . import config
+    from .io import write_text
+
+    text = render_dvc_yaml(list(config.load().roads))
+    path = repo_root() / "dvc.yaml"
+    if check:
+        current = path.read_text() if path.exists() else ""
+        if current != text:
+            print("dvc.yaml is not current: run `roadsense dvc-yaml`")
+            return 1
+        return 0
+    write_text(path, text)
+    return 0

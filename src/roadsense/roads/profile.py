@@ -1,0 +1,42 @@
+"""A road for a stage: synthesised or measured, and its time signal at a given speed."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import iso8608, measured
+
+
+def spacing_m(speed_m_s: float, dt_s: float) -> float:
+    """Profile spacing that puts one sample on every RK4 half step at this speed."""
+    return speed_m_s * dt_s / 2.0
+
+
+def build(cfg, name: str) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Distance, elevation and metadata of road `name` (cfg: roadsense.config.Config)."""
+    road = cfg.road(name)
+    dx = spacing_m(road.speed_m_s, cfg.simulation.dt_s)
+    iso = cfg.iso8608
+    meta = {"road": name, "source": road.source, "iso_class": road.iso_class, "speed_m_s": road.speed_m_s,
+            "length_m": road.length_m, "dx_m": dx}
+    if road.source == "csv":
+        dist, elev = measured.read_profile(road.csv)
+        elevation = measured.resample(dist, elev, dx, road.length_m, road.csv)
+        meta["csv"] = str(road.csv)
+    else:
+        gd = iso.gd_n0_m3[road.iso_class]
+        _, elevation = iso8608.synthesize(road.length_m, dx, gd, iso.band_cycles_per_m, road.seed,
+                                          iso.n0_cycles_per_m, iso.waviness)
+        meta["gd_n0_target_m3"] = gd
+    distance = np.arange(len(elevation)) * dx
+    meta["gd_n0_fitted_m3"] = iso8608.fitted_gd_n0(elevation, dx, iso.band_cycles_per_m, iso.n0_cycles_per_m,
+                                                    iso.waviness)
+    meta["rms_elevation_m"] = float(np.sqrt(np.mean(elevation**2)))
+    return distance, elevation, meta
+
+
+def time_signal(distance: np.ndarray, elevation: np.ndarray, speed_m_s: float, dt_s: float) -> np.ndarray:
+    """Road elevation under the wheel at t = 0, dt/2, dt, ... (2N+1 samples, N whole steps that fit)."""
+    n_steps = int(np.floor((distance[-1] - distance[0]) / (speed_m_s * dt_s) + 1e-9))
+    t_half = np.arange(2 * n_steps + 1) * (dt_s / 2.0)
+    return np.interp(distance[0] + speed_m_s * t_half, distance, elevation)

@@ -1,0 +1,64 @@
+"""Ride metrics: eq. (4.1) objective, the deflection constraint, PSDs, and the linear passive car's
+frequency response (the reference the integrator is validated against)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import quarter_car as qc
+
+METRICS = ("body_accel", "suspension_deflection", "tyre_deflection")
+
+
+def car_from(cfg) -> qc.Car:
+    c = cfg.car
+    return qc.Car(c.body_mass_kg, c.wheel_mass_kg, c.spring_n_per_m, c.tyre_n_per_m)
+
+
+class Objective:
+    """eq. 4.1, w1 BA_semi/BA_pas + w2 DTD_semi/DTD_pas, plus a penalty when
+    sigmas * RMS suspension deflection exceeds the travel limit. Batched over currents."""
+
+    def __init__(self, road_half, cfg, weights, car: qc.Car | None = None):
+        self.road_half, self.dt, self.skip = road_half, cfg.simulation.dt_s, cfg.simulation.settle_s
+        self.car = car or car_from(cfg)
+        self.w1, self.w2 = weights
+        ga = cfg.ga
+        self.limit, self.sigmas, self.penalty = ga.travel_limit_m, ga.deflection_sigmas, ga.penalty
+        self.xs = cfg.mr_damper.sign_smoothing_m
+        self.passive = qc.rms(road_half, self.dt, self.car, qc.Damper.passive(cfg.car.passive_damping_n_s_per_m),
+                              self.skip)[0]
+
+    def rms(self, currents) -> np.ndarray:
+        return qc.rms(self.road_half, self.dt, self.car, qc.Damper.mr(currents, self.xs), self.skip)
+
+    def terms(self, currents) -> dict[str, np.ndarray]:
+        r = self.rms(currents)
+        ratio = r / self.passive
+        over = np.maximum(0.0, self.sigmas * r[:, 1] / self.limit - 1.0)
+        base = self.w1 * ratio[:, 0] + self.w2 * ratio[:, 2]
+        return {"objective": base + self.penalty * over, "eq41": base, "constraint_excess": over,
+                "ratio_body_accel": ratio[:, 0], "ratio_suspension_deflection": ratio[:, 1],
+                "ratio_tyre_deflection": ratio[:, 2], "rms": r}
+
+    def __call__(self, currents) -> np.ndarray:
+        return self.terms(currents)["objective"]
+
+
+def psd(x: np.ndarray, dt: float, segment_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided Welch PSD (Hz, unit^2/Hz)."""
+    from scipy import signal  # lazy, see roads.iso8608.welch_psd
+
+    return signal.welch(x, fs=1.0 / dt, nperseg=min(len(x), int(round(segment_s / dt))))
+
+
+def passive_response(freq_hz, car: qc.Car, c_passive: float) -> dict[str, np.ndarray]:
+    """Complex transfer functions from road displacement to body accel, suspension and tyre deflection."""
+    w = 2 * np.pi * np.asarray(freq_hz, dtype=float)
+    mb, mw, ks, kt, c = car.body_mass_kg, car.wheel_mass_kg, car.spring_n_per_m, car.tyre_n_per_m, c_passive
+    s = 1j * w
+    # [mb s^2 + c s + ks, -(c s + ks); -(c s + ks), mw s^2 + c s + ks + kt] [Xb; Xw] = [0; kt] Xr
+    a11, a12, a22 = mb * s**2 + c * s + ks, -(c * s + ks), mw * s**2 + c * s + ks + kt
+    det = a11 * a22 - a12 * a12
+    xb, xw = -a12 * kt / det, a11 * kt / det
+    return {"body_accel": s**2 * xb, "suspension_deflection": xb - xw, "tyre_deflection": xw - 1.0}

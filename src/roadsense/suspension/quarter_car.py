@@ -1,0 +1,201 @@
+"""Quarter car with an MR damper, eq. (2.1), integrated with fixed-step RK4, batched over many
+damper settings at once (the GA evaluates a whole population per call).
+
+    m_b xb'' + f_d + k_s (xb - xw) = 0
+    m_w xw'' - f_d - k_s (xb - xw) + k_t (xw - xr) = 0
+
+States are measured from static equilibrium, so gravity and the damper preload f0 drop out.
+The damper force is  c*v + k*x + alpha*tanh(beta*v + delta*sgn(x))  with x = xb - xw,
+v = xb' - xw'; a passive damper is the same law with k = alpha = 0.
+
+Speed: the kernel is compiled with numba; the inner loop runs over individuals with straight-line
+code (tanh is a rational approximation, no branches) so LLVM vectorises it, and blocks of
+individuals run on separate threads. See benchmarks/ga_speed.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from . import mr_damper
+
+BLOCK = 32  # individuals per thread block: wide enough for SIMD, small enough to split 200 over cores
+
+
+@dataclass(frozen=True)
+class Car:
+    body_mass_kg: float
+    wheel_mass_kg: float
+    spring_n_per_m: float
+    tyre_n_per_m: float
+
+
+@dataclass(frozen=True)
+class Damper:
+    """Per-individual damper law coefficients (arrays of equal length)."""
+
+    c: np.ndarray
+    k: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    delta: np.ndarray
+    inv_xs: np.ndarray  # 1 / sign_smoothing_m
+
+    @staticmethod
+    def mr(currents_a, sign_smoothing_m: float = 0.0) -> "Damper":
+        """MR damper at each current. sign_smoothing_m > 0 replaces sgn(x) by tanh(x / sign_smoothing_m);
+        0 keeps the hard sign (numerically: tanh(x * 1e12))."""
+        p = mr_damper.coefficients(np.atleast_1d(np.asarray(currents_a, dtype=float)))
+        inv = np.full_like(p["c"], 1.0 / sign_smoothing_m if sign_smoothing_m > 0 else 1e12)
+        return Damper(p["c"], p["k"], p["alpha"], p["beta"], p["delta"], inv)
+
+    @staticmethod
+    def passive(c_n_s_per_m: float, n: int = 1) -> "Damper":
+        z = np.zeros(n)
+        return Damper(np.full(n, float(c_n_s_per_m)), z, z, z, z, z)
+
+    def __len__(self) -> int:
+        return len(self.c)
+
+
+@nb.njit(inline="always", fastmath=True)
+def _tanh(u):
+    # Rational minimax approximation (Eigen's ptanh coefficients), |error| < 3e-7 on the real line (tested).
+    # np.tanh is a libm call that blocks vectorisation; this keeps the loop branch-free.
+    u = min(max(u, -7.90531110763549805), 7.90531110763549805)
+    u2 = u * u
+    p = u2 * -2.76076847742355e-16 + 2.00018790482477e-13
+    p = u2 * p + -8.60467152213735e-11
+    p = u2 * p + 5.12229709037114e-08
+    p = u2 * p + 1.48572235717979e-05
+    p = u2 * p + 6.37261928875436e-04
+    p = u2 * p + 4.89352455891786e-03
+    q = u2 * 1.19825839466702e-06 + 1.18534705686654e-04
+    q = u2 * q + 2.26843463243900e-03
+    q = u2 * q + 4.89352518554385e-03
+    return u * p / q
+
+
+@nb.njit(inline="always", fastmath=True)
+def _accels(xb, vb, xw, vw, r, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs):
+    x = xb - xw
+    v = vb - vw
+    sgn = _tanh(x * inv_xs)  # sgn(x), smoothed over |x| ~ 1/inv_xs (see Damper.sign_smoothing_m)
+    f = c * v + k * x + a * _tanh(beta * v + delta * sgn) + ks * x
+    return -f / mb, (f - kt * (xw - r)) / mw
+
+
+@nb.njit(inline="always", fastmath=True)
+def _rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs):
+    """One RK4 step; returns the new state and the body acceleration at the old state."""
+    a1b, a1w = _accels(xb, vb, xw, vw, r0, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+    h2 = 0.5 * h
+    a2b, a2w = _accels(xb + h2 * vb, vb + h2 * a1b, xw + h2 * vw, vw + h2 * a1w, rh,
+                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+    v2b, v2w = vb + h2 * a1b, vw + h2 * a1w
+    a3b, a3w = _accels(xb + h2 * v2b, vb + h2 * a2b, xw + h2 * v2w, vw + h2 * a2w, rh,
+                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+    v3b, v3w = vb + h2 * a2b, vw + h2 * a2w
+    a4b, a4w = _accels(xb + h * v3b, vb + h * a3b, xw + h * v3w, vw + h * a3w, r1,
+                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+    v4b, v4w = vb + h * a3b, vw + h * a3w
+    h6 = h / 6.0
+    nxb = xb + h6 * (vb + 2.0 * v2b + 2.0 * v3b + v4b)
+    nvb = vb + h6 * (a1b + 2.0 * a2b + 2.0 * a3b + a4b)
+    nxw = xw + h6 * (vw + 2.0 * v2w + 2.0 * v3w + v4w)
+    nvw = vw + h6 * (a1w + 2.0 * a2w + 2.0 * a3w + a4w)
+    return nxb, nvb, nxw, nvw, a1b
+
+
+@nb.njit(parallel=True, fastmath=True, cache=True)
+def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, out):
+    """road: elevation at t = 0, h/2, h, ... (2N+1 samples). out[j] = sums of squares over steps
+    n >= n_skip of (body accel, suspension deflection, tyre deflection)."""
+    n_ind = c.shape[0]
+    n_steps = (road.shape[0] - 1) // 2
+    n_blocks = (n_ind + BLOCK - 1) // BLOCK
+    for blk in nb.prange(n_blocks):
+        lo = blk * BLOCK
+        hi = min(lo + BLOCK, n_ind)
+        m = hi - lo
+        xb = np.full(m, road[0])
+        xw = np.full(m, road[0])
+        vb = np.zeros(m)
+        vw = np.zeros(m)
+        s = np.zeros((3, m))
+        for n in range(n_steps):
+            r0 = road[2 * n]
+            rh = road[2 * n + 1]
+            r1 = road[2 * n + 2]
+            w = 1.0 if n >= n_skip else 0.0
+            for j in range(m):
+                g = lo + j
+                x0b, x0w = xb[j], xw[j]
+                xb[j], vb[j], xw[j], vw[j], ab = _rk4(x0b, vb[j], x0w, vw[j], r0, rh, r1, h, mb, mw, ks, kt,
+                                                      c[g], k[g], a[g], beta[g], delta[g], inv_xs[g])
+                s[0, j] += w * ab * ab
+                s[1, j] += w * (x0b - x0w) * (x0b - x0w)
+                s[2, j] += w * (x0w - r0) * (x0w - r0)
+        for j in range(m):
+            out[lo + j, 0] = s[0, j]
+            out[lo + j, 1] = s[1, j]
+            out[lo + j, 2] = s[2, j]
+
+
+@nb.njit(fastmath=True, cache=True)
+def _trace_kernel(road, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, out):
+    """Single-individual time series: out[n] = (xb, vb, xw, vw, body accel) at t = n*h."""
+    n_steps = (road.shape[0] - 1) // 2
+    xb, vb, xw, vw = road[0], 0.0, road[0], 0.0
+    for n in range(n_steps):
+        out[n, 0], out[n, 1], out[n, 2], out[n, 3] = xb, vb, xw, vw
+        xb, vb, xw, vw, ab = _rk4(xb, vb, xw, vw, road[2 * n], road[2 * n + 1], road[2 * n + 2], h,
+                                  mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+        out[n, 4] = ab
+
+
+def _car_args(car: Car):
+    return (float(car.body_mass_kg), float(car.wheel_mass_kg), float(car.spring_n_per_m), float(car.tyre_n_per_m))
+
+
+def _damper_args(d: Damper):
+    return tuple(np.ascontiguousarray(x, dtype=np.float64) for x in (d.c, d.k, d.alpha, d.beta, d.delta, d.inv_xs))
+
+
+def rms(road_half: np.ndarray, dt: float, car: Car, damper: Damper, skip_s: float = 0.0) -> np.ndarray:
+    """RMS (body accel [m/s^2], suspension deflection [m], tyre deflection [m]) per individual, shape (P, 3).
+
+    road_half holds the road elevation at t = 0, dt/2, dt, ... (odd length, 2N+1 for N steps).
+    The first skip_s seconds (start-up transient) are excluded.
+    """
+    road_half = np.ascontiguousarray(road_half, dtype=np.float64)
+    n_steps = (len(road_half) - 1) // 2
+    n_skip = int(round(skip_s / dt))
+    if n_steps - n_skip < 1:
+        raise ValueError(f"road of {n_steps} steps is not longer than the {skip_s} s skipped")
+    out = np.zeros((len(damper), 3))
+    _rms_kernel(road_half, float(dt), n_skip, *_car_args(car), *_damper_args(damper), out)
+    return np.sqrt(out / (n_steps - n_skip))
+
+
+def trace(road_half: np.ndarray, dt: float, car: Car, damper: Damper) -> dict[str, np.ndarray]:
+    """Time series for one damper setting: time, body accel, suspension and tyre deflection, ..."""
+    if len(damper) != 1:
+        raise ValueError("trace() takes a single damper setting")
+    road_half = np.ascontiguousarray(road_half, dtype=np.float64)
+    n_steps = (len(road_half) - 1) // 2
+    out = np.empty((n_steps, 5))
+    _trace_kernel(road_half, float(dt), *_car_args(car), *(x[0] for x in _damper_args(damper)), out)
+    road = road_half[0:-1:2]
+    return {
+        "time_s": np.arange(n_steps) * dt,
+        "road_m": road,
+        "body_accel_m_s2": out[:, 4],
+        "suspension_deflection_m": out[:, 0] - out[:, 2],
+        "tyre_deflection_m": out[:, 2] - road,
+        "body_displacement_m": out[:, 0],
+        "wheel_displacement_m": out[:, 2],
+    }

@@ -1,0 +1,34 @@
+"""Train/val split of the original images, done before augmentation.
+
+The paper augments first and splits after, so augmented copies of one original land on both sides
+and validation accuracy is inflated; splitting the originals first keeps the sides independent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from roadsense.io import InputError
+
+
+def stratified_split(labels: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Train and val index arrays into the originals (disjoint, sorted, together covering every index).
+
+    Per class, round(val_fraction * n) images go to val, clamped so that val and train each get at
+    least one. Seeded with np.random.default_rng(seed).
+    """
+    labels = np.asarray(labels)
+    if not 0.0 < val_fraction < 1.0:
+        raise InputError(f"val_fraction must be between 0 and 1 (exclusive), got {val_fraction}")
+    if labels.size == 0:
+        raise InputError("no images to split")
+    rng = np.random.default_rng(seed)
+    val = []
+    for label in np.unique(labels):
+        members = np.flatnonzero(labels == label)
+        if members.size < 2:
+            raise InputError(f"class {label} has {members.size} image(s); a train/val split needs at least 2")
+        n_val = min(max(round(val_fraction * members.size), 1), members.size - 1)
+        val.append(rng.choice(members, n_val, replace=False))
+    val_idx = np.sort(np.concatenate(val))
+    return np.setdiff1d(np.arange(labels.size), val_idx), val_idx

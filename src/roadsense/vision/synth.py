@@ -1,0 +1,483 @@
+"""Procedural road-surface photos for the four road types of Sun & Cong (2021), Fig. 4a.
+
+The paper's camera images are not published, so the vision half trains on these. Each image is a
+physical surface (albedo + height map) lit by sun and sky, then passed through what a car camera
+varies: wetness, exposure, white balance, cast shadows, perspective, blur and sensor noise.
+
+Every size on the surface is a fraction of the frame and every random draw before the sensor noise
+is independent of the pixel count, so one seed renders the same scene at any resolution.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+ROAD_TYPES: tuple[str, ...] = ("asphalt", "cement", "gravel", "pebble")
+ISO_CLASS: dict[str, str] = {"asphalt": "A", "cement": "B", "gravel": "C", "pebble": "D"}  # ISO 8608 class the suspension half uses
+
+MIN_SIZE = 16
+# Scenes are rendered at least this large and area-averaged down, so detail finer than a pixel
+# blends as on a real sensor instead of aliasing into salt noise.
+_MIN_RENDER = 128
+
+# Stone colours (linear RGB reflectance): crushed rock is greys and browns, river stones span more.
+_GRAVEL_PALETTE = np.array([
+    [0.55, 0.55, 0.55], [0.38, 0.38, 0.40], [0.56, 0.48, 0.39],
+    [0.46, 0.37, 0.29], [0.66, 0.61, 0.53], [0.30, 0.28, 0.27],
+], np.float32)
+_ASPHALT_PALETTE = np.array([
+    [0.50, 0.50, 0.50], [0.40, 0.40, 0.42], [0.54, 0.51, 0.47], [0.33, 0.33, 0.34],
+], np.float32)
+_PEBBLE_PALETTE = np.array([
+    [0.62, 0.62, 0.61], [0.76, 0.74, 0.70], [0.67, 0.59, 0.47], [0.50, 0.39, 0.29],
+    [0.36, 0.38, 0.41], [0.60, 0.44, 0.36], [0.28, 0.27, 0.27],
+], np.float32)
+_SUN_COLOUR = np.array([1.0, 0.97, 0.92], np.float32)
+_SKY_COLOUR = np.array([0.92, 0.97, 1.05], np.float32)
+
+
+@dataclass
+class _Surface:
+    albedo: np.ndarray  # (S, S, 3) float32 reflectance
+    height: np.ndarray  # (S, S) float32, in frame widths
+    gloss: float  # dry specular strength (bitumen sheen, smooth stones)
+
+
+# ---------------------------------------------------------------- public API
+
+
+def generate_image(road: str, size: int, seed: int) -> np.ndarray:
+    """One RGB uint8 image, shape (size, size, 3). Same (road, size, seed) -> identical array."""
+    _check(road, size)
+    scene_seq, camera_seq = np.random.SeedSequence([seed, ROAD_TYPES.index(road)]).spawn(2)
+    scene, camera = np.random.default_rng(scene_seq), np.random.default_rng(camera_seq)
+
+    zoom = float(scene.uniform(0.75, 1.35))  # camera height: > 1 brings the road closer, features larger
+    surface = _SURFACES[road](scene, max(size, _MIN_RENDER), zoom)
+
+    image = _shade(camera, surface)
+    image = _cast_shadow(camera, image)
+    image = _perspective(camera, image)
+    if image.shape[0] != size:
+        image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA)
+    image = _expose(camera, image)
+    image = _blur(camera, image)
+    image = _sensor_noise(camera, image)  # last: the only draw whose count depends on size
+    return np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8)
+
+
+def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """images uint8 (N, size, size, 3) RGB and labels int64 (N,) = index into `roads`, class-major order.
+    Image k of class c uses a seed derived with np.random.SeedSequence([seed, c_index_in_ROAD_TYPES, k]) so it does not depend on n_per_class or on which other classes are asked for."""
+    roads = tuple(roads)
+    for road in roads:
+        _check(road, size)
+    if n_per_class < 0:
+        raise ValueError(f"n_per_class must be >= 0, got {n_per_class}")
+    images = np.empty((len(roads) * n_per_class, size, size, 3), np.uint8)
+    for c, road in enumerate(roads):
+        for k in range(n_per_class):
+            images[c * n_per_class + k] = generate_image(road, size, _image_seed(seed, ROAD_TYPES.index(road), k))
+    labels = np.repeat(np.arange(len(roads), dtype=np.int64), n_per_class)
+    return images, labels
+
+
+def _image_seed(seed: int, class_index: int, k: int) -> int:
+    return int(np.random.SeedSequence([seed, class_index, k]).generate_state(1, np.uint64)[0])
+
+
+def _check(road: str, size: int) -> None:
+    if road not in ROAD_TYPES:
+        raise ValueError(f"unknown road type {road!r}; expected one of: {', '.join(ROAD_TYPES)}")
+    if not isinstance(size, (int, np.integer)) or size < MIN_SIZE:
+        raise ValueError(f"image size must be an integer >= {MIN_SIZE}, got size={size!r}")
+
+
+# ---------------------------------------------------------------- building blocks
+
+
+@lru_cache(maxsize=8)
+def _coords(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel-centre coordinates (x, y) in frame widths, read-only."""
+    c = (np.arange(size, dtype=np.float32) + 0.5) / size
+    x, y = np.meshgrid(c, c)
+    x.flags.writeable = y.flags.writeable = False
+    return x, y
+
+
+def _resize(grid: np.ndarray, size: int) -> np.ndarray:
+    """Resample to size x size: cubic when enlarging, area averaging when shrinking (no aliasing)."""
+    interp = cv2.INTER_CUBIC if size >= max(grid.shape[:2]) else cv2.INTER_AREA
+    return cv2.resize(grid, (size, size), interpolation=interp)
+
+
+def _noise(rng: np.random.Generator, cells: int, size: int) -> np.ndarray:
+    """Smooth zero-mean noise with `cells` features across the frame, whatever the size."""
+    return _resize(rng.standard_normal((cells, cells), dtype=np.float32), size)
+
+
+def _fbm(rng: np.random.Generator, size: int, cells: int, octaves: int) -> np.ndarray:
+    """Multi-scale noise: octaves of doubling frequency and halving amplitude."""
+    total = np.zeros((size, size), np.float32)
+    for k in range(octaves):
+        total += 0.5**k * _noise(rng, cells * 2**k, size)
+    return total / (2.0 - 0.5 ** (octaves - 1))
+
+
+def _smoothstep(lo: float, hi: float, x: np.ndarray) -> np.ndarray:
+    t = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _lerp(a, b, t):
+    return a + (b - a) * t
+
+
+def _distance_to_edges(index: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
+    """Distance (px) from each pixel to the nearest boundary between regions of different index."""
+    keep = np.ones(index.shape, bool) if inside is None else inside.copy()
+    keep[:, 1:] &= index[:, 1:] == index[:, :-1]
+    keep[1:, :] &= index[1:, :] == index[:-1, :]
+    return cv2.distanceTransform(keep.view(np.uint8), cv2.DIST_L2, 5)
+
+
+def _voronoi(points: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cells around `points` (unit square): per pixel, the owning point's index and the distance to
+    the cell's edge in frame widths. Points sharing a pixel merge into the last one."""
+    px = np.minimum((points * size).astype(np.intp), size - 1)
+    seeds = np.ones((size, size), np.uint8)
+    seeds[px[:, 1], px[:, 0]] = 0
+    _, label = cv2.distanceTransformWithLabels(seeds, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    owner = np.zeros(label.max() + 1, np.intp)
+    owner[label[px[:, 1], px[:, 0]]] = np.arange(len(points))
+    index = owner[label]
+    return index, _distance_to_edges(index) / size
+
+
+def _scatter(rng: np.random.Generator, n: int, contrast: float) -> np.ndarray:
+    """A random subset of n uniform points, denser where a smooth wave field is high, so cell sizes mix."""
+    candidates = rng.random((n, 2))
+    freq = rng.uniform(1.0, 3.0, 3) * 2 * np.pi
+    heading = rng.uniform(0, 2 * np.pi, 3)
+    phase = rng.uniform(0, 2 * np.pi, 3)
+    along = candidates @ np.stack([np.cos(heading), np.sin(heading)])
+    field = np.sin(along * freq + phase).mean(axis=1)
+    return candidates[rng.random(n) < np.exp(contrast * (field - 1.0))]
+
+
+def _stone_colours(rng: np.random.Generator, n: int, palette: np.ndarray) -> np.ndarray:
+    """n stone colours drawn from a palette with per-image mixing weights and per-stone jitter."""
+    pick = rng.choice(len(palette), n, p=rng.dirichlet(np.full(len(palette), 0.8)))
+    jitter = rng.uniform(0.75, 1.2, (n, 1)) * rng.uniform(0.95, 1.05, (n, 3))
+    return palette[pick] * jitter.astype(np.float32)
+
+
+def _crack_mask(rng: np.random.Generator, size: int, count: int) -> np.ndarray:
+    """Meandering cracks with an occasional branch, as a float mask in [0, 1]."""
+    mask = np.zeros((size, size), np.uint8)
+    for _ in range(count):
+        start, heading = rng.random(2), rng.uniform(0, 2 * np.pi)
+        width = max(1, round(rng.uniform(0.002, 0.007) * size))
+        for _branch in range(1 + (rng.random() < 0.5)):
+            steps = rng.integers(10, 30)
+            turn = heading + np.cumsum(rng.normal(0, 0.35, steps))
+            path = start + np.cumsum(0.025 * np.stack([np.cos(turn), np.sin(turn)], 1), axis=0)
+            cv2.polylines(mask, [np.round(path * size * 16).astype(np.int32)], False, 255, width, cv2.LINE_AA, 4)
+            start, heading = path[rng.integers(len(path))], heading + rng.choice([-1.0, 1.0]) * 0.9
+    return mask.astype(np.float32) / 255.0
+
+
+def _polygon_mask(corners: np.ndarray, size: int, soften_px: float = 0.0) -> np.ndarray:
+    mask = np.zeros((size, size), np.float32)
+    cv2.fillPoly(mask, [np.round(corners * size * 16).astype(np.int32)], 1.0, cv2.LINE_AA, 4)
+    return cv2.GaussianBlur(mask, (0, 0), soften_px) if soften_px > 0.3 else mask
+
+
+def _band(centre: np.ndarray, angle: float, width: float, length: float = 3.0) -> np.ndarray:
+    """Corners of a straight band (frame widths) through `centre` along `angle`."""
+    along = np.array([np.cos(angle), np.sin(angle)]) * length / 2
+    across = np.array([-np.sin(angle), np.cos(angle)]) * width / 2
+    return np.array([centre - along - across, centre + along - across, centre + along + across, centre - along + across])
+
+
+# ---------------------------------------------------------------- surfaces
+
+
+def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
+    """Dense-graded asphalt: fine aggregate in bitumen, worn from black to grey."""
+    grain = float(rng.uniform(0.006, 0.011)) * zoom  # aggregate radius (~2-5 mm)
+    points = _scatter(rng, int(2 / (np.pi * grain**2)), 0.8)
+    index, to_edge = _voronoi(points, size)
+    n = len(points)
+    wear = float(rng.random())  # 0 = fresh black binder, 1 = old pavement with its stones showing
+    binder = _lerp(0.07, 0.17, wear) * rng.uniform(0.8, 1.2, (n, 1)).astype(np.float32)
+    stones = _stone_colours(rng, n, _ASPHALT_PALETTE) * _lerp(0.5, 0.85, wear)
+    exposed = rng.random(n) < _lerp(0.2, 0.55, wear)
+    void = rng.random(n) < 0.06  # open pores of the macrotexture
+    tone = np.where(exposed[:, None], stones, binder) * np.where(void, 0.4, 1.0).astype(np.float32)[:, None]
+    albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * _noise(rng, int(200 * zoom), size))[..., None]
+    relief = (np.where(exposed, 0.6, 0.15) - np.where(void, 0.5, 0.0)) * grain
+    height = relief.astype(np.float32)[index] * np.minimum(to_edge / grain, 1)
+
+    if rng.random() < 0.2:  # patch of newer, blacker asphalt with a seam
+        corners = rng.uniform(-0.4, 1.4, 2) + _band(np.zeros(2), rng.uniform(0, np.pi), 1.0, 1.0)
+        patch = _polygon_mask(corners, size)
+        albedo *= (1 - float(rng.uniform(0.3, 0.5)) * patch)[..., None]
+        albedo[np.abs(cv2.Laplacian(patch, cv2.CV_32F)) > 0.1] *= 0.6
+    if rng.random() < 0.3:
+        crack = _crack_mask(rng, size, rng.integers(1, 4))
+        albedo *= (1 - 0.75 * crack)[..., None]
+        height -= 0.004 * crack
+    if rng.random() < 0.15:  # painted lane marking, worn in patches
+        paint = np.array([0.85, 0.85, 0.82] if rng.random() < 0.7 else [0.85, 0.66, 0.18], np.float32)
+        band = _band(rng.uniform(0.0, 1.0, 2), np.pi / 2 + rng.normal(0, 0.15), rng.uniform(0.2, 0.35) * zoom)
+        wear_marks = _smoothstep(-0.4, 0.2, _fbm(rng, size, 24, 3) + float(rng.uniform(0.1, 0.8)))
+        albedo = _lerp(albedo, paint, (_polygon_mask(band, size) * wear_marks)[..., None])
+    return _Surface(albedo, height, gloss=0.12)
+
+
+def _cement(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
+    """Portland cement concrete: light, smooth, broom striations, joints, stains."""
+    tone, beige = float(rng.uniform(0.38, 0.68)), float(rng.uniform(0.0, 0.08))
+    base = tone * np.array([1 + beige, 1.0, 1 - 1.4 * beige], np.float32)
+    shade = 1 + 0.09 * _fbm(rng, size, 3, 4) + 0.05 * _fbm(rng, size, int(90 / zoom), 2)
+    broom = float(rng.uniform(0.3, 1.0)) * _striations(rng, size, zoom)
+    pores = _smoothstep(1.6, 2.2, _noise(rng, int(150 / zoom), size))
+    shade *= (1 + 0.06 * broom) * (1 - 0.5 * pores)
+    height = 0.0012 * broom - 0.002 * pores
+
+    if rng.random() < 0.5:  # oil and water stains
+        stain = _smoothstep(0.0, 0.35, _fbm(rng, size, 4, 3) - float(rng.uniform(0.2, 0.5)))
+        shade *= 1 - float(rng.uniform(0.08, 0.25)) * stain
+    albedo = shade[..., None] * base
+    if rng.random() < 0.65:  # expansion / contraction joints: sealed, straight, slightly bevelled grooves
+        joints = np.zeros((size, size), np.float32)
+        for axis in range(1 + (rng.random() < 0.35)):
+            angle = axis * np.pi / 2 + rng.normal(0, 0.04)
+            width = max(1.5 / size, float(rng.uniform(0.006, 0.014)) * zoom)
+            centre = rng.uniform(0.1, 0.9, 2)
+            joints = np.maximum(joints, _polygon_mask(_band(centre, angle, width), size, 0.3 * width * size))
+        albedo *= (1 - 0.8 * joints)[..., None]
+        height -= 0.006 * joints
+    if rng.random() < 0.15:
+        crack = _crack_mask(rng, size, 1)
+        albedo *= (1 - 0.6 * crack)[..., None]
+        height -= 0.003 * crack
+    return _Surface(albedo, height, gloss=0.03)
+
+
+def _striations(rng: np.random.Generator, size: int, zoom: float) -> np.ndarray:
+    """Broom marks: fine parallel grooves, mostly across the lane, fading in and out along their length."""
+    angle = rng.normal(0, 0.15) + (np.pi / 2 if rng.random() < 0.3 else 0.0)
+    profile = rng.standard_normal((1, int(rng.uniform(60, 120) / zoom * 1.5)), dtype=np.float32)
+    n_px = int(1.5 * size) + 2  # the profile spans 1.5 frame widths, enough for any rotation
+    interp = cv2.INTER_CUBIC if n_px >= profile.shape[1] else cv2.INTER_AREA
+    profile = cv2.resize(profile, (n_px, 1), interpolation=interp)[0]
+    x, y = _coords(size)
+    u = (x - 0.5) * np.cos(angle) + (y - 0.5) * np.sin(angle)
+    lines = profile[((u + 0.75) / 1.5 * (n_px - 1)).astype(np.intp)]
+    return lines * _smoothstep(-0.6, 0.6, _noise(rng, 5, size))
+
+
+def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
+    """Loose crushed stone: angular faceted pieces at different depths, soil in the gaps."""
+    radius = float(rng.uniform(0.018, 0.032)) * zoom  # mean stone radius (~1-2 cm)
+    points = _scatter(rng, int(2 / (np.pi * radius**2)), 1.5)
+    index, to_edge = _voronoi(points, size)
+    n = len(points)
+    # Shrink each cell by its own gap and roughen its outline: loose stones, not a mosaic.
+    gap = (rng.uniform(0.03, 0.18, n) * radius).astype(np.float32)
+    inset = to_edge - gap[index] + 0.25 * radius * _noise(rng, int(1.2 / radius), size)
+    stone = _smoothstep(0.0, 0.1 * radius, inset)
+
+    colour = _stone_colours(rng, n, _GRAVEL_PALETTE)
+    soil = float(rng.uniform(0.14, 0.28)) * np.array([1.05, 0.95, 0.8], np.float32)
+    albedo = colour[index] * (1 + 0.12 * _noise(rng, int(150 * zoom), size))[..., None]
+    albedo = _lerp(soil, albedo, stone[..., None])
+
+    # Each stone: sunk to its own depth, roof-shaped (facets meeting at ridges), tilted, flat-topped.
+    depth = (rng.uniform(-0.6, 0.0, n) * radius).astype(np.float32)
+    steep = rng.uniform(0.5, 1.1, n).astype(np.float32)
+    cap = (rng.uniform(0.3, 0.8, n) * radius).astype(np.float32)
+    tilt = rng.normal(0, 0.25, (n, 2)).astype(np.float32)
+    x, y = _coords(size)
+    centre = points.astype(np.float32)[index]
+    lean = (x - centre[..., 0]) * tilt[index, 0] + (y - centre[..., 1]) * tilt[index, 1]
+    roof = depth[index] + steep[index] * np.minimum(np.maximum(inset, 0), cap[index]) + lean
+    return _Surface(albedo, _lerp(-0.8 * radius, roof, stone), gloss=0.04)
+
+
+def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
+    """Pebble paving: rounded river stones of several cm bedded in dark mortar."""
+    spacing = float(rng.uniform(0.09, 0.14)) * zoom
+    centres = _hex_grid(spacing)
+    m = len(centres)
+    centres += rng.uniform(-0.2, 0.2, (m, 2)) * spacing
+    major = spacing * rng.uniform(0.46, 0.62, m)
+    minor = major * rng.uniform(0.6, 0.95, m)
+    angle = rng.uniform(0, np.pi, m)
+    joint = float(rng.uniform(0.03, 0.08)) * spacing
+    label = np.zeros((size, size), np.int32)
+    for i in rng.permutation(m):  # each stone is set into the bed after its neighbours, mortar around it
+        centre = tuple(np.round(centres[i] * size * 16).astype(int))
+        for axes, value in (((major[i] + joint, minor[i] + joint), 0), ((major[i], minor[i]), i + 1)):
+            cv2.ellipse(label, centre, tuple(np.round(np.array(axes) * size * 16).astype(int)),
+                        np.degrees(angle[i]), 0, 360, int(value), -1, cv2.LINE_8, 4)
+    stone = label > 0
+    index = np.maximum(label - 1, 0)
+
+    # A half-ellipsoid dome per stone, from the pixel's elliptical radius about the stone's centre.
+    x, y = _coords(size)
+    dx, dy = x - centres[index, 0].astype(np.float32), y - centres[index, 1].astype(np.float32)
+    cos, sin = np.cos(angle).astype(np.float32)[index], np.sin(angle).astype(np.float32)[index]
+    rho2 = ((dx * cos + dy * sin) / major.astype(np.float32)[index]) ** 2 \
+        + ((dy * cos - dx * sin) / minor.astype(np.float32)[index]) ** 2
+    relief = (rng.uniform(0.35, 0.7, m) * minor).astype(np.float32)
+    height = np.where(stone, relief[index] * np.sqrt(np.clip(1 - rho2, 0, 1)), np.float32(0))
+
+    colour = _stone_colours(rng, m, _PEBBLE_PALETTE)
+    mortar = float(rng.uniform(0.08, 0.2)) * np.array([1.0, 0.97, 0.9], np.float32)
+    grain = (1 + 0.1 * _fbm(rng, size, int(40 / zoom), 3))[..., None]
+    return _Surface(np.where(stone[..., None], colour[index], mortar) * grain, height, gloss=0.08)
+
+
+def _hex_grid(spacing: float) -> np.ndarray:
+    """Hexagonally packed centres covering the unit square with a one-spacing margin."""
+    rows = np.arange(-1, 1 / (0.87 * spacing) + 2)
+    cols = np.arange(-1, 1 / spacing + 2)
+    r, c = np.meshgrid(rows, cols, indexing="ij")
+    return np.stack([(c + 0.5 * (r % 2)) * spacing, r * 0.87 * spacing], -1).reshape(-1, 2)
+
+
+_SURFACES: dict[str, Callable[[np.random.Generator, int, float], _Surface]] = {
+    "asphalt": _asphalt, "cement": _cement, "gravel": _gravel, "pebble": _pebble,
+}
+
+
+# ---------------------------------------------------------------- light and camera
+
+
+def _shade(rng: np.random.Generator, surface: _Surface) -> np.ndarray:
+    """Sun (diffuse + specular, with self-shadowing) and sky (ambient, occluded in the gaps); wet
+    surfaces are darker and more saturated and carry sharp highlights and a sky sheen."""
+    size = surface.height.shape[0]
+    azimuth, elevation = rng.uniform(0, 2 * np.pi), rng.uniform(np.radians(30), np.radians(70))
+    sun = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)])
+    half = (sun + [0, 0, 1]) / np.linalg.norm(sun + [0, 0, 1])  # between sun and the (overhead) camera
+    wet = rng.random() < 0.25
+    albedo, h = surface.albedo, surface.height
+
+    gx = cv2.Sobel(h, cv2.CV_32F, 1, 0, ksize=3) * (size / 8)  # slopes (height per frame width)
+    gy = cv2.Sobel(h, cv2.CV_32F, 0, 1, ksize=3) * (size / 8)
+    inv_norm = 1 / np.sqrt(gx * gx + gy * gy + 1)
+    lit = np.clip((_dot(sun, gx, gy) * inv_norm) / float(sun[2]), 0, None) * (1 - _self_shadow(h, sun))
+
+    if wet:
+        grey = albedo.mean(axis=2, keepdims=True)
+        albedo = np.clip(grey + 1.4 * (albedo - grey), 0, 1) * float(rng.uniform(0.55, 0.75))
+        strength, sharpness = float(rng.uniform(0.2, 0.5)), float(rng.uniform(60, 200))
+    else:
+        strength, sharpness = surface.gloss, 12.0
+    spec = strength * cv2.pow(np.clip(_dot(half, gx, gy) * inv_norm, 0, 1), sharpness) * (lit > 0)
+
+    ambient = float(rng.uniform(0.25, 0.45))
+    sky = ambient * _ambient_occlusion(h)
+    image = albedo * (sky[..., None] * _SKY_COLOUR + (1 - ambient) * lit[..., None] * _SUN_COLOUR)
+    image += spec[..., None] * _SUN_COLOUR
+    if wet:  # the far (top) part of the frame mirrors the bright sky
+        image += float(rng.uniform(0.02, 0.1)) * (1 - _coords(size)[1])[..., None] * _SKY_COLOUR
+    return image
+
+
+def _dot(direction: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+    """direction . (-gx, -gy, 1): the unnormalised surface normal of height slopes gx, gy."""
+    dx, dy, dz = (float(v) for v in direction)
+    return dz - gx * dx - gy * dy
+
+
+def _self_shadow(h: np.ndarray, sun: np.ndarray) -> np.ndarray:
+    """Soft shadows stones cast on their neighbours: a pixel is shadowed when the surface a short
+    way towards the sun rises above the sun ray."""
+    size = h.shape[0]
+    across = float(np.hypot(sun[0], sun[1]))
+    towards = sun[:2] / across
+    shadow = np.zeros_like(h)
+    for step in (0.004, 0.01, 0.02, 0.035):  # frame widths
+        shift = np.float32([[1, 0, step * size * towards[0]], [0, 1, step * size * towards[1]]])
+        ahead = cv2.warpAffine(h, shift, (size, size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                               borderMode=cv2.BORDER_REPLICATE)
+        shadow = np.maximum(shadow, (ahead - h - step * float(sun[2]) / across) / 0.003)
+    return np.clip(shadow, 0, 0.85)
+
+
+def _ambient_occlusion(h: np.ndarray) -> np.ndarray:
+    """Sky light reaching each pixel: less where it sits below its surroundings (gaps, joints)."""
+    below = np.clip(cv2.GaussianBlur(h, (0, 0), 0.012 * h.shape[0]) - h, 0, None)
+    return np.exp(-below / 0.01)
+
+
+def _cast_shadow(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+    """Sometimes a soft shadow of foliage or a vehicle, lit only by the bluish sky."""
+    if rng.random() >= 0.35:
+        return image
+    size = image.shape[0]
+    if rng.random() < 0.5:  # dappled tree shadow
+        mask = _smoothstep(-0.08, 0.08, _fbm(rng, size, 3, 3) - float(rng.uniform(-0.3, 0.3)))
+    else:  # a vehicle's shadow reaching in from one side, its edge blurred by the sun's disc
+        side = rng.uniform(0, 2 * np.pi)
+        centre = 0.5 + 0.7 * np.array([np.cos(side), np.sin(side)])
+        edge = side + np.pi / 2 + rng.normal(0, 0.3)
+        mask = _polygon_mask(centre + _band(np.zeros(2), edge, rng.uniform(0.6, 1.2), 2.0), size,
+                             float(rng.uniform(0.01, 0.05)) * size)
+    keep = float(rng.uniform(0.35, 0.65)) * np.array([0.92, 0.97, 1.1], np.float32)
+    return image * (1 - mask[..., None] * (1 - keep))
+
+
+def _perspective(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+    """A forward-tilted camera: the near (bottom) edge shows a narrower strip, so textures grow
+    towards the bottom; small corner jitter adds yaw and roll."""
+    if rng.random() >= 0.8:
+        return image
+    size = image.shape[0]
+    keystone = rng.uniform(0, 0.18)
+    inward = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
+    src = np.array([[0, 0], [1, 0], [1 - keystone, 1], [keystone, 1]]) + inward * rng.uniform(0, 0.05, (4, 2))
+    dst = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
+    warp = cv2.getPerspectiveTransform((src * size).astype(np.float32), (dst * size).astype(np.float32))
+    return cv2.warpPerspective(image, warp, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+
+
+def _expose(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+    """Exposure, colour temperature (warm sun to cool overcast) and tone curve."""
+    gain = float(np.exp(rng.uniform(np.log(0.6), np.log(1.35))))
+    warmth = float(rng.uniform(-1, 1))
+    balance = np.array([1 + 0.1 * warmth, 1.0, 1 - 0.12 * warmth], np.float32)
+    return cv2.pow(np.clip(image * (gain * balance), 0, 1), float(rng.uniform(0.85, 1.15)))
+
+
+def _blur(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+    """Motion blur along the driving direction, or defocus, or neither."""
+    size, kind = image.shape[0], rng.random()
+    if kind < 0.3:
+        return cv2.filter2D(image, -1, _motion_kernel(rng.uniform(0.008, 0.03) * size, np.pi / 2 + rng.normal(0, 0.3)))
+    if kind < 0.55:
+        return cv2.GaussianBlur(image, (0, 0), float(rng.uniform(0.003, 0.009)) * size)
+    return image
+
+
+def _motion_kernel(length_px: float, angle: float) -> np.ndarray:
+    k = int(np.ceil(length_px)) | 1
+    half = 0.5 * length_px * np.array([np.cos(angle), np.sin(angle)])
+    ends = np.round(((k - 1) / 2 + np.stack([-half, half])) * 16).astype(int)
+    kernel = np.zeros((k, k), np.float32)
+    cv2.line(kernel, tuple(ends[0]), tuple(ends[1]), 1.0, 1, cv2.LINE_AA, 4)
+    return kernel / kernel.sum() if kernel.sum() > 0 else np.ones((1, 1), np.float32)
+
+
+def _sensor_noise(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+    return image + float(rng.uniform(0.005, 0.02)) * rng.standard_normal(image.shape, dtype=np.float32)

@@ -1,0 +1,93 @@
+"""Integrator validation: the passive car against the frequency domain, step convergence of the MR
+car, and agreement with scipy's adaptive solver."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from roadsense.roads import iso8608, profile
+from roadsense.suspension import metrics, mr_damper
+from roadsense.suspension import quarter_car as qc
+
+CAR = qc.Car(410.0, 40.0, 20000.0, 185000.0)
+SPEED, DT = 20.0, 1e-3
+XS = 1e-5  # params.yaml mr_damper.sign_smoothing_m
+
+
+def periodic_road(length_m, periods, gd=6.4e-5, seed=3, dt=DT):
+    """ISO road of one period `length_m`, repeated; road_half for `periods` periods."""
+    dx = profile.spacing_m(SPEED, dt)
+    _, elev = iso8608.synthesize(length_m, dx, gd, (0.011, 2.83), seed)
+    tiled = np.concatenate([np.tile(elev, periods), elev[:1]])
+    return tiled, elev
+
+
+def test_passive_rms_matches_frequency_domain():
+    length = 100.0  # 5 s period; the first period settles, the second is measured
+    road_half, elev = periodic_road(length, 2)
+    period_s = length / SPEED
+    sim = qc.rms(road_half, DT, CAR, qc.Damper.passive(1700.0), skip_s=period_s)[0]
+    # the same harmonics in the frequency domain: sum |H(f_k)|^2 A_k^2 / 2
+    dx = profile.spacing_m(SPEED, DT)
+    spectrum = np.fft.rfft(elev) / len(elev)
+    amp = 2 * np.abs(spectrum)
+    f = np.fft.rfftfreq(len(elev), dx) * SPEED
+    h = metrics.passive_response(f, CAR, 1700.0)
+    for j, key in enumerate(metrics.METRICS):
+        expected = np.sqrt(np.sum(np.abs(h[key]) ** 2 * amp**2 / 2))
+        assert sim[j] == pytest.approx(expected, rel=0.02), key
+    # and against the continuous ISO target: integral of |H|^2 Gd(n)/v over the band
+    n = np.linspace(0.011, 2.83, 200001)
+    hh = metrics.passive_response(n * SPEED, CAR, 1700.0)
+    gd = iso8608.psd(n, 6.4e-5)
+    target = np.sqrt(np.trapezoid(np.abs(hh["body_accel"]) ** 2 * gd, n))
+    assert sim[0] == pytest.approx(target, rel=0.02)
+
+
+@pytest.mark.parametrize("gd", [1.6e-5, 1.024e-3])
+def test_halving_the_step_moves_every_rms_less_than_half_a_percent(gd):
+    currents = np.array([0.0, 0.05, 0.3, 0.7, 1.0, 1.5, 2.0])
+    coarse_road, _ = periodic_road(60.0, 1, gd=gd, dt=DT)
+    fine_road, _ = periodic_road(60.0, 1, gd=gd, dt=DT / 2)
+    coarse = qc.rms(coarse_road, DT, CAR, qc.Damper.mr(currents, XS), skip_s=0.5)
+    fine = qc.rms(fine_road, DT / 2, CAR, qc.Damper.mr(currents, XS), skip_s=0.5)
+    assert np.all(np.abs(coarse / fine - 1) < 0.005), coarse / fine - 1
+
+
+def test_rk4_kernel_matches_scipy_on_the_mr_car():
+    road_half, _ = periodic_road(20.0, 1, gd=2.56e-4)
+    t_half = np.arange(len(road_half)) * DT / 2
+    i = 0.8
+    p = mr_damper.coefficients(i)
+    tr = qc.trace(road_half, DT, CAR, qc.Damper.mr([i], XS))
+
+    def rhs(t, y):
+        xb, vb, xw, vw = y
+        r = np.interp(t, t_half, road_half)
+        fd = mr_damper.force(xb - xw, vb - vw, i, include_f0=False, sign_smoothing_m=XS) + CAR.spring_n_per_m * (xb - xw)
+        return [vb, -fd / CAR.body_mass_kg, vw, (fd - CAR.tyre_n_per_m * (xw - r)) / CAR.wheel_mass_kg]
+
+    ref = solve_ivp(rhs, (0, tr["time_s"][-1]), [road_half[0], 0, road_half[0], 0], t_eval=tr["time_s"],
+                    rtol=1e-9, atol=1e-12, max_step=DT / 4)
+    susp_ref = ref.y[0] - ref.y[2]
+    err = np.sqrt(np.mean((tr["suspension_deflection_m"] - susp_ref) ** 2)) / np.sqrt(np.mean(susp_ref**2))
+    assert err < 0.01
+    assert p["c"] > 0
+
+
+def test_batched_rms_equals_one_at_a_time():
+    road_half, _ = periodic_road(20.0, 1)
+    currents = np.linspace(0, 2, 70)  # > 2 thread blocks
+    batch = qc.rms(road_half, DT, CAR, qc.Damper.mr(currents))
+    single = np.vstack([qc.rms(road_half, DT, CAR, qc.Damper.mr([c]))[0] for c in currents[::17]])
+    np.testing.assert_allclose(batch[::17], single, rtol=1e-12)
+    tr = qc.trace(road_half, DT, CAR, qc.Damper.mr([currents[17]]))
+    assert np.sqrt(np.mean(tr["body_accel_m_s2"] ** 2)) == pytest.approx(batch[17, 0], rel=1e-9)
+
+
+def test_tanh_approximation():
+    import numba
+
+    f = numba.njit(lambda u: qc._tanh(u))
+    u = np.linspace(-30, 30, 20001)
+    assert max(abs(f(x) - np.tanh(x)) for x in u) < 3e-7

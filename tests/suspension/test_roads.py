@@ -1,0 +1,70 @@
+import numpy as np
+import pytest
+
+from roadsense.io import InputError
+from roadsense.roads import iso8608, measured, profile
+
+
+@pytest.mark.parametrize("gd", [1.6e-5, 2.56e-4])
+def test_welch_psd_of_synthesised_profile_matches_iso_target(gd):
+    dx = 0.05
+    _, elev = iso8608.synthesize(2000.0, dx, gd, (0.011, 2.83), seed=5)
+    n, g = iso8608.welch_psd(elev, dx, segment_m=200.0)
+    sel = (n > 0.05) & (n < 2.0)
+    ratio = g[sel] / iso8608.psd(n[sel], gd)
+    # each Welch bin scatters; the band average and the fitted level must hit the target
+    assert np.exp(np.mean(np.log(ratio))) == pytest.approx(1.0, rel=0.15)
+    assert iso8608.fitted_gd_n0(elev, dx, (0.05, 2.0), segment_m=200.0) == pytest.approx(gd, rel=0.15)
+    # variance equals the PSD summed over the harmonic grid n_k = k / L in the band (Parseval)
+    nk = np.arange(1, 10000) / 2000.0
+    nk = nk[(nk >= 0.011) & (nk <= 2.83)]
+    assert elev.var() == pytest.approx(np.sum(iso8608.psd(nk, gd)) / 2000.0, rel=1e-6)
+
+
+def test_synthesis_is_deterministic_and_seeded():
+    a = iso8608.synthesize(50.0, 0.01, 6.4e-5, (0.011, 2.83), seed=1)[1]
+    b = iso8608.synthesize(50.0, 0.01, 6.4e-5, (0.011, 2.83), seed=1)[1]
+    c = iso8608.synthesize(50.0, 0.01, 6.4e-5, (0.011, 2.83), seed=2)[1]
+    assert np.array_equal(a, b) and not np.allclose(a, c)
+
+
+def test_time_signal_samples_every_half_step():
+    dist = np.arange(0, 10.001, 0.01)
+    elev = np.sin(dist)
+    half = profile.time_signal(dist, elev, speed_m_s=20.0, dt_s=1e-3)
+    assert len(half) % 2 == 1
+    np.testing.assert_allclose(half, np.sin(np.arange(len(half)) * 0.01), atol=1e-12)
+
+
+def _csv(tmp_path, text):
+    p = tmp_path / "road.csv"
+    p.write_text(text)
+    return p
+
+
+def test_measured_profile_round_trip(tmp_path):
+    p = _csv(tmp_path, "distance_m,elevation_m\n0,0\n1,0.01\n2,-0.01\n")
+    d, e = measured.read_profile(p)
+    assert d.tolist() == [0, 1, 2] and e.tolist() == [0, 0.01, -0.01]
+    np.testing.assert_allclose(measured.resample(d, e, 0.5, 2.0), [0, 0.005, 0.01, 0.0])
+
+
+@pytest.mark.parametrize("text, expect", [
+    ("distance_m,height\n0,0\n1,1\n", "missing column(s) elevation_m"),
+    ("distance_m,elevation_m\n0,0\n1,\n", "missing or non-numeric value at data row 2"),
+    ("distance_m,elevation_m\n0,0\n1,nan\n", "elevation_m has a missing"),
+    ("distance_m,elevation_m\n0,0\n1,0\n1,0\n", "strictly increasing; it is not at data row 3"),
+    ("distance_m,elevation_m\n0,0\n", "at least 2 points"),
+    ("", "not a readable CSV"),
+])
+def test_bad_profile_csv_is_one_line_error_naming_the_file(tmp_path, text, expect):
+    p = _csv(tmp_path, text)
+    with pytest.raises(InputError) as err:
+        measured.read_profile(p)
+    msg = str(err.value)
+    assert str(p) in msg and expect in msg and "\n" not in msg
+
+
+def test_profile_too_short_for_the_road(tmp_path):
+    with pytest.raises(InputError, match="covers 1.00 m but the road needs"):
+        measured.resample(np.array([0.0, 1.0]), np.zeros(2), 0.01, 50.0, "x.csv")

@@ -1,0 +1,157 @@
+"""Table 2 augmentation: sampled ranges, what each op does to pixels, determinism, streaming counts."""
+
+import types
+
+import numpy as np
+import pytest
+
+from roadsense.vision.augment import (
+    NEUTRAL,
+    AugmentRanges,
+    apply_params,
+    augment_one,
+    augment_plan,
+    augment_to_count,
+    fig7_variants,
+    inscribed_scale,
+    sample_params,
+)
+
+RANGES = AugmentRanges()
+SIZE = 228
+
+
+@pytest.fixture
+def image():
+    return np.random.default_rng(0).integers(0, 256, (SIZE, SIZE, 3), dtype=np.uint8)
+
+
+def _params(**changes):
+    return {**NEUTRAL, **changes}
+
+
+def test_sampled_values_respect_ranges_over_many_draws():
+    rng = np.random.default_rng(1)
+    draws = [sample_params(rng, RANGES, (SIZE, SIZE, 3)) for _ in range(500)]
+    values = {key: np.array([d[key] for d in draws], dtype=float) for key in NEUTRAL}
+    for key, limit in [("rotation_deg", 20), ("crop_angle_deg", 20), ("shift_x_px", 40), ("shift_y_px", 40)]:
+        assert np.all(np.abs(values[key]) <= limit)
+        assert values[key].min() < -0.8 * limit and values[key].max() > 0.8 * limit  # the range is used
+    assert np.all((values["brightness"] >= 0.5) & (values["brightness"] <= 1.5))
+    for key in ("hflip", "vflip"):
+        assert 0.4 < values[key].mean() < 0.6
+
+
+def test_shift_range_scales_with_image_size():
+    rng = np.random.default_rng(2)
+    draws = [sample_params(rng, RANGES, (57, 114, 3)) for _ in range(500)]
+    shift_x, shift_y = (np.abs([d[key] for d in draws]) for key in ("shift_x_px", "shift_y_px"))
+    assert 16 < shift_x.max() <= 40 * 114 / 228  # 20 px
+    assert 8 < shift_y.max() <= 40 * 57 / 228  # 10 px
+
+
+def test_ops_not_applied_are_neutral_and_leave_other_draws_unchanged():
+    full = sample_params(np.random.default_rng(3), RANGES, (SIZE, SIZE, 3))
+    only_shift = sample_params(np.random.default_rng(3), RANGES, (SIZE, SIZE, 3), ops=("shift",))
+    assert only_shift == {**NEUTRAL, "shift_x_px": full["shift_x_px"], "shift_y_px": full["shift_y_px"]}
+    with pytest.raises(ValueError, match="zoom"):
+        sample_params(np.random.default_rng(3), RANGES, (SIZE, SIZE, 3), ops=("zoom",))
+
+
+def test_neutral_params_are_identity(image):
+    np.testing.assert_array_equal(apply_params(image, NEUTRAL), image)
+
+
+def test_brightness_scales_the_mean_within_range(image):
+    mid = np.full((32, 32, 3), 100, np.uint8)
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        out, params = augment_one(mid, rng, RANGES, ops=("brightness",))
+        assert 0.5 <= out.mean() / 100 <= 1.5
+        assert abs(out.mean() - 100 * params["brightness"]) <= 0.5
+    bright = apply_params(image, _params(brightness=1.5))
+    np.testing.assert_array_equal(bright, np.clip(np.rint(image * 1.5), 0, 255).astype(np.uint8))  # clipped
+
+
+@pytest.mark.parametrize("dx, dy", [(7, -12), (-40, 3)])
+def test_integer_shift_moves_content_like_np_roll(image, dx, dy):
+    out = apply_params(image, _params(shift_x_px=dx, shift_y_px=dy))
+    rolled = np.roll(image, (dy, dx), axis=(0, 1))
+    # compare where content moved in; the uncovered band is filled by reflection, not wrap-around
+    ys = slice(max(dy, 0), SIZE + min(dy, 0))
+    xs = slice(max(dx, 0), SIZE + min(dx, 0))
+    np.testing.assert_array_equal(out[ys, xs], rolled[ys, xs])
+
+
+def test_flips(image):
+    np.testing.assert_array_equal(apply_params(image, _params(hflip=True)), image[:, ::-1])
+    np.testing.assert_array_equal(apply_params(image, _params(vflip=True)), image[::-1])
+    np.testing.assert_array_equal(apply_params(image, _params(hflip=True, vflip=True)), image[::-1, ::-1])
+
+
+def test_rotation_and_crop_leave_no_black_corners():
+    grey = np.full((SIZE, SIZE, 3), 90, np.uint8)
+    for params in (_params(rotation_deg=20), _params(crop_angle_deg=-20), _params(rotation_deg=15, shift_x_px=40)):
+        assert np.all(apply_params(grey, params) == 90)
+
+
+def test_crop_zooms_to_the_inscribed_square():
+    k = 1 / (np.cos(np.radians(20)) + np.sin(np.radians(20)))
+    assert inscribed_scale(SIZE, SIZE, 0) == 1 and inscribed_scale(SIZE, SIZE, 20) == pytest.approx(k)
+    # the crop rotates about the centre and zooms by 1/k: a dot 20 px from the centre ends up 20/k px away
+    dot = np.zeros((SIZE, SIZE, 3), np.uint8)
+    dot[113:115, 133:135] = 255  # centred on (113.5, 133.5); the image centre is (113.5, 113.5)
+    ys, xs = np.nonzero(apply_params(dot, _params(crop_angle_deg=20))[..., 0] > 60)
+    assert np.hypot(ys.mean() - 113.5, xs.mean() - 113.5) == pytest.approx(20 / k, abs=1.0)
+
+
+def test_shape_dtype_preserved_and_deterministic_by_seed(image):
+    a, pa = augment_one(image, np.random.default_rng(5), RANGES)
+    b, pb = augment_one(image, np.random.default_rng(5), RANGES)
+    c, _ = augment_one(image, np.random.default_rng(6), RANGES)
+    assert a.shape == image.shape and a.dtype == np.uint8
+    assert pa == pb and np.array_equal(a, b) and not np.array_equal(a, c)
+    rect = image[:100, :60]
+    assert augment_one(rect, np.random.default_rng(5), RANGES)[0].shape == rect.shape
+
+
+def _small_set():
+    rng = np.random.default_rng(7)
+    images = rng.integers(0, 256, (10, 24, 24, 3), dtype=np.uint8)
+    return images, np.repeat([0, 1, 2], [5, 3, 2])
+
+
+def test_augment_to_count_streams_exact_counts_deterministically():
+    images, labels = _small_set()
+    stream = augment_to_count(images, labels, per_class=7, seed=8, ranges=RANGES, progress=False)
+    assert isinstance(stream, types.GeneratorType)
+    a = list(stream)
+    b = list(augment_to_count(images, labels, per_class=7, seed=8, ranges=RANGES, progress=False))
+    assert np.bincount([label for _, label in a]).tolist() == [7, 7, 7]
+    assert all(x.shape == (24, 24, 3) and x.dtype == np.uint8 for x, _ in a)
+    assert all(np.array_equal(x, y) and k == m for (x, k), (y, m) in zip(a, b))
+    c = list(augment_to_count(images, labels, per_class=7, seed=9, ranges=RANGES, progress=False))
+    assert not all(np.array_equal(x, y) for (x, _), (y, _) in zip(a, c))
+
+
+def test_augment_plan_cycles_originals_and_first_copy_is_the_original():
+    images, labels = _small_set()
+    origins, copies = augment_plan(labels, 7, np.random.default_rng(8))
+    for label in range(3):
+        members = np.flatnonzero(labels == label)
+        uses = np.bincount(origins, minlength=10)[members]
+        assert uses.sum() == 7 and uses.max() - uses.min() <= 1  # cycled evenly
+    assert sorted(origins[copies == 0]) == list(range(10))  # each original once as itself
+    assert len(set(labels[origins[:6]])) > 1  # classes interleave rather than come in blocks
+    stream = augment_to_count(images, labels, per_class=7, seed=8, ranges=RANGES, progress=False)
+    for (image, label), origin, copy in zip(stream, origins, copies):
+        assert label == labels[origin]
+        assert np.array_equal(image, images[origin]) == (copy == 0)
+
+
+def test_fig7_variants(image):
+    panels = fig7_variants(image, np.random.default_rng(10), RANGES)
+    assert list(panels) == ["original", "brightness", "rotation+crop", "shift"]
+    assert panels["original"] is image
+    assert all(p.shape == image.shape and p.dtype == np.uint8 for p in panels.values())
+    assert all(not np.array_equal(panels[k], image) for k in ("brightness", "rotation+crop", "shift"))
