@@ -22,9 +22,14 @@ stages:
       - conf/preset
       params:
       - preset
-      - roads.${item}
+      - roads.${item}.source
+      - roads.${item}.iso_class
+      - roads.${item}.speed_m_s
+      - roads.${item}.length_m
+      - roads.${item}.seed
+      - roads.${item}.csv
       - iso8608
-      - simulation
+      - simulation.dt_s
       outs:
       - results/roads/${item}.csv
       - results/roads/${item}.json
@@ -71,7 +76,8 @@ stages:
       - conf/preset
       params:
       - preset
-      - roads.${item}
+      - roads.${item}.speed_m_s
+      - roads.${item}.weights
       - car
       - simulation
       - mr_damper
@@ -106,7 +112,7 @@ stages:
       - conf/preset
       params:
       - preset
-      - roads.${item}
+      - roads.${item}.speed_m_s
       - car
       - simulation
       - mr_damper

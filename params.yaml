@@ -24,6 +24,9 @@ mr_damper:
   # chatters at the step frequency near x = 0 (RMS body accel +28 % at 2 A on class A, not converging
   # with the step). 10 um converges to the sliding solution. 0 = hard sign.
   sign_smoothing_m: 1.0e-05
+  # eq. 2.2's k*x term (5100 N/m at 0 A, in parallel with the spring). Kept, as the paper writes it;
+  # it stiffens the semi-active car against the passive one. false drops it (see reports/).
+  stiffness_term: true
   # f0 (gas preload) is a constant force at a constant current, balanced by static equilibrium:
   # it shifts the ride height, not the dynamics, so the quarter car drops it.
 

@@ -40,6 +40,7 @@ class SimulationCfg(Strict):
 
 class MrDamperCfg(Strict):
     sign_smoothing_m: Annotated[float, Field(ge=0, le=1e-3)]
+    stiffness_term: bool
 
 
 class DamperTestCfg(Strict):

@@ -9,6 +9,7 @@ all-roads stage it expands over every configured road.
 from __future__ import annotations
 
 import glob
+import shlex
 import importlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,20 +56,23 @@ class Stage:
 
 
 SUSP = "src/roadsense/suspension/stages.py"
+# leaf keys, so that editing a road's GA weights does not rerun its profile synthesis
+ROAD_PROFILE_KEYS = tuple(f"roads.{{road}}.{k}" for k in ("source", "iso_class", "speed_m_s", "length_m", "seed", "csv"))
 STAGES: dict[str, Stage] = {s.name: s for s in [
     Stage("road", "synthesise (ISO 8608) or import (CSV) one road profile", "roadsense.suspension.stages:road", True,
           (SUSP, "src/roadsense/roads"), (), (paths.ROAD_CSV, paths.ROAD_META),
-          ("roads.{road}", "iso8608", "simulation")),
+          (*ROAD_PROFILE_KEYS, "iso8608", "simulation.dt_s")),
     Stage("damper", "MR-damper test-rig loops (Fig. 3 data)", "roadsense.suspension.stages:damper", False,
           (SUSP, "src/roadsense/suspension/mr_damper.py"), (), (paths.DAMPER_LOOPS,), ("damper_test", "mr_damper")),
     Stage("ga", "GA-optimise the MR-damper current for one road (eq. 4.1)", "roadsense.suspension.stages:optimise",
           True, (SUSP, "src/roadsense/suspension", "src/roadsense/roads/profile.py"), (paths.ROAD_CSV,),
-          (paths.GA_RESULT, paths.GA_HISTORY), ("roads.{road}", "car", "simulation", "mr_damper", "ga"),
+          (paths.GA_RESULT, paths.GA_HISTORY),
+          ("roads.{road}.speed_m_s", "roads.{road}.weights", "car", "simulation", "mr_damper", "ga"),
           mem_mb=1000, runtime_min=20),
     Stage("simulate", "passive vs semi-active time series, PSDs and RMS on one road",
           "roadsense.suspension.stages:simulate", True, (SUSP, "src/roadsense/suspension", "src/roadsense/roads/profile.py"),
           (paths.ROAD_CSV, paths.GA_RESULT), (paths.SIM_TIMESERIES, paths.SIM_PSD, paths.SIM_RMS),
-          ("roads.{road}", "car", "simulation", "mr_damper")),
+          ("roads.{road}.speed_m_s", "car", "simulation", "mr_damper")),
     Stage("suspension_report", "Table 4 next to the paper's, RMS table, Figs. 3/4b/11/12",
           "roadsense.suspension.stages:report", False, (SUSP, "src/roadsense/plots/suspension.py", "src/roadsense/plots/style.py"),
           (paths.DAMPER_LOOPS, paths.ROAD_CSV, paths.GA_RESULT, paths.SIM_TIMESERIES, paths.SIM_PSD, paths.SIM_RMS),
@@ -95,7 +99,7 @@ class SnakemakeView:
 
     def __init__(self, cfg, overrides: list[str]):
         self.cfg, self.roads = cfg, list(cfg.roads)
-        self.overrides = " ".join(overrides)
+        self.overrides = [shlex.quote(o) for o in overrides]
 
     def inputs(self, name: str) -> list[str]:
         s = STAGES[name]
@@ -106,16 +110,30 @@ class SnakemakeView:
         s = STAGES[name]
         return _expand((*s.outs, *s.metrics), self.roads, "{road}" if s.per_road else None)
 
+    def _keys(self, name: str, road: str | None) -> list[str]:
+        return [k.replace("{road}", road) if road else k for k in STAGES[name].params]
+
     def params(self, name: str):
-        s = STAGES[name]
-        if s.per_road:
-            return lambda wildcards: self.cfg.subtree(*(k.replace("{road}", wildcards.road) for k in s.params))
-        return self.cfg.subtree(*s.params)
+        """The config subtree the stage reads (Snakemake reruns the rule when it changes)."""
+        if STAGES[name].per_road:
+            return lambda wildcards: self.cfg.subtree(*self._keys(name, wildcards.road))
+        return self.cfg.subtree(*self._keys(name, None))
+
+    def stage_overrides(self, name: str):
+        """The preset and the overrides that touch this stage's keys: passing only those keeps an
+        override of one road's param from changing (and rerunning) every other rule."""
+
+        def pick(road):
+            keys = self._keys(name, road)
+            return " ".join(o for o in self.overrides if o.startswith("preset=") or _touches(o, keys))
+
+        if STAGES[name].per_road:
+            return lambda wildcards: pick(wildcards.road)
+        return pick(None)
 
     def shell(self, name: str) -> str:
-        s = STAGES[name]
-        cmd = s.cmd.replace("{road}", "{wildcards.road}")
-        return f"ROADSENSE_THREADS={{threads}} {cmd} {self.overrides} > {{log}} 2>&1"
+        cmd = STAGES[name].cmd.replace("{road}", "{wildcards.road}")
+        return f"ROADSENSE_THREADS={{threads}} {cmd} {{params.overrides}} > {{log}} 2>&1"
 
     def log(self, name: str) -> str:
         return paths.LOG.format(stage=name + ("/{road}" if STAGES[name].per_road else ""))
@@ -125,6 +143,11 @@ class SnakemakeView:
 
     def targets(self) -> list[str]:
         return [p for s in STAGES.values() for p in _expand((*s.outs, *s.metrics), self.roads, None)]
+
+
+def _touches(override: str, keys: list[str]) -> bool:
+    key = override.split("=", 1)[0].lstrip("+~")
+    return any(key == k or key.startswith(k + ".") or k.startswith(key + ".") for k in keys)
 
 
 def _conf_files() -> list[str]:

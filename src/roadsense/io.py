@@ -64,7 +64,7 @@ def save_figure(path: str | os.PathLike, fig) -> None:
     import matplotlib.pyplot as plt
 
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=fig.dpi, bbox_inches="tight", format=Path(path).suffix.lstrip(".") or "png")
+        fig.savefig(tmp, dpi=fig.dpi, format=Path(path).suffix.lstrip(".") or "png")
     plt.close(fig)
 
 

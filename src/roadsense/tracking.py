@@ -25,6 +25,7 @@ from . import repo_root
 
 EXPERIMENT = "roadsense"
 PIPELINE_TAG = "roadsense.pipeline_run"
+ROLE_TAG = "roadsense.role"  # "pipeline" (parent) or "stage" (child)
 
 
 def tracking_uri() -> str:
@@ -66,8 +67,11 @@ def pipeline_run_key(params_hash: str) -> str:
 
 
 def _client():
+    import logging
+
     from mlflow.tracking import MlflowClient
 
+    logging.getLogger("mlflow").setLevel(logging.WARNING)  # keep schema-migration chatter out of stage logs
     return MlflowClient(tracking_uri=tracking_uri())
 
 
@@ -140,18 +144,20 @@ class StageRun:
         client = _client()
         exp = _experiment_id(client)
         key = pipeline_run_key(self.cfg.params_hash())
-        found = client.search_runs([exp], filter_string=f"tags.`{PIPELINE_TAG}` = '{key}'", max_results=1)
+        found = client.search_runs([exp], filter_string=f"tags.`{PIPELINE_TAG}` = '{key}' and tags.`{ROLE_TAG}` = 'pipeline'",
+                                   max_results=1)
         if found:
             parent = found[0].info.run_id
         else:
-            parent = client.create_run(exp, run_name=f"pipeline {key}", tags={PIPELINE_TAG: key, "preset": self.cfg.preset,
+            parent = client.create_run(exp, run_name=f"pipeline {key}", tags={PIPELINE_TAG: key, ROLE_TAG: "pipeline", "preset": self.cfg.preset,
                                                                             "params_hash": self.cfg.params_hash(),
                                                                             "git_commit": self.tags["git_commit"]}).info.run_id
             all_params = [Param(k, v) for k, v in _flatten(self.cfg.model_dump(mode="json")).items()]
             for i in range(0, len(all_params), 100):
                 client.log_batch(parent, params=all_params[i:i + 100])
         name = f"{self.stage}@{self.road}" if self.road else self.stage
-        run = client.create_run(exp, run_name=name, tags={**self.tags, PIPELINE_TAG: key, "mlflow.parentRunId": parent})
+        run = client.create_run(exp, run_name=name, tags={**self.tags, PIPELINE_TAG: key, ROLE_TAG: "stage",
+                                                             "mlflow.parentRunId": parent})
         rid = run.info.run_id
         now = int(time.time() * 1000)
         params = [Param(k, v) for k, v in self.params.items()]

@@ -8,11 +8,14 @@ rule road:
         R.outputs("road"),
     params:
         cfg=R.params("road"),
+        overrides=R.stage_overrides("road"),
     log:
         R.log("road"),
     benchmark:
         R.benchmark("road")
     threads: 1
+    conda:
+        "../envs/roadsense.yaml"
     resources:
         mem_mb=rs_dag.STAGES["road"].mem_mb,
         runtime=rs_dag.STAGES["road"].runtime_min,
@@ -27,11 +30,14 @@ rule damper:
         R.outputs("damper"),
     params:
         cfg=R.params("damper"),
+        overrides=R.stage_overrides("damper"),
     log:
         R.log("damper"),
     benchmark:
         R.benchmark("damper")
     threads: 1
+    conda:
+        "../envs/roadsense.yaml"
     resources:
         mem_mb=rs_dag.STAGES["damper"].mem_mb,
         runtime=rs_dag.STAGES["damper"].runtime_min,
@@ -46,11 +52,14 @@ rule ga:
         R.outputs("ga"),
     params:
         cfg=R.params("ga"),
+        overrides=R.stage_overrides("ga"),
     log:
         R.log("ga"),
     benchmark:
         R.benchmark("ga")
     threads: 1
+    conda:
+        "../envs/roadsense.yaml"
     resources:
         mem_mb=rs_dag.STAGES["ga"].mem_mb,
         runtime=rs_dag.STAGES["ga"].runtime_min,
@@ -65,11 +74,14 @@ rule simulate:
         R.outputs("simulate"),
     params:
         cfg=R.params("simulate"),
+        overrides=R.stage_overrides("simulate"),
     log:
         R.log("simulate"),
     benchmark:
         R.benchmark("simulate")
     threads: 1
+    conda:
+        "../envs/roadsense.yaml"
     resources:
         mem_mb=rs_dag.STAGES["simulate"].mem_mb,
         runtime=rs_dag.STAGES["simulate"].runtime_min,
@@ -84,11 +96,14 @@ rule suspension_report:
         R.outputs("suspension_report"),
     params:
         cfg=R.params("suspension_report"),
+        overrides=R.stage_overrides("suspension_report"),
     log:
         R.log("suspension_report"),
     benchmark:
         R.benchmark("suspension_report")
     threads: 1
+    conda:
+        "../envs/roadsense.yaml"
     resources:
         mem_mb=rs_dag.STAGES["suspension_report"].mem_mb,
         runtime=rs_dag.STAGES["suspension_report"].runtime_min,

@@ -15,6 +15,12 @@ def car_from(cfg) -> qc.Car:
     return qc.Car(c.body_mass_kg, c.wheel_mass_kg, c.spring_n_per_m, c.tyre_n_per_m)
 
 
+def mr_damper_from(cfg, currents) -> qc.Damper:
+    """The MR damper as params.yaml configures it, at each current."""
+    m = cfg.mr_damper
+    return qc.Damper.mr(currents, m.sign_smoothing_m, m.stiffness_term)
+
+
 class Objective:
     """eq. 4.1, w1 BA_semi/BA_pas + w2 DTD_semi/DTD_pas, plus a penalty when
     sigmas * RMS suspension deflection exceeds the travel limit. Batched over currents."""
@@ -25,12 +31,12 @@ class Objective:
         self.w1, self.w2 = weights
         ga = cfg.ga
         self.limit, self.sigmas, self.penalty = ga.travel_limit_m, ga.deflection_sigmas, ga.penalty
-        self.xs = cfg.mr_damper.sign_smoothing_m
+        self.cfg = cfg
         self.passive = qc.rms(road_half, self.dt, self.car, qc.Damper.passive(cfg.car.passive_damping_n_s_per_m),
                               self.skip)[0]
 
     def rms(self, currents) -> np.ndarray:
-        return qc.rms(self.road_half, self.dt, self.car, qc.Damper.mr(currents, self.xs), self.skip)
+        return qc.rms(self.road_half, self.dt, self.car, mr_damper_from(self.cfg, currents), self.skip)
 
     def terms(self, currents) -> dict[str, np.ndarray]:
         r = self.rms(currents)

@@ -45,12 +45,13 @@ class Damper:
     inv_xs: np.ndarray  # 1 / sign_smoothing_m
 
     @staticmethod
-    def mr(currents_a, sign_smoothing_m: float = 0.0) -> "Damper":
+    def mr(currents_a, sign_smoothing_m: float = 0.0, stiffness: bool = True) -> "Damper":
         """MR damper at each current. sign_smoothing_m > 0 replaces sgn(x) by tanh(x / sign_smoothing_m);
-        0 keeps the hard sign (numerically: tanh(x * 1e12))."""
+        0 keeps the hard sign (numerically: tanh(x * 1e12)). stiffness=False drops eq. 2.2's k*x term."""
         p = mr_damper.coefficients(np.atleast_1d(np.asarray(currents_a, dtype=float)))
         inv = np.full_like(p["c"], 1.0 / sign_smoothing_m if sign_smoothing_m > 0 else 1e12)
-        return Damper(p["c"], p["k"], p["alpha"], p["beta"], p["delta"], inv)
+        k = p["k"] if stiffness else np.zeros_like(p["k"])
+        return Damper(p["c"], k, p["alpha"], p["beta"], p["delta"], inv)
 
     @staticmethod
     def passive(c_n_s_per_m: float, n: int = 1) -> "Damper":

@@ -75,7 +75,7 @@ def simulate(cfg, name: str) -> None:
         signal = _road_signal(cfg, name)
         car = metrics.car_from(cfg)
         dampers = {"passive": qc.Damper.passive(cfg.car.passive_damping_n_s_per_m),
-                   "semi_active": qc.Damper.mr([current], cfg.mr_damper.sign_smoothing_m)}
+                   "semi_active": metrics.mr_damper_from(cfg, [current])}
         traces = {k: qc.trace(signal, sim.dt_s, car, d) for k, d in dampers.items()}
         keep = traces["passive"]["time_s"] >= sim.settle_s
         if keep.sum() < 2:

@@ -25,7 +25,7 @@ MIN_SIZE = 16
 # blends as on a real sensor instead of aliasing into salt noise.
 _MIN_RENDER = 128
 
-# Stone colours (linear RGB reflectance): crushed rock is greys and browns, river stones span more.
+# Stone colours (RGB reflectance): crushed rock is greys and browns, river stones span more.
 _GRAVEL_PALETTE = np.array([
     [0.55, 0.55, 0.55], [0.38, 0.38, 0.40], [0.56, 0.48, 0.39],
     [0.46, 0.37, 0.29], [0.66, 0.61, 0.53], [0.30, 0.28, 0.27],
@@ -116,9 +116,14 @@ def _resize(grid: np.ndarray, size: int) -> np.ndarray:
     return cv2.resize(grid, (size, size), interpolation=interp)
 
 
+def _white(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Zero-mean, unit-variance white noise (uniform: a few times cheaper to draw than normal)."""
+    return (rng.random(shape, dtype=np.float32) - np.float32(0.5)) * np.float32(12**0.5)
+
+
 def _noise(rng: np.random.Generator, cells: int, size: int) -> np.ndarray:
     """Smooth zero-mean noise with `cells` features across the frame, whatever the size."""
-    return _resize(rng.standard_normal((cells, cells), dtype=np.float32), size)
+    return _resize(_white(rng, (cells, cells)), size)
 
 
 def _fbm(rng: np.random.Generator, size: int, cells: int, octaves: int) -> np.ndarray:
@@ -138,14 +143,6 @@ def _lerp(a, b, t):
     return a + (b - a) * t
 
 
-def _distance_to_edges(index: np.ndarray, inside: np.ndarray | None = None) -> np.ndarray:
-    """Distance (px) from each pixel to the nearest boundary between regions of different index."""
-    keep = np.ones(index.shape, bool) if inside is None else inside.copy()
-    keep[:, 1:] &= index[:, 1:] == index[:, :-1]
-    keep[1:, :] &= index[1:, :] == index[:-1, :]
-    return cv2.distanceTransform(keep.view(np.uint8), cv2.DIST_L2, 5)
-
-
 def _voronoi(points: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     """Cells around `points` (unit square): per pixel, the owning point's index and the distance to
     the cell's edge in frame widths. Points sharing a pixel merge into the last one."""
@@ -156,7 +153,10 @@ def _voronoi(points: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     owner = np.zeros(label.max() + 1, np.intp)
     owner[label[px[:, 1], px[:, 0]]] = np.arange(len(points))
     index = owner[label]
-    return index, _distance_to_edges(index) / size
+    interior = np.ones(index.shape, bool)
+    interior[:, 1:] &= index[:, 1:] == index[:, :-1]
+    interior[1:, :] &= index[1:, :] == index[:-1, :]
+    return index, cv2.distanceTransform(interior.view(np.uint8), cv2.DIST_L2, 5) / size
 
 
 def _scatter(rng: np.random.Generator, n: int, contrast: float) -> np.ndarray:
@@ -177,6 +177,11 @@ def _stone_colours(rng: np.random.Generator, n: int, palette: np.ndarray) -> np.
     return palette[pick] * jitter.astype(np.float32)
 
 
+def _subpixel(v: np.ndarray, size: int) -> np.ndarray:
+    """Frame-width coordinates to the 4-bit fixed point cv2 drawing takes with shift=4."""
+    return np.round(np.asarray(v) * size * 16).astype(np.int32)
+
+
 def _crack_mask(rng: np.random.Generator, size: int, count: int) -> np.ndarray:
     """Meandering cracks with an occasional branch, as a float mask in [0, 1]."""
     mask = np.zeros((size, size), np.uint8)
@@ -187,14 +192,14 @@ def _crack_mask(rng: np.random.Generator, size: int, count: int) -> np.ndarray:
             steps = rng.integers(10, 30)
             turn = heading + np.cumsum(rng.normal(0, 0.35, steps))
             path = start + np.cumsum(0.025 * np.stack([np.cos(turn), np.sin(turn)], 1), axis=0)
-            cv2.polylines(mask, [np.round(path * size * 16).astype(np.int32)], False, 255, width, cv2.LINE_AA, 4)
+            cv2.polylines(mask, [_subpixel(path, size)], False, 255, width, cv2.LINE_AA, 4)
             start, heading = path[rng.integers(len(path))], heading + rng.choice([-1.0, 1.0]) * 0.9
     return mask.astype(np.float32) / 255.0
 
 
 def _polygon_mask(corners: np.ndarray, size: int, soften_px: float = 0.0) -> np.ndarray:
     mask = np.zeros((size, size), np.float32)
-    cv2.fillPoly(mask, [np.round(corners * size * 16).astype(np.int32)], 1.0, cv2.LINE_AA, 4)
+    cv2.fillPoly(mask, [_subpixel(corners, size)], 1.0, cv2.LINE_AA, 4)
     return cv2.GaussianBlur(mask, (0, 0), soften_px) if soften_px > 0.3 else mask
 
 
@@ -220,7 +225,7 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     exposed = rng.random(n) < _lerp(0.2, 0.55, wear)
     void = rng.random(n) < 0.06  # open pores of the macrotexture
     tone = np.where(exposed[:, None], stones, binder) * np.where(void, 0.4, 1.0).astype(np.float32)[:, None]
-    albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * _noise(rng, int(200 * zoom), size))[..., None]
+    albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * _noise(rng, int(150 * zoom), size))[..., None]
     relief = (np.where(exposed, 0.6, 0.15) - np.where(void, 0.5, 0.0)) * grain
     height = relief.astype(np.float32)[index] * np.minimum(to_edge / grain, 1)
 
@@ -274,7 +279,7 @@ def _cement(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 def _striations(rng: np.random.Generator, size: int, zoom: float) -> np.ndarray:
     """Broom marks: fine parallel grooves, mostly across the lane, fading in and out along their length."""
     angle = rng.normal(0, 0.15) + (np.pi / 2 if rng.random() < 0.3 else 0.0)
-    profile = rng.standard_normal((1, int(rng.uniform(60, 120) / zoom * 1.5)), dtype=np.float32)
+    profile = _white(rng, (1, int(rng.uniform(60, 120) / zoom * 1.5)))
     n_px = int(1.5 * size) + 2  # the profile spans 1.5 frame widths, enough for any rotation
     interp = cv2.INTER_CUBIC if n_px >= profile.shape[1] else cv2.INTER_AREA
     profile = cv2.resize(profile, (n_px, 1), interpolation=interp)[0]
@@ -286,7 +291,7 @@ def _striations(rng: np.random.Generator, size: int, zoom: float) -> np.ndarray:
 
 def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Loose crushed stone: angular faceted pieces at different depths, soil in the gaps."""
-    radius = float(rng.uniform(0.018, 0.032)) * zoom  # mean stone radius (~1-2 cm)
+    radius = float(rng.uniform(0.015, 0.028)) * zoom  # mean stone radius (~1-2 cm)
     points = _scatter(rng, int(2 / (np.pi * radius**2)), 1.5)
     index, to_edge = _voronoi(points, size)
     n = len(points)
@@ -314,7 +319,7 @@ def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
 def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Pebble paving: rounded river stones of several cm bedded in dark mortar."""
-    spacing = float(rng.uniform(0.09, 0.14)) * zoom
+    spacing = float(rng.uniform(0.1, 0.15)) * zoom
     centres = _hex_grid(spacing)
     m = len(centres)
     centres += rng.uniform(-0.2, 0.2, (m, 2)) * spacing
@@ -323,11 +328,12 @@ def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     angle = rng.uniform(0, np.pi, m)
     joint = float(rng.uniform(0.03, 0.08)) * spacing
     label = np.zeros((size, size), np.int32)
-    for i in rng.permutation(m):  # each stone is set into the bed after its neighbours, mortar around it
-        centre = tuple(np.round(centres[i] * size * 16).astype(int))
-        for axes, value in (((major[i] + joint, minor[i] + joint), 0), ((major[i], minor[i]), i + 1)):
-            cv2.ellipse(label, centre, tuple(np.round(np.array(axes) * size * 16).astype(int)),
-                        np.degrees(angle[i]), 0, 360, int(value), -1, cv2.LINE_8, 4)
+    axes = np.stack([major, minor], 1)
+    centre_px, axes_px, ring_px = (_subpixel(v, size).tolist() for v in (centres, axes, axes + joint))
+    degrees = np.degrees(angle).tolist()
+    for i in rng.permutation(m).tolist():  # each stone is set after its neighbours, with mortar around it
+        cv2.ellipse(label, centre_px[i], ring_px[i], degrees[i], 0, 360, 0, -1, cv2.LINE_8, 4)
+        cv2.ellipse(label, centre_px[i], axes_px[i], degrees[i], 0, 360, i + 1, -1, cv2.LINE_8, 4)
     stone = label > 0
     index = np.maximum(label - 1, 0)
 
@@ -377,10 +383,11 @@ def _shade(rng: np.random.Generator, surface: _Surface) -> np.ndarray:
     inv_norm = 1 / np.sqrt(gx * gx + gy * gy + 1)
     lit = np.clip((_dot(sun, gx, gy) * inv_norm) / float(sun[2]), 0, None) * (1 - _self_shadow(h, sun))
 
-    if wet:
+    if wet:  # patchy: water lies longer in some places than others
+        film = _smoothstep(-0.3, 0.3, _fbm(rng, size, 3, 3) + float(rng.uniform(-0.2, 0.6)))[..., None]
         grey = albedo.mean(axis=2, keepdims=True)
-        albedo = np.clip(grey + 1.4 * (albedo - grey), 0, 1) * float(rng.uniform(0.55, 0.75))
-        strength, sharpness = float(rng.uniform(0.2, 0.5)), float(rng.uniform(60, 200))
+        albedo = np.clip(grey + (1 + 0.4 * film) * (albedo - grey), 0, 1) * (1 - float(rng.uniform(0.25, 0.45)) * film)
+        strength, sharpness = float(rng.uniform(0.2, 0.5)) * film[..., 0], float(rng.uniform(60, 200))
     else:
         strength, sharpness = surface.gloss, 12.0
     spec = strength * cv2.pow(np.clip(_dot(half, gx, gy) * inv_norm, 0, 1), sharpness) * (lit > 0)
@@ -389,8 +396,8 @@ def _shade(rng: np.random.Generator, surface: _Surface) -> np.ndarray:
     sky = ambient * _ambient_occlusion(h)
     image = albedo * (sky[..., None] * _SKY_COLOUR + (1 - ambient) * lit[..., None] * _SUN_COLOUR)
     image += spec[..., None] * _SUN_COLOUR
-    if wet:  # the far (top) part of the frame mirrors the bright sky
-        image += float(rng.uniform(0.02, 0.1)) * (1 - _coords(size)[1])[..., None] * _SKY_COLOUR
+    if wet:  # the film mirrors the sky, more towards the far (top) edge where the view is more grazing
+        image += float(rng.uniform(0.04, 0.16)) * film * (1.2 - _coords(size)[1])[..., None] * _SKY_COLOUR
     return image
 
 
@@ -480,4 +487,4 @@ def _motion_kernel(length_px: float, angle: float) -> np.ndarray:
 
 
 def _sensor_noise(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
-    return image + float(rng.uniform(0.005, 0.02)) * rng.standard_normal(image.shape, dtype=np.float32)
+    return image + float(rng.uniform(0.005, 0.02)) * _white(rng, image.shape)

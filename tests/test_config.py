@@ -1,0 +1,54 @@
+import re
+
+import pytest
+
+from roadsense import config
+from roadsense.io import InputError
+
+
+def test_default_and_presets_compose():
+    default = config.load()
+    tiny = config.load(["preset=tiny"])
+    assert default.preset == "default" and tiny.preset == "tiny"
+    assert tiny.ga.population < default.ga.population
+    assert tiny.car == default.car  # presets change only the keys they name
+    assert config.load(["preset=tiny", "ga.population=30"]).ga.population == 30  # overrides win
+
+
+@pytest.mark.parametrize("override, expect", [
+    ("ga.elites=200", "elites (200) must be < population (200)"),
+    ("ga.current_bounds_a=[0,3]", "ga.current_bounds_a.1 = 3"),
+    ("ga.current_bounds_a=[1.5,0.5]", "low < high"),
+    ("ga.crossover_p=1.5", "ga.crossover_p = 1.5"),
+    ("ga.mutation_p=-0.1", "ga.mutation_p = -0.1"),
+    ("car.body_mass_kg=0", "car.body_mass_kg = 0"),
+    ("car.tyre_n_per_m=-5", "car.tyre_n_per_m"),
+    ("roads.asphalt.speed_m_s=0", "roads.asphalt.speed_m_s = 0"),
+    ("simulation.dt_s=0", "simulation.dt_s = 0"),
+    ("ga.population=abc", "ga.population = 'abc'"),
+    ("roads.asphalt.weights=[0.5,0.6]", "must sum to 1"),
+    ("roads.asphalt.iso_class=Z", "iso_class 'Z'"),
+    ("ga.popsize=3", "Could not override 'ga.popsize'"),
+    ("+ga.popsize=3", "unknown key 'ga.popsize'"),
+    ("preset=huge", "no conf/preset/huge.yaml"),
+])
+def test_bad_values_are_one_line_errors_naming_key_and_value(override, expect):
+    with pytest.raises(InputError) as err:
+        config.load([override])
+    msg = str(err.value)
+    assert expect in msg and "\n" not in msg
+
+
+def test_unknown_key_in_params_file(tmp_path):
+    text = re.sub(r"^(ga:.*\n)", r"\1  popsize: 3\n", config.params_path().read_text(), flags=re.M)
+    p = tmp_path / "params.yaml"
+    p.write_text(text)
+    with pytest.raises(InputError, match=r"params.yaml: unknown key 'ga.popsize'"):
+        config.load(params_file=p)
+
+
+def test_subtree_is_plain_dicts():
+    cfg = config.load()
+    sub = cfg.subtree("ga", "roads.asphalt.weights")
+    assert sub["ga"]["population"] == 200 and sub["roads.asphalt.weights"] == [0.7, 0.3]
+    assert cfg.params_hash() == config.load().params_hash() != config.load(["ga.seed=1"]).params_hash()

@@ -1,0 +1,52 @@
+"""Snakefile and dvc.yaml describe one DAG: both come from the registry, and the real tools agree."""
+
+import re
+
+from roadsense import dag
+from tests.conftest import REPO, run
+
+
+def test_dvc_yaml_is_current():
+    assert dag.write_dvc_yaml(check=True) == 0, "run `roadsense dvc-yaml`"
+
+
+def test_snakemake_lint_is_clean():
+    proc = run(["snakemake", "--lint"], REPO)
+    assert "Congratulations, your workflow is in a good condition!" in proc.stdout + proc.stderr
+
+
+def snakemake_jobs():
+    out = run(["snakemake", "-n", "-p", "--forceall", "--config", "preset=tiny"], REPO).stdout
+    jobs = {}
+    for block in re.split(r"\n(?=rule \w+:)", out):
+        m = re.match(r"rule (\w+):", block)
+        if not m or m.group(1) == "all":
+            continue
+        field = lambda k: [s.strip() for s in re.search(rf"^\s+{k}: (.*)$", block, re.M).group(1).split(",")]
+        road = re.search(r"wildcards: road=(\w+)", block)
+        name = f"{m.group(1)}@{road.group(1)}" if road else m.group(1)
+        cmd = re.search(r"Shell command: (.*)$", block, re.M).group(1)
+        cmd = re.sub(r"^ROADSENSE_THREADS=\d+ | preset=\S+| > \S+ 2>&1$", "", cmd)
+        inputs = {("conf/preset" if p.startswith("conf/preset/") else p) for p in field("input")}
+        jobs[name] = (cmd, inputs, set(field("output")))
+    return jobs
+
+
+def dvc_stages():
+    from dvc.dependency.param import ParamsDependency
+    from dvc.repo import Repo
+
+    stages = {}
+    with Repo(str(REPO)) as repo:
+        for st in repo.index.stages:
+            deps = {str(d.def_path) for d in st.deps if not isinstance(d, ParamsDependency)}
+            outs = {str(o.def_path) for o in st.outs}
+            stages[st.name] = (st.cmd, deps, outs)
+    return stages
+
+
+def test_snakemake_and_dvc_have_the_same_stages_commands_deps_and_outs():
+    smk, dvc = snakemake_jobs(), dvc_stages()
+    assert sorted(smk) == sorted(dvc)
+    for name in smk:
+        assert smk[name] == dvc[name], name

@@ -1,0 +1,46 @@
+"""Bad input through the real CLI: one line on stderr, non-zero exit, nothing written."""
+
+import pytest
+
+from tests.conftest import copy_project, run
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory):
+    return copy_project(tmp_path_factory.mktemp("proj"))
+
+
+def _check(project, args, expect):
+    proc = run(["roadsense", *args], project, check=False)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and expect in lines[0], proc.stderr
+    assert not (project / "results").exists() or not any(p.is_file() for p in (project / "results").rglob("*"))
+
+
+def test_unknown_road(project):
+    _check(project, ["road", "--road", "mud"], "road 'mud' is not configured; roads in params.yaml: asphalt")
+
+
+def test_bad_param(project):
+    _check(project, ["ga", "--road", "asphalt", "ga.elites=500"], "elites (500) must be < population")
+
+
+@pytest.mark.parametrize("text, expect", [
+    ("distance_m,elev\n0,0\n1,1\n", "missing column(s) elevation_m"),
+    ("distance_m,elevation_m\n0,0\n1,NaN\n", "missing or non-numeric value"),
+    ("distance_m,elevation_m\n0,0\n2,0\n1,0\n", "strictly increasing"),
+    ("distance_m,elevation_m\n0,0\n", "at least 2 points"),
+])
+def test_bad_road_csv(project, text, expect):
+    csv = project / "measured.csv"
+    csv.write_text(text)
+    _check(project, ["road", "--road", "gravel", "roads.gravel.source=csv", f"roads.gravel.csv={csv}"], expect)
+
+
+def test_good_road_csv_is_used(project):
+    csv = project / "measured_ok.csv"
+    csv.write_text("distance_m,elevation_m\n" + "".join(f"{i * 0.5},{0.001 * (i % 3)}\n" for i in range(200)))
+    run(["roadsense", "road", "--road", "gravel", "preset=tiny", "roads.gravel.source=csv", f"roads.gravel.csv={csv}"],
+        project)
+    assert (project / "results/roads/gravel.csv").read_text().startswith("distance_m,elevation_m")
