@@ -43,3 +43,4 @@ rule all:
 
 
 include: "workflow/rules/suspension.smk"
+include: "workflow/rules/vision.smk"

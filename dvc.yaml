@@ -167,6 +167,182 @@ stages:
     - reports/figures/fig12_psd.png
     metrics:
     - results/suspension/metrics.json
+  images:
+    cmd: roadsense images
+    deps:
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/vision/stages.py
+    - src/roadsense/vision/data.py
+    - src/roadsense/vision/synth.py
+    - src/roadsense/vision/folder.py
+    - src/roadsense/vision/split.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - data
+    outs:
+    - data/originals
+  augment:
+    cmd: roadsense augment
+    deps:
+    - data/originals
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/vision/stages.py
+    - src/roadsense/vision/augment.py
+    - src/roadsense/vision/shards.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - augment
+    outs:
+    - results/vision/augmented/train
+    - results/vision/augmented/val
+    - results/vision/fig7_variants.npz
+  autoencoder:
+    cmd: roadsense autoencoder
+    deps:
+    - results/vision/augmented/train
+    - results/vision/augmented/val
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/vision/stages.py
+    - src/roadsense/vision/train.py
+    - src/roadsense/vision/autoencoder.py
+    - src/roadsense/vision/torch_utils.py
+    - src/roadsense/vision/shards.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - autoencoder
+    - classifier.device
+    outs:
+    - results/vision/autoencoder/model.pt
+    - results/vision/autoencoder/history.csv
+    - results/vision/autoencoder/reconstructions.npz
+    metrics:
+    - results/vision/autoencoder/metrics.json
+  decode:
+    cmd: roadsense decode
+    deps:
+    - results/vision/autoencoder/model.pt
+    - results/vision/augmented/train
+    - results/vision/augmented/val
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/vision/stages.py
+    - src/roadsense/vision/train.py
+    - src/roadsense/vision/autoencoder.py
+    - src/roadsense/vision/torch_utils.py
+    - src/roadsense/vision/shards.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - autoencoder.seed
+    - augment.shard_size
+    - classifier.device
+    outs:
+    - results/vision/decoded/train
+    - results/vision/decoded/val
+  classifier:
+    cmd: roadsense classifier
+    deps:
+    - results/vision/augmented/train
+    - results/vision/augmented/val
+    - results/vision/decoded/train
+    - results/vision/decoded/val
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/vision/stages.py
+    - src/roadsense/vision/train.py
+    - src/roadsense/vision/vgg.py
+    - src/roadsense/vision/torch_utils.py
+    - src/roadsense/vision/shards.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - classifier
+    outs:
+    - results/classifier/model.pt
+    - results/classifier/history.csv
+  evaluate:
+    cmd: roadsense evaluate
+    deps:
+    - results/classifier/model.pt
+    - results/vision/augmented/val
+    - results/vision/decoded/val
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/vision/stages.py
+    - src/roadsense/vision/evaluate.py
+    - src/roadsense/vision/train.py
+    - src/roadsense/vision/vgg.py
+    - src/roadsense/vision/torch_utils.py
+    - src/roadsense/vision/shards.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - classifier
+    outs:
+    - results/classifier/confusion.csv
+    - results/classifier/per_class.csv
+    - results/classifier/samples.npz
+    metrics:
+    - results/classifier/metrics.json
+  vision_report:
+    cmd: roadsense vision_report
+    deps:
+    - data/originals
+    - results/vision/fig7_variants.npz
+    - results/vision/autoencoder/reconstructions.npz
+    - results/vision/autoencoder/metrics.json
+    - results/classifier/history.csv
+    - results/classifier/samples.npz
+    - results/classifier/confusion.csv
+    - results/classifier/per_class.csv
+    - results/classifier/metrics.json
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/vision/stages.py
+    - src/roadsense/plots/vision.py
+    - src/roadsense/plots/style.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - data
+    - augment
+    - autoencoder.hidden
+    - classifier
+    outs:
+    - reports/figures/contact_sheet.png
+    - reports/figures/fig7_augmentation.png
+    - reports/figures/autoencoder_reconstructions.png
+    - reports/figures/fig9_training.png
+    - reports/figures/fig10_predictions.png
+    - reports/figures/confusion_matrix.png
+    - reports/classifier.md
 plots:
 - GA convergence (best objective per generation):
     template: linear
@@ -178,3 +354,22 @@ plots:
       results/suspension/ga/pebble_history.csv: best_f
     x_label: generation
     y_label: eq. 4.1 objective
+- CNN training (Fig. 9):
+    template: linear
+    x: iteration
+    y:
+      results/classifier/history.csv:
+      - train_acc
+      - val_acc
+- CNN loss (Fig. 9):
+    template: linear
+    x: iteration
+    y:
+      results/classifier/history.csv:
+      - train_loss
+      - val_loss
+- Autoencoder PSNR:
+    template: linear
+    x: epoch
+    y:
+      results/vision/autoencoder/history.csv: psnr_db

@@ -75,3 +75,46 @@ ga:                               # section 4.2: one GA per road over the MR-dam
   travel_limit_m: 0.10
   deflection_sigmas: 3.0
   penalty: 10.0
+
+# ---------------------------------------------------------------- vision half (sections 3, 4.1)
+data:
+  # `synthetic` = the built-in procedural road photos (vision/synth.py), one class per road above;
+  # or a folder <root>/<class>/*.{png,jpg,jpeg,bmp} of your own (class names = folder names).
+  source: synthetic
+  image_size: 64                  # square side in px (paper: 228)
+  originals_per_class: 160        # synthetic only: how many distinct photos per class
+  val_fraction: 0.25              # originals held out BEFORE augmenting (paper: 10 000 of 40 000 after)
+  skip_bad_files: false           # folder source: skip unreadable files (listed in the log) instead of failing
+  seed: 7
+
+augment:                          # Table 2 (ranges at 228 px; shift scales with image size)
+  train_per_class: 480            # paper: 7 500 (30 000 train over 4 classes)
+  val_per_class: 160              # paper: 2 500 (10 000 validation)
+  rotation_deg: 20.0
+  crop_angle_deg: 20.0
+  shift_px: 40.0
+  brightness: 0.5
+  hflip_p: 0.5
+  vflip_p: 0.5
+  shard_size: 1024                # images per memory-mapped shard
+  seed: 8
+
+autoencoder:                      # section 3.1: dense, tied weights, sigmoid encoder and decoder
+  hidden: 1024
+  weight_decay: 1.0e-06           # lambda of J(W, b)
+  epochs: 12
+  batch_size: 64
+  lr: 0.001                       # Adam (the paper is silent on the optimiser)
+  seed: 9
+
+classifier:                       # section 3.2, Table 1 (VGG16-BN topology at any width)
+  input: decoded                  # decoded (paper: CNN on the autoencoder's output) | raw
+  width: 0.125                    # conv channel scale (paper: 1.0 -> 64 ... 512)
+  fc_width: 256                   # FC hidden size (paper: 4096)
+  dropout: 0.5
+  epochs: 10
+  batch_size: 64                  # paper: 128
+  lr: 0.001                       # Adam
+  val_every: 25                   # iterations between validation passes (Fig. 9 curves)
+  seed: 10
+  device: auto                    # auto (CUDA if present, bf16 autocast there) | cpu | cuda

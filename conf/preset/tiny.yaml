@@ -14,3 +14,20 @@ ga:
   population: 12
   generations: 4
   elites: 2
+data:
+  image_size: 32
+  originals_per_class: 6
+augment:
+  train_per_class: 16
+  val_per_class: 8
+  shard_size: 24
+autoencoder:
+  hidden: 32
+  epochs: 1
+  batch_size: 16
+classifier:
+  width: 0.0625
+  fc_width: 16
+  epochs: 2
+  batch_size: 16
+  val_every: 2

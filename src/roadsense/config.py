@@ -106,6 +106,50 @@ class GaCfg(Strict):
         return self
 
 
+class DataCfg(Strict):
+    source: str
+    image_size: Annotated[int, Field(ge=32, le=1024)]  # five 2x2 pools need >= 32 px
+    originals_per_class: Annotated[int, Field(ge=2)]
+    val_fraction: Annotated[float, Field(gt=0, lt=1)]
+    skip_bad_files: bool
+    seed: Annotated[int, Field(ge=0)]
+
+
+class AugmentCfg(Strict):
+    train_per_class: Annotated[int, Field(ge=1)]
+    val_per_class: Annotated[int, Field(ge=1)]
+    rotation_deg: Annotated[float, Field(ge=0, le=180)]
+    crop_angle_deg: Annotated[float, Field(ge=0, le=45)]
+    shift_px: Annotated[float, Field(ge=0)]
+    brightness: Annotated[float, Field(ge=0, lt=1)]
+    hflip_p: Probability
+    vflip_p: Probability
+    shard_size: Annotated[int, Field(ge=1)]
+    seed: Annotated[int, Field(ge=0)]
+
+
+class AutoencoderCfg(Strict):
+    hidden: Annotated[int, Field(ge=1)]
+    weight_decay: Annotated[float, Field(ge=0)]
+    epochs: Annotated[int, Field(ge=1)]
+    batch_size: Annotated[int, Field(ge=1)]
+    lr: Positive
+    seed: Annotated[int, Field(ge=0)]
+
+
+class ClassifierCfg(Strict):
+    input: Literal["decoded", "raw"]
+    width: Annotated[float, Field(gt=0, le=4)]
+    fc_width: Annotated[int, Field(ge=1)]
+    dropout: Annotated[float, Field(ge=0, lt=1)]
+    epochs: Annotated[int, Field(ge=1)]
+    batch_size: Annotated[int, Field(ge=1)]
+    lr: Positive
+    val_every: Annotated[int, Field(ge=1)]
+    seed: Annotated[int, Field(ge=0)]
+    device: Literal["auto", "cpu", "cuda"]
+
+
 class Config(Strict):
     preset: str
     car: CarCfg
@@ -115,6 +159,10 @@ class Config(Strict):
     iso8608: Iso8608Cfg
     roads: dict[str, RoadCfg] = Field(min_length=1)
     ga: GaCfg
+    data: DataCfg
+    augment: AugmentCfg
+    autoencoder: AutoencoderCfg
+    classifier: ClassifierCfg
 
     @model_validator(mode="after")
     def _classes_known(self):

@@ -34,6 +34,7 @@ class Stage:
     threads: int = 1
     mem_mb: int = 1000
     runtime_min: int = 10
+    source_deps: bool = False      # the configured image folder (data.source) is an input
 
     @property
     def cmd(self) -> str:
@@ -79,7 +80,50 @@ STAGES: dict[str, Stage] = {s.name: s for s in [
           (paths.TABLE4_CSV, paths.RMS_CSV, paths.TABLE4_MD, paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12),
           ("roads", "ga"), metrics=(paths.SUSPENSION_METRICS,)),
 ]}
-FIGURES = (paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12)
+VIS = "src/roadsense/vision/stages.py"
+TORCH_CODE = ("src/roadsense/vision/torch_utils.py", "src/roadsense/vision/shards.py")
+STAGES.update({s.name: s for s in [
+    Stage("images", "make (synthetic) or read (folder) the road images; split originals train/val",
+          "roadsense.vision.stages:images", False,
+          (VIS, "src/roadsense/vision/data.py", "src/roadsense/vision/synth.py", "src/roadsense/vision/folder.py",
+           "src/roadsense/vision/split.py"), (), (paths.ORIGINALS,), ("data",), source_deps=True, mem_mb=2000),
+    Stage("augment", "Table 2 augmentation of each split into memory-mapped shards", "roadsense.vision.stages:augment",
+          False, (VIS, "src/roadsense/vision/augment.py", "src/roadsense/vision/shards.py"), (paths.ORIGINALS,),
+          (paths.AUG_TRAIN, paths.AUG_VAL, paths.FIG7_SAMPLES), ("augment",), mem_mb=2000, runtime_min=30),
+    Stage("autoencoder", "train the tied-weight sigmoid autoencoder (section 3.1)", "roadsense.vision.stages:autoencoder",
+          False, (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/autoencoder.py", *TORCH_CODE),
+          (paths.AUG_TRAIN, paths.AUG_VAL), (paths.AE_MODEL, paths.AE_HISTORY, paths.AE_SAMPLES),
+          ("autoencoder", "classifier.device"), metrics=(paths.AE_METRICS,), threads=2, mem_mb=4000, runtime_min=60),
+    Stage("decode", "pass every augmented image through the autoencoder (the CNN's decoded input)",
+          "roadsense.vision.stages:decode", False,
+          (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/autoencoder.py", *TORCH_CODE),
+          (paths.AE_MODEL, paths.AUG_TRAIN, paths.AUG_VAL), (paths.DEC_TRAIN, paths.DEC_VAL),
+          ("autoencoder.seed", "augment.shard_size", "classifier.device"), threads=2, mem_mb=4000, runtime_min=30),
+    Stage("classifier", "train the VGG16-BN of Table 1 (checkpoint per epoch, resumes)",
+          "roadsense.vision.stages:classifier", False,
+          (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py", *TORCH_CODE),
+          (paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL), (paths.CNN_MODEL, paths.CNN_HISTORY),
+          ("classifier",), threads=2, mem_mb=4000, runtime_min=120),
+    Stage("evaluate", "accuracy, per-class scores, confusion matrix, 12 random validation predictions",
+          "roadsense.vision.stages:evaluate", False,
+          (VIS, "src/roadsense/vision/evaluate.py", "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py",
+           *TORCH_CODE), (paths.CNN_MODEL, paths.AUG_VAL, paths.DEC_VAL),
+          (paths.CONFUSION, paths.PER_CLASS, paths.PREDICTION_SAMPLES), ("classifier",),
+          metrics=(paths.CLASSIFIER_METRICS,), threads=2, mem_mb=4000, runtime_min=20),
+    Stage("vision_report", "contact sheet, Figs. 7/9/10, reconstructions, confusion matrix, classifier report",
+          "roadsense.vision.stages:report", False, (VIS, "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py"),
+          (paths.ORIGINALS, paths.FIG7_SAMPLES, paths.AE_SAMPLES, paths.AE_METRICS, paths.CNN_HISTORY,
+           paths.PREDICTION_SAMPLES, paths.CONFUSION, paths.PER_CLASS, paths.CLASSIFIER_METRICS),
+          (paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9, paths.FIG10, paths.FIG_CONFUSION, paths.CLASSIFIER_MD),
+          ("data", "augment", "autoencoder.hidden", "classifier")),
+]})
+FIGURES = (paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12, paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9,
+           paths.FIG10, paths.FIG_CONFUSION)
+
+
+def source_deps(cfg, stage: Stage) -> list[str]:
+    """The user's image folder, when data.source points at one (rerun on new photos)."""
+    return [cfg.data.source] if stage.source_deps and cfg.data.source != "synthetic" else []
 
 
 def _expand(templates, roads, road: str | None) -> list[str]:
@@ -104,11 +148,14 @@ class SnakemakeView:
     def inputs(self, name: str) -> list[str]:
         s = STAGES[name]
         wild = "{road}" if s.per_road else None
-        return _expand(s.deps, self.roads, wild) + s.code_files() + _conf_files()
+        return _expand(s.deps, self.roads, wild) + source_deps(self.cfg, s) + s.code_files() + _conf_files()
 
-    def outputs(self, name: str) -> list[str]:
+    def outputs(self, name: str) -> list:
+        from snakemake.io import directory
+
         s = STAGES[name]
-        return _expand((*s.outs, *s.metrics), self.roads, "{road}" if s.per_road else None)
+        outs = _expand((*s.outs, *s.metrics), self.roads, "{road}" if s.per_road else None)
+        return [directory(p) if p in paths.DIRECTORIES else p for p in outs]
 
     def _keys(self, name: str, road: str | None) -> list[str]:
         return [k.replace("{road}", road) if road else k for k in STAGES[name].params]
@@ -155,43 +202,51 @@ def _conf_files() -> list[str]:
     return ["conf/roadsense.yaml"] + sorted(str(p.relative_to(root)) for p in (root / "conf/preset").glob("*.yaml"))
 
 
-def dvc_yaml(roads: list[str]) -> dict:
+def dvc_yaml(cfg) -> dict:
     """dvc.yaml as a dict: same stages, commands, deps (code and conf included), params and outs."""
+    roads = list(cfg.roads)
     stages = {}
     for s in STAGES.values():
         item = "${item}" if s.per_road else None
         body = {
             "cmd": s.cmd.replace("{road}", "${item}"),
-            "deps": _expand(s.deps, roads, item) + s.code_files() + CONF_FILES,
+            "deps": _expand(s.deps, roads, item) + source_deps(cfg, s) + s.code_files() + CONF_FILES,
             "params": ["preset", *(k.replace("{road}", "${item}") for k in s.params)],
             "outs": _expand(s.outs, roads, item),
         }
         if s.metrics:
             body["metrics"] = _expand(s.metrics, roads, item)
         stages[s.name] = {"foreach": list(roads), "do": body} if s.per_road else body
-    ga_plots = {f"results/suspension/ga/{r}_history.csv": "best_f" for r in roads}
+    ga_plots = {paths.GA_HISTORY.format(road=r): "best_f" for r in roads}
     return {
         "stages": stages,
-        "plots": [{"GA convergence (best objective per generation)": {
-            "template": "linear", "x": "generation", "y": ga_plots, "x_label": "generation",
-            "y_label": "eq. 4.1 objective"}}],
+        "plots": [
+            {"GA convergence (best objective per generation)": {
+                "template": "linear", "x": "generation", "y": ga_plots, "x_label": "generation",
+                "y_label": "eq. 4.1 objective"}},
+            {"CNN training (Fig. 9)": {"template": "linear", "x": "iteration",
+                                       "y": {paths.CNN_HISTORY: ["train_acc", "val_acc"]}}},
+            {"CNN loss (Fig. 9)": {"template": "linear", "x": "iteration",
+                                   "y": {paths.CNN_HISTORY: ["train_loss", "val_loss"]}}},
+            {"Autoencoder PSNR": {"template": "linear", "x": "epoch", "y": {paths.AE_HISTORY: "psnr_db"}}},
+        ],
     }
 
 
 HEADER = "# Generated by `roadsense dvc-yaml` from src/roadsense/dag.py: edit the registry, not this file.\n"
 
 
-def render_dvc_yaml(roads: list[str]) -> str:
+def render_dvc_yaml(cfg) -> str:
     import yaml
 
-    return HEADER + yaml.safe_dump(dvc_yaml(roads), sort_keys=False, width=120)
+    return HEADER + yaml.safe_dump(dvc_yaml(cfg), sort_keys=False, width=120)
 
 
 def write_dvc_yaml(check: bool = False) -> int:
     from . import config
     from .io import write_text
 
-    text = render_dvc_yaml(list(config.load().roads))
+    text = render_dvc_yaml(config.load())
     path = repo_root() / "dvc.yaml"
     if check:
         current = path.read_text() if path.exists() else ""

@@ -23,3 +23,30 @@ BENCHMARK = "results/benchmarks/{stage}.tsv"
 
 def fill(template: str, **kw) -> str:
     return template.format(**kw)
+
+# vision half
+ORIGINALS = "data/originals"                      # images.npy, labels.npy, meta.json (classes, split)
+AUGMENTED = "results/vision/augmented/{split}"    # memory-mapped shards (vision/shards.py)
+FIG7_SAMPLES = "results/vision/fig7_variants.npz"
+AE_MODEL = "results/vision/autoencoder/model.pt"
+AE_HISTORY = "results/vision/autoencoder/history.csv"
+AE_SAMPLES = "results/vision/autoencoder/reconstructions.npz"
+AE_METRICS = "results/vision/autoencoder/metrics.json"
+DECODED = "results/vision/decoded/{split}"
+CNN_MODEL = "results/classifier/model.pt"
+CNN_HISTORY = "results/classifier/history.csv"
+CNN_CHECKPOINTS = "results/checkpoints/classifier"  # not a declared output: survives an interrupted run
+CLASSIFIER_METRICS = "results/classifier/metrics.json"
+CONFUSION = "results/classifier/confusion.csv"
+PER_CLASS = "results/classifier/per_class.csv"
+PREDICTION_SAMPLES = "results/classifier/samples.npz"
+FIG_CONTACT = "reports/figures/contact_sheet.png"
+FIG7 = "reports/figures/fig7_augmentation.png"
+FIG_AE = "reports/figures/autoencoder_reconstructions.png"
+FIG9 = "reports/figures/fig9_training.png"
+FIG10 = "reports/figures/fig10_predictions.png"
+FIG_CONFUSION = "reports/figures/confusion_matrix.png"
+CLASSIFIER_MD = "reports/classifier.md"
+AUG_TRAIN, AUG_VAL = AUGMENTED.format(split="train"), AUGMENTED.format(split="val")
+DEC_TRAIN, DEC_VAL = DECODED.format(split="train"), DECODED.format(split="val")
+DIRECTORIES = {ORIGINALS, AUG_TRAIN, AUG_VAL, DEC_TRAIN, DEC_VAL}  # folder outputs

@@ -13,7 +13,7 @@ rule road:
         R.log("road"),
     benchmark:
         R.benchmark("road")
-    threads: 1
+    threads: rs_dag.STAGES["road"].threads
     conda:
         "../envs/roadsense.yaml"
     resources:
@@ -35,7 +35,7 @@ rule damper:
         R.log("damper"),
     benchmark:
         R.benchmark("damper")
-    threads: 1
+    threads: rs_dag.STAGES["damper"].threads
     conda:
         "../envs/roadsense.yaml"
     resources:
@@ -57,7 +57,7 @@ rule ga:
         R.log("ga"),
     benchmark:
         R.benchmark("ga")
-    threads: 1
+    threads: rs_dag.STAGES["ga"].threads
     conda:
         "../envs/roadsense.yaml"
     resources:
@@ -79,7 +79,7 @@ rule simulate:
         R.log("simulate"),
     benchmark:
         R.benchmark("simulate")
-    threads: 1
+    threads: rs_dag.STAGES["simulate"].threads
     conda:
         "../envs/roadsense.yaml"
     resources:
@@ -101,7 +101,7 @@ rule suspension_report:
         R.log("suspension_report"),
     benchmark:
         R.benchmark("suspension_report")
-    threads: 1
+    threads: rs_dag.STAGES["suspension_report"].threads
     conda:
         "../envs/roadsense.yaml"
     resources:

@@ -1,0 +1,25 @@
+# Two commands do all the set-up on a fresh machine (Python 3.11):
+#   make reproduce   -> venv + pinned install + `snakemake -j2` on the default preset
+#   make test        -> venv + pinned install + the test suite (tiny preset, CPU)
+VENV ?= .venv
+BIN := $(VENV)/bin
+PYTHON ?= python3.11
+
+$(BIN)/.installed: requirements.lock pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -r requirements.lock
+	$(BIN)/pip install -q --no-deps -e .
+	touch $@
+
+.PHONY: install reproduce test test-slow
+install: $(BIN)/.installed
+
+reproduce: install
+	PATH=$(CURDIR)/$(BIN):$$PATH snakemake -j2
+
+test: install
+	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/pytest -q
+
+test-slow: install
+	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/pytest -q -m slow

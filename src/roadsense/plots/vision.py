@@ -1,0 +1,112 @@
+"""Figures of the vision half: contact sheet, Fig. 7 (augmentation), autoencoder reconstructions,
+Fig. 9 (training curves), Fig. 10 (12 random validation predictions), confusion matrix.
+They read result files only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..io import save_figure
+from .style import plt
+
+
+def _show(ax, img, title=None):
+    ax.imshow(img)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.grid(False)
+    if title:
+        ax.set_title(title, fontsize=8)
+
+
+def contact_sheet(images, labels, classes, out, per_class: int = 8) -> None:
+    fig, axes = plt.subplots(len(classes), per_class, figsize=(1.3 * per_class, 1.4 * len(classes)), squeeze=False)
+    for c, name in enumerate(classes):
+        idx = np.flatnonzero(labels == c)[:per_class]
+        for j in range(per_class):
+            ax = axes[c, j]
+            if j < len(idx):
+                _show(ax, images[idx[j]])
+            else:
+                ax.axis("off")
+        axes[c, 0].set_ylabel(name)
+    fig.suptitle("Road images (samples per class)")
+    save_figure(out, fig)
+
+
+def fig7(samples_npz, out) -> None:
+    data = np.load(samples_npz)
+    keys = list(data.keys())
+    classes = list(dict.fromkeys(k.split("|")[0] for k in keys))
+    kinds = list(dict.fromkeys(k.split("|")[1] for k in keys))
+    fig, axes = plt.subplots(len(classes), len(kinds), figsize=(1.8 * len(kinds), 1.8 * len(classes)), squeeze=False)
+    letters = "abcdefgh"
+    for r, name in enumerate(classes):
+        for c, kind in enumerate(kinds):
+            _show(axes[r, c], data[f"{name}|{kind}"], f"({letters[c]}) {kind}" if r == 0 else None)
+        axes[r, 0].set_ylabel(name)
+    fig.suptitle("Original and enhanced road images (Fig. 7 style)")
+    save_figure(out, fig)
+
+
+def autoencoder_samples(samples_npz, out) -> None:
+    data = np.load(samples_npz)
+    n = len(data["original"])
+    fig, axes = plt.subplots(2, n, figsize=(1.4 * n, 3.0), squeeze=False)
+    for j in range(n):
+        _show(axes[0, j], data["original"][j])
+        _show(axes[1, j], data["reconstruction"][j])
+    axes[0, 0].set_ylabel("original")
+    axes[1, 0].set_ylabel("decoded")
+    fig.suptitle("Tied-weight autoencoder: validation images and reconstructions")
+    save_figure(out, fig)
+
+
+def fig9(history_csv, out) -> None:
+    h = pd.read_csv(history_csv)
+    v = h.dropna(subset=["val_loss"])
+    smooth = max(1, len(h) // 50)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
+    axes[0].plot(h["iteration"], h["train_acc"].rolling(smooth, min_periods=1).mean(), label="training", lw=1)
+    axes[0].plot(v["iteration"], v["val_acc"], "o-", label="validation", ms=3)
+    axes[0].set(title="(a) accuracy", xlabel="iteration", ylabel="accuracy", ylim=(0, 1.02))
+    axes[1].plot(h["iteration"], h["train_loss"].rolling(smooth, min_periods=1).mean(), label="training", lw=1)
+    axes[1].plot(v["iteration"], v["val_loss"], "o-", label="validation", ms=3)
+    axes[1].set(title="(b) loss", xlabel="iteration", ylabel="cross-entropy")
+    axes[0].legend()
+    fig.suptitle("Training progress (Fig. 9 style)")
+    save_figure(out, fig)
+
+
+def fig10(samples_npz, out) -> None:
+    d = np.load(samples_npz)
+    classes = [str(c) for c in d["classes"]]
+    n = len(d["images"])
+    cols = 4
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.2 * cols, 2.4 * rows), squeeze=False)
+    for k, ax in enumerate(axes.flat):
+        if k >= n:
+            ax.axis("off")
+            continue
+        ok = d["predicted"][k] == d["labels"][k]
+        _show(ax, d["images"][k])
+        ax.set_xlabel(f"{classes[d['predicted'][k]]} {d['probability'][k]:.3f}" + ("" if ok else
+                      f"\n(true: {classes[d['labels'][k]]})"), color="black" if ok else "tab:red", fontsize=8)
+    fig.suptitle("Random validation images: predicted class and probability (Fig. 10 style)")
+    save_figure(out, fig)
+
+
+def confusion(confusion_csv, out) -> None:
+    cm = pd.read_csv(confusion_csv).set_index("true")
+    fig, ax = plt.subplots(figsize=(4.2, 3.6))
+    im = ax.imshow(cm.to_numpy(), cmap="Blues")
+    ax.set_xticks(range(len(cm.columns)), cm.columns, rotation=30)
+    ax.set_yticks(range(len(cm.index)), cm.index)
+    ax.grid(False)
+    for (i, j), v in np.ndenumerate(cm.to_numpy()):
+        ax.text(j, i, str(v), ha="center", va="center", color="white" if v > cm.to_numpy().max() / 2 else "black")
+    ax.set(xlabel="predicted", ylabel="true", title="Confusion matrix (validation)")
+    fig.colorbar(im, ax=ax, shrink=0.8)
+    save_figure(out, fig)

@@ -1,0 +1,275 @@
+"""CLI glue for the vision half: images -> augment -> autoencoder -> decode -> classifier ->
+evaluate -> vision_report. Each function reads its declared inputs, writes its declared outputs
+atomically and logs one MLflow run."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+
+from .. import paths
+from ..io import atomic_path, read_json, sha256_of, write_csv, write_json, write_text
+from ..tracking import stage_run
+from .shards import ShardDataset, write_shards
+
+SPLITS = ("train", "val")
+
+
+def _split_dir(template: str, split: str) -> str:
+    return template.format(split=split)
+
+
+def images(cfg) -> None:
+    """Make (synthetic) or read (folder) the originals and split them BEFORE augmenting."""
+    from .data import load_originals
+    from .split import stratified_split
+
+    with stage_run("images", cfg, None, cfg.subtree("data")) as run:
+        imgs, labels, classes, meta = load_originals(cfg)
+        train_idx, val_idx = stratified_split(labels, cfg.data.val_fraction, cfg.data.seed)
+        with atomic_path(paths.ORIGINALS) as tmp:
+            tmp.mkdir()
+            np.save(tmp / "images.npy", imgs)
+            np.save(tmp / "labels.npy", labels)
+            write_json(tmp / "meta.json", {**meta, "classes": classes, "image_size": cfg.data.image_size,
+                                           "train": train_idx, "val": val_idx})
+        for name in meta["skipped"]:
+            print(f"skipped unreadable image: {name}")
+        run.log_metrics({"n_originals": len(labels), "n_train_originals": len(train_idx),
+                         "n_val_originals": len(val_idx), "n_classes": len(classes), "n_skipped": len(meta["skipped"])})
+        print(f"images: {len(labels)} originals of {len(classes)} classes ({', '.join(classes)}); "
+              f"{len(train_idx)} train / {len(val_idx)} val")
+
+
+def read_originals() -> tuple[np.ndarray, np.ndarray, dict]:
+    return (np.load(f"{paths.ORIGINALS}/images.npy"), np.load(f"{paths.ORIGINALS}/labels.npy"),
+            read_json(f"{paths.ORIGINALS}/meta.json"))
+
+
+def _ranges(cfg):
+    from .augment import AugmentRanges
+
+    a = cfg.augment
+    return AugmentRanges(rotation_deg=a.rotation_deg, crop_angle_deg=a.crop_angle_deg, shift_px=a.shift_px,
+                         brightness=a.brightness, hflip_p=a.hflip_p, vflip_p=a.vflip_p)
+
+
+def augment(cfg) -> None:
+    """Table 2 augmentation of each side of the split separately, streamed into shards."""
+    from .augment import augment_to_count, fig7_variants
+
+    a = cfg.augment
+    with stage_run("augment", cfg, None, cfg.subtree("augment")) as run:
+        imgs, labels, meta = read_originals()
+        classes, size = meta["classes"], meta["image_size"]
+        ranges = _ranges(cfg)
+        for k, (split, per_class) in enumerate((("train", a.train_per_class), ("val", a.val_per_class))):
+            idx = np.asarray(meta[split], dtype=int)
+            stream = augment_to_count(imgs[idx], labels[idx], per_class, a.seed + k, ranges)
+            write_shards(_split_dir(paths.AUGMENTED, split), stream, per_class * len(classes), (size, size, 3),
+                         a.shard_size, classes)
+        rng = np.random.default_rng(a.seed)
+        first = [int(np.flatnonzero(labels[meta["train"]] == c)[0]) for c in range(len(classes))]
+        variants = [fig7_variants(imgs[meta["train"][i]], rng, ranges) for i in first]
+        with atomic_path(paths.FIG7_SAMPLES) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **{f"{classes[c]}|{key}": v for c, var in enumerate(variants) for key, v in var.items()})
+        run.log_metrics({"n_train": a.train_per_class * len(classes), "n_val": a.val_per_class * len(classes)})
+
+
+def autoencoder(cfg) -> None:
+    import torch
+
+    from .autoencoder import psnr
+    from .torch_utils import setup, to_tensor, to_uint8
+
+    ae = cfg.autoencoder
+    with stage_run("autoencoder", cfg, None, cfg.subtree("autoencoder")) as run:
+        device = setup(ae.seed, cfg.classifier.device)
+        from .train import train_autoencoder
+
+        train = ShardDataset(_split_dir(paths.AUGMENTED, "train"))
+        val = ShardDataset(_split_dir(paths.AUGMENTED, "val"))
+        model, history = train_autoencoder(ae, train, device)
+        with torch.no_grad():
+            model.eval()
+            x = to_tensor(np.stack([val[i][0] for i in range(min(len(val), 512))]), device)
+            val_psnr = psnr(x, model(x))
+            shown = np.linspace(0, len(x) - 1, 8).astype(int)
+            recon = to_uint8(model(x[shown]))
+        with atomic_path(paths.AE_MODEL) as tmp:
+            torch.save({"state": model.state_dict(), "n_input": model.W.shape[1], "hidden": ae.hidden}, tmp)
+        write_csv(paths.AE_HISTORY, pd.DataFrame(history))
+        with atomic_path(paths.AE_SAMPLES) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, original=to_uint8(x[shown]), reconstruction=recon)
+        metrics = {"final_loss": history[-1]["loss"], "train_psnr_db": history[-1]["psnr_db"], "val_psnr_db": val_psnr}
+        write_json(paths.AE_METRICS, metrics)
+        run.log_metrics(metrics)
+        run.log_series("loss", [h["loss"] for h in history])
+        run.log_series("psnr_db", [h["psnr_db"] for h in history])
+        print(f"autoencoder: val PSNR {val_psnr:.2f} dB")
+
+
+def load_autoencoder(device):
+    import torch
+
+    from .autoencoder import TiedAutoencoder
+
+    state = torch.load(paths.AE_MODEL, map_location=device, weights_only=False)
+    model = TiedAutoencoder(state["n_input"], state["hidden"]).to(device)
+    model.load_state_dict(state["state"])
+    return model.eval()
+
+
+def decode(cfg) -> None:
+    """Every augmented image through the trained autoencoder: the CNN's 'decoded' input (Fig. 8)."""
+    from .torch_utils import setup
+    from .train import decode_stream
+
+    with stage_run("decode", cfg, None, cfg.subtree("autoencoder")) as run:
+        device = setup(cfg.autoencoder.seed, cfg.classifier.device)
+        model = load_autoencoder(device)
+        for split in SPLITS:
+            data = ShardDataset(_split_dir(paths.AUGMENTED, split))
+            write_shards(_split_dir(paths.DECODED, split), decode_stream(model, data, 256, device), len(data),
+                         data.image_shape, cfg.augment.shard_size, data.classes)
+        run.log_metrics({"n_decoded": sum(len(ShardDataset(_split_dir(paths.DECODED, s))) for s in SPLITS)})
+
+
+def input_dirs(cfg) -> tuple[str, str]:
+    template = paths.DECODED if cfg.classifier.input == "decoded" else paths.AUGMENTED
+    return _split_dir(template, "train"), _split_dir(template, "val")
+
+
+def classifier(cfg) -> None:
+    import time
+    from pathlib import Path
+
+    import torch
+
+    from .torch_utils import setup
+    from .train import train_classifier
+
+    cc = cfg.classifier
+    with stage_run("classifier", cfg, None, cfg.subtree("classifier")) as run:
+        device = setup(cc.seed, cc.device)
+        train_dir, val_dir = input_dirs(cfg)
+        train, val = ShardDataset(train_dir), ShardDataset(val_dir)
+        # the checkpoint belongs to exactly this config and these inputs
+        key = sha256_of({"cfg": cfg.subtree("classifier"),
+                         "data": [json.loads(Path(d, "index.json").read_text()) for d in (train_dir, val_dir)],
+                         "labels": [train.labels.tolist(), val.labels.tolist()]})[:16]
+        ckpt = Path(paths.CNN_CHECKPOINTS) / f"{key}.pt"
+        t0 = time.time()
+        model, history = train_classifier(cc, train, val, device, ckpt)
+        wall = time.time() - t0
+        with atomic_path(paths.CNN_MODEL) as tmp:
+            torch.save({"state": model.state_dict(), "classes": train.classes, "image_size": train.image_shape[0],
+                        "input": cc.input}, tmp)
+        frame = pd.DataFrame(history)
+        write_csv(paths.CNN_HISTORY, frame)
+        ckpt.unlink(missing_ok=True)
+        run.log_series("train_loss", frame["train_loss"], frame["iteration"])
+        run.log_series("train_acc", frame["train_acc"], frame["iteration"])
+        val_rows = frame.dropna(subset=["val_loss"])
+        run.log_series("val_loss", val_rows["val_loss"], val_rows["iteration"])
+        run.log_series("val_acc", val_rows["val_acc"], val_rows["iteration"])
+        run.log_metrics({"train_wall_s": wall, "final_val_acc": float(val_rows["val_acc"].iloc[-1]),
+                         "images_per_s": len(history) * cc.batch_size / wall})
+        print(f"classifier ({cc.input} input): val accuracy {val_rows['val_acc'].iloc[-1]:.4f}, {wall:.1f} s")
+
+
+def load_classifier(cfg, device):
+    import torch
+
+    from .train import build_classifier
+
+    state = torch.load(paths.CNN_MODEL, map_location=device, weights_only=False)
+    model = build_classifier(cfg.classifier, len(state["classes"]), state["image_size"]).to(device)
+    model.load_state_dict(state["state"])
+    return model.eval(), state["classes"]
+
+
+def evaluate(cfg) -> None:
+    """Accuracy, per-class precision/recall/F1, confusion matrix, and 12 random validation samples."""
+    from .evaluate import confusion, per_class_scores
+    from .torch_utils import setup
+    from .train import predict
+
+    cc = cfg.classifier
+    with stage_run("evaluate", cfg, None, cfg.subtree("classifier")) as run:
+        device = setup(cc.seed, cc.device)
+        model, classes = load_classifier(cfg, device)
+        _, val_dir = input_dirs(cfg)
+        val = ShardDataset(val_dir)
+        probs, labels = predict(model, val, cc.batch_size, device)
+        pred = probs.argmax(1)
+        cm = confusion(labels, pred, len(classes))
+        scores = per_class_scores(cm, classes)
+        write_csv(paths.CONFUSION, pd.DataFrame(cm, index=classes, columns=classes).rename_axis("true").reset_index())
+        write_csv(paths.PER_CLASS, scores)
+        pick = np.sort(np.random.default_rng(cc.seed).choice(len(val), size=min(12, len(val)), replace=False))
+        camera = ShardDataset(_split_dir(paths.AUGMENTED, "val"))  # what the camera saw, before the autoencoder
+        with atomic_path(paths.PREDICTION_SAMPLES) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, images=np.stack([camera[i][0] for i in pick]), labels=labels[pick], predicted=pred[pick],
+                         probability=probs[pick, pred[pick]], classes=np.array(classes))
+        metrics = {"accuracy": float((pred == labels).mean()), "macro_f1": float(scores["f1"].mean()),
+                   "n_val": int(len(labels)), "input": cc.input,
+                   **{f"f1.{r['class']}": float(r["f1"]) for _, r in scores.iterrows()}}
+        write_json(paths.CLASSIFIER_METRICS, metrics)
+        run.log_metrics({k: v for k, v in metrics.items() if isinstance(v, float)})
+        print(f"evaluate: accuracy {metrics['accuracy']:.4f} on {len(labels)} validation images")
+
+
+def report(cfg) -> None:
+    from ..plots import vision as plots
+
+    with stage_run("vision_report", cfg, None, cfg.subtree("data", "classifier")) as run:
+        imgs, labels, meta = read_originals()
+        plots.contact_sheet(imgs, labels, meta["classes"], paths.FIG_CONTACT)
+        plots.fig7(paths.FIG7_SAMPLES, paths.FIG7)
+        plots.autoencoder_samples(paths.AE_SAMPLES, paths.FIG_AE)
+        plots.fig9(paths.CNN_HISTORY, paths.FIG9)
+        plots.fig10(paths.PREDICTION_SAMPLES, paths.FIG10)
+        plots.confusion(paths.CONFUSION, paths.FIG_CONFUSION)
+        write_text(paths.CLASSIFIER_MD, classifier_markdown(cfg, meta))
+        run.log_artifact(paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9, paths.FIG10, paths.FIG_CONFUSION,
+                         paths.CLASSIFIER_MD)
+
+
+def classifier_markdown(cfg, meta) -> str:
+    m = read_json(paths.CLASSIFIER_METRICS)
+    ae = read_json(paths.AE_METRICS)
+    per_class = pd.read_csv(paths.PER_CLASS)
+    cm = pd.read_csv(paths.CONFUSION)
+    a, d = cfg.augment, cfg.data
+    lines = [
+        "# Road recognition — autoencoder + VGG16-BN",
+        "",
+        f"Preset `{cfg.preset}`, data source `{meta['source']}`, {len(meta['classes'])} classes "
+        f"({', '.join(meta['classes'])}), {d.image_size} px. Originals split {len(meta['train'])} train / "
+        f"{len(meta['val'])} validation before augmenting (the paper augments first and splits after, which "
+        "lets augmented copies of one photo sit on both sides: a leak), then augmented to "
+        f"{a.train_per_class} / {a.val_per_class} per class.",
+        "",
+        f"Autoencoder: hidden {cfg.autoencoder.hidden}, validation PSNR {ae['val_psnr_db']:.2f} dB. "
+        f"CNN input: `{cfg.classifier.input}`; VGG16-BN width x{cfg.classifier.width}, FC {cfg.classifier.fc_width}.",
+        "",
+        "| | ours | paper |",
+        "|---|---|---|",
+        f"| validation accuracy | {m['accuracy']:.4f} | \"close to 1\" (Fig. 9) |",
+        f"| macro F1 | {m['macro_f1']:.4f} | — |",
+        "",
+        per_class.to_markdown(index=False, floatfmt=".4f"),
+        "",
+        "Confusion matrix (rows: true class, columns: predicted):",
+        "",
+        cm.to_markdown(index=False),
+        "",
+    ]
+    return "\n".join(lines)
+

@@ -1,0 +1,119 @@
+"""Training loops: the tied autoencoder (unsupervised, train split only) and the VGG classifier
+(checkpoint every epoch; a restarted run resumes from the last checkpoint)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import tqdm
+
+from ..io import atomic_path
+from .autoencoder import TiedAutoencoder, ae_loss, psnr
+from .shards import ShardDataset
+from .torch_utils import autocast, to_tensor, to_uint8
+from .vgg import VGG16BN
+
+
+def train_autoencoder(ae_cfg, train: ShardDataset, device, log=print) -> tuple[TiedAutoencoder, list[dict]]:
+    h, w, c = train.image_shape
+    model = TiedAutoencoder(h * w * c, ae_cfg.hidden, init_seed=ae_cfg.seed).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=ae_cfg.lr)
+    history = []
+    for epoch in range(ae_cfg.epochs):
+        losses, psnrs = [], []
+        batches = train.batches(ae_cfg.batch_size, shuffle=True, seed=ae_cfg.seed, epoch=epoch)
+        for xb, _ in tqdm(batches, total=-(-len(train) // ae_cfg.batch_size), desc=f"AE epoch {epoch + 1}",
+                          unit="batch", mininterval=2.0):
+            x = to_tensor(xb, device)
+            recon = model(x)
+            loss = ae_loss(model, x, recon, ae_cfg.weight_decay)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            losses.append(loss.item())
+            psnrs.append(psnr(x, recon.detach()))
+        history.append({"epoch": epoch + 1, "loss": float(np.mean(losses)), "psnr_db": float(np.mean(psnrs))})
+        log(f"AE epoch {epoch + 1}: loss {history[-1]['loss']:.3f}, PSNR {history[-1]['psnr_db']:.2f} dB")
+    return model, history
+
+
+@torch.no_grad()
+def decode_stream(model: TiedAutoencoder, data: ShardDataset, batch_size: int, device):
+    """(decoded uint8 image, label) for every sample, in stored order (the CNN's 'decoded' input)."""
+    model.eval()
+    for xb, yb in data.batches(batch_size, shuffle=False):
+        for img, label in zip(to_uint8(model(to_tensor(xb, device))), yb):
+            yield img, int(label)
+
+
+def build_classifier(cc, n_classes: int, image_size: int) -> VGG16BN:
+    return VGG16BN(n_classes, input_size=image_size, width=cc.width, fc_width=cc.fc_width, dropout=cc.dropout)
+
+
+@torch.no_grad()
+def predict(model, data: ShardDataset, batch_size: int, device) -> tuple[np.ndarray, np.ndarray]:
+    """Class probabilities (N, C) and labels for every sample, in stored order."""
+    model.eval()
+    probs, labels = [], []
+    for xb, yb in data.batches(batch_size, shuffle=False):
+        with autocast(device):
+            logits = model(to_tensor(xb, device))
+        probs.append(torch.softmax(logits.float(), dim=1).cpu().numpy())
+        labels.append(yb)
+    return np.concatenate(probs), np.concatenate(labels)
+
+
+def _val_point(model, val, batch_size, device) -> tuple[float, float]:
+    probs, labels = predict(model, val, batch_size, device)
+    loss = F.nll_loss(torch.log(torch.from_numpy(probs).clamp_min(1e-12)), torch.from_numpy(labels)).item()
+    return loss, float((probs.argmax(1) == labels).mean())
+
+
+def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpoint: Path,
+                     log: Callable[[str], None] = print) -> tuple[VGG16BN, list[dict]]:
+    """Adam on cross-entropy; history rows per iteration (train loss/acc) with val loss/acc every
+    `val_every` iterations and at the end. Resumes from `checkpoint` if it exists."""
+    model = build_classifier(cc, len(train.classes), train.image_shape[0]).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=cc.lr)
+    start_epoch, iteration, history = 0, 0, []
+    if checkpoint.exists():
+        state = torch.load(checkpoint, map_location=device, weights_only=False)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        torch.set_rng_state(state["rng"])
+        start_epoch, iteration, history = state["epoch"], state["iteration"], state["history"]
+        log(f"resuming from {checkpoint} after epoch {start_epoch} (iteration {iteration})")
+    per_epoch = -(-len(train) // cc.batch_size)
+    bar = tqdm(total=cc.epochs * per_epoch, initial=start_epoch * per_epoch, desc="CNN", unit="it", mininterval=2.0)
+    for epoch in range(start_epoch, cc.epochs):
+        t0 = time.time()
+        for xb, yb in train.batches(cc.batch_size, shuffle=True, seed=cc.seed, epoch=epoch):
+            model.train()
+            x, y = to_tensor(xb, device), torch.from_numpy(yb).to(device)
+            with autocast(device):
+                logits = model(x)
+                loss = F.cross_entropy(logits.float(), y)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            iteration += 1
+            row = {"iteration": iteration, "epoch": epoch + 1, "train_loss": loss.item(),
+                   "train_acc": (logits.argmax(1) == y).float().mean().item()}
+            if iteration % cc.val_every == 0:
+                row["val_loss"], row["val_acc"] = _val_point(model, val, cc.batch_size, device)
+            history.append(row)
+            bar.update()
+            bar.set_postfix(loss=f"{row['train_loss']:.3f}", refresh=False)
+        log(f"epoch {epoch + 1}/{cc.epochs}: {time.time() - t0:.1f} s, last train loss {history[-1]['train_loss']:.4f}")
+        with atomic_path(checkpoint) as tmp:
+            torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "rng": torch.get_rng_state(),
+                        "epoch": epoch + 1, "iteration": iteration, "history": history}, tmp)
+    bar.close()
+    if "val_loss" not in history[-1]:
+        history[-1]["val_loss"], history[-1]["val_acc"] = _val_point(model, val, cc.batch_size, device)
+    return model, history
