@@ -82,14 +82,14 @@ data:
   # or a folder <root>/<class>/*.{png,jpg,jpeg,bmp} of your own (class names = folder names).
   source: synthetic
   image_size: 64                  # square side in px (paper: 228)
-  originals_per_class: 160        # synthetic only: how many distinct photos per class
+  originals_per_class: 300        # synthetic only: how many distinct photos per class
   val_fraction: 0.25              # originals held out BEFORE augmenting (paper: 10 000 of 40 000 after)
   skip_bad_files: false           # folder source: skip unreadable files (listed in the log) instead of failing
   seed: 7
 
 augment:                          # Table 2 (ranges at 228 px; shift scales with image size)
-  train_per_class: 480            # paper: 7 500 (30 000 train over 4 classes)
-  val_per_class: 160              # paper: 2 500 (10 000 validation)
+  train_per_class: 600            # paper: 7 500 (30 000 train over 4 classes)
+  val_per_class: 200              # paper: 2 500 (10 000 validation)
   rotation_deg: 20.0
   crop_angle_deg: 20.0
   shift_px: 40.0
@@ -102,9 +102,9 @@ augment:                          # Table 2 (ranges at 228 px; shift scales with
 autoencoder:                      # section 3.1: dense, tied weights, sigmoid encoder and decoder
   hidden: 1024
   weight_decay: 1.0e-06           # lambda of J(W, b)
-  epochs: 12
+  epochs: 5
   batch_size: 64
-  lr: 0.001                       # Adam (the paper is silent on the optimiser)
+  lr: 0.01                        # Adam (the paper is silent); 1e-3 learns ~3x slower here
   seed: 9
 
 classifier:                       # section 3.2, Table 1 (VGG16-BN topology at any width)
@@ -112,7 +112,7 @@ classifier:                       # section 3.2, Table 1 (VGG16-BN topology at a
   width: 0.125                    # conv channel scale (paper: 1.0 -> 64 ... 512)
   fc_width: 256                   # FC hidden size (paper: 4096)
   dropout: 0.5
-  epochs: 10
+  epochs: 12
   batch_size: 64                  # paper: 128
   lr: 0.001                       # Adam
   val_every: 25                   # iterations between validation passes (Fig. 9 curves)

@@ -35,13 +35,15 @@ def smk_project(tmp_path_factory):
 
 def test_snakemake_builds_every_output(smk_project):
     project, _ = smk_project
-    missing = [t for t in expected_targets(project) if not (project / t).is_file()]
+    missing = [t for t in expected_targets(project) if not (project / t).exists()]
     assert not missing
     table = (project / "results/suspension/table4.csv").read_text().splitlines()
     assert table[0].startswith("road,iso_class,w1,w2,current_a,paper_current_a") and len(table) == 5
     for road in ("asphalt", "pebble"):
         res = json.loads((project / f"results/suspension/ga/{road}.json").read_text())
         assert 0.0 <= res["best_current_a"] <= 2.0
+    metrics = json.loads((project / "results/classifier/metrics.json").read_text())
+    assert 0.0 <= metrics["accuracy"] <= 1.0 and metrics["n_val"] == 4 * 8 and metrics["input"] == "decoded"
 
 
 def test_snakemake_second_run_has_nothing_to_do(smk_project):
@@ -94,8 +96,8 @@ def ran_stages(out: str) -> set[str]:
 
 def test_dvc_repro_builds_every_output(dvc_project):
     project, _, out = dvc_project
-    assert len(ran_stages(out)) == 14
-    assert not [t for t in expected_targets(project) if not (project / t).is_file()]
+    assert len(ran_stages(out)) == sum(4 if s.per_road else 1 for s in dag.STAGES.values())
+    assert not [t for t in expected_targets(project) if not (project / t).exists()]
 
 
 def test_dvc_nothing_changed_nothing_runs_and_one_road_param_reruns_only_that_road(dvc_project):

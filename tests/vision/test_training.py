@@ -33,10 +33,14 @@ def test_classifier_is_deterministic_on_cpu_and_resumes_from_checkpoint(shards, 
     setup(cc.seed, "cpu")
     _, again = train_classifier(cc, shards["train"], shards["val"], dev, tmp_path / "b.pt", log=lambda m: None)
     assert full == again  # same params, same data -> the same numbers
-    # "interrupted" after epoch 1, then started again with the full budget
-    one = cc.model_copy(update={"epochs": 1})
+    # Ctrl-C right after epoch 1's checkpoint, then the same run started again
+    def interrupt(message):
+        if message.startswith("epoch 1/"):
+            raise KeyboardInterrupt
+
     setup(cc.seed, "cpu")
-    train_classifier(one, shards["train"], shards["val"], dev, tmp_path / "c.pt", log=lambda m: None)
+    with pytest.raises(KeyboardInterrupt):
+        train_classifier(cc, shards["train"], shards["val"], dev, tmp_path / "c.pt", log=interrupt)
     messages = []
     _, resumed = train_classifier(cc, shards["train"], shards["val"], dev, tmp_path / "c.pt", log=messages.append)
     assert any("resuming" in m and "after epoch 1" in m for m in messages)
@@ -45,10 +49,10 @@ def test_classifier_is_deterministic_on_cpu_and_resumes_from_checkpoint(shards, 
 
 
 def test_autoencoder_learns_and_decoded_stream_keeps_order_and_labels(shards):
-    ae = tiny_cfg().autoencoder.model_copy(update={"epochs": 3, "hidden": 64})
+    ae = tiny_cfg().autoencoder.model_copy(update={"epochs": 10, "hidden": 64, "batch_size": 8, "lr": 0.01})
     dev = setup(0, "cpu")
     model, hist = train_autoencoder(ae, shards["train"], dev, log=lambda m: None)
-    assert hist[-1]["loss"] < hist[0]["loss"] and hist[-1]["psnr_db"] > hist[0]["psnr_db"]
+    assert hist[-1]["loss"] < 0.8 * hist[0]["loss"] and hist[-1]["psnr_db"] > hist[0]["psnr_db"] + 1.0
     decoded = list(decode_stream(model, shards["val"], 5, dev))
     assert [lab for _, lab in decoded] == shards["val"].labels.tolist()
     assert decoded[0][0].shape == (32, 32, 3) and decoded[0][0].dtype == np.uint8

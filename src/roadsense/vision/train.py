@@ -76,19 +76,23 @@ def _val_point(model, val, batch_size, device) -> tuple[float, float]:
 
 def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpoint: Path,
                      log: Callable[[str], None] = print) -> tuple[VGG16BN, list[dict]]:
-    """Adam on cross-entropy; history rows per iteration (train loss/acc) with val loss/acc every
+    """Adam with cosine decay on cross-entropy; history rows per iteration (train loss/acc) with val loss/acc every
     `val_every` iterations and at the end. Resumes from `checkpoint` if it exists."""
     model = build_classifier(cc, len(train.classes), train.image_shape[0]).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cc.lr)
+    per_epoch = -(-len(train) // cc.batch_size)
+    # cosine decay to zero over the run: without it the last epochs' BN/Adam noise swings validation
+    # accuracy by tens of points between checks
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cc.epochs * per_epoch)
     start_epoch, iteration, history = 0, 0, []
     if checkpoint.exists():
         state = torch.load(checkpoint, map_location=device, weights_only=False)
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
         torch.set_rng_state(state["rng"])
         start_epoch, iteration, history = state["epoch"], state["iteration"], state["history"]
         log(f"resuming from {checkpoint} after epoch {start_epoch} (iteration {iteration})")
-    per_epoch = -(-len(train) // cc.batch_size)
     bar = tqdm(total=cc.epochs * per_epoch, initial=start_epoch * per_epoch, desc="CNN", unit="it", mininterval=2.0)
     for epoch in range(start_epoch, cc.epochs):
         t0 = time.time()
@@ -101,6 +105,7 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
+            sched.step()
             iteration += 1
             row = {"iteration": iteration, "epoch": epoch + 1, "train_loss": loss.item(),
                    "train_acc": (logits.argmax(1) == y).float().mean().item()}
@@ -109,10 +114,12 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
             history.append(row)
             bar.update()
             bar.set_postfix(loss=f"{row['train_loss']:.3f}", refresh=False)
-        log(f"epoch {epoch + 1}/{cc.epochs}: {time.time() - t0:.1f} s, last train loss {history[-1]['train_loss']:.4f}")
         with atomic_path(checkpoint) as tmp:
-            torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(), "rng": torch.get_rng_state(),
+            torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(),
+                        "scheduler": sched.state_dict(), "rng": torch.get_rng_state(),
                         "epoch": epoch + 1, "iteration": iteration, "history": history}, tmp)
+        log(f"epoch {epoch + 1}/{cc.epochs}: {time.time() - t0:.1f} s, last train loss {history[-1]['train_loss']:.4f}"
+            f" (checkpoint saved)")
     bar.close()
     if "val_loss" not in history[-1]:
         history[-1]["val_loss"], history[-1]["val_acc"] = _val_point(model, val, cc.batch_size, device)

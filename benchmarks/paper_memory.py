@@ -1,0 +1,72 @@
+"""Peak memory of the vision stages at the paper's size (40 000 x 228 x 228 x 3 augmented images).
+
+Runs the real `roadsense images` and `roadsense augment` stages with preset=paper in a temp copy and
+prints each one's wall time and peak RSS; then three autoencoder training steps (batch 128, hidden 512)
+on the paper-size shards. The CNN at full width is not stepped here: on a CPU one batch of 128 takes
+minutes; on a GPU its activations live in device memory. Needs ~13 GB free disk.
+Run: python benchmarks/paper_memory.py
+"""
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.conftest import BIN, copy_project  # noqa: E402
+
+PEAK = ("import resource, subprocess, sys; rc = subprocess.run(sys.argv[1:]).returncode; "
+        "print('PEAK_KB', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(rc)")
+
+AE_STEPS = """
+import resource, time, torch
+from roadsense import config, paths
+from roadsense.vision.autoencoder import TiedAutoencoder, ae_loss
+from roadsense.vision.shards import ShardDataset
+from roadsense.vision.torch_utils import to_tensor
+cfg = config.load(["preset=paper"])
+train = ShardDataset(paths.AUG_TRAIN)
+h, w, c = train.image_shape
+model = TiedAutoencoder(h * w * c, cfg.autoencoder.hidden, init_seed=0)
+opt = torch.optim.Adam(model.parameters(), lr=cfg.autoencoder.lr)
+t0 = time.time()
+for k, (xb, _) in enumerate(train.batches(cfg.autoencoder.batch_size, shuffle=True, seed=0)):
+    x = to_tensor(xb, torch.device("cpu"))
+    loss = ae_loss(model, x, model(x), cfg.autoencoder.weight_decay)
+    opt.zero_grad(); loss.backward(); opt.step()
+    if k == 2:
+        break
+print(f"AE 3 steps: {time.time() - t0:.1f} s")
+"""
+
+
+def measured(cmd, cwd):
+    env_cmd = [str(BIN / "python"), "-c", PEAK, *cmd]
+    t0 = time.perf_counter()
+    out = subprocess.run(env_cmd, cwd=cwd, capture_output=True, text=True,
+                         env={"PATH": f"{BIN}:/usr/bin:/bin", "ROADSENSE_ROOT": str(cwd),
+                              "MLFLOW_TRACKING_URI": f"sqlite:///{cwd / 'mlflow.db'}", "ROADSENSE_THREADS": "2"})
+    wall = time.perf_counter() - t0
+    if out.returncode:
+        raise SystemExit(out.stdout[-2000:] + out.stderr[-2000:])
+    peak_kb = int(out.stdout.split("PEAK_KB")[-1])
+    print(f"{' '.join(cmd[:3]):40s} wall {wall:7.1f} s   peak RSS {peak_kb / 1024:7.0f} MB", flush=True)
+    return out.stdout
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory(prefix="roadsense-paper-") as tmp:
+        project = copy_project(Path(tmp) / "project")
+        measured(["roadsense", "images", "preset=paper"], project)
+        measured(["roadsense", "augment", "preset=paper"], project)
+        index = json.loads((project / "results/vision/augmented/train/index.json").read_text())
+        size = sum(p.stat().st_size for p in (project / "results/vision/augmented").rglob("*.npy"))
+        print(f"augmented set: {index['n']} train images of {index['image_shape']}, {size / 2**30:.2f} GiB on disk "
+              "(train + val)")
+        print(measured([str(BIN / "python"), "-c", AE_STEPS], project).split("PEAK_KB")[0].strip())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,48 @@
+"""Wall time of the DAG (or part of it) from clean, in a temp copy of the project.
+
+Runs the real `snakemake -j2` and prints the total wall time plus each job's wall time and peak RSS
+from Snakemake's benchmark files. Run from the repo root with the venv active:
+
+    python benchmarks/pipeline_wall.py                      # whole DAG, default preset
+    python benchmarks/pipeline_wall.py --target vision_report
+    python benchmarks/pipeline_wall.py --preset tiny
+"""
+
+import argparse
+import csv
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.conftest import copy_project, run  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--preset", default="default")
+    ap.add_argument("--target", default="all")
+    ap.add_argument("--keep", action="store_true", help="keep the temp copy")
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="roadsense-wall-"))
+    project = copy_project(tmp / "project")
+    t0 = time.perf_counter()
+    run(["snakemake", "-j2", "--config", f"preset={args.preset}", args.target], project,
+        env={"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}, timeout=7200)
+    wall = time.perf_counter() - t0
+    rows = []
+    for tsv in sorted((project / "results/benchmarks").rglob("*.tsv")):
+        with open(tsv) as fh:
+            rec = next(csv.DictReader(fh, delimiter="\t"))
+        rows.append((str(tsv.relative_to(project / "results/benchmarks"))[:-4], float(rec["s"]), rec["max_rss"]))
+    print(f"preset={args.preset} target={args.target}: total wall {wall:.1f} s ({wall / 60:.2f} min) on 2 jobs")
+    for name, s, rss in sorted(rows, key=lambda r: -r[1]):
+        print(f"  {name:28s} {s:8.1f} s   max RSS {rss} MB")
+    if not args.keep:
+        subprocess.run(["rm", "-rf", str(tmp)], check=False)
+
+
+if __name__ == "__main__":
+    main()
