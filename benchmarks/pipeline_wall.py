@@ -29,7 +29,7 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="roadsense-wall-"))
     project = copy_project(tmp / "project")
     t0 = time.perf_counter()
-    run(["snakemake", "-j2", "--config", f"preset={args.preset}", args.target], project,
+    run(["snakemake", "-j2", args.target, "--config", f"preset={args.preset}"], project,
         env={"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}, timeout=7200)
     wall = time.perf_counter() - t0
     rows = []
