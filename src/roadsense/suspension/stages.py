@@ -8,7 +8,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from .. import paths
-from ..io import InputError, read_json, write_csv, write_json
+from ..io import InputError, read_json, write_csv, write_json, write_text
 from ..roads import profile
 from ..tracking import stage_run
 from . import ga, metrics, mr_damper
@@ -124,8 +124,6 @@ def report(cfg) -> None:
         table = pd.DataFrame(rows)
         write_csv(paths.TABLE4_CSV, table)
         write_csv(paths.RMS_CSV, pd.DataFrame(rms_rows))
-        from ..io import write_text
-
         write_text(paths.TABLE4_MD, table4_markdown(table, cfg))
         headline = {f"{row.road}.current_a": row.current_a for row in table.itertuples()}
         headline |= {f"{row.road}.ratio_body_accel": row.ratio_body_accel for row in table.itertuples()}
