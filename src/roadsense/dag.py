@@ -9,9 +9,9 @@ all-roads stage it expands over every configured road.
 from __future__ import annotations
 
 import glob
-import shlex
 import importlib
-from dataclasses import dataclass, field
+import shlex
+from dataclasses import dataclass
 from pathlib import Path
 
 from . import paths, repo_root
@@ -117,8 +117,6 @@ STAGES.update({s.name: s for s in [
           (paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9, paths.FIG10, paths.FIG_CONFUSION, paths.CLASSIFIER_MD),
           ("data", "augment", "autoencoder.hidden", "classifier")),
 ]})
-FIGURES = (paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12, paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9,
-           paths.FIG10, paths.FIG_CONFUSION)
 
 
 def source_deps(cfg, stage: Stage) -> list[str]:

@@ -62,8 +62,8 @@ def git_commit() -> str:
     return commit + ("-dirty" if dirty and commit != "unknown" else "")
 
 
-def pipeline_run_key(params_hash: str) -> str:
-    return os.environ.get("ROADSENSE_PIPELINE_RUN") or f"{git_commit()[:12]}-{params_hash}"
+def pipeline_run_key(commit: str, params_hash: str) -> str:
+    return os.environ.get("ROADSENSE_PIPELINE_RUN") or f"{commit[:12]}-{params_hash}"
 
 
 def _client():
@@ -143,14 +143,14 @@ class StageRun:
 
         client = _client()
         exp = _experiment_id(client)
-        key = pipeline_run_key(self.cfg.params_hash())
+        key = pipeline_run_key(self.tags["git_commit"], self.tags["params_hash"])
         found = client.search_runs([exp], filter_string=f"tags.`{PIPELINE_TAG}` = '{key}' and tags.`{ROLE_TAG}` = 'pipeline'",
                                    max_results=1)
         if found:
             parent = found[0].info.run_id
         else:
             parent = client.create_run(exp, run_name=f"pipeline {key}", tags={PIPELINE_TAG: key, ROLE_TAG: "pipeline", "preset": self.cfg.preset,
-                                                                            "params_hash": self.cfg.params_hash(),
+                                                                            "params_hash": self.tags["params_hash"],
                                                                             "git_commit": self.tags["git_commit"]}).info.run_id
             all_params = [Param(k, v) for k, v in _flatten(self.cfg.model_dump(mode="json")).items()]
             for i in range(0, len(all_params), 100):

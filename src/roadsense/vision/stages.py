@@ -14,11 +14,8 @@ from ..io import atomic_path, read_json, sha256_of, write_csv, write_json, write
 from ..tracking import stage_run
 from .shards import ShardDataset, write_shards
 
-SPLITS = ("train", "val")
-
-
-def _split_dir(template: str, split: str) -> str:
-    return template.format(split=split)
+AUGMENTED = {"train": paths.AUG_TRAIN, "val": paths.AUG_VAL}
+DECODED = {"train": paths.DEC_TRAIN, "val": paths.DEC_VAL}
 
 
 def images(cfg) -> None:
@@ -68,7 +65,7 @@ def augment(cfg) -> None:
         for k, (split, per_class) in enumerate((("train", a.train_per_class), ("val", a.val_per_class))):
             idx = np.asarray(meta[split], dtype=int)
             stream = augment_to_count(imgs[idx], labels[idx], per_class, a.seed + k, ranges)
-            write_shards(_split_dir(paths.AUGMENTED, split), stream, per_class * len(classes), (size, size, 3),
+            write_shards(AUGMENTED[split], stream, per_class * len(classes), (size, size, 3),
                          a.shard_size, classes)
         rng = np.random.default_rng(a.seed)
         first = [int(np.flatnonzero(labels[meta["train"]] == c)[0]) for c in range(len(classes))]
@@ -90,8 +87,7 @@ def autoencoder(cfg) -> None:
         device = setup(ae.seed, cfg.classifier.device)
         from .train import train_autoencoder
 
-        train = ShardDataset(_split_dir(paths.AUGMENTED, "train"))
-        val = ShardDataset(_split_dir(paths.AUGMENTED, "val"))
+        train, val = ShardDataset(paths.AUG_TRAIN), ShardDataset(paths.AUG_VAL)
         model, history = train_autoencoder(ae, train, device)
         with torch.no_grad():
             model.eval()
@@ -132,16 +128,18 @@ def decode(cfg) -> None:
     with stage_run("decode", cfg, None, cfg.subtree("autoencoder")) as run:
         device = setup(cfg.autoencoder.seed, cfg.classifier.device)
         model = load_autoencoder(device)
-        for split in SPLITS:
-            data = ShardDataset(_split_dir(paths.AUGMENTED, split))
-            write_shards(_split_dir(paths.DECODED, split), decode_stream(model, data, 256, device), len(data),
+        n_decoded = 0
+        for split, src in AUGMENTED.items():
+            data = ShardDataset(src)
+            write_shards(DECODED[split], decode_stream(model, data, 256, device), len(data),
                          data.image_shape, cfg.augment.shard_size, data.classes)
-        run.log_metrics({"n_decoded": sum(len(ShardDataset(_split_dir(paths.DECODED, s))) for s in SPLITS)})
+            n_decoded += len(data)
+        run.log_metrics({"n_decoded": n_decoded})
 
 
 def input_dirs(cfg) -> tuple[str, str]:
-    template = paths.DECODED if cfg.classifier.input == "decoded" else paths.AUGMENTED
-    return _split_dir(template, "train"), _split_dir(template, "val")
+    dirs = DECODED if cfg.classifier.input == "decoded" else AUGMENTED
+    return dirs["train"], dirs["val"]
 
 
 def classifier(cfg) -> None:
@@ -212,7 +210,7 @@ def evaluate(cfg) -> None:
         write_csv(paths.CONFUSION, pd.DataFrame(cm, index=classes, columns=classes).rename_axis("true").reset_index())
         write_csv(paths.PER_CLASS, scores)
         pick = np.sort(np.random.default_rng(cc.seed).choice(len(val), size=min(12, len(val)), replace=False))
-        camera = ShardDataset(_split_dir(paths.AUGMENTED, "val"))  # what the camera saw, before the autoencoder
+        camera = ShardDataset(paths.AUG_VAL)  # what the camera saw, before the autoencoder
         with atomic_path(paths.PREDICTION_SAMPLES) as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, images=np.stack([camera[i][0] for i in pick]), labels=labels[pick], predicted=pred[pick],
