@@ -16,7 +16,7 @@ $(BIN)/.installed: requirements.lock pyproject.toml
 install: $(BIN)/.installed
 
 reproduce: install
-	PATH=$(CURDIR)/$(BIN):$$PATH snakemake -j2
+	PATH=$(CURDIR)/$(BIN):$$PATH snakemake -j2 --workflow-profile workflow/profiles/default
 
 test: install
 	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/pytest -q

@@ -104,8 +104,8 @@ autoencoder:                      # section 3.1: dense, tied weights, sigmoid en
   weight_decay: 1.0e-06           # lambda of J(W, b)
   epochs: 5
   batch_size: 64
-  lr: 0.001                       # Adam (the paper is silent). 1e-2 raises PSNR faster but collapses the code
-                                  # towards the mean image: CNN accuracy on its output fell to 0.25 (measured)
+  lr: 0.001                       # Adam (the paper is silent). 1e-2 raised PSNR to 14.6 dB but the CNN on its
+                                  # output fell to 0.25 accuracy (snakemake -j2 --config 'overrides=["autoencoder.lr=0.01"]')
   seed: 9
 
 classifier:                       # section 3.2, Table 1 (VGG16-BN topology at any width)

@@ -91,3 +91,16 @@ def test_tanh_approximation():
     f = numba.njit(lambda u: qc._tanh(u))
     u = np.linspace(-30, 30, 20001)
     assert max(abs(f(x) - np.tanh(x)) for x in u) < 3e-7
+
+
+def test_hard_sign_chatters_and_smoothing_removes_it():
+    """Backs the params.yaml/README claim: with the hard sgn(x) the relay term chatters near x = 0 on a
+    smooth road at high current (RMS body accel ~+28 %, still there at dt/8); 10 um smoothing does not."""
+    road, _ = periodic_road(60.0, 1, gd=1.6e-5)
+    fine_road, _ = periodic_road(60.0, 1, gd=1.6e-5, dt=DT / 8)
+    hard = qc.rms(road, DT, CAR, qc.Damper.mr([2.0], 0.0), 0.5)[0, 0]
+    hard_fine = qc.rms(fine_road, DT / 8, CAR, qc.Damper.mr([2.0], 0.0), 0.5)[0, 0]
+    smooth = qc.rms(road, DT, CAR, qc.Damper.mr([2.0], XS), 0.5)[0, 0]
+    smooth_fine = qc.rms(fine_road, DT / 8, CAR, qc.Damper.mr([2.0], XS), 0.5)[0, 0]
+    assert 1.2 < hard / smooth_fine < 1.4 and 1.2 < hard_fine / smooth_fine < 1.4
+    assert abs(smooth / smooth_fine - 1) < 0.005

@@ -1,5 +1,5 @@
-# Local runs. Snakemake 8+ picks this workflow profile up automatically
-# (`snakemake -j2` reads it; `--workflow-profile none` ignores it).
+# Local runs: `snakemake -j2 --workflow-profile workflow/profiles/default` (what `make reproduce` runs).
+# Snakemake only auto-loads a workflow profile from profiles/ next to the Snakefile, so name it.
 rerun-incomplete: true     # a job killed mid-run (Ctrl-C) is redone, never taken as complete
 show-failed-logs: true     # print a failing stage's one-line error instead of only the log path
 printshellcmds: true
