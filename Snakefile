@@ -42,5 +42,4 @@ rule all:
     default_target: True
 
 
-include: "workflow/rules/suspension.smk"
-include: "workflow/rules/vision.smk"
+include: "workflow/rules/stages.smk"

@@ -343,6 +343,137 @@ stages:
     - reports/figures/fig10_predictions.png
     - reports/figures/confusion_matrix.png
     - reports/classifier.md
+  ablation:
+    cmd: roadsense ablation
+    deps:
+    - results/vision/augmented/train
+    - results/vision/augmented/val
+    - results/vision/decoded/train
+    - results/vision/decoded/val
+    - results/classifier/model.pt
+    - results/classifier/history.csv
+    - results/classifier/metrics.json
+    - results/vision/autoencoder/metrics.json
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/vision/stages.py
+    - src/roadsense/vision/train.py
+    - src/roadsense/vision/vgg.py
+    - src/roadsense/vision/autoencoder.py
+    - src/roadsense/vision/torch_utils.py
+    - src/roadsense/vision/shards.py
+    - src/roadsense/plots/vision.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - classifier
+    outs:
+    - results/ablation/history.csv
+    - reports/figures/ablation_input.png
+    metrics:
+    - results/ablation/metrics.json
+  control:
+    cmd: roadsense control
+    deps:
+    - results/roads/asphalt.csv
+    - results/roads/cement.csv
+    - results/roads/gravel.csv
+    - results/roads/pebble.csv
+    - results/suspension/ga/asphalt.json
+    - results/suspension/ga/cement.json
+    - results/suspension/ga/gravel.json
+    - results/suspension/ga/pebble.json
+    - results/vision/autoencoder/model.pt
+    - results/classifier/model.pt
+    - results/vision/augmented/val
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/control/__init__.py
+    - src/roadsense/control/route.py
+    - src/roadsense/control/stages.py
+    - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/ga.py
+    - src/roadsense/suspension/metrics.py
+    - src/roadsense/suspension/mr_damper.py
+    - src/roadsense/suspension/quarter_car.py
+    - src/roadsense/suspension/stages.py
+    - src/roadsense/plots/control.py
+    - src/roadsense/plots/style.py
+    - src/roadsense/vision/stages.py
+    - src/roadsense/vision/train.py
+    - src/roadsense/vision/vgg.py
+    - src/roadsense/vision/autoencoder.py
+    - src/roadsense/vision/torch_utils.py
+    - src/roadsense/vision/shards.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - control
+    - roads
+    - car
+    - simulation
+    - mr_damper
+    - classifier
+    - ga.current_bounds_a
+    outs:
+    - results/control/route_timeseries.csv
+    - results/control/frames.csv
+    - results/control/segments.csv
+    - reports/figures/route_control.png
+    metrics:
+    - results/control/metrics.json
+  reproduction:
+    cmd: roadsense reproduction
+    deps:
+    - results/suspension/table4.csv
+    - results/suspension/sim/asphalt_psd.csv
+    - results/suspension/sim/cement_psd.csv
+    - results/suspension/sim/gravel_psd.csv
+    - results/suspension/sim/pebble_psd.csv
+    - results/vision/autoencoder/metrics.json
+    - results/classifier/metrics.json
+    - results/ablation/metrics.json
+    - results/control/metrics.json
+    - reports/figures/fig3_mr_damper.png
+    - reports/figures/fig4b_road_profiles.png
+    - reports/figures/fig11_time_response.png
+    - reports/figures/fig12_psd.png
+    - reports/figures/contact_sheet.png
+    - reports/figures/fig7_augmentation.png
+    - reports/figures/autoencoder_reconstructions.png
+    - reports/figures/fig9_training.png
+    - reports/figures/fig10_predictions.png
+    - reports/figures/confusion_matrix.png
+    - reports/figures/ablation_input.png
+    - reports/figures/route_control.png
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/report/__init__.py
+    - src/roadsense/report/reproduction.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - car
+    - simulation
+    - mr_damper
+    - iso8608
+    - roads
+    - ga
+    - data
+    - autoencoder
+    - classifier
+    - control
+    outs:
+    - reports/reproduction.md
 plots:
 - GA convergence (best objective per generation):
     template: linear

@@ -101,6 +101,9 @@ augment:                          # Table 2 (ranges at 228 px; shift scales with
 
 autoencoder:                      # section 3.1: dense, tied weights, sigmoid encoder and decoder
   hidden: 1024
+  init: pca_staircase             # pca_staircase (principal directions, see vision/autoencoder.py) | glorot
+                                  # glorot: 13.25 dB val PSNR, CNN on its output 0.54; pca_staircase: see README
+  init_samples: 2048              # training images the principal directions come from
   weight_decay: 1.0e-06           # lambda of J(W, b)
   epochs: 5
   batch_size: 64
@@ -119,3 +122,21 @@ classifier:                       # section 3.2, Table 1 (VGG16-BN topology at a
   val_every: 25                   # iterations between validation passes (Fig. 9 curves)
   seed: 10
   device: auto                    # auto (CUDA if present, bf16 autocast there) | cpu | cuda
+
+control:                          # the loop of Fig. 8 on a route: camera -> AE -> CNN -> road type -> Table 4 current
+  route:                          # segments in driving order; each is cut from that road's profile and driven at its speed
+    - {road: asphalt, length_m: 80.0}
+    - {road: gravel, length_m: 45.0}
+    - {road: cement, length_m: 80.0}
+    - {road: pebble, length_m: 30.0}
+    - {road: asphalt, length_m: 80.0}
+    - {road: pebble, length_m: 30.0}
+    - {road: cement, length_m: 80.0}
+    - {road: gravel, length_m: 45.0}
+  frame_rate_hz: 10.0             # camera frames per second; each is a held-out validation image of the true type
+  preview_m: 3.0                  # the camera sees the road this far ahead of the wheel
+  vote_frames: 3                  # switching rule: majority of the last k predictions (ties: the newest wins)
+  response_delay_s: 0.02          # MR-damper current response (pure delay; RD-8041 ~ 10-30 ms to 90 %)
+  fixed_grid: 201                 # currents scanned for the best single fixed current on the whole route
+  seed: 15                        # which validation image each frame shows
+

@@ -12,6 +12,7 @@ autoencoder:
   hidden: 512                     # keeps the tied W (228*228*3 x 512) and Adam state under ~1.3 GB
   epochs: 3
   batch_size: 128
+  init_samples: 512               # principal directions from 512 x 228^2 x 3 floats (~0.3 GB a copy)
 classifier:
   width: 1.0                      # Table 1: 64-64, 128-128, 256x3, 512x3, 512x3
   fc_width: 4096

@@ -31,3 +31,10 @@ classifier:
   epochs: 2
   batch_size: 16
   val_every: 2
+control:
+  route:
+    - {road: asphalt, length_m: 15.0}
+    - {road: gravel, length_m: 10.0}
+    - {road: cement, length_m: 15.0}
+    - {road: pebble, length_m: 8.0}
+  fixed_grid: 11

@@ -130,6 +130,8 @@ class AugmentCfg(Strict):
 
 class AutoencoderCfg(Strict):
     hidden: Annotated[int, Field(ge=1)]
+    init: Literal["pca_staircase", "glorot"]
+    init_samples: Annotated[int, Field(ge=2)]
     weight_decay: Annotated[float, Field(ge=0)]
     epochs: Annotated[int, Field(ge=1)]
     batch_size: Annotated[int, Field(ge=1)]
@@ -150,6 +152,21 @@ class ClassifierCfg(Strict):
     device: Literal["auto", "cpu", "cuda"]
 
 
+class SegmentCfg(Strict):
+    road: str
+    length_m: Positive
+
+
+class ControlCfg(Strict):
+    route: list[SegmentCfg] = Field(min_length=1)
+    frame_rate_hz: Positive
+    preview_m: Annotated[float, Field(ge=0)]
+    vote_frames: Annotated[int, Field(ge=1)]
+    response_delay_s: Annotated[float, Field(ge=0)]
+    fixed_grid: Annotated[int, Field(ge=2)]
+    seed: Annotated[int, Field(ge=0)]
+
+
 class Config(Strict):
     preset: str
     car: CarCfg
@@ -163,9 +180,13 @@ class Config(Strict):
     augment: AugmentCfg
     autoencoder: AutoencoderCfg
     classifier: ClassifierCfg
+    control: ControlCfg
 
     @model_validator(mode="after")
     def _classes_known(self):
+        for j, seg in enumerate(self.control.route):
+            if seg.road not in self.roads:
+                raise ValueError(f"control.route.{j}.road '{seg.road}' is not a configured road {sorted(self.roads)}")
         for name, road in self.roads.items():
             if road.source == "iso8608" and road.iso_class not in self.iso8608.gd_n0_m3:
                 raise ValueError(f"roads.{name}.iso_class '{road.iso_class}' is not in iso8608.gd_n0_m3 "

@@ -119,6 +119,32 @@ STAGES.update({s.name: s for s in [
 ]})
 
 
+VISION_MODEL_CODE = (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py",
+                     "src/roadsense/vision/autoencoder.py", *TORCH_CODE)
+FIGURES = (paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12, paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9,
+           paths.FIG10, paths.FIG_CONFUSION, paths.FIG_ABLATION, paths.FIG_ROUTE)
+STAGES.update({s.name: s for s in [
+    Stage("ablation", "the CNN on the other input (raw vs decoded), same budget: accuracy and time",
+          "roadsense.vision.stages:ablation", False, (*VISION_MODEL_CODE, "src/roadsense/plots/vision.py"),
+          (paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL, paths.CNN_MODEL, paths.CNN_HISTORY,
+           paths.CLASSIFIER_METRICS, paths.AE_METRICS), (paths.ABLATION_HISTORY, paths.FIG_ABLATION), ("classifier",),
+          metrics=(paths.ABLATION_METRICS,), threads=2, mem_mb=4000, runtime_min=120),
+    Stage("control", "recognition in the loop (Fig. 8) on a route vs passive, best fixed current and oracle",
+          "roadsense.control.stages:control", False,
+          ("src/roadsense/control", "src/roadsense/suspension", "src/roadsense/plots/control.py",
+           "src/roadsense/plots/style.py", *VISION_MODEL_CODE),
+          (paths.ROAD_CSV, paths.GA_RESULT, paths.AE_MODEL, paths.CNN_MODEL, paths.AUG_VAL),
+          (paths.CONTROL_TIMESERIES, paths.CONTROL_FRAMES, paths.CONTROL_SEGMENTS, paths.FIG_ROUTE),
+          ("control", "roads", "car", "simulation", "mr_damper", "classifier", "ga.current_bounds_a"),
+          metrics=(paths.CONTROL_METRICS,), threads=2, mem_mb=2000, runtime_min=20),
+    Stage("reproduction", "reports/reproduction.md: our numbers next to the paper's, claims, decisions",
+          "roadsense.report.reproduction:report", False, ("src/roadsense/report",),
+          (paths.TABLE4_CSV, paths.SIM_PSD, paths.AE_METRICS, paths.CLASSIFIER_METRICS, paths.ABLATION_METRICS,
+           paths.CONTROL_METRICS, *FIGURES), (paths.REPRODUCTION_MD,),
+          ("car", "simulation", "mr_damper", "iso8608", "roads", "ga", "data", "autoencoder", "classifier", "control")),
+]})
+
+
 def source_deps(cfg, stage: Stage) -> list[str]:
     """The user's image folder, when data.source points at one (rerun on new photos)."""
     return [cfg.data.source] if stage.source_deps and cfg.data.source != "synthetic" else []
@@ -136,6 +162,10 @@ def _expand(templates, roads, road: str | None) -> list[str]:
     return out
 
 
+REPORT_CATEGORY = {"suspension_report": "Suspension (Figs. 3, 4b, 11, 12)", "vision_report": "Recognition (Figs. 7, 9, 10)",
+                   "ablation": "Ablation", "control": "Closed loop (Fig. 8)"}
+
+
 class SnakemakeView:
     """What the Snakefile's rules need, from the registry and the composed config."""
 
@@ -149,11 +179,15 @@ class SnakemakeView:
         return _expand(s.deps, self.roads, wild) + source_deps(self.cfg, s) + s.code_files() + _conf_files()
 
     def outputs(self, name: str) -> list:
-        from snakemake.io import directory
+        """Declared outputs; folders as directory(), figures marked report() for `snakemake --report`."""
+        from snakemake.io import directory, report
 
         s = STAGES[name]
         outs = _expand((*s.outs, *s.metrics), self.roads, "{road}" if s.per_road else None)
-        return [directory(p) if p in paths.DIRECTORIES else p for p in outs]
+        return [directory(p) if p in paths.DIRECTORIES else
+                report(p, category=REPORT_CATEGORY.get(name, "Figures"), labels={"figure": Path(p).stem})
+                if p.endswith(".png") else p
+                for p in outs]
 
     def _keys(self, name: str, road: str | None) -> list[str]:
         return [k.replace("{road}", road) if road else k for k in STAGES[name].params]
@@ -176,9 +210,12 @@ class SnakemakeView:
             return lambda wildcards: pick(wildcards.road)
         return pick(None)
 
-    def shell(self, name: str) -> str:
-        cmd = STAGES[name].cmd.replace("{road}", "{wildcards.road}")
-        return f"ROADSENSE_THREADS={{threads}} {cmd} {{params.overrides}} > {{log}} 2>&1"
+    def command(self, name: str):
+        """The stage's command line (a function of the wildcards for a per-road stage)."""
+        cmd = STAGES[name].cmd
+        if STAGES[name].per_road:
+            return lambda wildcards: cmd.replace("{road}", wildcards.road)
+        return cmd
 
     def log(self, name: str) -> str:
         return paths.LOG.format(stage=name + ("/{road}" if STAGES[name].per_road else ""))

@@ -50,3 +50,14 @@ CLASSIFIER_MD = "reports/classifier.md"
 AUG_TRAIN, AUG_VAL = AUGMENTED.format(split="train"), AUGMENTED.format(split="val")
 DEC_TRAIN, DEC_VAL = DECODED.format(split="train"), DECODED.format(split="val")
 DIRECTORIES = {ORIGINALS, AUG_TRAIN, AUG_VAL, DEC_TRAIN, DEC_VAL}  # folder outputs
+
+# ablation, closed loop, reproduction report
+ABLATION_METRICS = "results/ablation/metrics.json"
+ABLATION_HISTORY = "results/ablation/history.csv"       # the CNN trained on the other input
+FIG_ABLATION = "reports/figures/ablation_input.png"
+CONTROL_TIMESERIES = "results/control/route_timeseries.csv"
+CONTROL_FRAMES = "results/control/frames.csv"
+CONTROL_SEGMENTS = "results/control/segments.csv"
+CONTROL_METRICS = "results/control/metrics.json"
+FIG_ROUTE = "reports/figures/route_control.png"
+REPRODUCTION_MD = "reports/reproduction.md"

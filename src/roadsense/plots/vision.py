@@ -79,6 +79,23 @@ def fig9(history_csv, out) -> None:
     save_figure(out, fig)
 
 
+def ablation(histories: dict[str, str], out) -> None:
+    """Validation accuracy and training loss against iterations, one line per CNN input."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
+    for name, path in histories.items():
+        h = pd.read_csv(path)
+        v = h.dropna(subset=["val_loss"])
+        axes[0].plot(v["iteration"], v["val_acc"], "o-", ms=3, label=f"{name} input")
+        axes[1].plot(h["iteration"], h["train_loss"].rolling(max(1, len(h) // 50), min_periods=1).mean(), lw=1,
+                     label=f"{name} input")
+    axes[0].axhline(0.9, color="0.6", lw=0.8, ls=":")
+    axes[0].set(title="(a) validation accuracy", xlabel="iteration", ylabel="accuracy", ylim=(0, 1.02))
+    axes[1].set(title="(b) training loss", xlabel="iteration", ylabel="cross-entropy")
+    axes[0].legend()
+    fig.suptitle("Ablation: CNN on autoencoder-decoded vs raw images, same budget")
+    save_figure(out, fig)
+
+
 def fig10(samples_npz, out) -> None:
     d = np.load(samples_npz)
     classes = [str(c) for c in d["classes"]]

@@ -148,13 +148,15 @@ def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, o
 
 @nb.njit(fastmath=True, cache=True)
 def _trace_kernel(road, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, out):
-    """Single-individual time series: out[n] = (xb, vb, xw, vw, body accel) at t = n*h."""
+    """One car's time series: out[n] = (xb, vb, xw, vw, body accel) at t = n*h. The damper
+    coefficients are per step (arrays of length N, held over each step): a fixed current is a
+    constant schedule, the closed loop of control/route.py a switching one."""
     n_steps = (road.shape[0] - 1) // 2
     xb, vb, xw, vw = road[0], 0.0, road[0], 0.0
     for n in range(n_steps):
         out[n, 0], out[n, 1], out[n, 2], out[n, 3] = xb, vb, xw, vw
         xb, vb, xw, vw, ab = _rk4(xb, vb, xw, vw, road[2 * n], road[2 * n + 1], road[2 * n + 2], h,
-                                  mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+                                  mb, mw, ks, kt, c[n], k[n], a[n], beta[n], delta[n], inv_xs[n])
         out[n, 4] = ab
 
 
@@ -183,13 +185,17 @@ def rms(road_half: np.ndarray, dt: float, car: Car, damper: Damper, skip_s: floa
 
 
 def trace(road_half: np.ndarray, dt: float, car: Car, damper: Damper) -> dict[str, np.ndarray]:
-    """Time series for one damper setting: time, body accel, suspension and tyre deflection, ..."""
-    if len(damper) != 1:
-        raise ValueError("trace() takes a single damper setting")
+    """Time series for one car: time, body accel, suspension and tyre deflection, ...
+
+    damper holds one setting (used at every step) or one per step (a current schedule, N settings
+    for the N steps of road_half)."""
     road_half = np.ascontiguousarray(road_half, dtype=np.float64)
     n_steps = (len(road_half) - 1) // 2
+    if len(damper) not in (1, n_steps):
+        raise ValueError(f"trace() takes 1 damper setting or one per step ({n_steps}), not {len(damper)}")
+    coeffs = tuple(np.ascontiguousarray(np.broadcast_to(x, n_steps)) for x in _damper_args(damper))
     out = np.empty((n_steps, 5))
-    _trace_kernel(road_half, float(dt), *_car_args(car), *(x[0] for x in _damper_args(damper)), out)
+    _trace_kernel(road_half, float(dt), *_car_args(car), *coeffs, out)
     road = road_half[0:-1:2]
     return {
         "time_s": np.arange(n_steps) * dt,

@@ -29,6 +29,54 @@ class TiedAutoencoder(nn.Module):
         with torch.no_grad():
             self.W.copy_(torch.rand(n_hidden, n_input, generator=gen) * (2 * bound) - bound)
 
+    @torch.no_grad()
+    def init_pca_staircase(self, sample: torch.Tensor) -> int:
+        """Start from principal directions of `sample` (m, n_input) in [0, 1]; return how many are coded.
+
+        Why: from Glorot init, the tied sigmoid model learns little more than the mean image in a
+        laptop budget (13.3 dB vs the mean's 14.7 dB on the default preset). It cannot code a
+        direction of large variance with one unit: with tied weights the encoder gain a is also the
+        decoder gain, and a unit round-trip needs a ~ 1/sigma'(decoder) ~ 4-5, which saturates the
+        encoder beyond |z| ~ 0.5. So each principal direction v with coefficient spread s gets a
+        staircase of units sigma(a (v.(x - mu) - c_j)), cuts c_j spaced dc across +-2 s; their summed
+        decoder contributions a v sigma(..) rise linearly in z with slope sigma' a / dc. dc = 2 sqrt(s')
+        and a = 2 / sqrt(s') (s' = mean sigma'(decoder) = mean mu (1 - mu)) make that slope 1 and the
+        sigmoid transition (width ~ 4 / a) as wide as a step, so the stairs are smooth. Directions are
+        taken largest-variance first until the hidden units are used up. Only the start point
+        changes: the model, loss and training are the paper's.
+        """
+        xc = sample.flatten(1).float()          # float32 and in place: 512 x 228^2 x 3 is 320 MB a copy
+        mu = xc.mean(0)
+        xc -= mu
+        # principal directions via the m x m Gram matrix: memory stays O(m n) at 228 px
+        evals, u = torch.linalg.eigh((xc @ xc.T).double())
+        order = torch.argsort(evals, descending=True)[: self.n_hidden]
+        evals, u = evals[order], u[:, order]
+        keep = evals > evals[0] * 1e-10
+        std = (evals[keep] / max(len(xc) - 1, 1)).sqrt()
+        dirs = (xc.T @ u[:, keep].float()) / evals[keep].sqrt().float()   # (n, k) unit columns
+        del xc
+        m = mu.clamp(1e-3, 1 - 1e-3)
+        slope = (m * (1 - m)).mean()
+        a, dc = (2.0 / slope.sqrt()).item(), (2.0 * slope.sqrt()).item()
+        rows, cuts, used, k = [], [], 0, 0
+        while used < self.n_hidden and k < dirs.shape[1]:
+            n_units = min(self.n_hidden - used, max(1, int(round(4 * std[k].item() / dc))))
+            c = torch.linspace(-2, 2, n_units + 2)[1:-1] * std[k] if n_units > 1 else torch.zeros(1)
+            rows += [dirs[:, k]] * n_units
+            cuts.append(c)
+            used, k = used + n_units, k + 1
+        v, c = torch.stack(rows), torch.cat(cuts)
+        if used < self.n_hidden:  # fewer directions than units (tiny data): leave the rest at their init
+            v = torch.cat([v, self.W[used:] / a])
+            c = torch.cat([c, torch.zeros(self.n_hidden - used)])
+        W = a * v
+        p = -a * (v @ mu + c)
+        h0 = torch.sigmoid(W @ mu + p)
+        q = torch.logit(m) - h0 @ W                              # decoder returns mu at x = mu
+        self.W.copy_(W), self.p.copy_(p), self.q.copy_(q)
+        return k
+
     def encode(self, x: torch.Tensor) -> torch.Tensor:
         """(B, n) or (B, C, H, W) -> h (B, n_hidden)."""
         return torch.sigmoid(x.flatten(1) @ self.W.T + self.p)

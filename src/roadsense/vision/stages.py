@@ -77,6 +77,8 @@ def augment(cfg) -> None:
 
 
 def autoencoder(cfg) -> None:
+    import time
+
     import torch
 
     from .autoencoder import psnr
@@ -88,7 +90,9 @@ def autoencoder(cfg) -> None:
         from .train import train_autoencoder
 
         train, val = ShardDataset(paths.AUG_TRAIN), ShardDataset(paths.AUG_VAL)
+        t0 = time.time()
         model, history = train_autoencoder(ae, train, device)
+        train_s = time.time() - t0
         with torch.no_grad():
             model.eval()
             x = to_tensor(np.stack([val[i][0] for i in range(min(len(val), 512))]), device)
@@ -101,7 +105,8 @@ def autoencoder(cfg) -> None:
         with atomic_path(paths.AE_SAMPLES) as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, original=to_uint8(x[shown]), reconstruction=recon)
-        metrics = {"final_loss": history[-1]["loss"], "train_psnr_db": history[-1]["psnr_db"], "val_psnr_db": val_psnr}
+        metrics = {"final_loss": history[-1]["loss"], "train_psnr_db": history[-1]["psnr_db"], "val_psnr_db": val_psnr,
+                   "train_s": train_s}
         write_json(paths.AE_METRICS, metrics)
         run.log_metrics(metrics)
         run.log_series("loss", [h["loss"] for h in history])
@@ -137,47 +142,110 @@ def decode(cfg) -> None:
         run.log_metrics({"n_decoded": n_decoded})
 
 
-def input_dirs(cfg) -> tuple[str, str]:
-    dirs = DECODED if cfg.classifier.input == "decoded" else AUGMENTED
+def input_dirs(cnn_input: str) -> tuple[str, str]:
+    """(train, val) shard folders of the CNN's input: 'decoded' (through the autoencoder) or 'raw'."""
+    dirs = DECODED if cnn_input == "decoded" else AUGMENTED
     return dirs["train"], dirs["val"]
 
 
-def classifier(cfg) -> None:
+def train_cnn(cfg, cnn_input: str, device, tag: str = ""):
+    """Train the CNN on `cnn_input` ('decoded' | 'raw') with the classifier params; resumes from its own
+    checkpoint (keyed by config and data, so an interrupted run picks up where it stopped).
+    Returns (model, history rows, training set, wall seconds)."""
     import time
     from pathlib import Path
 
+    from .train import train_classifier
+
+    cc = cfg.classifier.model_copy(update={"input": cnn_input})
+    train_dir, val_dir = input_dirs(cnn_input)
+    train, val = ShardDataset(train_dir), ShardDataset(val_dir)
+    key = sha256_of({"cfg": cc.model_dump(mode="json"),
+                     "data": [json.loads(Path(d, "index.json").read_text()) for d in (train_dir, val_dir)],
+                     "labels": [train.labels.tolist(), val.labels.tolist()]})[:16]
+    ckpt = Path(paths.CNN_CHECKPOINTS) / f"{tag}{key}.pt"
+    t0 = time.time()
+    model, history = train_classifier(cc, train, val, device, ckpt)
+    wall = time.time() - t0
+    ckpt.unlink(missing_ok=True)
+    return model, history, train, wall
+
+
+def _log_history(run, frame: pd.DataFrame) -> pd.DataFrame:
+    run.log_series("train_loss", frame["train_loss"], frame["iteration"])
+    run.log_series("train_acc", frame["train_acc"], frame["iteration"])
+    val_rows = frame.dropna(subset=["val_loss"])
+    run.log_series("val_loss", val_rows["val_loss"], val_rows["iteration"])
+    run.log_series("val_acc", val_rows["val_acc"], val_rows["iteration"])
+    return val_rows
+
+
+def classifier(cfg) -> None:
     import torch
 
     from .torch_utils import setup
-    from .train import train_classifier
 
     cc = cfg.classifier
     with stage_run("classifier", cfg, None, cfg.subtree("classifier")) as run:
         device = setup(cc.seed, cc.device)
-        train_dir, val_dir = input_dirs(cfg)
-        train, val = ShardDataset(train_dir), ShardDataset(val_dir)
-        # the checkpoint belongs to exactly this config and these inputs
-        key = sha256_of({"cfg": cfg.subtree("classifier"),
-                         "data": [json.loads(Path(d, "index.json").read_text()) for d in (train_dir, val_dir)],
-                         "labels": [train.labels.tolist(), val.labels.tolist()]})[:16]
-        ckpt = Path(paths.CNN_CHECKPOINTS) / f"{key}.pt"
-        t0 = time.time()
-        model, history = train_classifier(cc, train, val, device, ckpt)
-        wall = time.time() - t0
+        model, history, train, wall = train_cnn(cfg, cc.input, device)
         with atomic_path(paths.CNN_MODEL) as tmp:
             torch.save({"state": model.state_dict(), "classes": train.classes, "image_size": train.image_shape[0],
-                        "input": cc.input}, tmp)
+                        "input": cc.input, "train_s": wall, "iterations": len(history)}, tmp)
         frame = pd.DataFrame(history)
         write_csv(paths.CNN_HISTORY, frame)
-        ckpt.unlink(missing_ok=True)
-        run.log_series("train_loss", frame["train_loss"], frame["iteration"])
-        run.log_series("train_acc", frame["train_acc"], frame["iteration"])
-        val_rows = frame.dropna(subset=["val_loss"])
-        run.log_series("val_loss", val_rows["val_loss"], val_rows["iteration"])
-        run.log_series("val_acc", val_rows["val_acc"], val_rows["iteration"])
+        val_rows = _log_history(run, frame)
         run.log_metrics({"train_wall_s": wall, "final_val_acc": float(val_rows["val_acc"].iloc[-1]),
                          "images_per_s": len(history) * cc.batch_size / wall})
         print(f"classifier ({cc.input} input): val accuracy {val_rows['val_acc'].iloc[-1]:.4f}, {wall:.1f} s")
+
+
+def _iterations_to(frame: pd.DataFrame, level: float) -> int | None:
+    hit = frame.dropna(subset=["val_acc"])
+    hit = hit[hit["val_acc"] >= level]
+    return None if hit.empty else int(hit["iteration"].iloc[0])
+
+
+def ablation(cfg) -> None:
+    """The CNN on the other input (raw vs decoded), same params: accuracy and training time side by side."""
+    import torch
+
+    from ..plots import vision as plots
+    from .torch_utils import setup
+    from .train import predict
+
+    cc = cfg.classifier
+    other = "raw" if cc.input == "decoded" else "decoded"
+    with stage_run("ablation", cfg, None, cfg.subtree("classifier")) as run:
+        device = setup(cc.seed, cc.device)
+        model, history, _, wall = train_cnn(cfg, other, device, tag="ablation-")
+        val = ShardDataset(input_dirs(other)[1])
+        probs, labels = predict(model, val, cc.batch_size, device)
+        frame = pd.DataFrame(history)
+        write_csv(paths.ABLATION_HISTORY, frame)
+        main = torch.load(paths.CNN_MODEL, map_location="cpu", weights_only=False)
+        main_frame = pd.read_csv(paths.CNN_HISTORY)
+        res = {cc.input: {"accuracy": read_json(paths.CLASSIFIER_METRICS)["accuracy"], "train_s": main["train_s"],
+                          "iterations": main["iterations"], "iterations_to_90": _iterations_to(main_frame, 0.9)},
+               other: {"accuracy": float((probs.argmax(1) == labels).mean()), "train_s": wall,
+                       "iterations": len(history), "iterations_to_90": _iterations_to(frame, 0.9)}}
+        res["decoded"]["autoencoder_s"] = read_json(paths.AE_METRICS)["train_s"]
+        d, r = res["decoded"], res["raw"]
+        faster = d["iterations_to_90"] is not None and (r["iterations_to_90"] is None
+                                                        or d["iterations_to_90"] < r["iterations_to_90"])
+        res["supports_paper"] = bool(faster and d["accuracy"] >= r["accuracy"] - 0.01)
+        res["verdict"] = (f"decoded {d['accuracy']:.3f} vs raw {r['accuracy']:.3f} validation accuracy after the same "
+                          f"{d['iterations']} iterations ({d['train_s']:.0f} s vs {r['train_s']:.0f} s of CNN training; "
+                          f"the autoencoder adds {d['autoencoder_s']:.0f} s; decoded images are as large as raw ones, so a "
+                          f"CNN step costs the same); 90 % validation accuracy reached at iteration "
+                          f"{d['iterations_to_90'] or 'never'} vs {r['iterations_to_90'] or 'never'}: the claim is "
+                          f"{'supported' if res['supports_paper'] else 'not supported'} at this preset.")
+        write_json(paths.ABLATION_METRICS, res)
+        plots.ablation({cc.input: paths.CNN_HISTORY, other: paths.ABLATION_HISTORY}, paths.FIG_ABLATION)
+        _log_history(run, frame)
+        run.log_metrics({f"{k}.{m}": v for k in ("decoded", "raw") for m, v in res[k].items() if v is not None})
+        run.log_artifact(paths.ABLATION_METRICS, paths.FIG_ABLATION)
+        print(f"ablation: {res['verdict']}")
 
 
 def load_classifier(cfg, device):
@@ -201,7 +269,7 @@ def evaluate(cfg) -> None:
     with stage_run("evaluate", cfg, None, cfg.subtree("classifier")) as run:
         device = setup(cc.seed, cc.device)
         model, classes = load_classifier(cfg, device)
-        _, val_dir = input_dirs(cfg)
+        _, val_dir = input_dirs(cc.input)
         val = ShardDataset(val_dir)
         probs, labels = predict(model, val, cc.batch_size, device)
         pred = probs.argmax(1)

@@ -21,7 +21,12 @@ from .vgg import VGG16BN
 
 def train_autoencoder(ae_cfg, train: ShardDataset, device, log=print) -> tuple[TiedAutoencoder, list[dict]]:
     h, w, c = train.image_shape
-    model = TiedAutoencoder(h * w * c, ae_cfg.hidden, init_seed=ae_cfg.seed).to(device)
+    model = TiedAutoencoder(h * w * c, ae_cfg.hidden, init_seed=ae_cfg.seed)
+    if ae_cfg.init == "pca_staircase":
+        pick = np.random.default_rng(ae_cfg.seed).permutation(len(train))[: ae_cfg.init_samples]
+        coded = model.init_pca_staircase(to_tensor(np.stack([train[int(i)][0] for i in np.sort(pick)]), "cpu"))
+        log(f"AE init: {coded} principal directions from {len(pick)} training images")
+    model = model.to(device)
     opt = torch.optim.Adam(model.parameters(), lr=ae_cfg.lr)
     history = []
     for epoch in range(ae_cfg.epochs):

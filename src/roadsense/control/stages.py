@@ -1,0 +1,155 @@
+"""The `control` stage: recognition in the loop (Fig. 8) on a route, against passive, the best single
+fixed current and an oracle that knows the true road type."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .. import paths
+from ..io import InputError, read_json, write_csv, write_json
+from ..suspension import metrics
+from ..suspension import quarter_car as qc
+from ..tracking import stage_run
+from . import route as rt
+
+STRATEGIES = ("passive", "fixed", "recognition", "oracle")
+
+
+def recognise(cfg, images_u8: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Class probabilities for camera frames, through exactly the CNN's training input path
+    (autoencoder, then 8-bit quantisation as in the decode stage, when classifier.input = decoded)."""
+    import torch
+
+    from ..vision.stages import load_autoencoder, load_classifier
+    from ..vision.torch_utils import autocast, setup, to_tensor, to_uint8
+
+    device = setup(cfg.control.seed, cfg.classifier.device)
+    cnn, classes = load_classifier(cfg, device)
+    ae = load_autoencoder(device) if cfg.classifier.input == "decoded" else None
+    probs = []
+    with torch.no_grad():
+        for lo in range(0, len(images_u8), 64):
+            batch = images_u8[lo: lo + 64]
+            if ae is not None:
+                batch = to_uint8(ae(to_tensor(batch, device)))
+            with autocast(device):
+                logits = cnn(to_tensor(batch, device))
+            probs.append(torch.softmax(logits.float(), dim=1).cpu().numpy())
+    return np.concatenate(probs), list(classes)
+
+
+def _profiles(cfg, roads) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    out = {}
+    for r in roads:
+        frame = pd.read_csv(paths.fill(paths.ROAD_CSV, road=r))
+        out[r] = frame["distance_m"].to_numpy(), frame["elevation_m"].to_numpy()
+    return out
+
+
+def control(cfg) -> None:
+    from ..plots import control as plots
+    from ..vision.shards import ShardDataset
+
+    c, dt = cfg.control, cfg.simulation.dt_s
+    params = cfg.subtree("control", "roads", "car", "simulation", "mr_damper", "classifier.input", "ga.current_bounds_a")
+    with stage_run("control", cfg, None, params) as run:
+        used = sorted({s.road for s in c.route})
+        try:
+            route = rt.build([(s.road, s.length_m) for s in c.route], _profiles(cfg, used),
+                             {r: cfg.road(r).speed_m_s for r in used})
+        except ValueError as exc:
+            raise InputError(f"params.yaml: {exc}") from None
+        road_half = route.road_half(dt)
+        t = np.arange((len(road_half) - 1) // 2) * dt
+        segment = route.segment_at(route.position(t))
+        keep = t >= cfg.simulation.settle_s
+
+        # camera -> autoencoder -> CNN -> switching rule
+        camera = ShardDataset(paths.AUG_VAL)   # validation images only: never one the CNN or AE trained on
+        classes = camera.classes
+        missing = [r for r in used if r not in classes]
+        if missing:
+            raise InputError(f"control.route uses road(s) {missing} that the classifier does not know "
+                             f"(its classes: {classes}); control needs image classes named like the roads")
+        f_t = rt.frame_times(route, c.frame_rate_hz)
+        f_seg = rt.seen_segments(route, f_t, c.preview_m)
+        f_true = np.array([classes.index(route.roads[j]) for j in f_seg])
+        rng = np.random.default_rng(c.seed)
+        pick = np.array([rng.choice(np.flatnonzero(camera.labels == k)) for k in f_true])
+        probs, cnn_classes = recognise(cfg, np.stack([camera[int(i)][0] for i in pick]))
+        f_pred = probs.argmax(1)
+        f_cmd = rt.majority_vote(f_pred, c.vote_frames)
+
+        table4 = {r: float(read_json(paths.fill(paths.GA_RESULT, road=r))["best_current_a"]) for r in cfg.roads}
+        unknown = sorted({cnn_classes[k] for k in f_cmd} - set(table4))
+        if unknown:
+            raise InputError(f"classifier predicted class(es) {unknown} with no road in params.yaml roads "
+                             f"({sorted(table4)}): no Table 4 current to apply")
+        class_current = np.array([table4.get(name, np.nan) for name in cnn_classes])
+        seg_current = np.array([table4[r] for r in route.roads])
+        current = {"recognition": rt.schedule(t, f_t, class_current[f_cmd], c.response_delay_s),
+                   "oracle": seg_current[segment]}
+
+        car = metrics.car_from(cfg)
+        passive = qc.trace(road_half, dt, car, qc.Damper.passive(cfg.car.passive_damping_n_s_per_m))
+        n_seg = len(route.roads)
+        weights = np.array([cfg.road(r).weights for r in route.roads], dtype=float)
+        dur = np.array([np.sum(keep & (segment == j)) * dt for j in range(n_seg)])
+        rms = {"passive": rt.segment_rms(passive, segment, keep, n_seg)}
+
+        def route_score(tr):
+            r = rt.segment_rms(tr, segment, keep, n_seg)
+            return r, rt.route_objective(r, rms["passive"], weights, dur)[1]
+
+        grid = np.linspace(*cfg.ga.current_bounds_a, c.fixed_grid)
+        scores = [route_score(qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, [i])))[1] for i in grid]
+        current["fixed"] = np.full(len(t), grid[int(np.argmin(scores))])
+        traces = {"passive": passive}
+        for s in ("fixed", "recognition", "oracle"):
+            traces[s] = qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, current[s]))
+            rms[s] = route_score(traces[s])[0]
+
+        rows, totals = [], {}
+        f_ok = f_pred == f_true
+        for s in STRATEGIES:
+            eq41, objective = rt.route_objective(rms[s], rms["passive"], weights, dur)
+            wrong = (np.abs(current[s] - current["oracle"]) > 1e-9) if s != "passive" else np.zeros(len(t), bool)
+            for j in range(n_seg):
+                in_seg = f_seg == j
+                rows.append({"strategy": s, "segment": j, "road": route.roads[j], "start_m": route.start_m[j],
+                             "end_m": route.start_m[j + 1], "duration_s": dur[j],
+                             **{f"rms_{m}": rms[s][j, i] for i, m in enumerate(rt.RMS_KEYS)}, "eq41": eq41[j],
+                             "mean_current_a": float(np.mean(current[s][segment == j])) if s != "passive" else np.nan,
+                             "wrong_current_s": float(np.sum(wrong & (segment == j)) * dt),
+                             "frames": int(in_seg.sum()),
+                             "recognition_accuracy": float(f_ok[in_seg].mean()) if in_seg.any() else np.nan})
+            whole = {f"rms_{m}": float(np.sqrt(np.mean(traces[s][col][keep] ** 2))) for m, col in rt.RMS_KEYS.items()}
+            totals[s] = {**whole, "objective": objective, "wrong_current_s": float(np.sum(wrong[keep]) * dt)}
+        summary = {"route_length_m": float(route.start_m[-1]), "duration_s": route.duration_s,
+                   "n_frames": int(len(f_t)), "recognition_accuracy": float(f_ok.mean()),
+                   "fixed_current_a": float(current["fixed"][0]), **totals}
+
+        step = max(1, int(round(0.005 / dt)))   # 5 ms is plenty for the figure and keeps the CSV small
+        series = {"time_s": t[::step], "distance_m": route.position(t[::step]),
+                  "road": np.array(route.roads)[segment[::step]]}
+        for s in STRATEGIES:
+            if s != "passive":
+                series[f"current_{s}_a"] = current[s][::step]
+            for m, col in rt.RMS_KEYS.items():
+                series[f"{m}_{s}"] = traces[s][col][::step]
+        frames = pd.DataFrame({"time_s": f_t, "seen_m": np.minimum(route.position(f_t) + c.preview_m, route.start_m[-1]),
+                               "true": [classes[k] for k in f_true], "predicted": [cnn_classes[k] for k in f_pred],
+                               "probability": probs[np.arange(len(f_pred)), f_pred],
+                               "commanded": [cnn_classes[k] for k in f_cmd], "image_index": pick})
+        write_csv(paths.CONTROL_TIMESERIES, pd.DataFrame(series))
+        write_csv(paths.CONTROL_FRAMES, frames)
+        write_csv(paths.CONTROL_SEGMENTS, pd.DataFrame(rows))
+        write_json(paths.CONTROL_METRICS, summary)
+        plots.route_figure(paths.CONTROL_TIMESERIES, paths.CONTROL_FRAMES, list(cfg.roads), paths.FIG_ROUTE)
+        run.log_metrics({"recognition_accuracy": summary["recognition_accuracy"],
+                         "fixed_current_a": summary["fixed_current_a"],
+                         **{f"{s}.{k}": v for s in STRATEGIES for k, v in totals[s].items()}})
+        run.log_artifact(paths.CONTROL_SEGMENTS, paths.CONTROL_METRICS, paths.FIG_ROUTE)
+        print(f"control: {len(f_t)} frames, recognition accuracy {summary['recognition_accuracy']:.3f}; route objective "
+              + ", ".join(f"{s} {totals[s]['objective']:.4f}" for s in STRATEGIES))

@@ -1,0 +1,49 @@
+"""Route figure of the closed loop (Fig. 8 run on a route): true vs predicted type, the current,
+and the response of each strategy. Reads result files only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..io import save_figure
+from .style import plt
+
+STYLE = {"passive": {"color": "0.45", "lw": 0.9},
+         "fixed": {"color": "tab:blue", "lw": 0.9},
+         "recognition": {"color": "tab:red", "lw": 1.1},
+         "oracle": {"color": "tab:green", "lw": 0.9, "ls": "--"}}
+
+
+def _moving_rms(x: np.ndarray, n: int) -> np.ndarray:
+    return np.sqrt(np.convolve(x**2, np.ones(n) / n, mode="same"))
+
+
+def route_figure(timeseries_csv, frames_csv, roads: list[str], out, window_s: float = 0.5) -> None:
+    ts, frames = pd.read_csv(timeseries_csv), pd.read_csv(frames_csv)
+    t = ts["time_s"].to_numpy()
+    n = max(1, int(round(window_s / (t[1] - t[0])))) if len(t) > 1 else 1
+    level = {r: i for i, r in enumerate(roads)}
+    fig, axes = plt.subplots(4, 1, figsize=(10, 8.5), sharex=True)
+    ax = axes[0]
+    ax.step(t, ts["road"].map(level), where="post", color="k", lw=1.2, label="true (under the wheel)")
+    wrong = frames["predicted"] != frames["true"]
+    ax.scatter(frames["time_s"][~wrong], frames["predicted"][~wrong].map(level), s=9, color="tab:green",
+               label="frame predicted right", zorder=3)
+    ax.scatter(frames["time_s"][wrong], frames["predicted"][wrong].map(level), s=14, color="tab:red", marker="x",
+               label="frame predicted wrong", zorder=3)
+    ax.set(yticks=range(len(roads)), yticklabels=roads, title="(a) road type: true vs CNN prediction per frame")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    for s in ("fixed", "recognition", "oracle"):
+        axes[1].plot(t, ts[f"current_{s}_a"], label=s, **STYLE[s])
+    axes[1].set(ylabel="current [A]", title="(b) MR-damper current")
+    axes[1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    for ax, (m, label, unit, scale) in zip(axes[2:], [("body_accel", "body acceleration", "m/s²", 1.0),
+                                                      ("tyre_deflection", "tyre deflection", "mm", 1e3)]):
+        for s, style in STYLE.items():
+            ax.plot(t, _moving_rms(ts[f"{m}_{s}"].to_numpy() * scale, n), label=s, **style)
+        ax.set(ylabel=f"{window_s:g} s RMS [{unit}]", title=f"({'c' if m == 'body_accel' else 'd'}) {label}")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle("Recognition in the loop (Fig. 8) on a route")
+    save_figure(out, fig)

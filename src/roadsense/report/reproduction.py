@@ -1,0 +1,181 @@
+"""reports/reproduction.md: every headline number of ours next to the paper's, each qualitative claim
+of section 4.2 checked against our results, and the decisions we made where the paper is silent.
+Reads result files only (the `reproduction` stage runs last)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import paths
+from ..io import read_json, write_text
+from ..tracking import git_commit, stage_run
+
+FIGURES = [("Fig. 3 — MR damper loops", paths.FIG3), ("Fig. 4b — road profiles", paths.FIG4B),
+           ("Road image samples (contact sheet)", paths.FIG_CONTACT), ("Fig. 7 — augmentation", paths.FIG7),
+           ("Autoencoder reconstructions", paths.FIG_AE), ("Fig. 9 — CNN training", paths.FIG9),
+           ("Fig. 10 — sample predictions", paths.FIG10), ("Confusion matrix", paths.FIG_CONFUSION),
+           ("Ablation — raw vs decoded CNN input", paths.FIG_ABLATION),
+           ("Fig. 11 — time responses", paths.FIG11), ("Fig. 12 — PSDs", paths.FIG12),
+           ("Fig. 8 run on a route — recognition in the loop", paths.FIG_ROUTE)]
+PAPER_ACCURACY = "close to 1 (Fig. 9; converged after ~300 iterations)"
+GOOD, POOR = ("asphalt", "cement"), ("gravel", "pebble")
+
+
+def _mark(ok: bool | None) -> str:
+    return "n/a" if ok is None else ("**reproduced**" if ok else "**not reproduced**")
+
+
+def _band_ratio(psd_csv: str, column: str, band: tuple[float, float]) -> float:
+    """Mean semi-active PSD over mean passive PSD in a frequency band."""
+    p = pd.read_csv(psd_csv)
+    m = (p["frequency_hz"] >= band[0]) & (p["frequency_hz"] <= band[1])
+    return float(p.loc[m, f"{column}_semi_active"].mean() / p.loc[m, f"{column}_passive"].mean())
+
+
+def claims(cfg, table4: pd.DataFrame) -> list[tuple[str, str, bool | None]]:
+    """(claim, our numbers, reproduced?) for the statements of section 4.2 (Figs. 11, 12, Table 4)."""
+    t = table4.set_index("road")
+    have = lambda roads: all(r in t.index for r in roads)  # noqa: E731
+    out = []
+
+    def ratio_claim(text, roads, col, below):
+        if not have(roads):
+            out.append((text, "roads not configured", None))
+            return
+        vals = {r: float(t.loc[r, col]) for r in roads}
+        ok = all((v < 1) == below for v in vals.values())
+        out.append((text, ", ".join(f"{r} {v:.3f}" for r, v in vals.items()), ok))
+
+    ratio_claim("Comfort better on asphalt and cement (RMS body-accel ratio < 1, Fig. 11a)", GOOD, "ratio_body_accel", True)
+    ratio_claim("Body acceleration degraded on gravel and pebble (ratio > 1, Fig. 11a)", POOR, "ratio_body_accel", False)
+    ratio_claim("Tyre deflection reduced on gravel and pebble (RMS ratio < 1, Fig. 11c)", POOR, "ratio_tyre_deflection", True)
+    if have(GOOD):
+        vals = {r: (float(t.loc[r, "ratio_suspension_deflection"]), float(t.loc[r, "ratio_tyre_deflection"])) for r in GOOD}
+        ok = all(abs(a - 1) <= 0.1 and abs(b - 1) <= 0.1 for a, b in vals.values())
+        out.append(("Suspension and tyre deflection on asphalt/cement similar to passive (within 10 %, Fig. 11b/c)",
+                    ", ".join(f"{r} {a:.3f} / {b:.3f}" for r, (a, b) in vals.items()), ok))
+    for roads, col, band, below, text in [
+            (GOOD, "body_accel", (1.0, 2.0), True, "Body PSD lower in 1–2 Hz on asphalt/cement (Fig. 12a/b)"),
+            (GOOD, "tyre_deflection", (10.0, 15.0), False, "Tyre-deflection PSD higher in 10–15 Hz on asphalt/cement (Fig. 12a/b)"),
+            (POOR, "tyre_deflection", (5.0, 25.0), True, "Tyre-deflection PSD lower at high frequency (5–25 Hz) on gravel/pebble (Fig. 12c/d)")]:
+        if not have(roads):
+            out.append((text, "roads not configured", None))
+            continue
+        vals = {r: _band_ratio(paths.fill(paths.SIM_PSD, road=r), col, band) for r in roads}
+        out.append((text, ", ".join(f"{r} {v:.3f}" for r, v in vals.items()) + " (semi-active / passive band mean)",
+                    all((v < 1) == below for v in vals.values())))
+    order = [r for r in ("asphalt", "cement", "gravel", "pebble") if r in t.index]
+    cur = [float(t.loc[r, "current_a"]) for r in order]
+    out.append(("Optimal current rises from asphalt to pebble (Table 4)",
+                ", ".join(f"{r} {c:.4f} A" for r, c in zip(order, cur)),
+                bool(np.all(np.diff(cur) > 0)) if len(cur) > 1 else None))
+    return out
+
+
+def decisions(cfg) -> list[str]:
+    """Where the paper is silent or inconsistent: what we chose (with the param that changes it)."""
+    c, m, g, ae = cfg.car, cfg.mr_damper, cfg.ga, cfg.autoencoder
+    return [
+        f"Suspension spring `car.spring_n_per_m` = {c.spring_n_per_m:g} N/m: Table 3 prints 2000 N/m (body mode "
+        "0.35 Hz, 2 m static deflection), at odds with the paper's 1–2 Hz natural-frequency range.",
+        f"MR damper: sgn(x) of eq. 2.2 regularised as tanh(x / {m.sign_smoothing_m:g} m) "
+        "(`mr_damper.sign_smoothing_m`; the hard sign chatters at the step, +28 % RMS body accel, tested). "
+        f"eq. 2.2's k·x term kept: `mr_damper.stiffness_term` = {m.stiffness_term}. f0 (gas preload) is balanced "
+        "by static equilibrium and drops out of the dynamics.",
+        "Road profiles: the paper's measured profiles are unpublished; each road is an ISO 8608 synthesis of its "
+        "class (`roads.<road>.iso_class`, geometric-mean Gd(n0), waviness "
+        f"{cfg.iso8608.waviness:g}, band {list(cfg.iso8608.band_cycles_per_m)} cycles/m) or a CSV "
+        "(`roads.<road>.source: csv`). Speeds are ours: "
+        + ", ".join(f"{n} {r.speed_m_s:g} m/s" for n, r in cfg.roads.items()) + ".",
+        f"Suspension-deflection constraint (named, not quantified in the paper): {g.deflection_sigmas:g} × RMS "
+        f"deflection ≤ {g.travel_limit_m} m, penalty {g.penalty:g} per unit excess (`ga.travel_limit_m`, "
+        "`ga.deflection_sigmas`, `ga.penalty`).",
+        f"GA details the paper omits: tournament selection of size {g.tournament_size}, Gaussian mutation "
+        f"σ = {g.mutation_sigma_a} A, elites not re-evaluated, seed {g.seed}.",
+        f"Integration: fixed-step RK4, dt = {cfg.simulation.dt_s} s; the first {cfg.simulation.settle_s} s are left "
+        "out of every RMS and PSD.",
+        "Train/validation split made on the original images *before* augmenting (stratified, seeded): the paper "
+        "augments first and splits after, so augmented copies of one photo sit on both sides and its validation "
+        "accuracy is optimistic.",
+        "Road images: a procedural generator by default (the paper's photos are unpublished); `data.source` takes "
+        "a folder of real photos.",
+        f"Autoencoder: `autoencoder.init` = {ae.init}. The paper gives the model and loss but no training "
+        "recipe; from a Glorot start the tied sigmoid model learns little more than the mean image in a laptop "
+        "budget, so by default it starts from principal directions coded as sigmoid staircases "
+        "(vision/autoencoder.py). Adam, lr " f"{ae.lr:g}, {ae.epochs} epochs.",
+        f"CNN: Table 1's topology at width × {cfg.classifier.width:g} and FC {cfg.classifier.fc_width} "
+        f"(paper preset: full size), Adam lr {cfg.classifier.lr:g} with cosine decay, {cfg.classifier.epochs} epochs, "
+        f"dropout {cfg.classifier.dropout}.",
+        "Closed loop (Fig. 8, not simulated in the paper): route segments cut from the roads' profiles, each "
+        "driven at its road's speed, joined without a step; camera frames are held-out validation images; "
+        f"majority vote of {cfg.control.vote_frames} frames, {cfg.control.preview_m:g} m camera preview, "
+        f"{cfg.control.response_delay_s * 1e3:g} ms damper delay. The oracle knows the type under the wheel "
+        "at every step, without delay; the fixed strategy is the best single current on the whole route "
+        f"({cfg.control.fixed_grid}-point scan).",
+    ]
+
+
+def markdown(cfg) -> str:
+    table4 = pd.read_csv(paths.TABLE4_CSV)
+    cls, ae = read_json(paths.CLASSIFIER_METRICS), read_json(paths.AE_METRICS)
+    abl, ctl = read_json(paths.ABLATION_METRICS), read_json(paths.CONTROL_METRICS)
+    source = cfg.data.source
+    lines = ["# Reproduction of Sun & Cong (2021) — roadsense", "",
+             f"Preset `{cfg.preset}` · data source `{source}` · git commit `{git_commit()}` · "
+             f"params hash `{cfg.params_hash()}`. Regenerated by the DAG (`reproduction` stage); "
+             "every number below is read from `results/`.", "",
+             "## Table 4 — optimised control current", "",
+             "| road | w1 | w2 | ours [A] | paper [A] | BA ratio | SWS ratio | DTD ratio |", "|---|---|---|---|---|---|---|---|"]
+    for r in table4.itertuples():
+        paper = "—" if pd.isna(r.paper_current_a) else f"{r.paper_current_a:.4f}"
+        lines.append(f"| {r.road} | {r.w1:g} | {r.w2:g} | {r.current_a:.4f} | {paper} | {r.ratio_body_accel:.3f} | "
+                     f"{r.ratio_suspension_deflection:.3f} | {r.ratio_tyre_deflection:.3f} |")
+    lines += ["", "Ratios: semi-active / passive RMS (below 1 = better than passive). The paper gives no ratios, "
+              "only Figs. 11–12.", "", "## Road recognition", "",
+              "| | ours | paper |", "|---|---|---|",
+              f"| validation accuracy ({cls['input']} input, {cls['n_val']} images) | {cls['accuracy']:.4f} | "
+              f"{PAPER_ACCURACY} |",
+              f"| macro F1 | {cls['macro_f1']:.4f} | — |",
+              f"| autoencoder validation PSNR | {ae['val_psnr_db']:.2f} dB | — |", "",
+              "## Claims of section 4.2", "", "| claim | ours | |", "|---|---|---|"]
+    lines += [f"| {text} | {nums} | {_mark(ok)} |" for text, nums, ok in claims(cfg, table4)]
+    lines += ["", "## Ablation — does the autoencoder make CNN training more efficient?", "",
+              "Same classifier params (epochs, batch, lr, seed) for both inputs.", "",
+              "| CNN input | validation accuracy | CNN training [s] | iterations to 90 % val. accuracy | extra cost before training [s] |",
+              "|---|---|---|---|---|"]
+    for name in ("decoded", "raw"):
+        a = abl[name]
+        reach = "never" if a["iterations_to_90"] is None else str(a["iterations_to_90"])
+        extra = f"{a['autoencoder_s']:.1f} (autoencoder)" if name == "decoded" else "0"
+        lines.append(f"| {name} | {a['accuracy']:.4f} | {a['train_s']:.1f} | {reach} | {extra} |")
+    lines += ["", f"Paper's claim (section 1, contribution 1): the autoencoder 'greatly reduces the amount of training "
+              f"data and improves the training efficiency'. Here: {abl['verdict']}", "",
+              "## Recognition in the loop (Fig. 8) on a route", "",
+              f"{ctl['route_length_m']:.0f} m, {ctl['duration_s']:.1f} s, {ctl['n_frames']} camera frames, frame "
+              f"recognition accuracy {ctl['recognition_accuracy']:.3f}; best single fixed current "
+              f"{ctl['fixed_current_a']:.4f} A.", "",
+              "| strategy | route objective (eq. 4.1, per-segment weights) | RMS body accel [m/s²] | RMS suspension defl. [mm] | RMS tyre defl. [mm] | wrong-current time [s] |",
+              "|---|---|---|---|---|---|"]
+    for s in ("passive", "fixed", "recognition", "oracle"):
+        v = ctl[s]
+        wrong = "—" if s == "passive" else f"{v['wrong_current_s']:.2f}"
+        lines.append(f"| {s} | {v['objective']:.4f} | {v['rms_body_accel']:.4f} | {v['rms_suspension_deflection'] * 1e3:.3f} | "
+                     f"{v['rms_tyre_deflection'] * 1e3:.3f} | {wrong} |")
+    lines += ["", "Per segment: `results/control/segments.csv`. The objective is each segment's eq. 4.1 against the "
+              "passive car on that segment, time-weighted (passive = 1).", "",
+              "## Decisions where the paper is silent", ""]
+    lines += [f"- {d}" for d in decisions(cfg)]
+    lines += ["", "## Figures", ""]
+    reports = Path(paths.REPRODUCTION_MD).parent
+    lines += [f"- [{title}]({Path(p).relative_to(reports).as_posix()})" for title, p in FIGURES]
+    return "\n".join(lines) + "\n"
+
+
+def report(cfg) -> None:
+    with stage_run("reproduction", cfg, None, cfg.subtree("roads", "control")) as run:
+        write_text(paths.REPRODUCTION_MD, markdown(cfg))
+        run.log_artifact(paths.REPRODUCTION_MD)
+        print(f"reproduction report: {paths.REPRODUCTION_MD}")
