@@ -442,8 +442,6 @@ stages:
     - results/control/metrics.json
     - reports/figures/fig3_mr_damper.png
     - reports/figures/fig4b_road_profiles.png
-    - reports/figures/fig11_time_response.png
-    - reports/figures/fig12_psd.png
     - reports/figures/contact_sheet.png
     - reports/figures/fig7_augmentation.png
     - reports/figures/autoencoder_reconstructions.png
@@ -451,6 +449,8 @@ stages:
     - reports/figures/fig10_predictions.png
     - reports/figures/confusion_matrix.png
     - reports/figures/ablation_input.png
+    - reports/figures/fig11_time_response.png
+    - reports/figures/fig12_psd.png
     - reports/figures/route_control.png
     - src/roadsense/config.py
     - src/roadsense/io.py

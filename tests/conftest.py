@@ -1,12 +1,6 @@
-import os
-import shutil
-import subprocess
-from pathlib import Path
-
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-BIN = Path(os.environ.get("VIRTUAL_ENV", REPO / ".venv")) / "bin"
+from roadsense.testing import BIN, REPO, copy_project, run  # noqa: F401  (the tests import them from here)
 
 
 @pytest.fixture(autouse=True)
@@ -16,28 +10,3 @@ def _isolated_tracking(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{store}")
     monkeypatch.setenv("ROADSENSE_ROOT", str(REPO))
     monkeypatch.delenv("ROADSENSE_PIPELINE_RUN", raising=False)
-
-
-def copy_project(dest: Path) -> Path:
-    """A clean copy of the project (tracked + untracked-but-not-ignored files) as its own git repo."""
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, check=True,
-                           capture_output=True, text=True).stdout.split("\0")
-    for rel in filter(None, files):
-        src = REPO / rel
-        if src.is_file():
-            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dest / rel)
-    git = ["git", "-c", "user.email=t@t", "-c", "user.name=t"]
-    subprocess.run(git + ["init", "-q"], cwd=dest, check=True)
-    subprocess.run(git + ["add", "-A"], cwd=dest, check=True)
-    subprocess.run(git + ["commit", "-qm", "copy"], cwd=dest, check=True)
-    return dest
-
-
-def run(cmd, cwd, env=None, check=True, timeout=900):
-    """Run a real binary from the venv in `cwd` with the project root pointed there."""
-    full_env = {**os.environ, "ROADSENSE_ROOT": str(cwd), "PATH": f"{BIN}:{os.environ['PATH']}", **(env or {})}
-    proc = subprocess.run(cmd, cwd=cwd, env=full_env, capture_output=True, text=True, timeout=timeout)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"{' '.join(map(str, cmd))} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
-    return proc

@@ -121,8 +121,7 @@ STAGES.update({s.name: s for s in [
 
 VISION_MODEL_CODE = (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py",
                      "src/roadsense/vision/autoencoder.py", *TORCH_CODE)
-FIGURES = (paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12, paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9,
-           paths.FIG10, paths.FIG_CONFUSION, paths.FIG_ABLATION, paths.FIG_ROUTE)
+FIGURES = tuple(paths.FIGURES)
 STAGES.update({s.name: s for s in [
     Stage("ablation", "the CNN on the other input (raw vs decoded), same budget: accuracy and time",
           "roadsense.vision.stages:ablation", False, (*VISION_MODEL_CODE, "src/roadsense/plots/vision.py"),

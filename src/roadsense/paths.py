@@ -61,3 +61,11 @@ CONTROL_SEGMENTS = "results/control/segments.csv"
 CONTROL_METRICS = "results/control/metrics.json"
 FIG_ROUTE = "reports/figures/route_control.png"
 REPRODUCTION_MD = "reports/reproduction.md"
+
+# every figure of the report, in reading order, with its title (reports/reproduction.md, snakemake --report)
+FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles",
+           FIG_CONTACT: "Road image samples (contact sheet)", FIG7: "Fig. 7 — augmentation",
+           FIG_AE: "Autoencoder reconstructions", FIG9: "Fig. 9 — CNN training", FIG10: "Fig. 10 — sample predictions",
+           FIG_CONFUSION: "Confusion matrix", FIG_ABLATION: "Ablation — raw vs decoded CNN input",
+           FIG11: "Fig. 11 — time responses", FIG12: "Fig. 12 — PSDs",
+           FIG_ROUTE: "Fig. 8 run on a route — recognition in the loop"}

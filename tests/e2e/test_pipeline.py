@@ -1,14 +1,20 @@
 """The whole DAG on the tiny preset through the real snakemake and dvc binaries, in a temp copy."""
 
 import json
+import os
 import re
+import signal
+import socket
+import subprocess
+import time
+import urllib.request
 
 import pytest
 import yaml
 from mlflow.tracking import MlflowClient
 
 from roadsense import dag
-from tests.conftest import copy_project, run
+from tests.conftest import BIN, copy_project, run
 
 TINY = ["--config", "preset=tiny"]
 
@@ -44,6 +50,28 @@ def test_snakemake_builds_every_output(smk_project):
         assert 0.0 <= res["best_current_a"] <= 2.0
     metrics = json.loads((project / "results/classifier/metrics.json").read_text())
     assert 0.0 <= metrics["accuracy"] <= 1.0 and metrics["n_val"] == 4 * 8 and metrics["input"] == "decoded"
+    ctl = json.loads((project / "results/control/metrics.json").read_text())
+    assert set(ctl) >= {"passive", "fixed", "recognition", "oracle", "recognition_accuracy", "n_frames"}
+    assert ctl["passive"]["objective"] == pytest.approx(1.0) and ctl["oracle"]["wrong_current_s"] == 0.0
+    assert ctl["route_length_m"] == pytest.approx(48.0) and ctl["n_frames"] == 30
+    abl = json.loads((project / "results/ablation/metrics.json").read_text())
+    assert set(abl["decoded"]) >= {"accuracy", "train_s", "iterations", "autoencoder_s"} and "raw" in abl
+    assert abl["decoded"]["iterations"] == abl["raw"]["iterations"]
+    report = (project / "reports/reproduction.md").read_text()
+    for needle in ("Preset `tiny`", "params hash", "git commit", "| asphalt | 0.7 | 0.3 |", "0.0489", "Claims of section 4.2",
+                   "Ablation", "Recognition in the loop", "Decisions where the paper is silent"):
+        assert needle in report, needle
+    assert "reproduced**" in report
+    for fig in dag.FIGURES:
+        assert (project / fig).stat().st_size > 10_000, fig
+
+
+def test_snakemake_report_html_has_every_figure(smk_project):
+    project, env = smk_project
+    run(["snakemake", "--report", "report.html", *TINY], project, env=env)
+    html = (project / "report.html").read_text(errors="replace")
+    missing = [f for f in dag.FIGURES if os.path.basename(f) not in html]
+    assert not missing
 
 
 def test_snakemake_second_run_has_nothing_to_do(smk_project):
@@ -55,10 +83,11 @@ def test_snakemake_second_run_has_nothing_to_do(smk_project):
 def test_snakemake_one_road_param_reruns_only_that_road(smk_project):
     project, env = smk_project
     proc = run(["snakemake", "-n", *TINY, 'overrides=["roads.gravel.weights=[0.4,0.6]"]'], project, env=env)
-    assert job_counts(proc.stdout) == {"ga": 1, "simulate": 1, "suspension_report": 1, "all": 1}
+    downstream = {"suspension_report": 1, "control": 1, "reproduction": 1, "all": 1}
+    assert job_counts(proc.stdout) == {"ga": 1, "simulate": 1, **downstream}
     assert "wildcards: road=gravel" in proc.stdout and "road=asphalt" not in proc.stdout
     proc = run(["snakemake", "-n", *TINY, 'overrides=["ga.seed=5"]'], project, env=env)
-    assert job_counts(proc.stdout) == {"ga": 4, "simulate": 4, "suspension_report": 1, "all": 1}
+    assert job_counts(proc.stdout) == {"ga": 4, "simulate": 4, **downstream}
 
 
 def test_snakemake_logged_one_mlflow_run_per_stage_under_one_parent(smk_project):
@@ -77,6 +106,92 @@ def test_snakemake_logged_one_mlflow_run_per_stage_under_one_parent(smk_project)
     assert len(client.get_metric_history(ga.info.run_id, "best_objective")) == 5  # generations + initial
     report = next(r for r in children if r.info.run_name == "suspension_report")
     assert "table4.md" in {a.path for a in client.list_artifacts(report.info.run_id)}
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _get(url: str, body: dict | None = None) -> dict:
+    req = urllib.request.Request(url, data=None if body is None else json.dumps(body).encode(),
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=10) as resp:
+        return json.loads(resp.read())
+
+
+def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project):
+    """A second pipeline run with one param changed; both, with their stage runs, read back over REST."""
+    project, env = smk_project
+    run(["snakemake", "-j2", *TINY, 'overrides=["control.vote_frames=1"]'], project, env=env)
+    port = _free_port()
+    server = subprocess.Popen([str(BIN / "mlflow"), "server", "--backend-store-uri", env["MLFLOW_TRACKING_URI"],
+                               "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
+                              cwd=project, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    api = f"http://127.0.0.1:{port}/api/2.0/mlflow"
+    try:
+        for _ in range(240):
+            try:
+                exp = _get(f"{api}/experiments/get-by-name?experiment_name=roadsense")["experiment"]
+                break
+            except OSError:
+                time.sleep(0.5)
+        else:
+            pytest.fail("mlflow server did not come up in 120 s")
+        runs = _get(f"{api}/runs/search", {"experiment_ids": [exp["experiment_id"]], "max_results": 1000})["runs"]
+        tags = lambda r: {t["key"]: t["value"] for t in r["data"].get("tags", [])}  # noqa: E731
+        parents = [r for r in runs if tags(r).get("roadsense.role") == "pipeline"]
+        assert len(parents) == 2
+        assert len({tags(p)["params_hash"] for p in parents}) == 2
+        children = {p["info"]["run_id"]: [r for r in runs if tags(r).get("mlflow.parentRunId") == p["info"]["run_id"]]
+                    for p in parents}
+        sizes = sorted(len(c) for c in children.values())
+        assert sizes == [2, sum(4 if s.per_road else 1 for s in dag.STAGES.values())]  # rerun: control + reproduction
+        second = next(c for c in children.values() if len(c) == 2)
+        control = next(r for r in second if r["info"]["run_name"] == "control")
+        params = {p["key"]: p["value"] for p in control["data"]["params"]}
+        assert params["control.vote_frames"] == "1"
+        hist = _get(f"{api}/metrics/get-history?run_id={control['info']['run_id']}&metric_key=recognition_accuracy")
+        assert 0.0 <= hist["metrics"][0]["value"] <= 1.0
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(30)
+
+
+def _interrupt_after(cmd, project, env, ready, timeout=300):
+    """Start `cmd`, wait until `ready()` holds (then a little longer), and Ctrl-C its process group."""
+    full_env = {**os.environ, "ROADSENSE_ROOT": str(project), "PATH": f"{BIN}:{os.environ['PATH']}", **env}
+    proc = subprocess.Popen(cmd, cwd=project, env=full_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    t0 = time.time()
+    while not ready():
+        assert proc.poll() is None, f"{cmd} ended before it could be interrupted"
+        assert time.time() - t0 < timeout, "never got ready"
+        time.sleep(0.2)
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    return proc.wait(120)
+
+
+def _checkpoints(project):
+    return list((project / "results/checkpoints/classifier").glob("*.pt"))
+
+
+def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_project):
+    project, env = smk_project
+    cmd = ["snakemake", "-j2", "classifier", "--workflow-profile", "workflow/profiles/default", *TINY,
+           'overrides=["classifier.epochs=40"]']  # the target before --config, which takes every word after it
+    model = project / "results/classifier/model.pt"
+    rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)))
+    assert rc != 0
+    assert not model.exists() and not (project / "results/classifier/history.csv").exists()
+    assert _checkpoints(project)  # the per-epoch checkpoint survives
+    run(cmd, project, env=env)
+    log = (project / "results/logs/classifier.log").read_text()
+    assert re.search(r"resuming from .* after epoch [1-9]", log)
+    rows = sum(1 for _ in open(project / "results/classifier/history.csv")) - 1
+    assert model.exists() and rows == 40 * 4 and not _checkpoints(project)
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +222,8 @@ def test_dvc_nothing_changed_nothing_runs_and_one_road_param_reruns_only_that_ro
     params = project / "params.yaml"
     params.write_text(params.read_text().replace("weights: [0.3, 0.7]", "weights: [0.4, 0.6]", 1))
     ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
-    assert {"ga@gravel", "suspension_report"} <= ran <= {"ga@gravel", "simulate@gravel", "suspension_report"}
+    assert {"ga@gravel", "suspension_report"} <= ran <= {"ga@gravel", "simulate@gravel", "suspension_report", "control",
+                                                         "reproduction"}
 
 
 def test_dvc_push_then_pull_into_a_fresh_clone(dvc_project, tmp_path):
@@ -123,3 +239,30 @@ def test_dvc_push_then_pull_into_a_fresh_clone(dvc_project, tmp_path):
     run(["dvc", "pull"], clone, env=env)
     assert (clone / "reports/table4.md").read_text() == (project / "reports/table4.md").read_text()
     assert "up to date" in run(["dvc", "status"], clone, env=env).stdout
+
+
+def test_dvc_exp_run_set_param_then_metrics_and_plots_diff(dvc_project, tmp_path):
+    project, env, _ = dvc_project   # HEAD holds dvc.lock and the metrics (committed by the push/pull test)
+    out = run(["dvc", "exp", "run", "-n", "comfort-gravel", "-S", "roads.gravel.weights=[0.9,0.1]"], project, env=env).stdout
+    assert ran_stages(out) >= {"ga@gravel", "suspension_report", "control", "reproduction"}
+    assert not ran_stages(out) & {"ga@asphalt", "classifier", "images"}
+    diff = json.loads(run(["dvc", "metrics", "diff", "--json"], project, env=env).stdout)
+    # the gravel segments' eq. 4.1 weights changed, so the route objectives did
+    assert "recognition.objective" in diff.get("results/control/metrics.json", {}), diff
+    assert "comfort-gravel" in run(["dvc", "exp", "show", "--csv"], project, env=env).stdout
+    plots = json.loads(run(["dvc", "plots", "diff", "--json", "-o", str(tmp_path / "plots")], project, env=env).stdout)
+    for title in ("GA convergence (best objective per generation)", "CNN training (Fig. 9)"):
+        assert plots["data"][title][0]["revisions"] == ["workspace", "HEAD"]
+
+
+def test_dvc_interrupted_training_is_redone_on_the_next_repro(dvc_project):
+    project, env, _ = dvc_project
+    tiny = project / "conf/preset/tiny.yaml"
+    tiny.write_text(tiny.read_text().replace("  epochs: 2\n", "  epochs: 40\n", 1))
+    rc = _interrupt_after(["dvc", "repro", "classifier"], project, env, lambda: bool(_checkpoints(project)))
+    assert rc != 0 and not (project / "results/classifier/model.pt").exists()
+    out = run(["dvc", "repro", "classifier"], project, env=env).stdout
+    assert re.search(r"resuming from .* after epoch [1-9]", out)
+    assert (project / "results/classifier/model.pt").exists()
+    assert "up to date" in run(["dvc", "status", "classifier"], project, env=env).stdout
+

@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 import pytest
 import torch
 
@@ -179,3 +181,26 @@ def test_ae_training_lowers_loss():
         psnr1 = psnr(x, ae(x))
     assert loss1 < 0.8 * loss0
     assert psnr1 > psnr0
+
+
+def test_pca_staircase_init_codes_principal_directions_where_glorot_does_not():
+    """Low-rank 'images': the staircase start reconstructs them to a few % of the mean image's error;
+    a Glorot start is worse than the mean image. The sample is not modified."""
+    rng = np.random.default_rng(0)
+    basis = np.linalg.qr(rng.normal(size=(300, 5)))[0].T
+    coef = rng.normal(size=(600, 5)) * np.array([1.0, 0.8, 0.6, 0.4, 0.2])
+    x = torch.tensor(np.clip(0.5 + coef @ basis, 0, 1), dtype=torch.float32)
+    before = x.clone()
+    mean_mse = (x - x.mean(0)).pow(2).mean().item()
+    for hidden in (16, 64):
+        ae, glorot = TiedAutoencoder(300, hidden, init_seed=0), TiedAutoencoder(300, hidden, init_seed=0)
+        coded = ae.init_pca_staircase(x)
+        assert coded >= 5
+        with torch.no_grad():
+            assert (ae(x) - x).pow(2).mean().item() < 0.1 * mean_mse
+            assert (glorot(x) - x).pow(2).mean().item() > mean_mse
+        torch.testing.assert_close(x, before)
+    # deterministic
+    a, b = TiedAutoencoder(300, 16), TiedAutoencoder(300, 16)
+    a.init_pca_staircase(x), b.init_pca_staircase(x)
+    torch.testing.assert_close(a.W, b.W)

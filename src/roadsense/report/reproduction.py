@@ -13,13 +13,6 @@ from .. import paths
 from ..io import read_json, write_text
 from ..tracking import git_commit, stage_run
 
-FIGURES = [("Fig. 3 — MR damper loops", paths.FIG3), ("Fig. 4b — road profiles", paths.FIG4B),
-           ("Road image samples (contact sheet)", paths.FIG_CONTACT), ("Fig. 7 — augmentation", paths.FIG7),
-           ("Autoencoder reconstructions", paths.FIG_AE), ("Fig. 9 — CNN training", paths.FIG9),
-           ("Fig. 10 — sample predictions", paths.FIG10), ("Confusion matrix", paths.FIG_CONFUSION),
-           ("Ablation — raw vs decoded CNN input", paths.FIG_ABLATION),
-           ("Fig. 11 — time responses", paths.FIG11), ("Fig. 12 — PSDs", paths.FIG12),
-           ("Fig. 8 run on a route — recognition in the loop", paths.FIG_ROUTE)]
 PAPER_ACCURACY = "close to 1 (Fig. 9; converged after ~300 iterations)"
 GOOD, POOR = ("asphalt", "cement"), ("gravel", "pebble")
 
@@ -170,7 +163,7 @@ def markdown(cfg) -> str:
     lines += [f"- {d}" for d in decisions(cfg)]
     lines += ["", "## Figures", ""]
     reports = Path(paths.REPRODUCTION_MD).parent
-    lines += [f"- [{title}]({Path(p).relative_to(reports).as_posix()})" for title, p in FIGURES]
+    lines += [f"- [{title}]({Path(p).relative_to(reports).as_posix()})" for p, title in paths.FIGURES.items()]
     return "\n".join(lines) + "\n"
 
 

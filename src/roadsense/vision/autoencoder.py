@@ -45,7 +45,7 @@ class TiedAutoencoder(nn.Module):
         taken largest-variance first until the hidden units are used up. Only the start point
         changes: the model, loss and training are the paper's.
         """
-        xc = sample.flatten(1).float()          # float32 and in place: 512 x 228^2 x 3 is 320 MB a copy
+        xc = sample.flatten(1).float().clone()  # one float32 copy, centred in place (512 x 228^2 x 3: 320 MB)
         mu = xc.mean(0)
         xc -= mu
         # principal directions via the m x m Gram matrix: memory stays O(m n) at 228 px
