@@ -1,5 +1,5 @@
 # Two commands do all the set-up on a fresh machine (Python 3.11):
-#   make reproduce   -> venv + pinned install + `snakemake -j2` on the default preset
+#   make reproduce   -> venv + pinned install + `snakemake -j2` on the default preset + reports/report.html
 #   make test        -> venv + pinned install + the test suite (tiny preset, CPU)
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -17,6 +17,7 @@ install: $(BIN)/.installed
 
 reproduce: install
 	PATH=$(CURDIR)/$(BIN):$$PATH snakemake -j2 --workflow-profile workflow/profiles/default
+	PATH=$(CURDIR)/$(BIN):$$PATH snakemake --report reports/report.html
 
 test: install
 	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/pytest -q

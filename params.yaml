@@ -88,7 +88,7 @@ data:
   seed: 7
 
 augment:                          # Table 2 (ranges at 228 px; shift scales with image size)
-  train_per_class: 600            # paper: 7 500 (30 000 train over 4 classes)
+  train_per_class: 1200           # paper: 7 500 (30 000 train over 4 classes)
   val_per_class: 200              # paper: 2 500 (10 000 validation)
   rotation_deg: 20.0
   crop_angle_deg: 20.0
@@ -100,12 +100,12 @@ augment:                          # Table 2 (ranges at 228 px; shift scales with
   seed: 8
 
 autoencoder:                      # section 3.1: dense, tied weights, sigmoid encoder and decoder
-  hidden: 1024
+  hidden: 2048                    # 1024 (with 600 train/class): 22.6 dB, CNN on decoded 0.83
   init: pca_staircase             # pca_staircase (principal directions, see vision/autoencoder.py) | glorot
-                                  # glorot: 13.25 dB val PSNR, CNN on its output 0.54; pca_staircase: see README
+                                  # glorot (hidden 1024, 600 train/class): 13.25 dB val PSNR, CNN on its output 0.54
   init_samples: 2048              # training images the principal directions come from
   weight_decay: 1.0e-06           # lambda of J(W, b)
-  epochs: 5
+  epochs: 2                       # the staircase start does most of the work: 5 epochs gained < 0.1 dB over 2
   batch_size: 64
   lr: 0.001                       # Adam (the paper is silent). 1e-2 raised PSNR to 14.6 dB but the CNN on its
                                   # output fell to 0.25 accuracy (snakemake -j2 --config 'overrides=["autoencoder.lr=0.01"]')

@@ -1,8 +1,8 @@
 """Peak memory of the vision stages at the paper's size (40 000 x 228 x 228 x 3 augmented images).
 
 Runs the real `roadsense images` and `roadsense augment` stages with preset=paper in a temp copy and
-prints each one's wall time and peak RSS; then three autoencoder training steps (batch 128, hidden 512)
-on the paper-size shards. The CNN at full width is not stepped here: on a CPU one batch of 128 takes
+prints each one's wall time and peak RSS; then the autoencoder's PCA-staircase start from
+autoencoder.init_samples images and three training steps (batch 128, hidden 512) on the paper-size shards. The CNN at full width is not stepped here: on a CPU one batch of 128 takes
 minutes; on a GPU its activations live in device memory. Needs ~13 GB free disk.
 Run: python benchmarks/paper_memory.py
 """
@@ -20,7 +20,7 @@ PEAK = ("import resource, subprocess, sys; rc = subprocess.run(sys.argv[1:]).ret
         "print('PEAK_KB', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(rc)")
 
 AE_STEPS = """
-import resource, time, torch
+import resource, time, numpy as np, torch
 from roadsense import config, paths
 from roadsense.vision.autoencoder import TiedAutoencoder, ae_loss
 from roadsense.vision.shards import ShardDataset
@@ -29,6 +29,10 @@ cfg = config.load(["preset=paper"])
 train = ShardDataset(paths.AUG_TRAIN)
 h, w, c = train.image_shape
 model = TiedAutoencoder(h * w * c, cfg.autoencoder.hidden, init_seed=0)
+t0 = time.time()
+pick = np.sort(np.random.default_rng(0).permutation(len(train))[: cfg.autoencoder.init_samples])
+coded = model.init_pca_staircase(to_tensor(np.stack([train[int(i)][0] for i in pick]), "cpu"))
+print(f"AE start from {len(pick)} images ({coded} directions): {time.time() - t0:.1f} s")
 opt = torch.optim.Adam(model.parameters(), lr=cfg.autoencoder.lr)
 t0 = time.time()
 for k, (xb, _) in enumerate(train.batches(cfg.autoencoder.batch_size, shuffle=True, seed=0)):

@@ -31,6 +31,10 @@ def test_default_and_presets_compose():
     ("ga.popsize=3", "Could not override 'ga.popsize'"),
     ("+ga.popsize=3", "unknown key 'ga.popsize'"),
     ("preset=huge", "no conf/preset/huge.yaml"),
+    ("control.route=[{road:tarmac,length_m:10}]", "control.route.0.road 'tarmac' is not a configured road"),
+    ("control.route=[]", "control.route"),
+    ("control.vote_frames=0", "control.vote_frames = 0"),
+    ("autoencoder.init=random", "autoencoder.init = 'random'"),
 ])
 def test_bad_values_are_one_line_errors_naming_key_and_value(override, expect):
     with pytest.raises(InputError) as err:

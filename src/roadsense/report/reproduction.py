@@ -150,7 +150,7 @@ def markdown(cfg) -> str:
               f"{ctl['route_length_m']:.0f} m, {ctl['duration_s']:.1f} s, {ctl['n_frames']} camera frames, frame "
               f"recognition accuracy {ctl['recognition_accuracy']:.3f}; best single fixed current "
               f"{ctl['fixed_current_a']:.4f} A.", "",
-              "| strategy | route objective (eq. 4.1, per-segment weights) | RMS body accel [m/s²] | RMS suspension defl. [mm] | RMS tyre defl. [mm] | wrong-current time [s] |",
+              "| strategy | route objective (eq. 4.1, per-segment weights) | RMS body accel [m/s²] | RMS suspension defl. [mm] | RMS tyre defl. [mm] | time off the oracle's current [s] |",
               "|---|---|---|---|---|---|"]
     for s in ("passive", "fixed", "recognition", "oracle"):
         v = ctl[s]

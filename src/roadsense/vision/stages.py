@@ -237,7 +237,7 @@ def ablation(cfg) -> None:
         res["verdict"] = (f"decoded {d['accuracy']:.3f} vs raw {r['accuracy']:.3f} validation accuracy after the same "
                           f"{d['iterations']} iterations ({d['train_s']:.0f} s vs {r['train_s']:.0f} s of CNN training; "
                           f"the autoencoder adds {d['autoencoder_s']:.0f} s; decoded images are as large as raw ones, so a "
-                          f"CNN step costs the same); 90 % validation accuracy reached at iteration "
+                          f"CNN step has the same FLOPs); 90 % validation accuracy reached at iteration "
                           f"{d['iterations_to_90'] or 'never'} vs {r['iterations_to_90'] or 'never'}: the claim is "
                           f"{'supported' if res['supports_paper'] else 'not supported'} at this preset.")
         write_json(paths.ABLATION_METRICS, res)
