@@ -44,3 +44,19 @@ def test_good_road_csv_is_used(project):
     run(["roadsense", "road", "--road", "gravel", "preset=tiny", "roads.gravel.source=csv", f"roads.gravel.csv={csv}"],
         project)
     assert (project / "results/roads/gravel.csv").read_text().startswith("distance_m,elevation_m")
+
+
+def test_classifier_model_of_the_other_input_is_refused(tmp_path, monkeypatch):
+    """A model trained on decoded images is not silently used with classifier.input=raw (by-hand runs)."""
+    import torch
+
+    from roadsense import config
+    from roadsense.io import InputError
+    from roadsense.vision.stages import load_classifier
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "results/classifier").mkdir(parents=True)
+    torch.save({"state": {}, "classes": ["a", "b"], "image_size": 32, "input": "decoded"},
+               tmp_path / "results/classifier/model.pt")
+    with pytest.raises(InputError, match="trained on decoded images but classifier.input = raw"):
+        load_classifier(config.load(["preset=tiny", "classifier.input=raw"]), torch.device("cpu"))

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from .. import paths
-from ..io import atomic_path, read_json, sha256_of, write_csv, write_json, write_text
+from ..io import InputError, atomic_path, read_json, sha256_of, write_csv, write_json, write_text
 from ..tracking import stage_run
 from .shards import ShardDataset, write_shards
 
@@ -254,6 +254,9 @@ def load_classifier(cfg, device):
     from .train import build_classifier
 
     state = torch.load(paths.CNN_MODEL, map_location=device, weights_only=False)
+    if state["input"] != cfg.classifier.input:   # only by hand: in the DAG the classifier reruns first
+        raise InputError(f"{paths.CNN_MODEL} was trained on {state['input']} images but classifier.input = "
+                         f"{cfg.classifier.input}; run the classifier stage again")
     model = build_classifier(cfg.classifier, len(state["classes"]), state["image_size"]).to(device)
     model.load_state_dict(state["state"])
     return model.eval(), state["classes"]
