@@ -169,7 +169,7 @@ def _interrupt_after(cmd, project, env, ready, timeout=300):
         assert proc.poll() is None, f"{cmd} ended before it could be interrupted"
         assert time.time() - t0 < timeout, "never got ready"
         time.sleep(0.2)
-    time.sleep(1.0)
+    time.sleep(0.3)
     os.killpg(proc.pid, signal.SIGINT)
     return proc.wait(120)
 
@@ -180,8 +180,9 @@ def _checkpoints(project):
 
 def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_project):
     project, env = smk_project
+    # the target goes before --config, which takes every word after it; an epoch is ~0.1 s at tiny size
     cmd = ["snakemake", "-j2", "classifier", "--workflow-profile", "workflow/profiles/default", *TINY,
-           'overrides=["classifier.epochs=40"]']  # the target before --config, which takes every word after it
+           'overrides=["classifier.epochs=400"]']
     model = project / "results/classifier/model.pt"
     rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)))
     assert rc != 0
@@ -191,7 +192,7 @@ def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_
     log = (project / "results/logs/classifier.log").read_text()
     assert re.search(r"resuming from .* after epoch [1-9]", log)
     rows = sum(1 for _ in open(project / "results/classifier/history.csv")) - 1
-    assert model.exists() and rows == 40 * 4 and not _checkpoints(project)
+    assert model.exists() and rows == 400 * 4 and not _checkpoints(project)
 
 
 @pytest.fixture(scope="module")
@@ -258,7 +259,7 @@ def test_dvc_exp_run_set_param_then_metrics_and_plots_diff(dvc_project, tmp_path
 def test_dvc_interrupted_training_is_redone_on_the_next_repro(dvc_project):
     project, env, _ = dvc_project
     tiny = project / "conf/preset/tiny.yaml"
-    tiny.write_text(tiny.read_text().replace("  epochs: 2\n", "  epochs: 40\n", 1))
+    tiny.write_text(tiny.read_text().replace("  epochs: 2\n", "  epochs: 400\n", 1))
     rc = _interrupt_after(["dvc", "repro", "classifier"], project, env, lambda: bool(_checkpoints(project)))
     assert rc != 0 and not (project / "results/classifier/model.pt").exists()
     out = run(["dvc", "repro", "classifier"], project, env=env).stdout
