@@ -105,7 +105,7 @@ autoencoder:                      # section 3.1: dense, tied weights, sigmoid en
                                   # glorot (hidden 1024, 600 train/class): 13.25 dB val PSNR, CNN on its output 0.54
   init_samples: 2048              # training images the principal directions come from
   weight_decay: 1.0e-06           # lambda of J(W, b)
-  epochs: 2                       # the staircase start does most of the work: 5 epochs gained < 0.1 dB over 2
+  epochs: 2                       # the staircase start does most of the work (hidden 1024: 5 epochs 22.65 dB val, 2 epochs 22.58)
   batch_size: 64
   lr: 0.001                       # Adam (the paper is silent). 1e-2 raised PSNR to 14.6 dB but the CNN on its
                                   # output fell to 0.25 accuracy (snakemake -j2 --config 'overrides=["autoencoder.lr=0.01"]')
