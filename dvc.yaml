@@ -365,6 +365,7 @@ stages:
     - src/roadsense/vision/torch_utils.py
     - src/roadsense/vision/shards.py
     - src/roadsense/plots/vision.py
+    - src/roadsense/plots/style.py
     - conf/roadsense.yaml
     - conf/preset
     params:
@@ -421,6 +422,9 @@ stages:
     - mr_damper
     - classifier
     - ga.current_bounds_a
+    - ga.travel_limit_m
+    - ga.deflection_sigmas
+    - ga.penalty
     outs:
     - results/control/route_timeseries.csv
     - results/control/frames.csv

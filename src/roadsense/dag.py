@@ -124,7 +124,8 @@ VISION_MODEL_CODE = (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision
 FIGURES = tuple(paths.FIGURES)
 STAGES.update({s.name: s for s in [
     Stage("ablation", "the CNN on the other input (raw vs decoded), same budget: accuracy and time",
-          "roadsense.vision.stages:ablation", False, (*VISION_MODEL_CODE, "src/roadsense/plots/vision.py"),
+          "roadsense.vision.stages:ablation", False,
+          (*VISION_MODEL_CODE, "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py"),
           (paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL, paths.CNN_MODEL, paths.CNN_HISTORY,
            paths.CLASSIFIER_METRICS, paths.AE_METRICS), (paths.ABLATION_HISTORY, paths.FIG_ABLATION), ("classifier",),
           metrics=(paths.ABLATION_METRICS,), threads=2, mem_mb=4000, runtime_min=120),
@@ -134,7 +135,8 @@ STAGES.update({s.name: s for s in [
            "src/roadsense/plots/style.py", *VISION_MODEL_CODE),
           (paths.ROAD_CSV, paths.GA_RESULT, paths.AE_MODEL, paths.CNN_MODEL, paths.AUG_VAL),
           (paths.CONTROL_TIMESERIES, paths.CONTROL_FRAMES, paths.CONTROL_SEGMENTS, paths.FIG_ROUTE),
-          ("control", "roads", "car", "simulation", "mr_damper", "classifier", "ga.current_bounds_a"),
+          ("control", "roads", "car", "simulation", "mr_damper", "classifier", "ga.current_bounds_a",
+           "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty"),
           metrics=(paths.CONTROL_METRICS,), threads=2, mem_mb=2000, runtime_min=20),
     Stage("reproduction", "reports/reproduction.md: our numbers next to the paper's, claims, decisions",
           "roadsense.report.reproduction:report", False, ("src/roadsense/report",),

@@ -32,7 +32,10 @@ def test_classifier_is_deterministic_on_cpu_and_resumes_from_checkpoint(shards, 
     _, full = train_classifier(cc, shards["train"], shards["val"], dev, tmp_path / "a.pt", log=lambda m: None)
     setup(cc.seed, "cpu")
     _, again = train_classifier(cc, shards["train"], shards["val"], dev, tmp_path / "b.pt", log=lambda m: None)
-    assert full == again  # same params, same data -> the same numbers
+    def numbers(history):  # everything but the wall clock
+        return [{k: v for k, v in row.items() if k != "elapsed_s"} for row in history]
+
+    assert numbers(full) == numbers(again)  # same params, same data -> the same numbers
     # Ctrl-C right after epoch 1's checkpoint, then the same run started again
     def interrupt(message):
         if message.startswith("epoch 1/"):
@@ -46,6 +49,9 @@ def test_classifier_is_deterministic_on_cpu_and_resumes_from_checkpoint(shards, 
     assert any("resuming" in m and "after epoch 1" in m for m in messages)
     assert [r["train_loss"] for r in resumed] == pytest.approx([r["train_loss"] for r in full])
     assert len(resumed) == len(full)
+    # training time counts the interrupted run too: the clock carries on from its last checkpoint
+    elapsed = [r["elapsed_s"] for r in resumed]
+    assert elapsed == sorted(elapsed) and elapsed[0] > 0
 
 
 def test_autoencoder_learns_and_decoded_stream_keeps_order_and_labels(shards):

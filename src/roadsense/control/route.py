@@ -118,8 +118,18 @@ def segment_rms(trace: dict[str, np.ndarray], segment: np.ndarray, keep: np.ndar
     return out
 
 
+def time_mean(values: np.ndarray, durations: np.ndarray) -> float:
+    """Time-weighted mean over segments, skipping segments without kept steps (NaN)."""
+    ok = ~np.isnan(values)
+    return float(np.sum(values[ok] * durations[ok]) / np.sum(durations[ok]))
+
+
+def travel_excess(rms: np.ndarray, sigmas: float, limit_m: float) -> np.ndarray:
+    """Per segment, how far sigmas x RMS suspension deflection exceeds the travel limit (the GA's constraint)."""
+    return np.maximum(0.0, sigmas * rms[:, 1] / limit_m - 1.0)
+
+
 def route_objective(rms: np.ndarray, passive: np.ndarray, weights: np.ndarray, durations: np.ndarray) -> tuple[np.ndarray, float]:
     """eq. 4.1 per segment (its own weights, its own passive reference) and their time-weighted mean."""
     eq41 = weights[:, 0] * rms[:, 0] / passive[:, 0] + weights[:, 1] * rms[:, 2] / passive[:, 2]
-    ok = ~np.isnan(eq41)
-    return eq41, float(np.sum(eq41[ok] * durations[ok]) / np.sum(durations[ok]))
+    return eq41, time_mean(eq41, durations)

@@ -52,7 +52,8 @@ def control(cfg) -> None:
     from ..vision.shards import ShardDataset
 
     c, dt = cfg.control, cfg.simulation.dt_s
-    params = cfg.subtree("control", "roads", "car", "simulation", "mr_damper", "classifier.input", "ga.current_bounds_a")
+    params = cfg.subtree("control", "roads", "car", "simulation", "mr_damper", "classifier", "ga.current_bounds_a",
+                         "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty")
     with stage_run("control", cfg, None, params) as run:
         used = sorted({s.road for s in c.route})
         try:
@@ -98,11 +99,15 @@ def control(cfg) -> None:
         dur = np.array([np.sum(keep & (segment == j)) * dt for j in range(n_seg)])
         rms = {"passive": rt.segment_rms(passive, segment, keep, n_seg)}
 
-        def route_score(tr):
-            r = rt.segment_rms(tr, segment, keep, n_seg)
-            return r, rt.route_objective(r, rms["passive"], weights, dur)[1]
+        g = cfg.ga
 
-        grid = np.linspace(*cfg.ga.current_bounds_a, c.fixed_grid)
+        def route_score(tr):
+            """Per-segment RMS and the score the GA minimises, on the route: eq. 4.1 + the travel penalty."""
+            r = rt.segment_rms(tr, segment, keep, n_seg)
+            excess = rt.time_mean(rt.travel_excess(r, g.deflection_sigmas, g.travel_limit_m), dur)
+            return r, rt.route_objective(r, rms["passive"], weights, dur)[1] + g.penalty * excess
+
+        grid = np.linspace(*g.current_bounds_a, c.fixed_grid)
         scores = [route_score(qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, [i])))[1] for i in grid]
         current["fixed"] = np.full(len(t), grid[int(np.argmin(scores))])
         traces = {"passive": passive}
@@ -115,17 +120,20 @@ def control(cfg) -> None:
         for s in STRATEGIES:
             eq41, objective = rt.route_objective(rms[s], rms["passive"], weights, dur)
             wrong = (np.abs(current[s] - current["oracle"]) > 1e-9) if s != "passive" else np.zeros(len(t), bool)
+            excess = rt.travel_excess(rms[s], g.deflection_sigmas, g.travel_limit_m)
             for j in range(n_seg):
-                in_seg = f_seg == j
+                in_seg, steps = f_seg == j, keep & (segment == j)
                 rows.append({"strategy": s, "segment": j, "road": route.roads[j], "start_m": route.start_m[j],
                              "end_m": route.start_m[j + 1], "duration_s": dur[j],
                              **{f"rms_{m}": rms[s][j, i] for i, m in enumerate(rt.RMS_KEYS)}, "eq41": eq41[j],
-                             "mean_current_a": float(np.mean(current[s][segment == j])) if s != "passive" else np.nan,
-                             "wrong_current_s": float(np.sum(wrong & (segment == j)) * dt),
+                             "constraint_excess": excess[j],
+                             "mean_current_a": float(np.mean(current[s][steps])) if s != "passive" and steps.any() else np.nan,
+                             "wrong_current_s": float(np.sum(wrong & steps) * dt),
                              "frames": int(in_seg.sum()),
                              "recognition_accuracy": float(f_ok[in_seg].mean()) if in_seg.any() else np.nan})
             whole = {f"rms_{m}": float(np.sqrt(np.mean(traces[s][col][keep] ** 2))) for m, col in rt.RMS_KEYS.items()}
-            totals[s] = {**whole, "objective": objective, "wrong_current_s": float(np.sum(wrong[keep]) * dt)}
+            totals[s] = {**whole, "objective": objective, "constraint_excess": rt.time_mean(excess, dur),
+                         "wrong_current_s": float(np.sum(wrong[keep]) * dt)}
         summary = {"route_length_m": float(route.start_m[-1]), "duration_s": route.duration_s,
                    "n_frames": int(len(f_t)), "recognition_accuracy": float(f_ok.mean()),
                    "fixed_current_a": float(current["fixed"][0]), **totals}

@@ -23,16 +23,19 @@ def route_figure(timeseries_csv, frames_csv, roads: list[str], out, window_s: fl
     ts, frames = pd.read_csv(timeseries_csv), pd.read_csv(frames_csv)
     t = ts["time_s"].to_numpy()
     n = max(1, int(round(window_s / (t[1] - t[0])))) if len(t) > 1 else 1
-    level = {r: i for i, r in enumerate(roads)}
+    names = list(roads) + sorted(set(frames["predicted"]) - set(roads))   # a class with no road still shows
+    level = {r: i for i, r in enumerate(names)}
     fig, axes = plt.subplots(4, 1, figsize=(10, 8.5), sharex=True)
     ax = axes[0]
     ax.step(t, ts["road"].map(level), where="post", color="k", lw=1.2, label="true (under the wheel)")
+    ax.scatter(frames["time_s"], frames["true"].map(level), s=40, marker="_", color="k", lw=0.8,
+               label="true (what the camera saw, preview ahead)")
     wrong = frames["predicted"] != frames["true"]
     ax.scatter(frames["time_s"][~wrong], frames["predicted"][~wrong].map(level), s=9, color="tab:green",
                label="frame predicted right", zorder=3)
     ax.scatter(frames["time_s"][wrong], frames["predicted"][wrong].map(level), s=14, color="tab:red", marker="x",
                label="frame predicted wrong", zorder=3)
-    ax.set(yticks=range(len(roads)), yticklabels=roads, title="(a) road type: true vs CNN prediction per frame")
+    ax.set(yticks=range(len(names)), yticklabels=names, title="(a) road type: true vs CNN prediction per frame")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for s in ("fixed", "recognition", "oracle"):
         axes[1].plot(t, ts[f"current_{s}_a"], label=s, **STYLE[s])

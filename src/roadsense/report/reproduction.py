@@ -106,8 +106,8 @@ def decisions(cfg) -> list[str]:
         "driven at its road's speed, joined without a step; camera frames are held-out validation images; "
         f"majority vote of {cfg.control.vote_frames} frames, {cfg.control.preview_m:g} m camera preview, "
         f"{cfg.control.response_delay_s * 1e3:g} ms damper delay. The oracle knows the type under the wheel "
-        "at every step, without delay; the fixed strategy is the best single current on the whole route "
-        f"({cfg.control.fixed_grid}-point scan).",
+        "at every step, without delay; the fixed strategy is the single current that minimises the route's "
+        f"eq. 4.1 plus the GA's travel penalty ({cfg.control.fixed_grid}-point scan).",
     ]
 
 
@@ -137,12 +137,12 @@ def markdown(cfg) -> str:
     lines += [f"| {text} | {nums} | {_mark(ok)} |" for text, nums, ok in claims(cfg, table4)]
     lines += ["", "## Ablation — does the autoencoder make CNN training more efficient?", "",
               "Same classifier params (epochs, batch, lr, seed) for both inputs.", "",
-              "| CNN input | validation accuracy | CNN training [s] | iterations to 90 % val. accuracy | extra cost before training [s] |",
+              "| CNN input | validation accuracy | CNN training [s] | iterations to 90 % val. accuracy | autoencoder training [s] |",
               "|---|---|---|---|---|"]
     for name in ("decoded", "raw"):
         a = abl[name]
         reach = "never" if a["iterations_to_90"] is None else str(a["iterations_to_90"])
-        extra = f"{a['autoencoder_s']:.1f} (autoencoder)" if name == "decoded" else "0"
+        extra = f"{a['autoencoder_s']:.1f}" if name == "decoded" else "—"
         lines.append(f"| {name} | {a['accuracy']:.4f} | {a['train_s']:.1f} | {reach} | {extra} |")
     lines += ["", f"Paper's claim (section 1, contribution 1): the autoencoder 'greatly reduces the amount of training "
               f"data and improves the training efficiency'. Here: {abl['verdict']}", "",

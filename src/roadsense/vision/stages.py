@@ -151,8 +151,7 @@ def input_dirs(cnn_input: str) -> tuple[str, str]:
 def train_cnn(cfg, cnn_input: str, device, tag: str = ""):
     """Train the CNN on `cnn_input` ('decoded' | 'raw') with the classifier params; resumes from its own
     checkpoint (keyed by config and data, so an interrupted run picks up where it stopped).
-    Returns (model, history rows, training set, wall seconds)."""
-    import time
+    Returns (model, history rows, training set, training seconds)."""
     from pathlib import Path
 
     from .train import train_classifier
@@ -164,11 +163,9 @@ def train_cnn(cfg, cnn_input: str, device, tag: str = ""):
                      "data": [json.loads(Path(d, "index.json").read_text()) for d in (train_dir, val_dir)],
                      "labels": [train.labels.tolist(), val.labels.tolist()]})[:16]
     ckpt = Path(paths.CNN_CHECKPOINTS) / f"{tag}{key}.pt"
-    t0 = time.time()
     model, history = train_classifier(cc, train, val, device, ckpt)
-    wall = time.time() - t0
     ckpt.unlink(missing_ok=True)
-    return model, history, train, wall
+    return model, history, train, history[-1]["elapsed_s"]   # includes the time of runs it resumed
 
 
 def _log_history(run, frame: pd.DataFrame) -> pd.DataFrame:

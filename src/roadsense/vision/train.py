@@ -98,6 +98,8 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
         torch.set_rng_state(state["rng"])
         start_epoch, iteration, history = state["epoch"], state["iteration"], state["history"]
         log(f"resuming from {checkpoint} after epoch {start_epoch} (iteration {iteration})")
+    # training time counts across resumes: the clock starts as if the earlier runs' time had just passed
+    clock0 = time.time() - (history[-1]["elapsed_s"] if history else 0.0)
     bar = tqdm(total=cc.epochs * per_epoch, initial=start_epoch * per_epoch, desc="CNN", unit="it", mininterval=2.0)
     for epoch in range(start_epoch, cc.epochs):
         t0 = time.time()
@@ -116,6 +118,7 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
                    "train_acc": (logits.argmax(1) == y).float().mean().item()}
             if iteration % cc.val_every == 0:
                 row["val_loss"], row["val_acc"] = _val_point(model, val, cc.batch_size, device)
+            row["elapsed_s"] = time.time() - clock0
             history.append(row)
             bar.update()
             bar.set_postfix(loss=f"{row['train_loss']:.3f}", refresh=False)
@@ -128,4 +131,5 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
     bar.close()
     if "val_loss" not in history[-1]:
         history[-1]["val_loss"], history[-1]["val_acc"] = _val_point(model, val, cc.batch_size, device)
+        history[-1]["elapsed_s"] = time.time() - clock0
     return model, history
