@@ -162,8 +162,10 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
 def _interrupt_after(cmd, project, env, ready, timeout=300):
     """Start `cmd`, wait until `ready()` holds (then a little longer), and Ctrl-C its process group."""
     full_env = {**os.environ, "ROADSENSE_ROOT": str(project), "PATH": f"{BIN}:{os.environ['PATH']}", **env}
+    # a shell starts background jobs with SIGINT ignored, and an ignored signal stays ignored across exec:
+    # restore the default so the Ctrl-C below reaches snakemake/dvc and the stage however pytest was started
     proc = subprocess.Popen(cmd, cwd=project, env=full_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.time()
     while not ready():
         assert proc.poll() is None, f"{cmd} ended before it could be interrupted"
