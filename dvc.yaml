@@ -350,7 +350,6 @@ stages:
     - results/vision/augmented/val
     - results/vision/decoded/train
     - results/vision/decoded/val
-    - results/classifier/model.pt
     - results/classifier/history.csv
     - results/classifier/metrics.json
     - results/vision/autoencoder/metrics.json

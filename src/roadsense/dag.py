@@ -126,7 +126,7 @@ STAGES.update({s.name: s for s in [
     Stage("ablation", "the CNN on the other input (raw vs decoded), same budget: accuracy and time",
           "roadsense.vision.stages:ablation", False,
           (*VISION_MODEL_CODE, "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py"),
-          (paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL, paths.CNN_MODEL, paths.CNN_HISTORY,
+          (paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL, paths.CNN_HISTORY,
            paths.CLASSIFIER_METRICS, paths.AE_METRICS), (paths.ABLATION_HISTORY, paths.FIG_ABLATION), ("classifier",),
           metrics=(paths.ABLATION_METRICS,), threads=2, mem_mb=4000, runtime_min=120),
     Stage("control", "recognition in the loop (Fig. 8) on a route vs passive, best fixed current and oracle",

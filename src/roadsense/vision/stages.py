@@ -188,7 +188,7 @@ def classifier(cfg) -> None:
         model, history, train, wall = train_cnn(cfg, cc.input, device)
         with atomic_path(paths.CNN_MODEL) as tmp:
             torch.save({"state": model.state_dict(), "classes": train.classes, "image_size": train.image_shape[0],
-                        "input": cc.input, "train_s": wall, "iterations": len(history)}, tmp)
+                        "input": cc.input}, tmp)
         frame = pd.DataFrame(history)
         write_csv(paths.CNN_HISTORY, frame)
         val_rows = _log_history(run, frame)
@@ -205,8 +205,6 @@ def _iterations_to(frame: pd.DataFrame, level: float) -> int | None:
 
 def ablation(cfg) -> None:
     """The CNN on the other input (raw vs decoded), same params: accuracy and training time side by side."""
-    import torch
-
     from ..plots import vision as plots
     from .torch_utils import setup
     from .train import predict
@@ -220,10 +218,10 @@ def ablation(cfg) -> None:
         probs, labels = predict(model, val, cc.batch_size, device)
         frame = pd.DataFrame(history)
         write_csv(paths.ABLATION_HISTORY, frame)
-        main = torch.load(paths.CNN_MODEL, map_location="cpu", weights_only=False)
-        main_frame = pd.read_csv(paths.CNN_HISTORY)
-        res = {cc.input: {"accuracy": read_json(paths.CLASSIFIER_METRICS)["accuracy"], "train_s": main["train_s"],
-                          "iterations": main["iterations"], "iterations_to_90": _iterations_to(main_frame, 0.9)},
+        main = pd.read_csv(paths.CNN_HISTORY)   # its last row's elapsed_s is the training time, resumes included
+        res = {cc.input: {"accuracy": read_json(paths.CLASSIFIER_METRICS)["accuracy"],
+                          "train_s": float(main["elapsed_s"].iloc[-1]), "iterations": len(main),
+                          "iterations_to_90": _iterations_to(main, 0.9)},
                other: {"accuracy": float((probs.argmax(1) == labels).mean()), "train_s": wall,
                        "iterations": len(history), "iterations_to_90": _iterations_to(frame, 0.9)}}
         res["decoded"]["autoencoder_s"] = read_json(paths.AE_METRICS)["train_s"]
