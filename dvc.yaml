@@ -220,6 +220,7 @@ stages:
     - src/roadsense/vision/autoencoder.py
     - src/roadsense/vision/torch_utils.py
     - src/roadsense/vision/shards.py
+    - src/roadsense/vision/models.py
     - conf/roadsense.yaml
     - conf/preset
     params:
@@ -247,6 +248,7 @@ stages:
     - src/roadsense/vision/autoencoder.py
     - src/roadsense/vision/torch_utils.py
     - src/roadsense/vision/shards.py
+    - src/roadsense/vision/models.py
     - conf/roadsense.yaml
     - conf/preset
     params:
@@ -273,6 +275,7 @@ stages:
     - src/roadsense/vision/vgg.py
     - src/roadsense/vision/torch_utils.py
     - src/roadsense/vision/shards.py
+    - src/roadsense/vision/models.py
     - conf/roadsense.yaml
     - conf/preset
     params:
@@ -297,6 +300,7 @@ stages:
     - src/roadsense/vision/vgg.py
     - src/roadsense/vision/torch_utils.py
     - src/roadsense/vision/shards.py
+    - src/roadsense/vision/models.py
     - conf/roadsense.yaml
     - conf/preset
     params:
@@ -363,6 +367,7 @@ stages:
     - src/roadsense/vision/autoencoder.py
     - src/roadsense/vision/torch_utils.py
     - src/roadsense/vision/shards.py
+    - src/roadsense/vision/models.py
     - src/roadsense/plots/vision.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
@@ -410,6 +415,7 @@ stages:
     - src/roadsense/vision/autoencoder.py
     - src/roadsense/vision/torch_utils.py
     - src/roadsense/vision/shards.py
+    - src/roadsense/vision/models.py
     - conf/roadsense.yaml
     - conf/preset
     params:

@@ -82,7 +82,9 @@ data:
   # or a folder <root>/<class>/*.{png,jpg,jpeg,bmp} of your own (class names = folder names).
   source: synthetic
   image_size: 64                  # square side in px (paper: 228)
-  originals_per_class: 300        # synthetic only: how many distinct photos per class
+  originals_per_class: 1200       # synthetic only: how many distinct photos per class (more originals,
+                                  # not more augmented copies, is what lifts validation accuracy:
+                                  # benchmarks/recognition_sweep.py, README "Recognition")
   val_fraction: 0.25              # originals held out BEFORE augmenting (paper: 10 000 of 40 000 after)
   skip_bad_files: false           # folder source: skip unreadable files (listed in the log) instead of failing
   seed: 7
@@ -103,7 +105,7 @@ autoencoder:                      # section 3.1: dense, tied weights, sigmoid en
   hidden: 2048                    # 1024 (with 600 train/class): 22.6 dB, CNN on decoded 0.83
   init: pca_staircase             # pca_staircase (principal directions, see vision/autoencoder.py) | glorot
                                   # glorot (hidden 1024, 600 train/class): 13.25 dB val PSNR, CNN on its output 0.54
-  init_samples: 2048              # training images the principal directions come from
+  init_samples: 4096              # training images the principal directions come from (2048: 0.5 dB lower val PSNR)
   weight_decay: 1.0e-06           # lambda of J(W, b)
   epochs: 2                       # the staircase start does most of the work (hidden 1024: 5 epochs 22.65 dB val, 2 epochs 22.58)
   batch_size: 64

@@ -52,7 +52,7 @@ def test_classifier_model_of_the_other_input_is_refused(tmp_path, monkeypatch):
 
     from roadsense import config
     from roadsense.io import InputError
-    from roadsense.vision.stages import load_classifier
+    from roadsense.vision.models import load_classifier
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "results/classifier").mkdir(parents=True)

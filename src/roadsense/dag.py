@@ -81,7 +81,7 @@ STAGES: dict[str, Stage] = {s.name: s for s in [
           ("roads", "ga"), metrics=(paths.SUSPENSION_METRICS,)),
 ]}
 VIS = "src/roadsense/vision/stages.py"
-TORCH_CODE = ("src/roadsense/vision/torch_utils.py", "src/roadsense/vision/shards.py")
+TORCH_CODE = ("src/roadsense/vision/torch_utils.py", "src/roadsense/vision/shards.py", "src/roadsense/vision/models.py")
 STAGES.update({s.name: s for s in [
     Stage("images", "make (synthetic) or read (folder) the road images; split originals train/val",
           "roadsense.vision.stages:images", False,

@@ -1,9 +1,12 @@
 """Helpers for the tests and benchmarks: a clean copy of the project, and the real binaries run in it.
 (Only meaningful in a source checkout with the package installed editable.)"""
 
+import contextlib
+import csv
 import os
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
@@ -33,3 +36,29 @@ def run(cmd, cwd, env=None, check=True, timeout=900):
     if check and proc.returncode != 0:
         raise AssertionError(f"{' '.join(map(str, cmd))} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
     return proc
+
+
+@contextlib.contextmanager
+def temp_project(prefix: str, keep: bool = False):
+    """A clean copy of the project in a temp dir with its own MLflow store: yields (project, env);
+    removed afterwards unless `keep` (then its path is printed)."""
+    tmp = Path(tempfile.mkdtemp(prefix=prefix))
+    project = copy_project(tmp / "project")
+    try:
+        yield project, {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
+    finally:
+        if keep:
+            print(f"kept the project copy: {project}")
+        else:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def stage_benchmarks(project: Path, since: float = 0.0) -> dict[str, tuple[float, str]]:
+    """Snakemake's benchmark file per job written at or after `since`: {job: (wall s, max RSS MB)}."""
+    out = {}
+    for tsv in sorted((project / "results/benchmarks").rglob("*.tsv")):
+        if tsv.stat().st_mtime >= since:
+            with open(tsv) as fh:
+                rec = next(csv.DictReader(fh, delimiter="\t"))
+            out[str(tsv.relative_to(project / "results/benchmarks"))[:-4]] = (float(rec["s"]), rec["max_rss"])
+    return out

@@ -21,7 +21,7 @@ def recognise(cfg, images_u8: np.ndarray) -> tuple[np.ndarray, list[str]]:
     (autoencoder, then 8-bit quantisation as in the decode stage, when classifier.input = decoded)."""
     import torch
 
-    from ..vision.stages import load_autoencoder, load_classifier
+    from ..vision.models import load_autoencoder, load_classifier
     from ..vision.torch_utils import autocast, setup, to_tensor, to_uint8
 
     device = setup(cfg.control.seed, cfg.classifier.device)

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from .. import paths
-from ..io import InputError, atomic_path, read_json, sha256_of, write_csv, write_json, write_text
+from ..io import atomic_path, read_json, sha256_of, write_csv, write_json, write_text
 from ..tracking import stage_run
 from .shards import ShardDataset, write_shards
 
@@ -82,6 +82,7 @@ def autoencoder(cfg) -> None:
     import torch
 
     from .autoencoder import psnr
+    from .models import save_autoencoder
     from .torch_utils import setup, to_tensor, to_uint8
 
     ae = cfg.autoencoder
@@ -99,8 +100,7 @@ def autoencoder(cfg) -> None:
             val_psnr = psnr(x, model(x))
             shown = np.linspace(0, len(x) - 1, 8).astype(int)
             recon = to_uint8(model(x[shown]))
-        with atomic_path(paths.AE_MODEL) as tmp:
-            torch.save({"state": model.state_dict(), "n_input": model.W.shape[1], "hidden": ae.hidden}, tmp)
+        save_autoencoder(model)
         write_csv(paths.AE_HISTORY, pd.DataFrame(history))
         with atomic_path(paths.AE_SAMPLES) as tmp:
             with open(tmp, "wb") as fh:
@@ -114,19 +114,9 @@ def autoencoder(cfg) -> None:
         print(f"autoencoder: val PSNR {val_psnr:.2f} dB")
 
 
-def load_autoencoder(device):
-    import torch
-
-    from .autoencoder import TiedAutoencoder
-
-    state = torch.load(paths.AE_MODEL, map_location=device, weights_only=False)
-    model = TiedAutoencoder(state["n_input"], state["hidden"]).to(device)
-    model.load_state_dict(state["state"])
-    return model.eval()
-
-
 def decode(cfg) -> None:
     """Every augmented image through the trained autoencoder: the CNN's 'decoded' input (Fig. 8)."""
+    from .models import load_autoencoder
     from .torch_utils import setup
     from .train import decode_stream
 
@@ -178,17 +168,14 @@ def _log_history(run, frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def classifier(cfg) -> None:
-    import torch
-
+    from .models import save_classifier
     from .torch_utils import setup
 
     cc = cfg.classifier
     with stage_run("classifier", cfg, None, cfg.subtree("classifier")) as run:
         device = setup(cc.seed, cc.device)
         model, history, train, wall = train_cnn(cfg, cc.input, device)
-        with atomic_path(paths.CNN_MODEL) as tmp:
-            torch.save({"state": model.state_dict(), "classes": train.classes, "image_size": train.image_shape[0],
-                        "input": cc.input}, tmp)
+        save_classifier(model, train.classes, train.image_shape[0], cc.input)
         frame = pd.DataFrame(history)
         write_csv(paths.CNN_HISTORY, frame)
         val_rows = _log_history(run, frame)
@@ -243,23 +230,10 @@ def ablation(cfg) -> None:
         print(f"ablation: {res['verdict']}")
 
 
-def load_classifier(cfg, device):
-    import torch
-
-    from .train import build_classifier
-
-    state = torch.load(paths.CNN_MODEL, map_location=device, weights_only=False)
-    if state["input"] != cfg.classifier.input:   # only by hand: in the DAG the classifier reruns first
-        raise InputError(f"{paths.CNN_MODEL} was trained on {state['input']} images but classifier.input = "
-                         f"{cfg.classifier.input}; run the classifier stage again")
-    model = build_classifier(cfg.classifier, len(state["classes"]), state["image_size"]).to(device)
-    model.load_state_dict(state["state"])
-    return model.eval(), state["classes"]
-
-
 def evaluate(cfg) -> None:
     """Accuracy, per-class precision/recall/F1, confusion matrix, and 12 random validation samples."""
     from .evaluate import confusion, per_class_scores
+    from .models import load_classifier
     from .torch_utils import setup
     from .train import predict
 
