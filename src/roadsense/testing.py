@@ -30,8 +30,13 @@ def copy_project(dest: Path) -> Path:
 
 
 def run(cmd, cwd, env=None, check=True, timeout=900):
-    """Run a real binary from the venv in `cwd` with the project root pointed there."""
-    full_env = {**os.environ, "ROADSENSE_ROOT": str(cwd), "PATH": f"{BIN}:{os.environ['PATH']}", **(env or {})}
+    """Run a real binary from the venv in `cwd` with the project root pointed there. The copy's own src/
+    goes first on PYTHONPATH: the venv's editable install points at this checkout, so without it an edit
+    here would change a copy's run half-way through (its Snakefile and stages import roadsense)."""
+    src = Path(cwd) / "src"
+    pythonpath = os.pathsep.join(filter(None, [str(src) if src.is_dir() else "", os.environ.get("PYTHONPATH", "")]))
+    full_env = {**os.environ, "ROADSENSE_ROOT": str(cwd), "PATH": f"{BIN}:{os.environ['PATH']}",
+                "PYTHONPATH": pythonpath, **(env or {})}
     proc = subprocess.run(cmd, cwd=cwd, env=full_env, capture_output=True, text=True, timeout=timeout)
     if check and proc.returncode != 0:
         raise AssertionError(f"{' '.join(map(str, cmd))} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
