@@ -102,7 +102,7 @@ augment:                          # Table 2 (ranges at 228 px; shift scales with
   seed: 8
 
 autoencoder:                      # section 3.1: dense, tied weights, sigmoid encoder and decoder
-  hidden: 2048                    # 1024 (with 600 train/class): 22.6 dB, CNN on decoded 0.83
+  hidden: 2048                    # 1024 (300 originals, 600 train/class): 22.6 dB, CNN 0.83; 3072: 24.13 vs 24.11 dB, no gain
   init: pca_staircase             # pca_staircase (principal directions, see vision/autoencoder.py) | glorot
                                   # glorot (hidden 1024, 600 train/class): 13.25 dB val PSNR, CNN on its output 0.54
   init_samples: 4096              # training images the principal directions come from (2048: 0.5 dB lower val PSNR)
