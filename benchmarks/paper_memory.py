@@ -9,12 +9,9 @@ Run: python benchmarks/paper_memory.py
 
 import json
 import subprocess
-import sys
-import tempfile
 import time
-from pathlib import Path
 
-from roadsense.testing import BIN, copy_project  # noqa: E402
+from roadsense.testing import BIN, project_env, temp_project
 
 PEAK = ("import resource, subprocess, sys; rc = subprocess.run(sys.argv[1:]).returncode; "
         "print('PEAK_KB', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(rc)")
@@ -45,12 +42,11 @@ print(f"AE 3 steps: {time.time() - t0:.1f} s")
 """
 
 
-def measured(cmd, cwd):
+def measured(cmd, cwd, env):
     env_cmd = [str(BIN / "python"), "-c", PEAK, *cmd]
     t0 = time.perf_counter()
     out = subprocess.run(env_cmd, cwd=cwd, capture_output=True, text=True,
-                         env={"PATH": f"{BIN}:/usr/bin:/bin", "ROADSENSE_ROOT": str(cwd),
-                              "MLFLOW_TRACKING_URI": f"sqlite:///{cwd / 'mlflow.db'}", "ROADSENSE_THREADS": "2"})
+                         env=project_env(cwd, {**env, "ROADSENSE_THREADS": "2"}))
     wall = time.perf_counter() - t0
     if out.returncode:
         raise SystemExit(out.stdout[-2000:] + out.stderr[-2000:])
@@ -60,15 +56,14 @@ def measured(cmd, cwd):
 
 
 def main() -> None:
-    with tempfile.TemporaryDirectory(prefix="roadsense-paper-") as tmp:
-        project = copy_project(Path(tmp) / "project")
-        measured(["roadsense", "images", "preset=paper"], project)
-        measured(["roadsense", "augment", "preset=paper"], project)
+    with temp_project("roadsense-paper-") as (project, env):
+        measured(["roadsense", "images", "preset=paper"], project, env)
+        measured(["roadsense", "augment", "preset=paper"], project, env)
         index = json.loads((project / "results/vision/augmented/train/index.json").read_text())
         size = sum(p.stat().st_size for p in (project / "results/vision/augmented").rglob("*.npy"))
         print(f"augmented set: {index['n']} train images of {index['image_shape']}, {size / 2**30:.2f} GiB on disk "
               "(train + val)")
-        print(measured([str(BIN / "python"), "-c", AE_STEPS], project).split("PEAK_KB")[0].strip())
+        print(measured([str(BIN / "python"), "-c", AE_STEPS], project, env).split("PEAK_KB")[0].strip())
 
 
 if __name__ == "__main__":

@@ -29,15 +29,20 @@ def copy_project(dest: Path) -> Path:
     return dest
 
 
-def run(cmd, cwd, env=None, check=True, timeout=900):
-    """Run a real binary from the venv in `cwd` with the project root pointed there. The copy's own src/
-    goes first on PYTHONPATH: the venv's editable install points at this checkout, so without it an edit
-    here would change a copy's run half-way through (its Snakefile and stages import roadsense)."""
+def project_env(cwd, env=None) -> dict[str, str]:
+    """The environment for the venv's binaries run in project copy `cwd`: root pointed there, venv first
+    on PATH, and the copy's own src/ first on PYTHONPATH. (The venv's editable install points at this
+    checkout, so without it an edit here would change a copy's run half-way through: its Snakefile and
+    stages import roadsense.)"""
     src = Path(cwd) / "src"
     pythonpath = os.pathsep.join(filter(None, [str(src) if src.is_dir() else "", os.environ.get("PYTHONPATH", "")]))
-    full_env = {**os.environ, "ROADSENSE_ROOT": str(cwd), "PATH": f"{BIN}:{os.environ['PATH']}",
-                "PYTHONPATH": pythonpath, **(env or {})}
-    proc = subprocess.run(cmd, cwd=cwd, env=full_env, capture_output=True, text=True, timeout=timeout)
+    return {**os.environ, "ROADSENSE_ROOT": str(cwd), "PATH": f"{BIN}:{os.environ['PATH']}",
+            "PYTHONPATH": pythonpath, **(env or {})}
+
+
+def run(cmd, cwd, env=None, check=True, timeout=900):
+    """Run a real binary from the venv in project copy `cwd` (environment: `project_env`)."""
+    proc = subprocess.run(cmd, cwd=cwd, env=project_env(cwd, env), capture_output=True, text=True, timeout=timeout)
     if check and proc.returncode != 0:
         raise AssertionError(f"{' '.join(map(str, cmd))} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
     return proc

@@ -14,6 +14,7 @@ import yaml
 from mlflow.tracking import MlflowClient
 
 from roadsense import dag
+from roadsense.testing import project_env
 from tests.conftest import BIN, copy_project, run
 
 TINY = ["--config", "preset=tiny"]
@@ -161,10 +162,9 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
 
 def _interrupt_after(cmd, project, env, ready, timeout=300):
     """Start `cmd`, wait until `ready()` holds (then a little longer), and Ctrl-C its process group."""
-    full_env = {**os.environ, "ROADSENSE_ROOT": str(project), "PATH": f"{BIN}:{os.environ['PATH']}", **env}
     # a shell starts background jobs with SIGINT ignored, and an ignored signal stays ignored across exec:
     # restore the default so the Ctrl-C below reaches snakemake/dvc and the stage however pytest was started
-    proc = subprocess.Popen(cmd, cwd=project, env=full_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    proc = subprocess.Popen(cmd, cwd=project, env=project_env(project, env), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.time()
     while not ready():
