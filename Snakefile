@@ -9,6 +9,7 @@ import uuid
 
 from roadsense import config as rs_config
 from roadsense import dag as rs_dag
+from roadsense import manifest as rs_manifest
 from roadsense import tracking as rs_tracking
 
 
@@ -23,6 +24,9 @@ if _extra:
                      "--config 'overrides=[\"key=value\"]'")
 OVERRIDES = [f"preset={config.get('preset', 'default')}"] + list(config.get("overrides", []))
 CFG = rs_config.load(OVERRIDES)
+# photo folders: a manifest per folder (rewritten only when a photo is added, replaced or deleted) is what
+# the stages reading it depend on, since the folder's own mtime does not change (roadsense/manifest.py)
+rs_manifest.refresh_all(CFG)
 R = rs_dag.SnakemakeView(CFG, OVERRIDES)
 # one MLflow parent run per snakemake invocation
 os.environ.setdefault("ROADSENSE_PIPELINE_RUN", f"smk-{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:6]}")

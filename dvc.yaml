@@ -179,6 +179,7 @@ stages:
     - src/roadsense/vision/synth.py
     - src/roadsense/vision/folder.py
     - src/roadsense/vision/split.py
+    - src/roadsense/sources.py
     - conf/roadsense.yaml
     - conf/preset
     params:
@@ -481,6 +482,7 @@ stages:
     - autoencoder
     - classifier
     - control
+    - predict
     outs:
     - reports/reproduction.md
 plots:

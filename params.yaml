@@ -79,14 +79,21 @@ ga:                               # section 4.2: one GA per road over the MR-dam
 # ---------------------------------------------------------------- vision half (sections 3, 4.1)
 data:
   # `synthetic` = the built-in procedural road photos (vision/synth.py), one class per road above;
-  # or a folder <root>/<class>/*.{png,jpg,jpeg,bmp} of your own (class names = folder names).
+  # or a folder <root>/<class>/*.{png,jpg,jpeg,bmp} of your own photos (relative paths: from the repo
+  # root; put it under data/ and `dvc add` it, README "Your own photos"); or a list of both,
+  # e.g. [synthetic, data/photos/mine], to add your photos to the generator's.
   source: synthetic
+  # folder class name -> road (a key of `roads`); a name not listed maps to itself. These two are
+  # OpenStreetMap's surface= names for the paper's cement and pebble roads.
+  class_roads: {concrete: cement, cobblestone: pebble}
   image_size: 64                  # square side in px (paper: 228)
   originals_per_class: 1200       # synthetic only: how many distinct photos per class (more originals,
                                   # not more augmented copies, is what lifts validation accuracy:
                                   # benchmarks/recognition_sweep.py, README "Recognition")
   val_fraction: 0.25              # originals held out BEFORE augmenting (paper: 10 000 of 40 000 after)
-  skip_bad_files: false           # folder source: skip unreadable files (listed in the log) instead of failing
+  skip_bad_files: false           # folder source: skip bad files (listed in the log and meta.json) instead of failing
+  min_side_px: 16                 # a photo smaller than this a side is a bad file (a 1x1 px image says nothing)
+  max_megapixels: 50              # a photo larger than this is a bad file (refused before it is decoded)
   seed: 7
 
 augment:                          # Table 2 (ranges at 228 px; shift scales with image size)
@@ -142,3 +149,5 @@ control:                          # the loop of Fig. 8 on a route: camera -> AE 
   fixed_grid: 201                 # currents scanned for the best single fixed current on the whole route
   seed: 15                        # which validation image each frame shows
 
+predict:                          # `roadsense predict` as a DAG stage: the trained recogniser on photos it never saw
+  images: null                    # a folder (flat, or <class>/ folders mapped by data.class_roads); null = no stage

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .io import InputError
@@ -21,6 +22,9 @@ def main(argv: list[str] | None = None) -> int:
         p = sub.add_parser(stage.name, help=stage.help)
         if stage.per_road:
             p.add_argument("--road", required=True, help="road name (a key of `roads` in params.yaml)")
+        if stage.name == "predict":
+            p.add_argument("--images", help="folder of photos, flat or <class>/ folders (default: predict.images)")
+            p.add_argument("--out", help="output folder (default: results/predict)")
         p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. preset=tiny ga.population=50")
     p = sub.add_parser("dvc-yaml", help="write dvc.yaml from the stage registry")
     p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
@@ -48,18 +52,34 @@ def _run(args) -> int:
     from . import config
 
     cfg = config.load(args.overrides)
+    if os.environ.get("DVC_STAGE") and args.command != "config":
+        _check_dvc_yaml()
     if args.command == "config":
         import yaml
 
         print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), end="")
         return 0
     stage = _stages()[args.command]
-    if stage.per_road:
+    if stage.name == "predict":
+        from .vision.predict import cli
+
+        cli(cfg, args.images, args.out)
+    elif stage.per_road:
         cfg.road(args.road)  # unknown road: one-line error before any work
         stage.run(cfg, args.road)
     else:
         stage.run(cfg)
     return 0
+
+
+def _check_dvc_yaml() -> None:
+    """Under `dvc repro`, refuse to run from a dvc.yaml that no longer matches params.yaml: its deps would
+    miss a new photo folder or road CSV, and DVC would not notice when they change."""
+    from . import dag
+
+    if dag.write_dvc_yaml(check=True, quiet=True):
+        raise InputError("dvc.yaml does not match params.yaml (data.source, predict.images, roads or a road's csv "
+                         "changed): run `roadsense dvc-yaml`, then `dvc repro` again")
 
 
 if __name__ == "__main__":

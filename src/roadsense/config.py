@@ -107,12 +107,33 @@ class GaCfg(Strict):
 
 
 class DataCfg(Strict):
-    source: str
+    source: str | Annotated[list[str], Field(min_length=1)]
+    class_roads: dict[str, str]
     image_size: Annotated[int, Field(ge=32, le=1024)]  # five 2x2 pools need >= 32 px
     originals_per_class: Annotated[int, Field(ge=2)]
     val_fraction: Annotated[float, Field(gt=0, lt=1)]
     skip_bad_files: bool
+    min_side_px: Annotated[int, Field(ge=1)]
+    max_megapixels: Positive
     seed: Annotated[int, Field(ge=0)]
+
+    @field_validator("source")
+    @classmethod
+    def _distinct(cls, v):
+        entries = [v] if isinstance(v, str) else v
+        if len(set(entries)) != len(entries):
+            raise ValueError(f"lists an entry twice: {entries}")
+        return v
+
+    @property
+    def folders(self) -> list[str]:
+        from .sources import folders
+
+        return folders(self.source)
+
+
+class PredictCfg(Strict):
+    images: str | None            # a photo folder (flat or <class>/ folders): the DAG's predict stage runs on it
 
 
 class AugmentCfg(Strict):
@@ -181,6 +202,7 @@ class Config(Strict):
     autoencoder: AutoencoderCfg
     classifier: ClassifierCfg
     control: ControlCfg
+    predict: PredictCfg
 
     @model_validator(mode="after")
     def _classes_known(self):
@@ -191,6 +213,11 @@ class Config(Strict):
             if road.source == "iso8608" and road.iso_class not in self.iso8608.gd_n0_m3:
                 raise ValueError(f"roads.{name}.iso_class '{road.iso_class}' is not in iso8608.gd_n0_m3 "
                                  f"{sorted(self.iso8608.gd_n0_m3)}")
+        from .sources import check, resolve
+
+        check(self.data.source, self.data.class_roads, list(self.roads), sorted({s.road for s in self.control.route}))
+        if self.predict.images is not None and not resolve(self.predict.images).is_dir():
+            raise ValueError(f"predict.images: '{self.predict.images}' is not a folder of photos")
         return self
 
     def road(self, name: str) -> RoadCfg:
@@ -276,6 +303,8 @@ def _one_line(exc: ValidationError, source: str) -> str:
         return f"{source}: unknown key '{key}' (not a roadsense param; check the spelling)"
     if err["type"] == "missing":
         return f"{source}: missing key '{key}'"
+    if not key:  # a check across sections names its keys itself
+        return f"{source}: {msg}"
     value = err.get("input")
     shown = "" if isinstance(value, dict) else f" = {value!r}"
     return f"{source}: {key}{shown}: {msg}"

@@ -13,6 +13,7 @@ import importlib
 import shlex
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from . import paths, repo_root
 
@@ -34,7 +35,11 @@ class Stage:
     threads: int = 1
     mem_mb: int = 1000
     runtime_min: int = 10
-    source_deps: bool = False      # the configured image folder (data.source) is an input
+    photos: str = ""               # "data": data.source's photo folders are inputs; "predict": predict.images is
+    enabled: Callable | None = None  # cfg -> bool: the stage is in the DAG only when this holds (default: always)
+
+    def active(self, cfg) -> bool:
+        return self.enabled is None or bool(self.enabled(cfg))
 
     @property
     def cmd(self) -> str:
@@ -86,7 +91,8 @@ STAGES.update({s.name: s for s in [
     Stage("images", "make (synthetic) or read (folder) the road images; split originals train/val",
           "roadsense.vision.stages:images", False,
           (VIS, "src/roadsense/vision/data.py", "src/roadsense/vision/synth.py", "src/roadsense/vision/folder.py",
-           "src/roadsense/vision/split.py"), (), (paths.ORIGINALS,), ("data",), source_deps=True, mem_mb=2000),
+           "src/roadsense/vision/split.py", "src/roadsense/sources.py"), (), (paths.ORIGINALS,), ("data",), photos="data",
+          mem_mb=2000),
     Stage("augment", "Table 2 augmentation of each split into memory-mapped shards", "roadsense.vision.stages:augment",
           False, (VIS, "src/roadsense/vision/augment.py", "src/roadsense/vision/shards.py"), (paths.ORIGINALS,),
           (paths.AUG_TRAIN, paths.AUG_VAL, paths.FIG7_SAMPLES), ("augment",), mem_mb=2000, runtime_min=30),
@@ -138,17 +144,47 @@ STAGES.update({s.name: s for s in [
           ("control", "roads", "car", "simulation", "mr_damper", "classifier", "ga.current_bounds_a",
            "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty"),
           metrics=(paths.CONTROL_METRICS,), threads=2, mem_mb=2000, runtime_min=20),
+    Stage("predict", "the trained recogniser on photos it never saw (predict.images): predictions, accuracy, confusion",
+          "roadsense.vision.predict:stage", False,
+          ("src/roadsense/vision/predict.py", "src/roadsense/vision/folder.py", "src/roadsense/vision/data.py",
+           "src/roadsense/vision/evaluate.py", "src/roadsense/sources.py", "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py", *VISION_MODEL_CODE),
+          (paths.AE_MODEL, paths.CNN_MODEL, paths.GA_RESULT), (paths.PREDICTIONS, paths.FIG_PREDICT_CONFUSION),
+          ("predict", "data.class_roads", "data.skip_bad_files", "data.min_side_px", "data.max_megapixels",
+           "classifier"), metrics=(paths.PREDICT_METRICS,), threads=2, mem_mb=2000, photos="predict",
+          enabled=lambda cfg: cfg.predict.images is not None),
     Stage("reproduction", "reports/reproduction.md: our numbers next to the paper's, claims, decisions",
           "roadsense.report.reproduction:report", False, ("src/roadsense/report",),
           (paths.TABLE4_CSV, paths.SIM_PSD, paths.AE_METRICS, paths.CLASSIFIER_METRICS, paths.ABLATION_METRICS,
-           paths.CONTROL_METRICS, *FIGURES), (paths.REPRODUCTION_MD,),
-          ("car", "simulation", "mr_damper", "iso8608", "roads", "ga", "data", "autoencoder", "classifier", "control")),
+           paths.CONTROL_METRICS, paths.PREDICT_METRICS, *FIGURES), (paths.REPRODUCTION_MD,),
+          ("car", "simulation", "mr_damper", "iso8608", "roads", "ga", "data", "autoencoder", "classifier", "control",
+           "predict")),
 ]})
 
 
-def source_deps(cfg, stage: Stage) -> list[str]:
-    """The user's image folder, when data.source points at one (rerun on new photos)."""
-    return [cfg.data.source] if stage.source_deps and cfg.data.source != "synthetic" else []
+def active_stages(cfg) -> dict[str, Stage]:
+    """The stages in this config's DAG (predict only when predict.images is set)."""
+    return {n: s for n, s in STAGES.items() if s.active(cfg)}
+
+
+def photo_folders(cfg, stage: Stage) -> list[str]:
+    """The photo folders a stage reads (as written in the config)."""
+    if stage.photos == "data":
+        return list(cfg.data.folders)
+    if stage.photos == "predict" and cfg.predict.images:
+        return [cfg.predict.images]
+    return []
+
+
+def _live(cfg, deps: list[str]) -> list[str]:
+    """Drop the deps that only an inactive stage would make (reproduction reads predict's metrics if it runs)."""
+    off = {p for s in STAGES.values() if not s.active(cfg) for p in (*s.outs, *s.metrics)}
+    return [d for d in deps if d not in off]
+
+
+def _profile_dep(cfg, road: str) -> list[str]:
+    """A measured road's CSV (editing it reruns that road's stages)."""
+    r = cfg.roads[road]
+    return [r.csv] if r.source == "csv" else []
 
 
 def _expand(templates, roads, road: str | None) -> list[str]:
@@ -174,10 +210,17 @@ class SnakemakeView:
         self.cfg, self.roads = cfg, list(cfg.roads)
         self.overrides = [shlex.quote(o) for o in overrides]
 
-    def inputs(self, name: str) -> list[str]:
+    def inputs(self, name: str):
+        """Declared deps, the photo folders' manifests (see manifest.py: Snakemake cannot see a photo
+        replaced inside a folder), a measured road's CSV, code and conf files."""
+        from .manifest import manifest_path
+
         s = STAGES[name]
-        wild = "{road}" if s.per_road else None
-        return _expand(s.deps, self.roads, wild) + source_deps(self.cfg, s) + s.code_files() + _conf_files()
+        fixed = (_live(self.cfg, _expand(s.deps, self.roads, "{road}" if s.per_road else None))
+                 + [manifest_path(f) for f in photo_folders(self.cfg, s)] + s.code_files() + _conf_files())
+        if s.name == "road":
+            return lambda wildcards: fixed + _profile_dep(self.cfg, wildcards.road)
+        return fixed
 
     def outputs(self, name: str) -> list:
         """Declared outputs; folders as directory(), figures marked report() for `snakemake --report`."""
@@ -225,7 +268,7 @@ class SnakemakeView:
         return paths.BENCHMARK.format(stage=name + ("/{road}" if STAGES[name].per_road else ""))
 
     def targets(self) -> list[str]:
-        return [p for s in STAGES.values() for p in _expand((*s.outs, *s.metrics), self.roads, None)]
+        return [p for s in active_stages(self.cfg).values() for p in _expand((*s.outs, *s.metrics), self.roads, None)]
 
 
 def _touches(override: str, keys: list[str]) -> bool:
@@ -242,17 +285,26 @@ def dvc_yaml(cfg) -> dict:
     """dvc.yaml as a dict: same stages, commands, deps (code and conf included), params and outs."""
     roads = list(cfg.roads)
     stages = {}
-    for s in STAGES.values():
+    for s in active_stages(cfg).values():
         item = "${item}" if s.per_road else None
         body = {
             "cmd": s.cmd.replace("{road}", "${item}"),
-            "deps": _expand(s.deps, roads, item) + source_deps(cfg, s) + s.code_files() + CONF_FILES,
+            "deps": _live(cfg, _expand(s.deps, roads, item)) + photo_folders(cfg, s) + s.code_files() + CONF_FILES,
             "params": ["preset", *(k.replace("{road}", "${item}") for k in s.params)],
             "outs": _expand(s.outs, roads, item),
         }
         if s.metrics:
             body["metrics"] = _expand(s.metrics, roads, item)
-        stages[s.name] = {"foreach": list(roads), "do": body} if s.per_road else body
+        foreach = list(roads)
+        if s.name == "road" and any(_profile_dep(cfg, r) for r in roads):
+            # a measured road's CSV is a dep of that road's item only: foreach over a dict whose items name the
+            # profile input (a synthesised road names its generator, already a dep: DVC accepts the repeat)
+            foreach = {r: {"profile": (_profile_dep(cfg, r) or ["src/roadsense/roads/iso8608.py"])[0]} for r in roads}
+            body = {**body, "cmd": body["cmd"].replace("${item}", "${key}"),
+                    "deps": [d.replace("${item}", "${key}") for d in body["deps"]] + ["${item.profile}"],
+                    "params": [p.replace("${item}", "${key}") for p in body["params"]],
+                    "outs": [o.replace("${item}", "${key}") for o in body["outs"]]}
+        stages[s.name] = {"foreach": foreach, "do": body} if s.per_road else body
     ga_plots = {paths.GA_HISTORY.format(road=r): "best_f" for r in roads}
     return {
         "stages": stages,
@@ -278,7 +330,7 @@ def render_dvc_yaml(cfg) -> str:
     return HEADER + yaml.safe_dump(dvc_yaml(cfg), sort_keys=False, width=120)
 
 
-def write_dvc_yaml(check: bool = False) -> int:
+def write_dvc_yaml(check: bool = False, quiet: bool = False) -> int:
     from . import config
     from .io import write_text
 
@@ -287,7 +339,8 @@ def write_dvc_yaml(check: bool = False) -> int:
     if check:
         current = path.read_text() if path.exists() else ""
         if current != text:
-            print("dvc.yaml is not current: run `roadsense dvc-yaml`")
+            if not quiet:
+                print("dvc.yaml is not current: run `roadsense dvc-yaml`")
             return 1
         return 0
     write_text(path, text)

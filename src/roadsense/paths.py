@@ -61,6 +61,9 @@ CONTROL_SEGMENTS = "results/control/segments.csv"
 CONTROL_METRICS = "results/control/metrics.json"
 FIG_ROUTE = "reports/figures/route_control.png"
 REPRODUCTION_MD = "reports/reproduction.md"
+PREDICTIONS = "results/predict/predictions.csv"         # the predict stage (predict.images set)
+PREDICT_METRICS = "results/predict/metrics.json"
+FIG_PREDICT_CONFUSION = "reports/figures/predict_confusion.png"
 
 # every figure of the report, in reading order, with its title (reports/reproduction.md, snakemake --report)
 FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles",

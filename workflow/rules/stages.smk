@@ -5,7 +5,7 @@
 # a shell string built from the loop variable would be formatted at run time, after the loop has
 # moved on, and every rule would run the last stage's command.
 
-for _name in rs_dag.STAGES:
+for _name in rs_dag.active_stages(CFG):
 
     rule:
         name:

@@ -16,29 +16,6 @@ from . import route as rt
 STRATEGIES = ("passive", "fixed", "recognition", "oracle")
 
 
-def recognise(cfg, images_u8: np.ndarray) -> tuple[np.ndarray, list[str]]:
-    """Class probabilities for camera frames, through exactly the CNN's training input path
-    (autoencoder, then 8-bit quantisation as in the decode stage, when classifier.input = decoded)."""
-    import torch
-
-    from ..vision.models import load_autoencoder, load_classifier
-    from ..vision.torch_utils import autocast, setup, to_tensor, to_uint8
-
-    device = setup(cfg.control.seed, cfg.classifier.device)
-    cnn, classes = load_classifier(cfg, device)
-    ae = load_autoencoder(device) if cfg.classifier.input == "decoded" else None
-    probs = []
-    with torch.no_grad():
-        for lo in range(0, len(images_u8), 64):
-            batch = images_u8[lo: lo + 64]
-            if ae is not None:
-                batch = to_uint8(ae(to_tensor(batch, device)))
-            with autocast(device):
-                logits = cnn(to_tensor(batch, device))
-            probs.append(torch.softmax(logits.float(), dim=1).cpu().numpy())
-    return np.concatenate(probs), list(classes)
-
-
 def _profiles(cfg, roads) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     out = {}
     for r in roads:
@@ -78,7 +55,9 @@ def control(cfg) -> None:
         f_true = np.array([classes.index(route.roads[j]) for j in f_seg])
         rng = np.random.default_rng(c.seed)
         pick = np.array([rng.choice(np.flatnonzero(camera.labels == k)) for k in f_true])
-        probs, cnn_classes = recognise(cfg, np.stack([camera[int(i)][0] for i in pick]))
+        from ..vision.models import recognise
+
+        probs, cnn_classes = recognise(cfg, np.stack([camera[int(i)][0] for i in pick]), cfg.control.seed)
         f_pred = probs.argmax(1)
         f_cmd = rt.majority_vote(f_pred, c.vote_frames)
 

@@ -116,14 +116,18 @@ def fig10(samples_npz, out) -> None:
 
 
 def confusion(confusion_csv, out) -> None:
-    cm = pd.read_csv(confusion_csv).set_index("true")
-    fig, ax = plt.subplots(figsize=(4.2, 3.6))
+    confusion_frame(pd.read_csv(confusion_csv).set_index("true"), out, "Confusion matrix (validation)")
+
+
+def confusion_frame(cm: pd.DataFrame, out, title: str) -> None:
+    """Counts (rows: true class, columns: predicted) as an annotated heat map."""
+    fig, ax = plt.subplots(figsize=(4.8, 3.6))
     im = ax.imshow(cm.to_numpy(), cmap="Blues")
     ax.set_xticks(range(len(cm.columns)), cm.columns, rotation=30)
     ax.set_yticks(range(len(cm.index)), cm.index)
     ax.grid(False)
     for (i, j), v in np.ndenumerate(cm.to_numpy()):
         ax.text(j, i, str(v), ha="center", va="center", color="white" if v > cm.to_numpy().max() / 2 else "black")
-    ax.set(xlabel="predicted", ylabel="true", title="Confusion matrix (validation)")
+    ax.set(xlabel="predicted", ylabel="true", title=title)
     fig.colorbar(im, ax=ax, shrink=0.8)
     save_figure(out, fig)

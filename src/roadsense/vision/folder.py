@@ -1,20 +1,36 @@
-"""Real road images from a folder laid out as <root>/<class>/<image>, loaded as square RGB uint8."""
+"""Real road images from a folder laid out as <root>/<class>/<image>, loaded as square RGB uint8.
+
+Decoding goes through Pillow rather than OpenCV: OpenCV decodes a truncated PNG or JPEG partly and
+says nothing (the missing rows come out grey), while Pillow raises, so a damaged photo is caught
+instead of silently training the CNN on half an image.
+"""
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
 import cv2
 import numpy as np
+from PIL import Image, ImageFile, ImageOps, UnidentifiedImageError
 
 from roadsense.io import InputError
+from roadsense.sources import IMAGE_EXTS, class_dirs, image_files
 
-IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
+ImageFile.LOAD_TRUNCATED_IMAGES = False  # a truncated file is an error, never a partial image
+Image.MAX_IMAGE_PIXELS = None            # our own limit (ReadLimits.max_megapixels) applies, with a clear message
 
-# Always 3-channel RGB (grey expanded, alpha dropped), 8 or 16 bit kept as is, EXIF orientation applied
-# (IMREAD_UNCHANGED would keep alpha but ignore the orientation phone photos rely on).
-_READ_FLAGS = cv2.IMREAD_COLOR_RGB | cv2.IMREAD_ANYDEPTH
+
+class BadImage(Exception):
+    """A file that cannot be used as a photo; the message says why (the caller adds the path)."""
+
+
+@dataclass(frozen=True)
+class ReadLimits:
+    min_side_px: int = 16
+    max_megapixels: float = 50.0
 
 
 def list_folder(root: str | Path) -> tuple[list[str], list[list[Path]]]:
@@ -25,14 +41,84 @@ def list_folder(root: str | Path) -> tuple[list[str], list[list[Path]]]:
     root = Path(root)
     if not root.is_dir():
         raise InputError(f"{root}: expected a folder of class folders (<root>/<class>/<image>), found none")
-    class_dirs = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
-    if len(class_dirs) < 2:
-        raise InputError(f"{root}: expected at least 2 class folders, found {len(class_dirs)}")
-    files = [_image_files(d) for d in class_dirs]
-    for d, paths in zip(class_dirs, files):
+    dirs = class_dirs(root)
+    if not dirs:
+        raise InputError(f"{root}: expected class folders (<root>/<class>/<image>), found none")
+    files = [image_files(d) for d in dirs]
+    for d, paths in zip(dirs, files):
         if not paths:
             raise InputError(f"{d}: class folder has no image files (expected {', '.join(IMAGE_EXTS)})")
-    return [d.name for d in class_dirs], files
+    return [d.name for d in dirs], files
+
+
+def read_rgb8(path: Path, limits: ReadLimits = ReadLimits()) -> np.ndarray:
+    """(H, W, 3) uint8 RGB with EXIF orientation applied (grey expanded, alpha dropped, 16 bit scaled),
+    or BadImage naming the problem: empty, not an image, truncated, too small, too large."""
+    path = Path(path)
+    if path.stat().st_size == 0:
+        raise BadImage("empty file (0 bytes)")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # Pillow's warnings on odd metadata; real damage raises below
+            with Image.open(path) as im:
+                w, h = im.size
+                if w * h > limits.max_megapixels * 1e6:
+                    raise BadImage(f"{w}x{h} px = {w * h / 1e6:.0f} megapixels, over data.max_megapixels = "
+                                   f"{limits.max_megapixels:g}")
+                if min(w, h) < limits.min_side_px:
+                    raise BadImage(f"{w}x{h} px, smaller than data.min_side_px = {limits.min_side_px} a side")
+                im.load()  # decodes everything: a truncated file raises here
+                im = ImageOps.exif_transpose(im)
+                return _to_rgb8(im)
+    except UnidentifiedImageError:
+        raise BadImage("not an image Pillow can decode (wrong extension or damaged header)") from None
+    except (OSError, SyntaxError, ValueError) as exc:  # truncated / corrupt data streams
+        raise BadImage(f"damaged image data ({' '.join(str(exc).split())})") from None
+
+
+def _to_rgb8(im: Image.Image) -> np.ndarray:
+    if im.mode in ("I;16", "I;16B", "I;16L", "I"):  # 16-bit (or 32-bit int) grey: scale, do not clip
+        grey = np.asarray(im, dtype=np.float64)
+        scale = 257.0 if grey.max(initial=0) > 255 or im.mode.startswith("I;16") else 1.0
+        grey = np.clip(np.rint(grey / scale), 0, 255).astype(np.uint8)
+        return np.repeat(grey[..., None], 3, axis=2)
+    if im.mode == "F":
+        grey = np.clip(np.rint(np.asarray(im) * (255.0 if np.asarray(im).max(initial=0) <= 1 else 1.0)), 0, 255)
+        return np.repeat(grey.astype(np.uint8)[..., None], 3, axis=2)
+    if im.mode == "P" and "transparency" in im.info:
+        im = im.convert("RGBA")
+    return np.asarray(im.convert("RGB"), dtype=np.uint8).copy()
+
+
+def square(image: np.ndarray, size: int) -> np.ndarray:
+    """Center-crop to a square, then resize (INTER_AREA when shrinking avoids aliasing)."""
+    h, w = image.shape[:2]
+    side = min(h, w)
+    top, left = (h - side) // 2, (w - side) // 2
+    crop = image[top : top + side, left : left + side]
+    interpolation = cv2.INTER_AREA if side > size else cv2.INTER_LINEAR
+    return cv2.resize(crop, (size, size), interpolation=interpolation)
+
+
+def read_images(files: list[Path], size: int, limits: ReadLimits, skip_bad: bool,
+                log: Callable[[str], object] = print, desc: str = "reading photos") -> tuple[np.ndarray, list[int], list[str]]:
+    """Square images uint8 (n_ok, size, size, 3), the indices into `files` that were read, and the skipped
+    files as "path: reason". A bad file is a one-line InputError naming it unless `skip_bad`."""
+    from tqdm import tqdm
+
+    images = np.empty((len(files), size, size, 3), np.uint8)  # preallocated: memory peaks at the output
+    ok, skipped = [], []
+    for k, path in enumerate(tqdm(files, desc=desc, unit="img", mininterval=2.0, disable=len(files) < 200)):
+        try:
+            images[len(ok)] = square(read_rgb8(path, limits), size)
+        except BadImage as exc:
+            if not skip_bad:
+                raise InputError(f"{path}: {exc}; remove it or set data.skip_bad_files=true to skip it") from None
+            log(f"skipping {path}: {exc}")
+            skipped.append(f"{path}: {exc}")
+            continue
+        ok.append(k)
+    return images[: len(ok)], ok, skipped
 
 
 def load_folder(
@@ -41,61 +127,19 @@ def load_folder(
     min_per_class: int,
     skip_bad: bool = False,
     log: Callable[[str], object] = print,
+    limits: ReadLimits = ReadLimits(),
 ) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
-    """Images uint8 (N, size, size, 3) RGB, labels int64 (index into class names), class names, skipped files.
-
-    Each image is center-cropped to a square, then resized to `size`. An unreadable file is an error
-    unless `skip_bad`, which logs and skips it instead.
-    """
+    """Images uint8 (N, size, size, 3) RGB, labels int64 (index into class names), class (folder) names, and
+    skipped files ("path: reason"). Each image is center-cropped to a square, then resized to `size`."""
     if size < 1:
         raise InputError(f"image size must be a positive number of pixels, got {size}")
     classes, files = list_folder(root)
-    n_files = sum(len(paths) for paths in files)
-    # Preallocated so memory peaks at the output itself, not a list of images plus their stack.
-    images = np.empty((n_files, size, size, 3), np.uint8)
-    labels = np.empty(n_files, np.int64)
-    skipped: list[str] = []
-    n = 0
-    for label, (name, paths) in enumerate(zip(classes, files)):
-        usable = 0
-        for path in paths:
-            image = _read_rgb8(path)
-            if image is None:
-                if not skip_bad:
-                    raise InputError(f"{path}: not a readable 8/16-bit image; remove it or enable skip_bad")
-                log(f"skipping unreadable image {path}")
-                skipped.append(str(path))
-                continue
-            images[n] = _square(image, size)
-            labels[n] = label
-            n += 1
-            usable += 1
+    flat = [p for paths in files for p in paths]
+    owner = np.repeat(np.arange(len(classes), dtype=np.int64), [len(p) for p in files])
+    images, ok, skipped = read_images(flat, size, limits, skip_bad, log, desc=f"reading {Path(root).name}")
+    labels = owner[ok]
+    for label, name in enumerate(classes):
+        usable = int((labels == label).sum())
         if usable < min_per_class:
             raise InputError(f"{Path(root) / name}: {usable} usable images, expected at least {min_per_class}")
-    return images[:n], labels[:n], classes, skipped
-
-
-def _image_files(folder: Path) -> list[Path]:
-    return sorted(
-        p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in IMAGE_EXTS
-    )
-
-
-def _read_rgb8(path: Path) -> np.ndarray | None:
-    """(H, W, 3) uint8 RGB, or None when cv2 cannot decode the file or its bit depth is not 8/16."""
-    image = cv2.imread(str(path), _READ_FLAGS)
-    if image is None:
-        return None
-    if image.dtype == np.uint16:
-        return np.rint(image / 257.0).astype(np.uint8)  # 65535 -> 255
-    return image if image.dtype == np.uint8 else None
-
-
-def _square(image: np.ndarray, size: int) -> np.ndarray:
-    """Center-crop to a square, then resize (INTER_AREA when shrinking avoids aliasing)."""
-    h, w = image.shape[:2]
-    side = min(h, w)
-    top, left = (h - side) // 2, (w - side) // 2
-    crop = image[top : top + side, left : left + side]
-    interpolation = cv2.INTER_AREA if side > size else cv2.INTER_LINEAR
-    return cv2.resize(crop, (size, size), interpolation=interpolation)
+    return images, labels, classes, skipped

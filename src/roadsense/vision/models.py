@@ -3,6 +3,8 @@ them back (decode, evaluate and the control stage all read them here)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch
 
 from .. import paths
@@ -39,3 +41,36 @@ def load_classifier(cfg, device):
     model = build_classifier(cfg.classifier, len(state["classes"]), state["image_size"]).to(device)
     model.load_state_dict(state["state"])
     return model.eval(), state["classes"]
+
+
+def recognise(cfg, images_u8, seed: int, progress: bool = False):
+    """(class probabilities (N, C), class names) for uint8 RGB images of the model's size, through exactly
+    the CNN's training input path: the autoencoder, then 8-bit quantisation as in the decode stage, when
+    classifier.input = decoded. Used by the closed loop and by predict."""
+    import numpy as np
+    from tqdm import tqdm
+
+    from .torch_utils import autocast, setup, to_tensor, to_uint8
+
+    device = setup(seed, cfg.classifier.device)
+    cnn, classes = load_classifier(cfg, device)
+    ae = load_autoencoder(device) if cfg.classifier.input == "decoded" else None
+    probs = []
+    with torch.no_grad():
+        for lo in tqdm(range(0, len(images_u8), 64), desc="recognising", unit="batch", disable=not progress,
+                       mininterval=2.0):
+            batch = images_u8[lo: lo + 64]
+            if ae is not None:
+                batch = to_uint8(ae(to_tensor(batch, device)))
+            with autocast(device):
+                logits = cnn(to_tensor(batch, device))
+            probs.append(torch.softmax(logits.float(), dim=1).cpu().numpy())
+    return (np.concatenate(probs) if probs else np.zeros((0, len(classes)), np.float32)), list(classes)
+
+
+def load_classifier_meta() -> tuple[list[str], int]:
+    """(class names, image side in px) of the trained CNN: what predict resizes photos to."""
+    if not Path(paths.CNN_MODEL).is_file():
+        raise InputError(f"{paths.CNN_MODEL}: no trained recogniser; run the pipeline first (snakemake -j2 evaluate)")
+    state = torch.load(paths.CNN_MODEL, map_location="cpu", weights_only=False)
+    return list(state["classes"]), int(state["image_size"])

@@ -32,8 +32,8 @@ def images(cfg) -> None:
             np.save(tmp / "labels.npy", labels)
             write_json(tmp / "meta.json", {**meta, "classes": classes, "image_size": cfg.data.image_size,
                                            "train": train_idx, "val": val_idx})
-        for name in meta["skipped"]:
-            print(f"skipped unreadable image: {name}")
+        for entry in meta["skipped"]:
+            print(f"skipped bad image {entry}")
         run.log_metrics({"n_originals": len(labels), "n_train_originals": len(train_idx),
                          "n_val_originals": len(val_idx), "n_classes": len(classes), "n_skipped": len(meta["skipped"])})
         print(f"images: {len(labels)} originals of {len(classes)} classes ({', '.join(classes)}); "

@@ -1,0 +1,92 @@
+"""A photo folder's manifest: every image's relative path, size and content hash, as one JSON file.
+
+Snakemake decides reruns by file modification times, and a folder's own mtime does not change when a
+photo in a class sub-folder is replaced; so the Snakefile refreshes one manifest per folder when it is
+parsed and the stages that read the folder depend on the manifest, which is rewritten only when its
+content changes (added, replaced, deleted or renamed photos; `touch` alone changes nothing). DVC
+hashes a folder dependency itself and needs none of this.
+
+Hashes are cached per file by (size, mtime_ns, inode) next to the manifest, so an unchanged folder of
+10 000 photos costs one stat per file (benchmarks/manifest_speed.py).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from . import repo_root
+from .io import write_text
+from .sources import class_dirs, folders, image_files, resolve
+
+MANIFEST_DIR = "data/manifests"
+
+
+def listing(root: Path) -> list[Path]:
+    """The image files a stage reads from `root`: <class>/<image>, plus loose images at the top (predict)."""
+    return image_files(root) + [p for d in class_dirs(root) for p in image_files(d)]
+
+
+def manifest_path(entry: str) -> str:
+    """Where the manifest of folder `entry` (as written in the config) lives, relative to the repo root."""
+    root = resolve(entry).resolve()
+    tag = hashlib.sha256(str(root).encode()).hexdigest()[:10]
+    return f"{MANIFEST_DIR}/{root.name}-{tag}.json"
+
+
+def _sha256(path: Path) -> str:
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").hexdigest()
+
+
+def build(root: Path, cache_file: Path | None = None) -> list[list]:
+    """[[relative path, size, sha256], ...] sorted by path; reuses cached hashes of unchanged files."""
+    files = listing(root)
+    cache = {}
+    if cache_file is not None and cache_file.is_file():
+        try:
+            cache = json.loads(cache_file.read_text())
+        except ValueError:
+            cache = {}
+    rows, todo = {}, []
+    stats = {}
+    for p in files:
+        rel = p.relative_to(root).as_posix()
+        st = p.stat()
+        stats[rel] = [st.st_size, st.st_mtime_ns, st.st_ino]
+        hit = cache.get(rel)
+        if hit and hit[:3] == stats[rel]:
+            rows[rel] = hit[3]
+        else:
+            todo.append((rel, p))
+    # hashlib releases the GIL on large buffers: threads overlap reading and hashing
+    with ThreadPoolExecutor(max_workers=min(8, (os.cpu_count() or 2) * 2)) as pool:
+        for (rel, _), digest in zip(todo, pool.map(lambda item: _sha256(item[1]), todo)):
+            rows[rel] = digest
+    if cache_file is not None and (todo or len(cache) != len(rows)):
+        write_text(cache_file, json.dumps({rel: [*stats[rel], rows[rel]] for rel in rows}))
+    return [[rel, stats[rel][0], rows[rel]] for rel in sorted(rows)]
+
+
+def refresh(entry: str) -> bool:
+    """Rewrite folder `entry`'s manifest if its content changed; True when it did."""
+    out = repo_root() / manifest_path(entry)
+    cache = out.parent / ".cache" / out.name
+    text = json.dumps({"folder": entry, "files": build(resolve(entry), cache)}, indent=0) + "\n"
+    if out.is_file() and out.read_text() == text:
+        return False
+    write_text(out, text)
+    return True
+
+
+def photo_folders(cfg) -> list[str]:
+    """Every photo folder the config reads: data.source's folders and predict.images."""
+    return folders(cfg.data.source) + ([cfg.predict.images] if cfg.predict.images else [])
+
+
+def refresh_all(cfg) -> None:
+    for entry in photo_folders(cfg):
+        refresh(entry)

@@ -1,0 +1,68 @@
+"""Where the road images come from (`data.source`) and which road each image class is.
+
+`data.source` is `synthetic`, a photo folder `<root>/<class>/<image>`, or a list of both kinds.
+A folder's class names go through `data.class_roads` (unlisted names map to themselves) to a key
+of `roads`, so `concrete/` can train the `cement` class without renaming anything. Only pathlib
+here: the config validates against these listings on every load, before any work.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import repo_root
+
+SYNTHETIC = "synthetic"
+IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
+
+
+def as_list(source: str | list[str]) -> list[str]:
+    return [source] if isinstance(source, str) else list(source)
+
+
+def folders(source: str | list[str]) -> list[str]:
+    """The folder entries of data.source, as written (relative paths are relative to the repo root)."""
+    return [s for s in as_list(source) if s != SYNTHETIC]
+
+
+def resolve(path: str | Path) -> Path:
+    path = Path(path).expanduser()
+    return path if path.is_absolute() else repo_root() / path
+
+
+def class_dirs(root: Path) -> list[Path]:
+    """Sorted, non-hidden sub-folders of `root` (the classes)."""
+    return sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
+
+
+def image_files(folder: Path) -> list[Path]:
+    """Sorted image files of one folder (hidden files and other types are ignored)."""
+    return sorted(p for p in folder.iterdir()
+                  if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in IMAGE_EXTS)
+
+
+def road_of(class_name: str, class_roads: dict[str, str]) -> str:
+    return class_roads.get(class_name, class_name)
+
+
+def check(source: str | list[str], class_roads: dict[str, str], roads: list[str], needed: list[str]) -> None:
+    """Raise ValueError (one line) when a source folder is missing, one of its classes maps to no road,
+    or a road in `needed` (the route's) has no image class."""
+    covered = set(roads) if SYNTHETIC in as_list(source) else set()
+    for entry in folders(source):
+        root = resolve(entry)
+        if not root.is_dir():
+            raise ValueError(f"data.source: '{entry}' is not a folder (expected '{SYNTHETIC}' or a folder "
+                             "<root>/<class>/<image>)")
+        for d in class_dirs(root):
+            road = road_of(d.name, class_roads)
+            if road not in roads:
+                via = f" (data.class_roads maps it to '{road}')" if d.name in class_roads else ""
+                raise ValueError(f"data.source: class folder '{d.name}' in {entry} maps to no road{via}; roads: "
+                                 f"{', '.join(roads)} (map it with data.class_roads: {{{d.name}: <road>}})")
+            covered.add(road)
+    missing = [r for r in needed if r not in covered]
+    if missing:
+        raise ValueError(f"control.route needs road(s) {', '.join(missing)} but no image class of data.source maps "
+                         f"to them (classes give: {', '.join(sorted(covered)) or 'none'}); add a class folder or map "
+                         "one with data.class_roads")

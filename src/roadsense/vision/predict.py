@@ -1,0 +1,127 @@
+"""`roadsense predict --images DIR --out OUT`: the trained recogniser on any folder of photos.
+
+DIR is flat (photos directly in it) or has class folders (mapped to roads through data.class_roads),
+or both. Writes OUT/predictions.csv (file, predicted road, one probability column per road, and the
+road's Table 4 current when the GA results exist), OUT/metrics.json (counts; with class folders also
+accuracy, macro F1 and the confusion matrix) and OUT/confusion.png. Photos go through the same reader
+as data.source folders (same bad-file checks and data.skip_bad_files switch) and then exactly the
+training input path (models.recognise). As a DAG stage it runs on predict.images into results/predict/.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import paths
+from ..io import InputError, read_json, write_csv, write_json
+from ..manifest import listing
+from ..sources import IMAGE_EXTS, class_dirs, resolve, road_of
+
+UNLABELLED = "(no class folder)"
+
+
+def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str]) -> tuple[list[Path], list[str | None]]:
+    """Every photo of `root` and its true road (None for loose photos at the top)."""
+    files = listing(root)
+    truth: list[str | None] = []
+    for p in files:
+        if p.parent == root:
+            truth.append(None)
+            continue
+        road = road_of(p.parent.name, class_roads)
+        if road not in known:
+            raise InputError(f"{p.parent}: class folder '{p.parent.name}' maps to no road the recogniser knows "
+                             f"({', '.join(known)}); map it with data.class_roads: {{{p.parent.name}: <road>}}")
+        truth.append(road)
+    if not files:
+        empty = [d.name for d in class_dirs(root)]
+        raise InputError(f"{root}: no photos ({', '.join(IMAGE_EXTS)}) in it"
+                         + (f" or its class folders ({', '.join(empty)})" if empty else ""))
+    return files, truth
+
+
+def _table4_currents(classes: list[str]) -> dict[str, float] | None:
+    """Each road's GA current (Table 4), when every recognised road has a GA result."""
+    found = {c: Path(paths.fill(paths.GA_RESULT, road=c)) for c in classes}
+    if not all(p.is_file() for p in found.values()):
+        return None
+    return {c: float(read_json(p)["best_current_a"]) for c, p in found.items()}
+
+
+def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | Path | None = None, log=print) -> dict:
+    """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png);
+    returns the metrics written."""
+    from ..plots import vision as plots
+    from .data import limits
+    from .evaluate import confusion, per_class_scores
+    from .folder import read_images
+    from .models import load_classifier_meta, recognise
+
+    root, out = resolve(images_dir), Path(out_dir)
+    if not root.is_dir():
+        raise InputError(f"{images_dir}: not a folder of photos")
+    classes, size = load_classifier_meta()
+    files, truth = _labelled_files(root, cfg.data.class_roads, classes)
+    images, ok, skipped = read_images(files, size, limits(cfg), cfg.data.skip_bad_files, log,
+                                      desc=f"reading {root.name}")
+    files, truth = [files[k] for k in ok], [truth[k] for k in ok]
+    probs, classes = recognise(cfg, images, cfg.classifier.seed, progress=True)
+    pred = probs.argmax(1) if len(probs) else np.zeros(0, int)
+    frame = pd.DataFrame({"file": [p.relative_to(root).as_posix() for p in files],
+                          "true": [t or "" for t in truth], "predicted": [classes[k] for k in pred]})
+    for k, c in enumerate(classes):
+        frame[f"p_{c}"] = probs[:, k].round(6)
+    currents = _table4_currents(classes)
+    if currents is not None:
+        frame["current_a"] = [currents[classes[k]] for k in pred]
+    write_csv(out / "predictions.csv", frame)
+
+    metrics: dict = {"n_images": len(files), "n_skipped": len(skipped), "skipped": skipped, "classes": classes,
+                     "predicted_counts": {c: int((pred == k).sum()) for k, c in enumerate(classes)}}
+    labelled = np.array([t is not None for t in truth], bool)
+    rows = [c for c in classes if c in set(truth)] + ([UNLABELLED] if (~labelled).any() else [])
+    counts = pd.DataFrame(0, index=rows, columns=classes)
+    for t, k in zip(truth, pred):
+        counts.loc[t or UNLABELLED, classes[k]] += 1
+    if labelled.any():
+        y = np.array([classes.index(t) for t in np.asarray(truth, object)[labelled]])
+        cm = confusion(y, pred[labelled], len(classes))
+        scores = per_class_scores(cm, classes)
+        present = scores["support"] > 0    # macro F1 over the classes the folder has
+        metrics.update({"n_labelled": int(labelled.sum()), "accuracy": float((pred[labelled] == y).mean()),
+                        "macro_f1": float(scores.loc[present, "f1"].mean()),
+                        "confusion": {"labels": classes, "matrix": cm.tolist()},
+                        "recall": {r["class"]: float(r["recall"]) for _, r in scores[present].iterrows()}})
+    write_json(out / "metrics.json", metrics)
+    plots.confusion_frame(counts, figure or out / "confusion.png", title=f"Predictions on {root.name}")
+    return metrics
+
+
+def summary(metrics: dict) -> str:
+    head = f"{metrics['n_images']} photos"
+    if "accuracy" in metrics:
+        head += f", accuracy {metrics['accuracy']:.4f}, macro F1 {metrics['macro_f1']:.4f} on {metrics['n_labelled']} in class folders"
+    return head + (f"; {metrics['n_skipped']} skipped" if metrics["n_skipped"] else "")
+
+
+def cli(cfg, images: str | None, out: str | None) -> None:
+    """`roadsense predict`: --images/--out, by default predict.images into results/predict/ (the DAG stage, whose
+    figure goes to reports/figures/); logged as a `predict` MLflow run either way."""
+    from ..tracking import stage_run
+
+    images = images or cfg.predict.images
+    if not images:
+        raise InputError("predict: no photos given; pass --images DIR (or set predict.images)")
+    figure = None if out else paths.FIG_PREDICT_CONFUSION
+    out = out or str(Path(paths.PREDICTIONS).parent)
+    with stage_run("predict", cfg, None, {**cfg.subtree("predict", "data.class_roads"), "images": images}) as run:
+        metrics = run_predict(cfg, images, out, figure)
+        run.log_metrics({k: metrics[k] for k in ("n_images", "n_skipped", "accuracy", "macro_f1") if k in metrics})
+    print(f"predict: {summary(metrics)} -> {out}/predictions.csv")
+
+
+def stage(cfg) -> None:
+    cli(cfg, None, None)
