@@ -50,3 +50,30 @@ def test_snakemake_and_dvc_have_the_same_stages_commands_deps_and_outs():
     assert sorted(smk) == sorted(dvc)
     for name in smk:
         assert smk[name] == dvc[name], name
+
+
+def test_predict_stage_only_when_predict_images_is_set(tmp_path):
+    from roadsense import config, paths
+    from roadsense.testing import write_photo_folder
+
+    off = dag.dvc_yaml(config.load(["preset=tiny"]))["stages"]
+    assert "predict" not in off and paths.PREDICT_METRICS not in off["reproduction"]["deps"]
+    photos = write_photo_folder(tmp_path / "new", per_class=1)
+    on = dag.dvc_yaml(config.load(["preset=tiny", f"predict.images={photos}"]))["stages"]
+    assert str(photos) in on["predict"]["deps"] and paths.PREDICT_METRICS in on["predict"]["metrics"]
+    assert paths.PREDICT_METRICS in on["reproduction"]["deps"] and "predict" in on["reproduction"]["params"]
+
+
+def test_a_measured_road_csv_is_a_dep_of_that_road_only(tmp_path):
+    from roadsense import config
+
+    csv = tmp_path / "g.csv"
+    csv.write_text("distance_m,elevation_m\n0,0\n100,0\n")
+    road = dag.dvc_yaml(config.load(["roads.gravel.source=csv", f"roads.gravel.csv={csv}"]))["stages"]["road"]
+    assert road["foreach"]["gravel"] == {"profile": str(csv)}
+    # a synthesised road's item names its generator, already one of its deps
+    assert road["foreach"]["asphalt"]["profile"] == "src/roadsense/roads/iso8608.py" in road["do"]["deps"]
+    assert "${item.profile}" in road["do"]["deps"] and road["do"]["cmd"] == "roadsense road --road ${key}"
+    view = dag.SnakemakeView(config.load(["roads.gravel.source=csv", f"roads.gravel.csv={csv}"]), [])
+    inputs = view.inputs("road")
+    assert str(csv) in inputs(type("W", (), {"road": "gravel"})) and str(csv) not in inputs(type("W", (), {"road": "cement"}))

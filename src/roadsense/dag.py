@@ -166,7 +166,7 @@ def active_stages(cfg) -> dict[str, Stage]:
     return {n: s for n, s in STAGES.items() if s.active(cfg)}
 
 
-def photo_folders(cfg, stage: Stage) -> list[str]:
+def stage_photo_folders(cfg, stage: Stage) -> list[str]:
     """The photo folders a stage reads (as written in the config)."""
     if stage.photos == "data":
         return list(cfg.data.folders)
@@ -217,7 +217,7 @@ class SnakemakeView:
 
         s = STAGES[name]
         fixed = (_live(self.cfg, _expand(s.deps, self.roads, "{road}" if s.per_road else None))
-                 + [manifest_path(f) for f in photo_folders(self.cfg, s)] + s.code_files() + _conf_files())
+                 + [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files() + _conf_files())
         if s.name == "road":
             return lambda wildcards: fixed + _profile_dep(self.cfg, wildcards.road)
         return fixed
@@ -289,7 +289,7 @@ def dvc_yaml(cfg) -> dict:
         item = "${item}" if s.per_road else None
         body = {
             "cmd": s.cmd.replace("{road}", "${item}"),
-            "deps": _live(cfg, _expand(s.deps, roads, item)) + photo_folders(cfg, s) + s.code_files() + CONF_FILES,
+            "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_files() + CONF_FILES,
             "params": ["preset", *(k.replace("{road}", "${item}") for k in s.params)],
             "outs": _expand(s.outs, roads, item),
         }
@@ -334,7 +334,8 @@ def write_dvc_yaml(check: bool = False, quiet: bool = False) -> int:
     from . import config
     from .io import write_text
 
-    text = render_dvc_yaml(config.load())
+    cfg = config.load()
+    text = render_dvc_yaml(cfg)
     path = repo_root() / "dvc.yaml"
     if check:
         current = path.read_text() if path.exists() else ""
@@ -344,4 +345,17 @@ def write_dvc_yaml(check: bool = False, quiet: bool = False) -> int:
             return 1
         return 0
     write_text(path, text)
+    for entry in _unversioned(cfg):
+        print(f"note: {entry} is outside the project: DVC reruns when it changes but cannot version it (dvc push/pull "
+              "will not carry it); copy it under data/ and `dvc add` it (README: Your own photos and road profiles)")
     return 0
+
+
+def _unversioned(cfg) -> list[str]:
+    """Photo folders and road CSVs the DAG reads from outside the repo."""
+    from .manifest import photo_folders
+    from .sources import resolve
+
+    inputs = photo_folders(cfg) + [r.csv for r in cfg.roads.values() if r.source == "csv"]
+    root = repo_root()
+    return [e for e in inputs if not resolve(e).resolve().is_relative_to(root)]

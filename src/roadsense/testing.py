@@ -63,6 +63,23 @@ def temp_project(prefix: str, keep: bool = False):
             shutil.rmtree(tmp, ignore_errors=True)
 
 
+def write_photo_folder(root: Path, names=("asphalt", "concrete", "gravel", "cobblestone"), per_class: int = 4,
+                       seed: int = 100) -> Path:
+    """The generator's images written as a user's photo folder root/<class>/ under OSM-style class names
+    (class k shows road k of asphalt, cement, gravel, pebble): PNG and JPEG, odd sizes, not square."""
+    import cv2
+
+    from .vision import synth
+
+    for c, name in enumerate(names):
+        (root / name).mkdir(parents=True, exist_ok=True)
+        road = synth.ROAD_TYPES[c % 4]
+        for k in range(per_class):
+            img = synth.generate_image(road, 48 + 7 * k, seed=seed + k)[..., ::-1]
+            assert cv2.imwrite(str(root / name / f"{k}{'.jpg' if k % 2 else '.png'}"), img[: 40 + k])
+    return root
+
+
 def stage_benchmarks(project: Path, since: float = 0.0) -> dict[str, tuple[float, str]]:
     """Snakemake's benchmark file per job written at or after `since`: {job: (wall s, max RSS MB)}."""
     out = {}

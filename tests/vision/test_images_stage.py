@@ -6,21 +6,14 @@ import json
 import cv2
 import numpy as np
 
-from roadsense.vision import synth
+from roadsense.testing import write_photo_folder
 from tests.conftest import copy_project, run
 
 ROUTE = ["asphalt", "cement", "gravel", "pebble"]   # the tiny preset's route needs all four
 
 
 def photo_folder(root, names=("asphalt", "concrete", "gravel", "cobblestone"), per_class=4, bad=False):
-    """The generator's images written as photos under OSM-style class names (PNG and JPEG, odd sizes)."""
-    for c, name in enumerate(names):
-        (root / name).mkdir(parents=True)
-        road = ROUTE[c % 4]
-        for k in range(per_class):
-            img = synth.generate_image(road, 48 + 7 * k, seed=100 + k)[..., ::-1]
-            ext = ".jpg" if k % 2 else ".png"
-            cv2.imwrite(str(root / name / f"{k}{ext}"), img[: 40 + k])   # not square
+    write_photo_folder(root, names, per_class)
     if bad:
         (root / "gravel" / "broken.jpg").write_bytes(b"not an image")
     return root

@@ -111,6 +111,21 @@ def decisions(cfg) -> list[str]:
     ]
 
 
+def _external(cfg) -> list[str]:
+    """The predict stage's result on predict.images, when the DAG has it."""
+    if cfg.predict.images is None or not Path(paths.PREDICT_METRICS).is_file():
+        return []
+    m = read_json(paths.PREDICT_METRICS)
+    head = [f"### Photos it never saw (`predict.images` = `{cfg.predict.images}`)", ""]
+    if "accuracy" not in m:
+        return head + [f"{m['n_images']} photos without class folders: predicted counts {m['predicted_counts']} "
+                       f"(`{paths.PREDICTIONS}`).", ""]
+    recall = ", ".join(f"{k} {v:.3f}" for k, v in m["recall"].items())
+    return head + [f"Accuracy **{m['accuracy']:.4f}**, macro F1 {m['macro_f1']:.4f} on {m['n_labelled']} photos in class "
+                   f"folders ({m['n_skipped']} skipped); recall per road: {recall}. Per photo: `{paths.PREDICTIONS}`; "
+                   "confusion: figures/predict_confusion.png.", ""]
+
+
 def markdown(cfg) -> str:
     table4 = pd.read_csv(paths.TABLE4_CSV)
     cls, ae = read_json(paths.CLASSIFIER_METRICS), read_json(paths.AE_METRICS)
@@ -133,6 +148,7 @@ def markdown(cfg) -> str:
               f"{PAPER_ACCURACY} |",
               f"| macro F1 | {cls['macro_f1']:.4f} | — |",
               f"| autoencoder validation PSNR | {ae['val_psnr_db']:.2f} dB | — |", "",
+              *_external(cfg),
               "## Claims of section 4.2", "", "| claim | ours | |", "|---|---|---|"]
     lines += [f"| {text} | {nums} | {_mark(ok)} |" for text, nums, ok in claims(cfg, table4)]
     lines += ["", "## Ablation — does the autoencoder make CNN training more efficient?", "",

@@ -1,0 +1,131 @@
+"""Real photos against the recogniser, through the real DAG (snakemake in one temp copy of the project) and
+`roadsense predict`. Three parts, each optional:
+
+  sim      the default preset trained on synthetic images only, then `roadsense predict` on --folder:
+           accuracy and confusion on all of it and on its two halves (names starting 0-7 / 8-f: the first
+           half is the one levers were chosen on, the second was not looked at while choosing)
+  few      --few 0,10,50: k real photos per class drawn from --folder added to the synthetic ones
+           (data.source = [synthetic, <k photos>]), accuracy on the folder's photos not drawn for any k
+           of that split; --splits seeds, mean over them
+  folder   the default preset on --folder alone (data.source = the folder; the pipeline's split of
+           originals before augmenting): validation accuracy decoded (paper's input) and raw (ablation)
+
+    python benchmarks/sim_to_real.py                          # sim only, on ../shared/data/pavement-photos-dev
+    python benchmarks/sim_to_real.py --parts sim,few,folder --few 0,10,50 --splits 2
+
+Never trains on the photos it reports `sim` accuracy on. Prints one block per part.
+"""
+
+import argparse
+import json
+import random
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from roadsense.sources import class_dirs, image_files
+from roadsense.testing import REPO, run, stage_benchmarks, temp_project
+
+DEV = REPO.parent / "shared/data/pavement-photos-dev"
+
+
+def _smk(project, env, preset, overrides, targets=("evaluate",)):
+    since = time.time()
+    run(["snakemake", "-j2", *targets, "--config", f"preset={preset}", f"overrides={json.dumps(overrides)}"],
+        project, env=env, timeout=10800)
+    walls = stage_benchmarks(project, since)
+    return sum(s for s, _ in walls.values())
+
+
+def _predict(project, env, folder: Path, out: str, overrides=()) -> pd.DataFrame:
+    run(["roadsense", "predict", "--images", str(folder), "--out", out, *overrides], project, env=env, timeout=3600)
+    return pd.read_csv(project / out / "predictions.csv")
+
+
+def _confusion(frame: pd.DataFrame) -> str:
+    return pd.crosstab(frame["true"], frame["predicted"]).to_string()
+
+
+def _acc(frame: pd.DataFrame) -> float:
+    return float((frame["true"] == frame["predicted"]).mean())
+
+
+def _links(dest: Path, files_by_class: dict[str, list[Path]]) -> Path:
+    for cls, files in files_by_class.items():
+        (dest / cls).mkdir(parents=True, exist_ok=True)
+        for f in files:
+            (dest / cls / f.name).symlink_to(f)
+    return dest
+
+
+def part_sim(project, env, folder, preset):
+    wall = _smk(project, env, preset, [])
+    syn = json.loads((project / "results/classifier/metrics.json").read_text())
+    frame = _predict(project, env, folder, "results/sim2real")
+    first = frame["file"].str.split("/").str[-1].str[0].isin(list("01234567"))
+    print(f"[sim] trained on synthetic only ({preset} preset, vision stages {wall:.0f} s): synthetic validation "
+          f"{syn['input']} {syn['accuracy']:.4f}")
+    print(f"[sim] real photos {folder}: accuracy {_acc(frame):.4f} on {len(frame)} "
+          f"(tuning half 0-7: {_acc(frame[first]):.4f} on {first.sum()}, held-out half 8-f: "
+          f"{_acc(frame[~first]):.4f} on {(~first).sum()})")
+    print(_confusion(frame), flush=True)
+
+
+def part_few(project, env, folder, preset, ks, splits, tmp):
+    classes = {d.name: image_files(d) for d in class_dirs(folder)}
+    kmax = max(ks)
+    results = {k: [] for k in ks}
+    for split in range(splits):
+        rng = random.Random(split)
+        drawn = {c: rng.sample(files, len(files)) for c, files in classes.items()}   # a permutation per class
+        held = _links(tmp / f"held-{split}", {c: f[kmax:] for c, f in drawn.items()})
+        for k in ks:
+            # k = 0 is the synthetic-only model (no override, so it is not retrained between splits)
+            overrides = [] if k == 0 else [
+                f"data.source=[synthetic,{_links(tmp / f'few-{split}-{k}', {c: f[:k] for c, f in drawn.items()})}]"]
+            wall = _smk(project, env, preset, overrides)
+            acc = _acc(_predict(project, env, held, f"results/few-{split}-{k}"))
+            results[k].append(acc)
+            print(f"[few] split {split}, {k:3d} real photos per class added: accuracy {acc:.4f} on "
+                  f"{sum(len(f) - kmax for f in drawn.values())} held-out photos ({wall:.0f} s of stages)", flush=True)
+    for k in ks:
+        print(f"[few] {k:3d} per class: mean accuracy {sum(results[k]) / len(results[k]):.4f} over {splits} split(s) "
+              f"({', '.join(f'{a:.4f}' for a in results[k])})", flush=True)
+
+
+def part_folder(project, env, folder, preset):
+    wall = _smk(project, env, preset, [f"data.source={folder}"], targets=("evaluate", "ablation"))
+    abl = json.loads((project / "results/ablation/metrics.json").read_text())
+    meta = json.loads((project / "data/originals/meta.json").read_text())
+    print(f"[folder] {folder} alone ({len(meta['train'])} train / {len(meta['val'])} validation originals): "
+          f"validation accuracy decoded {abl['decoded']['accuracy']:.4f}, raw {abl['raw']['accuracy']:.4f} "
+          f"({wall:.0f} s of stages)")
+    print(pd.read_csv(project / "results/classifier/confusion.csv").to_string(index=False), flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--folder", type=Path, default=DEV, help="photo folder <class>/<photo> (default: %(default)s)")
+    ap.add_argument("--parts", default="sim", help="comma-separated: sim, few, folder")
+    ap.add_argument("--few", default="0,10,50", help="real photos per class added, for the few part")
+    ap.add_argument("--splits", type=int, default=2, help="random draws of the few part's photos")
+    ap.add_argument("--preset", default="default")
+    ap.add_argument("--keep", action="store_true", help="keep the temp copy")
+    args = ap.parse_args()
+    folder = args.folder.resolve()
+    if not folder.is_dir():
+        raise SystemExit(f"{folder}: no photo folder (pass --folder)")
+    parts = args.parts.split(",")
+    with temp_project("roadsense-sim2real-", args.keep) as (project, env):
+        if "sim" in parts:
+            part_sim(project, env, folder, args.preset)
+        if "few" in parts:
+            part_few(project, env, folder, args.preset, [int(k) for k in args.few.split(",")], args.splits,
+                     project.parent)
+        if "folder" in parts:
+            part_folder(project, env, folder, args.preset)
+
+
+if __name__ == "__main__":
+    main()
