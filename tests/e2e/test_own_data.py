@@ -227,5 +227,7 @@ def test_dvc_push_pull_carries_the_photos_and_exp_run_temp_finds_them(dvc_own, t
     assert sorted(p.relative_to(clone / PHOTOS) for p in (clone / PHOTOS).rglob("*.*")) == \
         sorted(p.relative_to(project / PHOTOS) for p in (project / PHOTOS).rglob("*.*"))
     # --temp runs in a fresh copy of the commit with DVC-tracked data checked out: the stage must find the photos there
-    out = run(["dvc", "exp", "run", "--temp", "augment"], project, env={**env, "ROADSENSE_ROOT": ""}).stdout
-    assert "images" in ran_stages(out) or "Reproduced experiment" in out or "Ran experiment" in out
+    # (a new data.seed makes `images` read the photos again; ROADSENSE_ROOT unset: stages resolve from where they run)
+    out = run(["dvc", "exp", "run", "--temp", "-S", "data.seed=99", "augment"], project,
+              env={**env, "ROADSENSE_ROOT": ""}).stdout
+    assert {"images", "augment"} <= ran_stages(out)
