@@ -13,11 +13,13 @@ import pytest
 import yaml
 from mlflow.tracking import MlflowClient
 
-from roadsense import dag
+from roadsense import config, dag
 from roadsense.testing import project_env
 from tests.conftest import BIN, copy_project, run
 
 TINY = ["--config", "preset=tiny"]
+# the stages of the default DAG (predict runs only when predict.images is set)
+STAGES = dag.active_stages(config.load(["preset=tiny"]))
 
 
 def job_counts(dry_run_output: str) -> dict[str, int]:
@@ -29,7 +31,7 @@ def job_counts(dry_run_output: str) -> dict[str, int]:
 
 def expected_targets(project):
     roads = list(yaml.safe_load((project / "params.yaml").read_text())["roads"])
-    return [p for s in dag.STAGES.values() for p in dag._expand((*s.outs, *s.metrics), roads, None)]
+    return [p for s in STAGES.values() for p in dag._expand((*s.outs, *s.metrics), roads, None)]
 
 
 @pytest.fixture(scope="module")
@@ -100,8 +102,8 @@ def test_snakemake_logged_one_mlflow_run_per_stage_under_one_parent(smk_project)
     children = [r for r in runs if r.data.tags.get("roadsense.role") == "stage"]
     assert len(parents) == 1
     assert sorted(r.info.run_name for r in children) == sorted(
-        f"{s}@{road}" if dag.STAGES[s].per_road else s
-        for s in dag.STAGES for road in (["asphalt", "cement", "gravel", "pebble"] if dag.STAGES[s].per_road else [None]))
+        f"{s}@{road}" if STAGES[s].per_road else s
+        for s in STAGES for road in (["asphalt", "cement", "gravel", "pebble"] if STAGES[s].per_road else [None]))
     ga = next(r for r in children if r.info.run_name == "ga@gravel")
     assert ga.data.params["ga.population"] == "12" and "best_current_a" in ga.data.metrics
     assert len(client.get_metric_history(ga.info.run_id, "best_objective")) == 5  # generations + initial
@@ -148,7 +150,7 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
         children = {p["info"]["run_id"]: [r for r in runs if tags(r).get("mlflow.parentRunId") == p["info"]["run_id"]]
                     for p in parents}
         sizes = sorted(len(c) for c in children.values())
-        assert sizes == [2, sum(4 if s.per_road else 1 for s in dag.STAGES.values())]  # rerun: control + reproduction
+        assert sizes == [2, sum(4 if s.per_road else 1 for s in STAGES.values())]  # rerun: control + reproduction
         second = next(c for c in children.values() if len(c) == 2)
         control = next(r for r in second if r["info"]["run_name"] == "control")
         params = {p["key"]: p["value"] for p in control["data"]["params"]}
@@ -214,7 +216,7 @@ def ran_stages(out: str) -> set[str]:
 
 def test_dvc_repro_builds_every_output(dvc_project):
     project, _, out = dvc_project
-    assert len(ran_stages(out)) == sum(4 if s.per_road else 1 for s in dag.STAGES.values())
+    assert len(ran_stages(out)) == sum(4 if s.per_road else 1 for s in STAGES.values())
     assert not [t for t in expected_targets(project) if not (project / t).exists()]
 
 
