@@ -28,13 +28,13 @@ _MIN_RENDER = 128
 # Stone colours (RGB reflectance): crushed rock is greys and browns, river stones span more.
 _GRAVEL_PALETTE = np.array([
     [0.55, 0.55, 0.55], [0.38, 0.38, 0.40], [0.56, 0.48, 0.39],
-    [0.46, 0.37, 0.29], [0.66, 0.61, 0.53], [0.30, 0.28, 0.27],
+    [0.46, 0.37, 0.29], [0.66, 0.61, 0.53], [0.30, 0.28, 0.27], [0.78, 0.77, 0.74],
 ], np.float32)
 _ASPHALT_PALETTE = np.array([
     [0.50, 0.50, 0.50], [0.40, 0.40, 0.42], [0.54, 0.51, 0.47], [0.33, 0.33, 0.34],
 ], np.float32)
 _PEBBLE_PALETTE = np.array([
-    [0.62, 0.62, 0.61], [0.76, 0.74, 0.70], [0.67, 0.59, 0.47], [0.50, 0.39, 0.29],
+    [0.62, 0.62, 0.61], [0.74, 0.56, 0.48], [0.76, 0.74, 0.70], [0.67, 0.59, 0.47], [0.50, 0.39, 0.29],
     [0.36, 0.38, 0.41], [0.60, 0.44, 0.36], [0.28, 0.27, 0.27],
 ], np.float32)
 _SUN_COLOUR = np.array([1.0, 0.97, 0.92], np.float32)
@@ -57,7 +57,9 @@ def generate_image(road: str, size: int, seed: int) -> np.ndarray:
     scene_seq, camera_seq = np.random.SeedSequence([seed, ROAD_TYPES.index(road)]).spawn(2)
     scene, camera = np.random.default_rng(scene_seq), np.random.default_rng(camera_seq)
 
-    zoom = float(scene.uniform(0.75, 1.35))  # camera height: > 1 brings the road closer, features larger
+    # camera distance: > 1 brings the road closer, features larger; real photos span a close-up of a
+    # few stones to a metre or more of road, where the aggregate blends into a near-flat tone
+    zoom = float(np.exp(scene.uniform(np.log(0.45), np.log(1.5))))
     surface = _SURFACES[road](scene, max(size, _MIN_RENDER), zoom)
 
     image = _shade(camera, surface)
@@ -67,8 +69,7 @@ def generate_image(road: str, size: int, seed: int) -> np.ndarray:
         image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA)
     image = _expose(camera, image)
     image = _blur(camera, image)
-    image = _sensor_noise(camera, image)  # last: the only draw whose count depends on size
-    return np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    return _photo(camera, image)  # last: the only draws whose count depends on size
 
 
 def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -170,9 +171,10 @@ def _scatter(rng: np.random.Generator, n: int, contrast: float) -> np.ndarray:
     return candidates[rng.random(n) < np.exp(contrast * (field - 1.0))]
 
 
-def _stone_colours(rng: np.random.Generator, n: int, palette: np.ndarray) -> np.ndarray:
-    """n stone colours drawn from a palette with per-image mixing weights and per-stone jitter."""
-    pick = rng.choice(len(palette), n, p=rng.dirichlet(np.full(len(palette), 0.8)))
+def _stone_colours(rng: np.random.Generator, n: int, palette: np.ndarray, mix: float = 0.8) -> np.ndarray:
+    """n stone colours drawn from a palette with per-image mixing weights (smaller `mix`: fewer
+    colours per image) and per-stone jitter."""
+    pick = rng.choice(len(palette), n, p=rng.dirichlet(np.full(len(palette), mix)))
     jitter = rng.uniform(0.75, 1.2, (n, 1)) * rng.uniform(0.95, 1.05, (n, 3))
     return palette[pick] * jitter.astype(np.float32)
 
@@ -220,14 +222,21 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     index, to_edge = _voronoi(points, size)
     n = len(points)
     wear = float(rng.random())  # 0 = fresh black binder, 1 = old pavement with its stones showing
-    binder = _lerp(0.07, 0.17, wear) * rng.uniform(0.8, 1.2, (n, 1)).astype(np.float32)
+    binder = _lerp(0.07, 0.25, wear) * rng.uniform(0.8, 1.2, (n, 1)).astype(np.float32)
     stones = _stone_colours(rng, n, _ASPHALT_PALETTE) * _lerp(0.5, 0.85, wear)
     exposed = rng.random(n) < _lerp(0.2, 0.55, wear)
     void = rng.random(n) < 0.06  # open pores of the macrotexture
     tone = np.where(exposed[:, None], stones, binder) * np.where(void, 0.4, 1.0).astype(np.float32)[:, None]
-    albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * _noise(rng, int(150 * zoom), size))[..., None]
-    relief = (np.where(exposed, 0.6, 0.15) - np.where(void, 0.5, 0.0)) * grain
+    # Seen from a car or a pedestrian the aggregate averages out: real asphalt photos show ~1-3 %
+    # texture contrast, a close-up 10 %. `texture` scales the stone-to-binder contrast and the relief.
+    texture = float(np.exp(rng.uniform(np.log(0.12), np.log(0.8))))
+    tone = tone.mean(0) + texture * (tone - tone.mean(0))
+    albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * texture * _noise(rng, int(150 * zoom), size))[..., None]
+    relief = (np.where(exposed, 0.6, 0.15) - np.where(void, 0.5, 0.0)) * grain * texture
     height = relief.astype(np.float32)[index] * np.minimum(to_edge / grain, 1)
+    if rng.random() < 0.15:  # coloured surfacing (bus and bike lanes, sports courts): green, red or blue
+        coat = np.array([[0.22, 0.42, 0.28], [0.5, 0.22, 0.18], [0.22, 0.32, 0.48]], np.float32)[rng.integers(3)]
+        albedo = albedo / max(float(albedo.mean()), 1e-3) * coat * float(rng.uniform(0.6, 1.1))
 
     if rng.random() < 0.2:  # patch of newer, blacker asphalt with a seam
         corners = rng.uniform(-0.4, 1.4, 2) + _band(np.zeros(2), rng.uniform(0, np.pi), 1.0, 1.0)
@@ -238,7 +247,7 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
         crack = _crack_mask(rng, size, rng.integers(1, 4))
         albedo *= (1 - 0.75 * crack)[..., None]
         height -= 0.004 * crack
-    if rng.random() < 0.15:  # painted lane marking, worn in patches
+    if rng.random() < 0.07:  # painted lane marking, worn in patches
         paint = np.array([0.85, 0.85, 0.82] if rng.random() < 0.7 else [0.85, 0.66, 0.18], np.float32)
         band = _band(rng.uniform(0.0, 1.0, 2), np.pi / 2 + rng.normal(0, 0.15), rng.uniform(0.2, 0.35) * zoom)
         wear_marks = _smoothstep(-0.4, 0.2, _fbm(rng, size, 24, 3) + float(rng.uniform(0.1, 0.8)))
@@ -248,19 +257,20 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
 def _cement(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Portland cement concrete: light, smooth, broom striations, joints, stains."""
-    tone, beige = float(rng.uniform(0.38, 0.68)), float(rng.uniform(0.0, 0.08))
+    tone, beige = float(rng.uniform(0.4, 0.85)), float(rng.uniform(0.0, 0.12))
     base = tone * np.array([1 + beige, 1.0, 1 - 1.4 * beige], np.float32)
-    shade = 1 + 0.09 * _fbm(rng, size, 3, 4) + 0.05 * _fbm(rng, size, int(90 / zoom), 2)
-    broom = float(rng.uniform(0.3, 1.0)) * _striations(rng, size, zoom)
+    texture = float(np.exp(rng.uniform(np.log(0.2), 0.0)))  # real slabs: from mottled to near-flat
+    shade = 1 + texture * (0.09 * _fbm(rng, size, 3, 4) + 0.05 * _fbm(rng, size, int(90 / zoom), 2))
+    broom = texture * float(rng.uniform(0.3, 1.0)) * _striations(rng, size, zoom)
     pores = _smoothstep(1.6, 2.2, _noise(rng, int(150 / zoom), size))
     shade *= (1 + 0.06 * broom) * (1 - 0.5 * pores)
     height = 0.0012 * broom - 0.002 * pores
 
-    if rng.random() < 0.5:  # oil and water stains
+    if rng.random() < 0.35:  # oil and water stains
         stain = _smoothstep(0.0, 0.35, _fbm(rng, size, 4, 3) - float(rng.uniform(0.2, 0.5)))
-        shade *= 1 - float(rng.uniform(0.08, 0.25)) * stain
+        shade *= 1 - float(rng.uniform(0.04, 0.2)) * stain
     albedo = shade[..., None] * base
-    if rng.random() < 0.65:  # expansion / contraction joints: sealed, straight, slightly bevelled grooves
+    if rng.random() < 0.35:  # expansion / contraction joints: sealed, straight, slightly bevelled grooves
         joints = np.zeros((size, size), np.float32)
         for axis in range(1 + (rng.random() < 0.35)):
             angle = axis * np.pi / 2 + rng.normal(0, 0.04)
@@ -291,7 +301,7 @@ def _striations(rng: np.random.Generator, size: int, zoom: float) -> np.ndarray:
 
 def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Loose crushed stone: angular faceted pieces at different depths, soil in the gaps."""
-    radius = float(rng.uniform(0.015, 0.028)) * zoom  # mean stone radius (~1-2 cm)
+    radius = float(np.exp(rng.uniform(np.log(0.009), np.log(0.03)))) * zoom  # mean stone radius (fine chippings to ~2 cm)
     points = _scatter(rng, int(2 / (np.pi * radius**2)), 1.5)
     index, to_edge = _voronoi(points, size)
     n = len(points)
@@ -301,9 +311,13 @@ def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     stone = _smoothstep(0.0, 0.1 * radius, inset)
 
     colour = _stone_colours(rng, n, _GRAVEL_PALETTE)
-    soil = float(rng.uniform(0.14, 0.28)) * np.array([1.05, 0.95, 0.8], np.float32)
+    if rng.random() < 0.3:  # dirt road: stones scattered in packed brown soil
+        stone *= (rng.random(n) < rng.uniform(0.2, 0.6)).astype(np.float32)[index]
+        soil = float(rng.uniform(0.25, 0.5)) * np.array([1.1, 0.92, 0.7], np.float32)
+    else:
+        soil = float(rng.uniform(0.14, 0.3)) * np.array([1.05, 0.95, 0.8], np.float32)
     albedo = colour[index] * (1 + 0.12 * _noise(rng, int(150 * zoom), size))[..., None]
-    albedo = _lerp(soil, albedo, stone[..., None])
+    albedo = _lerp(soil * (1 + 0.15 * _noise(rng, int(200 * zoom), size))[..., None], albedo, stone[..., None])
 
     # Each stone: sunk to its own depth, roof-shaped (facets meeting at ridges), tilted, flat-topped.
     depth = (rng.uniform(-0.6, 0.0, n) * radius).astype(np.float32)
@@ -318,38 +332,71 @@ def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
 
 def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
-    """Pebble paving: rounded river stones of several cm bedded in dark mortar."""
-    spacing = float(rng.uniform(0.1, 0.15)) * zoom
-    centres = _hex_grid(spacing)
+    """Stone paving: rounded river stones, or squared setts laid in rows, bedded in mortar or sand."""
+    spacing = float(rng.uniform(0.09, 0.15)) * max(zoom, 0.65)  # smaller, the stones read as gravel
+    setts = rng.random() < 0.4
+    if setts:
+        centres, major, minor, angle, power = _sett_layout(rng, spacing)
+    else:
+        centres = _hex_grid(spacing)
+        centres += rng.uniform(-0.25, 0.25, centres.shape) * spacing
+        major = spacing * rng.uniform(0.44, 0.62, len(centres))
+        minor = major * rng.uniform(0.6, 0.95, len(centres))
+        angle, power = rng.uniform(0, np.pi, len(centres)), 2.0
     m = len(centres)
-    centres += rng.uniform(-0.2, 0.2, (m, 2)) * spacing
-    major = spacing * rng.uniform(0.46, 0.62, m)
-    minor = major * rng.uniform(0.6, 0.95, m)
-    angle = rng.uniform(0, np.pi, m)
     joint = float(rng.uniform(0.03, 0.08)) * spacing
     label = np.zeros((size, size), np.int32)
-    axes = np.stack([major, minor], 1)
-    centre_px, axes_px, ring_px = (_subpixel(v, size).tolist() for v in (centres, axes, axes + joint))
-    degrees = np.degrees(angle).tolist()
+    stones, rings = _superellipse(centres, major, minor, angle, power), _superellipse(centres, major + joint, minor + joint, angle, power)
+    stones_px, rings_px = _subpixel(stones, size), _subpixel(rings, size)
     for i in rng.permutation(m).tolist():  # each stone is set after its neighbours, with mortar around it
-        cv2.ellipse(label, centre_px[i], ring_px[i], degrees[i], 0, 360, 0, -1, cv2.LINE_8, 4)
-        cv2.ellipse(label, centre_px[i], axes_px[i], degrees[i], 0, 360, i + 1, -1, cv2.LINE_8, 4)
+        cv2.fillPoly(label, [rings_px[i]], 0, cv2.LINE_8, 4)
+        cv2.fillPoly(label, [stones_px[i]], i + 1, cv2.LINE_8, 4)
     stone = label > 0
     index = np.maximum(label - 1, 0)
 
-    # A half-ellipsoid dome per stone, from the pixel's elliptical radius about the stone's centre.
+    # A dome per stone from the pixel's superelliptic radius about the stone's centre (ellipsoid for river stones).
     x, y = _coords(size)
     dx, dy = x - centres[index, 0].astype(np.float32), y - centres[index, 1].astype(np.float32)
     cos, sin = np.cos(angle).astype(np.float32)[index], np.sin(angle).astype(np.float32)[index]
-    rho2 = ((dx * cos + dy * sin) / major.astype(np.float32)[index]) ** 2 \
-        + ((dy * cos - dx * sin) / minor.astype(np.float32)[index]) ** 2
-    relief = (rng.uniform(0.35, 0.7, m) * minor).astype(np.float32)
+    u = np.abs((dx * cos + dy * sin) / major.astype(np.float32)[index])
+    v = np.abs((dy * cos - dx * sin) / minor.astype(np.float32)[index])
+    rho2 = (u**power + v**power) ** np.float32(2 / power)
+    relief = (rng.uniform(0.2, 0.7, m) * minor).astype(np.float32)
     height = np.where(stone, relief[index] * np.sqrt(np.clip(1 - rho2, 0, 1)), np.float32(0))
 
-    colour = _stone_colours(rng, m, _PEBBLE_PALETTE)
-    mortar = float(rng.uniform(0.08, 0.2)) * np.array([1.0, 0.97, 0.9], np.float32)
+    colour = _stone_colours(rng, m, _PEBBLE_PALETTE, 0.15 if setts else 0.8)  # setts: one quarry's stone
+    sandy = rng.random() < 0.4  # joints filled with sand or light mortar instead of dark mortar
+    mortar = float(rng.uniform(0.25, 0.5) if sandy else rng.uniform(0.08, 0.2)) * np.array([1.0, 0.95, 0.85], np.float32)
     grain = (1 + 0.1 * _fbm(rng, size, int(40 / zoom), 3))[..., None]
     return _Surface(np.where(stone[..., None], colour[index], mortar) * grain, height, gloss=0.08)
+
+
+def _sett_layout(rng: np.random.Generator, spacing: float):
+    """Setts in straight courses at a random heading, each course offset from the last: centres,
+    half-length along the course, half-width across it, heading, superellipse power."""
+    heading = float(rng.uniform(0, np.pi))
+    pitch = spacing * float(rng.uniform(0.8, 1.1))
+    mean_len = pitch * float(rng.uniform(0.9, 1.6))
+    rows = np.arange(-0.8, 0.8 + pitch, pitch)
+    n_per_row = int(1.6 / mean_len) + 3
+    lengths = mean_len * rng.uniform(0.8, 1.2, (len(rows), n_per_row))
+    along = np.cumsum(lengths, axis=1) - lengths / 2 - 0.8 - rng.uniform(0, mean_len, (len(rows), 1))
+    across = np.broadcast_to(rows[:, None], along.shape) + rng.normal(0, 0.04, along.shape) * pitch
+    c, s = np.cos(heading), np.sin(heading)
+    centres = 0.5 + np.stack([along * c - across * s, along * s + across * c], -1).reshape(-1, 2)
+    m = len(centres)
+    angle = heading + rng.normal(0, 0.06, m)
+    return centres, lengths.ravel() * 0.47, np.full(m, pitch * 0.47), angle, float(rng.uniform(3.0, 6.0))
+
+
+def _superellipse(centres: np.ndarray, a: np.ndarray, b: np.ndarray, angle: np.ndarray, power: float) -> np.ndarray:
+    """(m, 24, 2) outline of each |u/a|^p + |v/b|^p = 1 stone, rotated by angle about its centre."""
+    t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    cu, su = np.cos(t), np.sin(t)
+    u = a[:, None] * np.sign(cu) * np.abs(cu) ** (2 / power)
+    v = b[:, None] * np.sign(su) * np.abs(su) ** (2 / power)
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return centres[:, None, :] + np.stack([u * c - v * s, u * s + v * c], -1)
 
 
 def _hex_grid(spacing: float) -> np.ndarray:
@@ -430,7 +477,7 @@ def _ambient_occlusion(h: np.ndarray) -> np.ndarray:
 
 def _cast_shadow(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     """Sometimes a soft shadow of foliage or a vehicle, lit only by the bluish sky."""
-    if rng.random() >= 0.35:
+    if rng.random() >= 0.15:
         return image
     size = image.shape[0]
     if rng.random() < 0.5:  # dappled tree shadow
@@ -447,24 +494,32 @@ def _cast_shadow(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
 
 def _perspective(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     """A forward-tilted camera: the near (bottom) edge shows a narrower strip, so textures grow
-    towards the bottom; small corner jitter adds yaw and roll."""
+    towards the bottom; small corner jitter adds yaw and roll. Oblique shots (a street photographed
+    from eye height) see the road foreshortened: the frame shows a strip squash times narrower
+    than it is deep, so stones look flattened."""
     if rng.random() >= 0.8:
         return image
     size = image.shape[0]
     keystone = rng.uniform(0, 0.18)
+    squash = float(rng.uniform(1.3, 2.5)) if rng.random() < 0.35 else 1.0
+    near, far = 0.5 / squash * (1 - 2 * keystone), 0.5 / squash
     inward = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
-    src = np.array([[0, 0], [1, 0], [1 - keystone, 1], [keystone, 1]]) + inward * rng.uniform(0, 0.05, (4, 2))
+    src = np.array([[0.5 - far, 0], [0.5 + far, 0], [0.5 + near, 1], [0.5 - near, 1]]) + inward * rng.uniform(0, 0.05, (4, 2))
     dst = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
     warp = cv2.getPerspectiveTransform((src * size).astype(np.float32), (dst * size).astype(np.float32))
     return cv2.warpPerspective(image, warp, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
 
 
 def _expose(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
-    """Exposure, colour temperature (warm sun to cool overcast) and tone curve."""
-    gain = float(np.exp(rng.uniform(np.log(0.6), np.log(1.35))))
+    """Auto exposure (partial: a dark road still comes out darker), white balance and colour casts
+    (warm sun to cool shade, phone-camera tints), tone curve."""
+    mean = float(image.mean()) + 1e-3
+    target = float(np.exp(rng.uniform(np.log(0.3), np.log(0.6))))
+    gain = (target / mean) ** float(rng.uniform(0.2, 0.6)) * float(np.exp(rng.uniform(np.log(0.7), np.log(1.3))))
     warmth = float(rng.uniform(-1, 1))
     balance = np.array([1 + 0.1 * warmth, 1.0, 1 - 0.12 * warmth], np.float32)
-    return cv2.pow(np.clip(image * (gain * balance), 0, 1), float(rng.uniform(0.85, 1.15)))
+    balance *= np.exp(rng.normal(0, 0.03 if rng.random() < 0.65 else 0.07, 3)).astype(np.float32)
+    return cv2.pow(np.clip(image * (gain * balance), 0, 1), float(rng.uniform(0.8, 1.25)))
 
 
 def _blur(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
@@ -486,5 +541,21 @@ def _motion_kernel(length_px: float, angle: float) -> np.ndarray:
     return kernel / kernel.sum() if kernel.sum() > 0 else np.ones((1, 1), np.float32)
 
 
+def _photo(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+    """What the photo went through before it reached the network: taken at its own (often lower)
+    resolution, sensor noise there, JPEG-compressed, then resized up to the frame as folder.load_folder does."""
+    size = image.shape[0]
+    native = max(MIN_SIZE // 2, round(size * float(np.exp(rng.uniform(np.log(0.5), 0.0)))) if rng.random() < 0.3 else size)
+    quality = int(rng.uniform(40, 95)) if rng.random() < 0.5 else None
+    if native < size:
+        image = cv2.resize(image, (native, native), interpolation=cv2.INTER_AREA)
+    image = _sensor_noise(rng, image)
+    out = np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    if quality is not None:
+        ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        out = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    return cv2.resize(out, (size, size), interpolation=cv2.INTER_LINEAR) if native < size else out
+
+
 def _sensor_noise(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
-    return image + float(rng.uniform(0.005, 0.02)) * _white(rng, image.shape)
+    return image + float(np.exp(rng.uniform(np.log(0.001), np.log(0.006)))) * _white(rng, image.shape)
