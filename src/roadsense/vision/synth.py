@@ -229,7 +229,7 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     tone = np.where(exposed[:, None], stones, binder) * np.where(void, 0.4, 1.0).astype(np.float32)[:, None]
     # Seen from a car or a pedestrian the aggregate averages out: real asphalt photos show ~1-3 %
     # texture contrast, a close-up 10 %. `texture` scales the stone-to-binder contrast and the relief.
-    texture = float(np.exp(rng.uniform(np.log(0.12), np.log(0.8))))
+    texture = float(np.exp(rng.uniform(np.log(0.3), np.log(0.8))))
     tone = tone.mean(0) + texture * (tone - tone.mean(0))
     albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * texture * _noise(rng, int(150 * zoom), size))[..., None]
     relief = (np.where(exposed, 0.6, 0.15) - np.where(void, 0.5, 0.0)) * grain * texture
@@ -259,7 +259,7 @@ def _cement(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Portland cement concrete: light, smooth, broom striations, joints, stains."""
     tone, beige = float(rng.uniform(0.4, 0.85)), float(rng.uniform(0.0, 0.12))
     base = tone * np.array([1 + beige, 1.0, 1 - 1.4 * beige], np.float32)
-    texture = float(np.exp(rng.uniform(np.log(0.2), 0.0)))  # real slabs: from mottled to near-flat
+    texture = float(np.exp(rng.uniform(np.log(0.2), np.log(0.7))))  # real slabs: from mottled to near-flat
     shade = 1 + texture * (0.09 * _fbm(rng, size, 3, 4) + 0.05 * _fbm(rng, size, int(90 / zoom), 2))
     broom = texture * float(rng.uniform(0.3, 1.0)) * _striations(rng, size, zoom)
     pores = _smoothstep(1.6, 2.2, _noise(rng, int(150 / zoom), size))
