@@ -98,6 +98,17 @@ augment:                          # Table 2 (ranges at 228 px; shift scales with
   brightness: 0.5
   hflip_p: 0.5
   vflip_p: 0.5
+  # Camera realism, TRAINING split only (not in the paper; issue 9 sim2real): with probability
+  # camera_p a Table 2 variant is also shrunk to U(camera_min_scale, 1) of the frame and back
+  # (real patches are often 50-150 px), blurred by U(0, camera_blur_px) px at 64 px, given a
+  # per-channel gain U(1 -/+ camera_colour), noise of std U(0, camera_noise) and a JPEG at a
+  # quality in camera_jpeg_quality. Validation stays the generator's own images. 0 turns it off.
+  camera_p: 0.0
+  camera_min_scale: 0.4
+  camera_blur_px: 1.0
+  camera_colour: 0.08
+  camera_noise: 0.02
+  camera_jpeg_quality: [30, 90]
   shard_size: 1024                # images per memory-mapped shard
   seed: 8
 

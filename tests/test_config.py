@@ -35,6 +35,8 @@ def test_default_and_presets_compose():
     ("control.route=[]", "control.route"),
     ("control.vote_frames=0", "control.vote_frames = 0"),
     ("autoencoder.init=random", "autoencoder.init = 'random'"),
+    ("augment.camera_p=1.5", "augment.camera_p = 1.5"),
+    ("augment.camera_jpeg_quality=[90,30]", "low <= high"),
 ])
 def test_bad_values_are_one_line_errors_naming_key_and_value(override, expect):
     with pytest.raises(InputError) as err:

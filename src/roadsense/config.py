@@ -124,8 +124,21 @@ class AugmentCfg(Strict):
     brightness: Annotated[float, Field(ge=0, lt=1)]
     hflip_p: Probability
     vflip_p: Probability
+    camera_p: Probability  # training-only camera realism (augment.CameraRanges), not in the paper
+    camera_min_scale: Annotated[float, Field(gt=0, le=1)]
+    camera_blur_px: Annotated[float, Field(ge=0, le=10)]
+    camera_colour: Annotated[float, Field(ge=0, lt=1)]
+    camera_noise: Annotated[float, Field(ge=0, le=0.5)]
+    camera_jpeg_quality: tuple[Annotated[int, Field(ge=1, le=100)], Annotated[int, Field(ge=1, le=100)]]
     shard_size: Annotated[int, Field(ge=1)]
     seed: Annotated[int, Field(ge=0)]
+
+    @model_validator(mode="after")
+    def _check(self):
+        lo, hi = self.camera_jpeg_quality
+        if lo > hi:
+            raise ValueError(f"camera_jpeg_quality [{lo}, {hi}] must have low <= high")
+        return self
 
 
 class AutoencoderCfg(Strict):

@@ -8,10 +8,12 @@ import pytest
 from roadsense.vision.augment import (
     NEUTRAL,
     AugmentRanges,
+    CameraRanges,
     apply_params,
     augment_one,
     augment_plan,
     augment_to_count,
+    camera_effects,
     fig7_variants,
     inscribed_scale,
     sample_params,
@@ -155,3 +157,25 @@ def test_fig7_variants(image):
     assert panels["original"] is image
     assert all(p.shape == image.shape and p.dtype == np.uint8 for p in panels.values())
     assert all(not np.array_equal(panels[k], image) for k in ("brightness", "rotation+crop", "shift"))
+
+
+def test_camera_realism_changes_only_variants_and_leaves_table2_draws_alone():
+    images, labels = _small_set()
+    run = lambda camera: list(augment_to_count(images, labels, 9, 8, RANGES, progress=False, camera=camera))
+    plain, off, on = run(None), run(CameraRanges(p=0.0)), run(CameraRanges(p=1.0))
+    assert all(np.array_equal(x, y) for (x, _), (y, _) in zip(plain, off))  # p = 0 is the Table 2 stream
+    assert all(np.array_equal(x, y) for (x, _), (y, _) in zip(on, run(CameraRanges(p=1.0))))  # deterministic
+    assert [k for _, k in on] == [k for _, k in plain]
+    _, copies = augment_plan(labels, 9, np.random.default_rng(8))
+    same = [np.array_equal(x, y) for (x, _), (y, _) in zip(plain, on)]
+    assert all(same[i] for i in np.flatnonzero(copies == 0))  # the originals stay untouched
+    assert not any(same[i] for i in np.flatnonzero(copies > 0))
+
+
+def test_camera_effects_soften_detail_and_keep_shape():
+    img = np.random.default_rng(1).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    out = camera_effects(img, np.random.default_rng(2), CameraRanges(p=1.0, min_scale=0.3, noise=0.0, colour=0.0))
+    assert out.shape == img.shape and out.dtype == np.uint8
+    detail = lambda x: np.abs(np.diff(x.astype(float), axis=1)).mean()
+    assert detail(out) < 0.8 * detail(img)
+    assert abs(out.mean() - img.mean()) < 8

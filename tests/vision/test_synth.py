@@ -96,11 +96,30 @@ def test_every_pair_of_classes_differs_in_texture(two_sets):
         assert effect.max() > 1.2, f"{ROAD_TYPES[a]} vs {ROAD_TYPES[b]}: effect sizes {effect.round(2)}"
 
 
-def test_texture_separates_classes_but_brightness_does_not(two_sets):
+def test_texture_and_tone_separate_classes_but_tone_alone_does_not(two_sets):
+    """What tells the classes apart must be what tells them apart in real photos.
+
+    This replaced "texture separates the classes but brightness does not" (sim2real, issue 9): in
+    real road photos asphalt and concrete are both near-flat (~1 % fine-grain contrast at 64 px)
+    and differ mainly in TONE (mean brightness ~0.36 vs ~0.68 on the tuning half of the dev
+    photos), so a generator barred from using tone made them look alike and the recogniser called
+    99 % of real asphalt cement. Tone is therefore allowed to order asphalt below cement, but it
+    must not be a shortcut for the whole task: mean colour alone still may not tell all four
+    classes apart, texture alone must still split the flat roads from the stony ones, and texture
+    and tone together must separate all four.
+    """
     (train, y_train), (test, y_test) = two_sets
     tex_train = np.array([_texture_features(img) for img in train])
     tex_test = np.array([_texture_features(img) for img in test])
-    assert _nearest_centroid_accuracy(tex_train, y_train, tex_test, y_test) >= 0.65  # chance: 0.25
+    tone_train, tone_test = train.mean(axis=(1, 2, 3))[:, None] / 255, test.mean(axis=(1, 2, 3))[:, None] / 255
+    both_train, both_test = np.hstack([tex_train, tone_train]), np.hstack([tex_test, tone_test])
+    assert _nearest_centroid_accuracy(both_train, y_train, both_test, y_test) >= 0.65  # chance: 0.25
+    stony_train, stony_test = (y_train >= 2).astype(int), (y_test >= 2).astype(int)  # gravel, pebble
+    assert _nearest_centroid_accuracy(tex_train, stony_train, tex_test, stony_test) >= 0.8  # real: 0.96
+    asphalt, cement = (ROAD_TYPES.index(r) for r in ("asphalt", "cement"))
+    tone = np.concatenate([tone_train, tone_test])[:, 0]
+    y = np.concatenate([y_train, y_test])
+    assert tone[y == asphalt].mean() + 0.1 < tone[y == cement].mean()  # real: 0.36 vs 0.68
     colour_train, colour_test = train.mean(axis=(1, 2)), test.mean(axis=(1, 2))  # mean RGB per image
     assert _nearest_centroid_accuracy(colour_train, y_train, colour_test, y_test) <= 0.6
 

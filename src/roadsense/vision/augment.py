@@ -50,6 +50,44 @@ class AugmentRanges:
     vflip_p: float = 0.5
 
 
+@dataclass(frozen=True)
+class CameraRanges:
+    """Training-only camera realism, on top of Table 2 (not in the paper): what a photo that reaches
+    the recogniser went through that a rendered image did not. Each augmented variant (never copy 0,
+    the original) gets it with probability p: a resolution loss (downscale to U(min_scale, 1) of the
+    frame and back up, as a small photo resized to the input is), a Gaussian blur of U(0, blur_px)
+    px, per-channel colour gain U(1-c, 1+c), sensor noise of std U(0, noise) and a JPEG at quality
+    U(jpeg_min, jpeg_max). Applied to the training split only, so validation measures the
+    generator's own distribution."""
+
+    p: float = 0.0
+    min_scale: float = 0.4
+    blur_px: float = 1.0  # at 64 px; scales with the image size
+    colour: float = 0.08
+    noise: float = 0.02  # of full scale
+    jpeg_min: int = 30
+    jpeg_max: int = 90
+
+
+def camera_effects(image: np.ndarray, rng: np.random.Generator, camera: CameraRanges) -> np.ndarray:
+    """One draw of CameraRanges applied to a uint8 (H, W, 3) image; a fixed number of draws per call."""
+    h, w = image.shape[:2]
+    scale, blur = rng.uniform(camera.min_scale, 1.0), rng.uniform(0.0, camera.blur_px) * w / 64
+    gain, noise = rng.uniform(1 - camera.colour, 1 + camera.colour, 3), rng.uniform(0.0, camera.noise)
+    quality, noise_seed = int(rng.integers(camera.jpeg_min, camera.jpeg_max + 1)), int(rng.integers(2**31))
+    out = image
+    small = (max(4, round(w * scale)), max(4, round(h * scale)))
+    if small[0] < w:
+        out = cv2.resize(cv2.resize(out, small, interpolation=cv2.INTER_AREA), (w, h), interpolation=cv2.INTER_LINEAR)
+    if blur > 0.3:
+        out = cv2.GaussianBlur(out, (0, 0), blur)
+    f = out.astype(np.float32) * gain.astype(np.float32)
+    f += np.random.default_rng(noise_seed).normal(0, 255 * noise, f.shape).astype(np.float32)
+    out = np.clip(f + 0.5, 0, 255).astype(np.uint8)
+    ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if ok else out
+
+
 def sample_params(
     rng: np.random.Generator, ranges: AugmentRanges, shape: tuple[int, ...], ops: tuple[str, ...] = OPS
 ) -> dict:
@@ -123,21 +161,31 @@ def augment_to_count(
     seed: int,
     ranges: AugmentRanges,
     progress: bool = True,
+    camera: CameraRanges | None = None,
 ) -> Iterator[tuple[np.ndarray, int]]:
     """Stream exactly `per_class` (image, label) samples for each class in `labels`, one at a time.
 
     Choice: every original is included once, unchanged, as its first copy (so the network also sees
     undistorted real images); further copies are random variants from augment_one. The order is
     augment_plan(labels, per_class, np.random.default_rng(seed)); the same generator then draws the
-    variants, so the stream is deterministic by seed.
+    variants, so the stream is deterministic by seed. `camera` (training only) adds CameraRanges
+    effects to a share of the variants, drawn from a second generator so the Table 2 draws (and
+    the stream with camera=None) are unchanged.
     """
     if len(images) != len(labels):
         raise ValueError(f"{len(images)} images but {len(labels)} labels")
     rng = np.random.default_rng(seed)
     origins, copies = augment_plan(labels, per_class, rng)
+    cam_rng = np.random.default_rng([seed, 1])
     for origin, copy in tqdm(zip(origins, copies), total=origins.size, desc="augment", unit="img", disable=not progress):
         image = images[origin]
-        yield (augment_one(image, rng, ranges)[0] if copy else image.copy()), int(labels[origin])
+        if not copy:
+            yield image.copy(), int(labels[origin])
+            continue
+        out = augment_one(image, rng, ranges)[0]
+        if camera is not None and camera.p > 0 and cam_rng.random() < camera.p:
+            out = camera_effects(out, cam_rng, camera)
+        yield out, int(labels[origin])
 
 
 def fig7_variants(image: np.ndarray, rng: np.random.Generator, ranges: AugmentRanges) -> dict[str, np.ndarray]:

@@ -53,6 +53,14 @@ def _ranges(cfg):
                          brightness=a.brightness, hflip_p=a.hflip_p, vflip_p=a.vflip_p)
 
 
+def _camera(cfg):
+    from .augment import CameraRanges
+
+    a = cfg.augment
+    return CameraRanges(p=a.camera_p, min_scale=a.camera_min_scale, blur_px=a.camera_blur_px, colour=a.camera_colour,
+                        noise=a.camera_noise, jpeg_min=a.camera_jpeg_quality[0], jpeg_max=a.camera_jpeg_quality[1])
+
+
 def augment(cfg) -> None:
     """Table 2 augmentation of each side of the split separately, streamed into shards."""
     from .augment import augment_to_count, fig7_variants
@@ -64,7 +72,8 @@ def augment(cfg) -> None:
         ranges = _ranges(cfg)
         for k, (split, per_class) in enumerate((("train", a.train_per_class), ("val", a.val_per_class))):
             idx = np.asarray(meta[split], dtype=int)
-            stream = augment_to_count(imgs[idx], labels[idx], per_class, a.seed + k, ranges)
+            stream = augment_to_count(imgs[idx], labels[idx], per_class, a.seed + k, ranges,
+                                      camera=_camera(cfg) if split == "train" else None)
             write_shards(AUGMENTED[split], stream, per_class * len(classes), (size, size, 3),
                          a.shard_size, classes)
         rng = np.random.default_rng(a.seed)

@@ -27,8 +27,8 @@ _MIN_RENDER = 128
 
 # Stone colours (RGB reflectance): crushed rock is greys and browns, river stones span more.
 _GRAVEL_PALETTE = np.array([
-    [0.55, 0.55, 0.55], [0.38, 0.38, 0.40], [0.56, 0.48, 0.39],
-    [0.46, 0.37, 0.29], [0.66, 0.61, 0.53], [0.30, 0.28, 0.27], [0.78, 0.77, 0.74],
+    [0.55, 0.55, 0.55], [0.48, 0.48, 0.50], [0.56, 0.48, 0.39],
+    [0.46, 0.37, 0.29], [0.66, 0.61, 0.53], [0.62, 0.62, 0.60], [0.78, 0.77, 0.74],
 ], np.float32)
 _ASPHALT_PALETTE = np.array([
     [0.50, 0.50, 0.50], [0.40, 0.40, 0.42], [0.54, 0.51, 0.47], [0.33, 0.33, 0.34],
@@ -37,6 +37,19 @@ _PEBBLE_PALETTE = np.array([
     [0.62, 0.62, 0.61], [0.74, 0.56, 0.48], [0.76, 0.74, 0.70], [0.67, 0.59, 0.47], [0.50, 0.39, 0.29],
     [0.36, 0.38, 0.41], [0.60, 0.44, 0.36], [0.28, 0.27, 0.27],
 ], np.float32)
+# Camera distance range per class (> 1: closer). Stone size does NOT tell gravel from paving in
+# real photos (gravel is often a close-up of fist-sized rock, cobbles a distant mosaic of small
+# stones), so both span a broad range; what tells them apart is shape and arrangement: angular,
+# high-contrast, randomly heaped rock vs smooth, tightly packed stones laid in a pattern.
+_ZOOM: dict[str, tuple[float, float]] = {
+    "asphalt": (0.45, 1.5), "cement": (0.45, 1.5), "gravel": (0.45, 1.5), "pebble": (0.45, 1.2),
+}
+# Mean surface reflectance. Real photos: asphalt comes out at a mean brightness of ~0.36, concrete
+# ~0.68 (tuning half of the dev photos, 64 px), so tone IS a cue, as is texture; the ranges barely
+# overlap so that no synthetic asphalt is a lighter-than-cement look-alike (tests/vision/test_synth.py
+# checks the ordering and that tone alone still cannot tell all four classes apart).
+_ASPHALT_ALBEDO = (0.08, 0.35)
+_CEMENT_ALBEDO = (0.45, 0.85)
 _SUN_COLOUR = np.array([1.0, 0.97, 0.92], np.float32)
 _SKY_COLOUR = np.array([0.92, 0.97, 1.05], np.float32)
 
@@ -59,7 +72,8 @@ def generate_image(road: str, size: int, seed: int) -> np.ndarray:
 
     # camera distance: > 1 brings the road closer, features larger; real photos span a close-up of a
     # few stones to a metre or more of road, where the aggregate blends into a near-flat tone
-    zoom = float(np.exp(scene.uniform(np.log(0.45), np.log(1.5))))
+    lo, hi = _ZOOM[road]
+    zoom = float(np.exp(scene.uniform(np.log(lo), np.log(hi))))
     surface = _SURFACES[road](scene, max(size, _MIN_RENDER), zoom)
 
     image = _shade(camera, surface)
@@ -171,11 +185,12 @@ def _scatter(rng: np.random.Generator, n: int, contrast: float) -> np.ndarray:
     return candidates[rng.random(n) < np.exp(contrast * (field - 1.0))]
 
 
-def _stone_colours(rng: np.random.Generator, n: int, palette: np.ndarray, mix: float = 0.8) -> np.ndarray:
+def _stone_colours(rng: np.random.Generator, n: int, palette: np.ndarray, mix: float = 0.8,
+                   spread: tuple[float, float] = (0.75, 1.2)) -> np.ndarray:
     """n stone colours drawn from a palette with per-image mixing weights (smaller `mix`: fewer
-    colours per image) and per-stone jitter."""
+    colours per image) and per-stone brightness jitter U(spread)."""
     pick = rng.choice(len(palette), n, p=rng.dirichlet(np.full(len(palette), mix)))
-    jitter = rng.uniform(0.75, 1.2, (n, 1)) * rng.uniform(0.95, 1.05, (n, 3))
+    jitter = rng.uniform(*spread, (n, 1)) * rng.uniform(0.95, 1.05, (n, 3))
     return palette[pick] * jitter.astype(np.float32)
 
 
@@ -229,21 +244,22 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     tone = np.where(exposed[:, None], stones, binder) * np.where(void, 0.4, 1.0).astype(np.float32)[:, None]
     # Seen from a car or a pedestrian the aggregate averages out: real asphalt photos show ~1-3 %
     # texture contrast, a close-up 10 %. `texture` scales the stone-to-binder contrast and the relief.
-    texture = float(np.exp(rng.uniform(np.log(0.3), np.log(0.8))))
+    texture = float(np.exp(rng.uniform(np.log(0.06), np.log(0.4))))
     tone = tone.mean(0) + texture * (tone - tone.mean(0))
     albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * texture * _noise(rng, int(150 * zoom), size))[..., None]
     relief = (np.where(exposed, 0.6, 0.15) - np.where(void, 0.5, 0.0)) * grain * texture
     height = relief.astype(np.float32)[index] * np.minimum(to_edge / grain, 1)
+    albedo *= float(rng.uniform(*_ASPHALT_ALBEDO)) / max(float(albedo.mean()), 1e-3)
     if rng.random() < 0.15:  # coloured surfacing (bus and bike lanes, sports courts): green, red or blue
         coat = np.array([[0.22, 0.42, 0.28], [0.5, 0.22, 0.18], [0.22, 0.32, 0.48]], np.float32)[rng.integers(3)]
-        albedo = albedo / max(float(albedo.mean()), 1e-3) * coat * float(rng.uniform(0.6, 1.1))
+        albedo = albedo * coat / float(coat.mean()) * float(rng.uniform(0.7, 1.1))
 
     if rng.random() < 0.2:  # patch of newer, blacker asphalt with a seam
         corners = rng.uniform(-0.4, 1.4, 2) + _band(np.zeros(2), rng.uniform(0, np.pi), 1.0, 1.0)
         patch = _polygon_mask(corners, size)
         albedo *= (1 - float(rng.uniform(0.3, 0.5)) * patch)[..., None]
         albedo[np.abs(cv2.Laplacian(patch, cv2.CV_32F)) > 0.1] *= 0.6
-    if rng.random() < 0.3:
+    if rng.random() < 0.2:
         crack = _crack_mask(rng, size, rng.integers(1, 4))
         albedo *= (1 - 0.75 * crack)[..., None]
         height -= 0.004 * crack
@@ -257,9 +273,9 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
 def _cement(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Portland cement concrete: light, smooth, broom striations, joints, stains."""
-    tone, beige = float(rng.uniform(0.4, 0.85)), float(rng.uniform(0.0, 0.12))
+    tone, beige = float(rng.uniform(*_CEMENT_ALBEDO)), float(rng.uniform(0.0, 0.12))
     base = tone * np.array([1 + beige, 1.0, 1 - 1.4 * beige], np.float32)
-    texture = float(np.exp(rng.uniform(np.log(0.2), np.log(0.7))))  # real slabs: from mottled to near-flat
+    texture = float(np.exp(rng.uniform(np.log(0.12), np.log(0.5))))  # real slabs: from mottled to near-flat
     shade = 1 + texture * (0.09 * _fbm(rng, size, 3, 4) + 0.05 * _fbm(rng, size, int(90 / zoom), 2))
     broom = texture * float(rng.uniform(0.3, 1.0)) * _striations(rng, size, zoom)
     pores = _smoothstep(1.6, 2.2, _noise(rng, int(150 / zoom), size))
@@ -301,7 +317,7 @@ def _striations(rng: np.random.Generator, size: int, zoom: float) -> np.ndarray:
 
 def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Loose crushed stone: angular faceted pieces at different depths, soil in the gaps."""
-    radius = float(np.exp(rng.uniform(np.log(0.009), np.log(0.03)))) * zoom  # mean stone radius (fine chippings to ~2 cm)
+    radius = float(np.exp(rng.uniform(np.log(0.013), np.log(0.05)))) * zoom  # mean stone radius (fine chippings to ~2 cm)
     points = _scatter(rng, int(2 / (np.pi * radius**2)), 1.5)
     index, to_edge = _voronoi(points, size)
     n = len(points)
@@ -310,18 +326,19 @@ def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     inset = to_edge - gap[index] + 0.25 * radius * _noise(rng, int(1.2 / radius), size)
     stone = _smoothstep(0.0, 0.1 * radius, inset)
 
-    colour = _stone_colours(rng, n, _GRAVEL_PALETTE)
-    if rng.random() < 0.3:  # dirt road: stones scattered in packed brown soil
+    # real gravel: crushed rock of mixed tones, high contrast (tuning photos: colour spread ~2x cobbles')
+    colour = _stone_colours(rng, n, _GRAVEL_PALETTE, 0.8, (0.6, 1.3))
+    if rng.random() < 0.15:  # dirt road: stones scattered in packed brown soil
         stone *= (rng.random(n) < rng.uniform(0.2, 0.6)).astype(np.float32)[index]
         soil = float(rng.uniform(0.25, 0.5)) * np.array([1.1, 0.92, 0.7], np.float32)
     else:
-        soil = float(rng.uniform(0.14, 0.3)) * np.array([1.05, 0.95, 0.8], np.float32)
+        soil = float(rng.uniform(0.2, 0.4)) * np.array([1.05, 0.95, 0.8], np.float32)
     albedo = colour[index] * (1 + 0.12 * _noise(rng, int(150 * zoom), size))[..., None]
     albedo = _lerp(soil * (1 + 0.15 * _noise(rng, int(200 * zoom), size))[..., None], albedo, stone[..., None])
 
     # Each stone: sunk to its own depth, roof-shaped (facets meeting at ridges), tilted, flat-topped.
     depth = (rng.uniform(-0.6, 0.0, n) * radius).astype(np.float32)
-    steep = rng.uniform(0.5, 1.1, n).astype(np.float32)
+    steep = rng.uniform(0.8, 1.6, n).astype(np.float32)
     cap = (rng.uniform(0.3, 0.8, n) * radius).astype(np.float32)
     tilt = rng.normal(0, 0.25, (n, 2)).astype(np.float32)
     x, y = _coords(size)
@@ -333,16 +350,20 @@ def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
 def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Stone paving: rounded river stones, or squared setts laid in rows, bedded in mortar or sand."""
-    spacing = float(rng.uniform(0.09, 0.15)) * max(zoom, 0.65)  # smaller, the stones read as gravel
-    setts = rng.random() < 0.4
+    spacing = float(rng.uniform(0.09, 0.15)) * zoom  # zoom >= 0.7 (_ZOOM): smaller, the stones read as gravel
+    setts = rng.random() < 0.25
     if setts:
         centres, major, minor, angle, power = _sett_layout(rng, spacing)
     else:
         centres = _hex_grid(spacing)
         centres += rng.uniform(-0.25, 0.25, centres.shape) * spacing
         major = spacing * rng.uniform(0.44, 0.62, len(centres))
-        minor = major * rng.uniform(0.6, 0.95, len(centres))
-        angle, power = rng.uniform(0, np.pi, len(centres)), 2.0
+        minor = major * rng.uniform(0.45, 0.95, len(centres))
+        if rng.random() < 0.65:  # laid in a pattern: stones on edge, all pointing one way
+            angle = float(rng.uniform(0, np.pi)) + rng.normal(0, 0.2, len(centres))
+        else:
+            angle = rng.uniform(0, np.pi, len(centres))
+        power = 2.0
     m = len(centres)
     joint = float(rng.uniform(0.03, 0.08)) * spacing
     label = np.zeros((size, size), np.int32)
@@ -361,12 +382,14 @@ def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     u = np.abs((dx * cos + dy * sin) / major.astype(np.float32)[index])
     v = np.abs((dy * cos - dx * sin) / minor.astype(np.float32)[index])
     rho2 = (u**power + v**power) ** np.float32(2 / power)
-    relief = (rng.uniform(0.2, 0.7, m) * minor).astype(np.float32)
+    relief = (rng.uniform(0.12, 0.45, m) * minor).astype(np.float32)
     height = np.where(stone, relief[index] * np.sqrt(np.clip(1 - rho2, 0, 1)), np.float32(0))
 
-    colour = _stone_colours(rng, m, _PEBBLE_PALETTE, 0.15 if setts else 0.8)  # setts: one quarry's stone
+    # paving is laid from one batch of stone: few colours per image and similar tones (real cobble
+    # photos are half as varied as gravel ones)
+    colour = _stone_colours(rng, m, _PEBBLE_PALETTE, 0.15, (0.85, 1.12))
     sandy = rng.random() < 0.4  # joints filled with sand or light mortar instead of dark mortar
-    mortar = float(rng.uniform(0.25, 0.5) if sandy else rng.uniform(0.08, 0.2)) * np.array([1.0, 0.95, 0.85], np.float32)
+    mortar = float(rng.uniform(0.25, 0.5) if sandy else rng.uniform(0.12, 0.3)) * np.array([1.0, 0.95, 0.85], np.float32)
     grain = (1 + 0.1 * _fbm(rng, size, int(40 / zoom), 3))[..., None]
     return _Surface(np.where(stone[..., None], colour[index], mortar) * grain, height, gloss=0.08)
 
@@ -515,11 +538,13 @@ def _expose(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     (warm sun to cool shade, phone-camera tints), tone curve."""
     mean = float(image.mean()) + 1e-3
     target = float(np.exp(rng.uniform(np.log(0.3), np.log(0.6))))
-    gain = (target / mean) ** float(rng.uniform(0.2, 0.6)) * float(np.exp(rng.uniform(np.log(0.7), np.log(1.3))))
+    gain = (target / mean) ** float(rng.uniform(0.05, 0.35)) * float(np.exp(rng.uniform(np.log(0.8), np.log(1.25))))
     warmth = float(rng.uniform(-1, 1))
     balance = np.array([1 + 0.1 * warmth, 1.0, 1 - 0.12 * warmth], np.float32)
     balance *= np.exp(rng.normal(0, 0.03 if rng.random() < 0.65 else 0.07, 3)).astype(np.float32)
-    return cv2.pow(np.clip(image * (gain * balance), 0, 1), float(rng.uniform(0.8, 1.25)))
+    # tone curve: cameras lift the mid-tones (sRGB-like gamma), so real road photos are lighter
+    # and flatter than the linear render
+    return cv2.pow(np.clip(image * (gain * balance), 0, 1), float(rng.uniform(0.55, 0.95)))
 
 
 def _blur(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
