@@ -42,13 +42,13 @@ _PEBBLE_PALETTE = np.array([
 # stones), so both span a broad range; what tells them apart is shape and arrangement: angular,
 # high-contrast, randomly heaped rock vs smooth, tightly packed stones laid in a pattern.
 _ZOOM: dict[str, tuple[float, float]] = {
-    "asphalt": (0.45, 1.5), "cement": (0.45, 1.5), "gravel": (0.45, 1.5), "pebble": (0.45, 1.2),
+    "asphalt": (0.45, 1.5), "cement": (0.45, 1.5), "gravel": (0.55, 1.5), "pebble": (0.55, 1.3),
 }
 # Mean surface reflectance. Real photos: asphalt comes out at a mean brightness of ~0.36, concrete
 # ~0.68 (tuning half of the dev photos, 64 px), so tone IS a cue, as is texture; the ranges barely
 # overlap so that no synthetic asphalt is a lighter-than-cement look-alike (tests/vision/test_synth.py
 # checks the ordering and that tone alone still cannot tell all four classes apart).
-_ASPHALT_ALBEDO = (0.08, 0.35)
+_ASPHALT_ALBEDO = (0.08, 0.3)
 _CEMENT_ALBEDO = (0.45, 0.85)
 _SUN_COLOUR = np.array([1.0, 0.97, 0.92], np.float32)
 _SKY_COLOUR = np.array([0.92, 0.97, 1.05], np.float32)
@@ -244,7 +244,7 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     tone = np.where(exposed[:, None], stones, binder) * np.where(void, 0.4, 1.0).astype(np.float32)[:, None]
     # Seen from a car or a pedestrian the aggregate averages out: real asphalt photos show ~1-3 %
     # texture contrast, a close-up 10 %. `texture` scales the stone-to-binder contrast and the relief.
-    texture = float(np.exp(rng.uniform(np.log(0.06), np.log(0.4))))
+    texture = float(np.exp(rng.uniform(np.log(0.1), np.log(0.5))))
     tone = tone.mean(0) + texture * (tone - tone.mean(0))
     albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * texture * _noise(rng, int(150 * zoom), size))[..., None]
     relief = (np.where(exposed, 0.6, 0.15) - np.where(void, 0.5, 0.0)) * grain * texture
@@ -284,7 +284,7 @@ def _cement(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
     if rng.random() < 0.35:  # oil and water stains
         stain = _smoothstep(0.0, 0.35, _fbm(rng, size, 4, 3) - float(rng.uniform(0.2, 0.5)))
-        shade *= 1 - float(rng.uniform(0.04, 0.2)) * stain
+        shade *= 1 - float(rng.uniform(0.03, 0.12)) * stain
     albedo = shade[..., None] * base
     if rng.random() < 0.35:  # expansion / contraction joints: sealed, straight, slightly bevelled grooves
         joints = np.zeros((size, size), np.float32)
@@ -317,7 +317,7 @@ def _striations(rng: np.random.Generator, size: int, zoom: float) -> np.ndarray:
 
 def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Loose crushed stone: angular faceted pieces at different depths, soil in the gaps."""
-    radius = float(np.exp(rng.uniform(np.log(0.013), np.log(0.05)))) * zoom  # mean stone radius (fine chippings to ~2 cm)
+    radius = float(np.exp(rng.uniform(np.log(0.016), np.log(0.055)))) * zoom  # mean stone radius (fine chippings to ~2 cm)
     points = _scatter(rng, int(2 / (np.pi * radius**2)), 1.5)
     index, to_edge = _voronoi(points, size)
     n = len(points)
@@ -524,7 +524,7 @@ def _perspective(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
         return image
     size = image.shape[0]
     keystone = rng.uniform(0, 0.18)
-    squash = float(rng.uniform(1.3, 2.5)) if rng.random() < 0.35 else 1.0
+    squash = float(rng.uniform(1.3, 2.0)) if rng.random() < 0.25 else 1.0
     near, far = 0.5 / squash * (1 - 2 * keystone), 0.5 / squash
     inward = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
     src = np.array([[0.5 - far, 0], [0.5 + far, 0], [0.5 + near, 1], [0.5 - near, 1]]) + inward * rng.uniform(0, 0.05, (4, 2))
@@ -544,15 +544,17 @@ def _expose(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     balance *= np.exp(rng.normal(0, 0.03 if rng.random() < 0.65 else 0.07, 3)).astype(np.float32)
     # tone curve: cameras lift the mid-tones (sRGB-like gamma), so real road photos are lighter
     # and flatter than the linear render
-    return cv2.pow(np.clip(image * (gain * balance), 0, 1), float(rng.uniform(0.55, 0.95)))
+    return cv2.pow(np.clip(image * (gain * balance), 0, 1), float(rng.uniform(0.6, 0.9)))
 
 
 def _blur(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     """Motion blur along the driving direction, or defocus, or neither."""
     size, kind = image.shape[0], rng.random()
+    # Kept mild and rare: a frame smeared past recognition teaches nothing (the recogniser would be
+    # fed sharp frames; real test photos are mostly sharp).
+    if kind < 0.15:
+        return cv2.filter2D(image, -1, _motion_kernel(rng.uniform(0.008, 0.025) * size, np.pi / 2 + rng.normal(0, 0.3)))
     if kind < 0.3:
-        return cv2.filter2D(image, -1, _motion_kernel(rng.uniform(0.008, 0.03) * size, np.pi / 2 + rng.normal(0, 0.3)))
-    if kind < 0.55:
         return cv2.GaussianBlur(image, (0, 0), float(rng.uniform(0.003, 0.009)) * size)
     return image
 
