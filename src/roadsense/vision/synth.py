@@ -37,12 +37,14 @@ _PEBBLE_PALETTE = np.array([
     [0.62, 0.62, 0.61], [0.74, 0.56, 0.48], [0.76, 0.74, 0.70], [0.67, 0.59, 0.47], [0.50, 0.39, 0.29],
     [0.36, 0.38, 0.41], [0.60, 0.44, 0.36], [0.28, 0.27, 0.27],
 ], np.float32)
-# Camera distance range per class (> 1: closer). Stone size does NOT tell gravel from paving in
-# real photos (gravel is often a close-up of fist-sized rock, cobbles a distant mosaic of small
-# stones), so both span a broad range; what tells them apart is shape and arrangement: angular,
-# high-contrast, randomly heaped rock vs smooth, tightly packed stones laid in a pattern.
+# Camera distance range per class (> 1: closer). In real photos stone size overlaps between
+# gravel (sometimes a close-up of fist-sized rock) and paving (sometimes a distant mosaic), but the
+# recogniser reads decoded autoencoder output, which keeps coarse structure and loses the fine
+# shape cues (angular vs rounded, laid vs heaped) that would separate overlapping sizes: with both
+# classes spanning the same range the default preset's synthetic validation fell to 0.83. So the
+# ranges overlap little: gravel stone radius ~0.009-0.045 frame widths, paving ~0.04-0.13.
 _ZOOM: dict[str, tuple[float, float]] = {
-    "asphalt": (0.45, 1.5), "cement": (0.45, 1.5), "gravel": (0.55, 1.5), "pebble": (0.55, 1.3),
+    "asphalt": (0.45, 1.5), "cement": (0.45, 1.5), "gravel": (0.55, 1.1), "pebble": (0.8, 1.5),
 }
 # Mean surface reflectance. Real photos: asphalt comes out at a mean brightness of ~0.36, concrete
 # ~0.68 (tuning half of the dev photos, 64 px), so tone IS a cue, as is texture; the ranges barely
@@ -276,7 +278,8 @@ def _cement(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     tone, beige = float(rng.uniform(*_CEMENT_ALBEDO)), float(rng.uniform(0.0, 0.12))
     base = tone * np.array([1 + beige, 1.0, 1 - 1.4 * beige], np.float32)
     texture = float(np.exp(rng.uniform(np.log(0.12), np.log(0.5))))  # real slabs: from mottled to near-flat
-    shade = 1 + texture * (0.09 * _fbm(rng, size, 3, 4) + 0.05 * _fbm(rng, size, int(90 / zoom), 2))
+    # real slabs carry little mottling at the scale of a few pixels (band-pass contrast ~0.6 %)
+    shade = 1 + texture * (0.07 * _fbm(rng, size, 3, 2) + 0.05 * _fbm(rng, size, int(90 / zoom), 2))
     broom = texture * float(rng.uniform(0.3, 1.0)) * _striations(rng, size, zoom)
     pores = _smoothstep(1.6, 2.2, _noise(rng, int(150 / zoom), size))
     shade *= (1 + 0.06 * broom) * (1 - 0.5 * pores)
@@ -317,12 +320,12 @@ def _striations(rng: np.random.Generator, size: int, zoom: float) -> np.ndarray:
 
 def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Loose crushed stone: angular faceted pieces at different depths, soil in the gaps."""
-    radius = float(np.exp(rng.uniform(np.log(0.016), np.log(0.055)))) * zoom  # mean stone radius (fine chippings to ~2 cm)
+    radius = float(np.exp(rng.uniform(np.log(0.016), np.log(0.04)))) * zoom  # mean stone radius (fine chippings to ~2 cm)
     points = _scatter(rng, int(2 / (np.pi * radius**2)), 1.5)
     index, to_edge = _voronoi(points, size)
     n = len(points)
     # Shrink each cell by its own gap and roughen its outline: loose stones, not a mosaic.
-    gap = (rng.uniform(0.03, 0.18, n) * radius).astype(np.float32)
+    gap = (rng.uniform(0.05, 0.25, n) * radius).astype(np.float32)
     inset = to_edge - gap[index] + 0.25 * radius * _noise(rng, int(1.2 / radius), size)
     stone = _smoothstep(0.0, 0.1 * radius, inset)
 
@@ -340,7 +343,7 @@ def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     depth = (rng.uniform(-0.6, 0.0, n) * radius).astype(np.float32)
     steep = rng.uniform(0.8, 1.6, n).astype(np.float32)
     cap = (rng.uniform(0.3, 0.8, n) * radius).astype(np.float32)
-    tilt = rng.normal(0, 0.25, (n, 2)).astype(np.float32)
+    tilt = rng.normal(0, 0.5, (n, 2)).astype(np.float32)  # broken faces point every way: lit and shaded stones
     x, y = _coords(size)
     centre = points.astype(np.float32)[index]
     lean = (x - centre[..., 0]) * tilt[index, 0] + (y - centre[..., 1]) * tilt[index, 1]
@@ -350,14 +353,14 @@ def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
 def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Stone paving: rounded river stones, or squared setts laid in rows, bedded in mortar or sand."""
-    spacing = float(rng.uniform(0.09, 0.15)) * zoom  # zoom >= 0.7 (_ZOOM): smaller, the stones read as gravel
+    spacing = float(rng.uniform(0.09, 0.15)) * zoom  # zoom >= 0.8 (_ZOOM): smaller, the stones read as gravel
     setts = rng.random() < 0.25
     if setts:
         centres, major, minor, angle, power = _sett_layout(rng, spacing)
     else:
         centres = _hex_grid(spacing)
-        centres += rng.uniform(-0.25, 0.25, centres.shape) * spacing
-        major = spacing * rng.uniform(0.44, 0.62, len(centres))
+        centres += rng.uniform(-0.15, 0.15, centres.shape) * spacing  # laid, not dumped: even spacing and size
+        major = spacing * rng.uniform(0.5, 0.62, len(centres))
         minor = major * rng.uniform(0.45, 0.95, len(centres))
         if rng.random() < 0.65:  # laid in a pattern: stones on edge, all pointing one way
             angle = float(rng.uniform(0, np.pi)) + rng.normal(0, 0.2, len(centres))
@@ -387,11 +390,11 @@ def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
     # paving is laid from one batch of stone: few colours per image and similar tones (real cobble
     # photos are half as varied as gravel ones)
-    colour = _stone_colours(rng, m, _PEBBLE_PALETTE, 0.15, (0.85, 1.12))
+    colour = _stone_colours(rng, m, _PEBBLE_PALETTE, 0.15, (0.75, 1.0))
     sandy = rng.random() < 0.4  # joints filled with sand or light mortar instead of dark mortar
     mortar = float(rng.uniform(0.25, 0.5) if sandy else rng.uniform(0.12, 0.3)) * np.array([1.0, 0.95, 0.85], np.float32)
     grain = (1 + 0.1 * _fbm(rng, size, int(40 / zoom), 3))[..., None]
-    return _Surface(np.where(stone[..., None], colour[index], mortar) * grain, height, gloss=0.08)
+    return _Surface(np.where(stone[..., None], colour[index], mortar) * grain, height, gloss=0.15)  # worn smooth
 
 
 def _sett_layout(rng: np.random.Generator, spacing: float):
