@@ -42,9 +42,9 @@ _PEBBLE_PALETTE = np.array([
 # recogniser reads decoded autoencoder output, which keeps coarse structure and loses the fine
 # shape cues (angular vs rounded, laid vs heaped) that would separate overlapping sizes: with both
 # classes spanning the same range the default preset's synthetic validation fell to 0.83. So the
-# ranges overlap little: gravel stone radius ~0.009-0.045 frame widths, paving ~0.04-0.13.
+# ranges overlap little: gravel stone radius ~0.009-0.04 frame widths, paving ~0.045-0.14.
 _ZOOM: dict[str, tuple[float, float]] = {
-    "asphalt": (0.45, 1.5), "cement": (0.45, 1.5), "gravel": (0.55, 1.1), "pebble": (0.8, 1.5),
+    "asphalt": (0.45, 1.5), "cement": (0.45, 1.5), "gravel": (0.55, 1.0), "pebble": (1.0, 1.6),
 }
 # Mean surface reflectance. Real photos: asphalt comes out at a mean brightness of ~0.36, concrete
 # ~0.68 (tuning half of the dev photos, 64 px), so tone IS a cue, as is texture; the ranges barely
@@ -353,7 +353,7 @@ def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
 def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Stone paving: rounded river stones, or squared setts laid in rows, bedded in mortar or sand."""
-    spacing = float(rng.uniform(0.09, 0.15)) * zoom  # zoom >= 0.8 (_ZOOM): smaller, the stones read as gravel
+    spacing = float(rng.uniform(0.09, 0.15)) * zoom  # zoom >= 1 (_ZOOM): smaller, the stones read as gravel
     setts = rng.random() < 0.25
     if setts:
         centres, major, minor, angle, power = _sett_layout(rng, spacing)
