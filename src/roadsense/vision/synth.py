@@ -27,16 +27,31 @@ _MIN_RENDER = 128
 
 # Stone colours (RGB reflectance): crushed rock is greys and browns, river stones span more.
 _GRAVEL_PALETTE = np.array([
-    [0.55, 0.55, 0.55], [0.38, 0.38, 0.40], [0.56, 0.48, 0.39],
-    [0.46, 0.37, 0.29], [0.66, 0.61, 0.53], [0.30, 0.28, 0.27],
+    [0.55, 0.55, 0.55], [0.48, 0.48, 0.50], [0.56, 0.48, 0.39],
+    [0.46, 0.37, 0.29], [0.66, 0.61, 0.53], [0.62, 0.62, 0.60], [0.78, 0.77, 0.74],
 ], np.float32)
 _ASPHALT_PALETTE = np.array([
     [0.50, 0.50, 0.50], [0.40, 0.40, 0.42], [0.54, 0.51, 0.47], [0.33, 0.33, 0.34],
 ], np.float32)
 _PEBBLE_PALETTE = np.array([
-    [0.62, 0.62, 0.61], [0.76, 0.74, 0.70], [0.67, 0.59, 0.47], [0.50, 0.39, 0.29],
+    [0.62, 0.62, 0.61], [0.74, 0.56, 0.48], [0.76, 0.74, 0.70], [0.67, 0.59, 0.47], [0.50, 0.39, 0.29],
     [0.36, 0.38, 0.41], [0.60, 0.44, 0.36], [0.28, 0.27, 0.27],
 ], np.float32)
+# Camera distance range per class (> 1: closer). In real photos stone size overlaps between
+# gravel (sometimes a close-up of fist-sized rock) and paving (sometimes a distant mosaic), but the
+# recogniser reads decoded autoencoder output, which keeps coarse structure and loses the fine
+# shape cues (angular vs rounded, laid vs heaped) that would separate overlapping sizes: with both
+# classes spanning the same range the default preset's synthetic validation fell to 0.83. So the
+# ranges overlap little: gravel stone radius ~0.009-0.04 frame widths, paving ~0.045-0.14.
+_ZOOM: dict[str, tuple[float, float]] = {
+    "asphalt": (0.45, 1.5), "cement": (0.45, 1.5), "gravel": (0.55, 1.0), "pebble": (1.0, 1.6),
+}
+# Mean surface reflectance. Real photos: asphalt comes out at a mean brightness of ~0.36, concrete
+# ~0.68 (tuning half of the dev photos, 64 px), so tone IS a cue, as is texture; the ranges barely
+# overlap so that no synthetic asphalt is a lighter-than-cement look-alike (tests/vision/test_synth.py
+# checks the ordering and that tone alone still cannot tell all four classes apart).
+_ASPHALT_ALBEDO = (0.08, 0.3)
+_CEMENT_ALBEDO = (0.45, 0.85)
 _SUN_COLOUR = np.array([1.0, 0.97, 0.92], np.float32)
 _SKY_COLOUR = np.array([0.92, 0.97, 1.05], np.float32)
 
@@ -57,7 +72,10 @@ def generate_image(road: str, size: int, seed: int) -> np.ndarray:
     scene_seq, camera_seq = np.random.SeedSequence([seed, ROAD_TYPES.index(road)]).spawn(2)
     scene, camera = np.random.default_rng(scene_seq), np.random.default_rng(camera_seq)
 
-    zoom = float(scene.uniform(0.75, 1.35))  # camera height: > 1 brings the road closer, features larger
+    # camera distance: > 1 brings the road closer, features larger; real photos span a close-up of a
+    # few stones to a metre or more of road, where the aggregate blends into a near-flat tone
+    lo, hi = _ZOOM[road]
+    zoom = float(np.exp(scene.uniform(np.log(lo), np.log(hi))))
     surface = _SURFACES[road](scene, max(size, _MIN_RENDER), zoom)
 
     image = _shade(camera, surface)
@@ -67,8 +85,7 @@ def generate_image(road: str, size: int, seed: int) -> np.ndarray:
         image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA)
     image = _expose(camera, image)
     image = _blur(camera, image)
-    image = _sensor_noise(camera, image)  # last: the only draw whose count depends on size
-    return np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    return _photo(camera, image)  # last: the only draws whose count depends on size
 
 
 def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -170,10 +187,12 @@ def _scatter(rng: np.random.Generator, n: int, contrast: float) -> np.ndarray:
     return candidates[rng.random(n) < np.exp(contrast * (field - 1.0))]
 
 
-def _stone_colours(rng: np.random.Generator, n: int, palette: np.ndarray) -> np.ndarray:
-    """n stone colours drawn from a palette with per-image mixing weights and per-stone jitter."""
-    pick = rng.choice(len(palette), n, p=rng.dirichlet(np.full(len(palette), 0.8)))
-    jitter = rng.uniform(0.75, 1.2, (n, 1)) * rng.uniform(0.95, 1.05, (n, 3))
+def _stone_colours(rng: np.random.Generator, n: int, palette: np.ndarray, mix: float = 0.8,
+                   spread: tuple[float, float] = (0.75, 1.2)) -> np.ndarray:
+    """n stone colours drawn from a palette with per-image mixing weights (smaller `mix`: fewer
+    colours per image) and per-stone brightness jitter U(spread)."""
+    pick = rng.choice(len(palette), n, p=rng.dirichlet(np.full(len(palette), mix)))
+    jitter = rng.uniform(*spread, (n, 1)) * rng.uniform(0.95, 1.05, (n, 3))
     return palette[pick] * jitter.astype(np.float32)
 
 
@@ -220,25 +239,33 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     index, to_edge = _voronoi(points, size)
     n = len(points)
     wear = float(rng.random())  # 0 = fresh black binder, 1 = old pavement with its stones showing
-    binder = _lerp(0.07, 0.17, wear) * rng.uniform(0.8, 1.2, (n, 1)).astype(np.float32)
+    binder = _lerp(0.07, 0.25, wear) * rng.uniform(0.8, 1.2, (n, 1)).astype(np.float32)
     stones = _stone_colours(rng, n, _ASPHALT_PALETTE) * _lerp(0.5, 0.85, wear)
     exposed = rng.random(n) < _lerp(0.2, 0.55, wear)
     void = rng.random(n) < 0.06  # open pores of the macrotexture
     tone = np.where(exposed[:, None], stones, binder) * np.where(void, 0.4, 1.0).astype(np.float32)[:, None]
-    albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * _noise(rng, int(150 * zoom), size))[..., None]
-    relief = (np.where(exposed, 0.6, 0.15) - np.where(void, 0.5, 0.0)) * grain
+    # Seen from a car or a pedestrian the aggregate averages out: real asphalt photos show ~1-3 %
+    # texture contrast, a close-up 10 %. `texture` scales the stone-to-binder contrast and the relief.
+    texture = float(np.exp(rng.uniform(np.log(0.1), np.log(0.5))))
+    tone = tone.mean(0) + texture * (tone - tone.mean(0))
+    albedo = tone[index] * (1 + 0.12 * _fbm(rng, size, 3, 3) + 0.08 * texture * _noise(rng, int(150 * zoom), size))[..., None]
+    relief = (np.where(exposed, 0.6, 0.15) - np.where(void, 0.5, 0.0)) * grain * texture
     height = relief.astype(np.float32)[index] * np.minimum(to_edge / grain, 1)
+    albedo *= float(rng.uniform(*_ASPHALT_ALBEDO)) / max(float(albedo.mean()), 1e-3)
+    if rng.random() < 0.15:  # coloured surfacing (bus and bike lanes, sports courts): green, red or blue
+        coat = np.array([[0.22, 0.42, 0.28], [0.5, 0.22, 0.18], [0.22, 0.32, 0.48]], np.float32)[rng.integers(3)]
+        albedo = albedo * coat / float(coat.mean()) * float(rng.uniform(0.7, 1.1))
 
     if rng.random() < 0.2:  # patch of newer, blacker asphalt with a seam
         corners = rng.uniform(-0.4, 1.4, 2) + _band(np.zeros(2), rng.uniform(0, np.pi), 1.0, 1.0)
         patch = _polygon_mask(corners, size)
         albedo *= (1 - float(rng.uniform(0.3, 0.5)) * patch)[..., None]
         albedo[np.abs(cv2.Laplacian(patch, cv2.CV_32F)) > 0.1] *= 0.6
-    if rng.random() < 0.3:
+    if rng.random() < 0.2:
         crack = _crack_mask(rng, size, rng.integers(1, 4))
         albedo *= (1 - 0.75 * crack)[..., None]
         height -= 0.004 * crack
-    if rng.random() < 0.15:  # painted lane marking, worn in patches
+    if rng.random() < 0.07:  # painted lane marking, worn in patches
         paint = np.array([0.85, 0.85, 0.82] if rng.random() < 0.7 else [0.85, 0.66, 0.18], np.float32)
         band = _band(rng.uniform(0.0, 1.0, 2), np.pi / 2 + rng.normal(0, 0.15), rng.uniform(0.2, 0.35) * zoom)
         wear_marks = _smoothstep(-0.4, 0.2, _fbm(rng, size, 24, 3) + float(rng.uniform(0.1, 0.8)))
@@ -248,19 +275,21 @@ def _asphalt(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
 def _cement(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Portland cement concrete: light, smooth, broom striations, joints, stains."""
-    tone, beige = float(rng.uniform(0.38, 0.68)), float(rng.uniform(0.0, 0.08))
+    tone, beige = float(rng.uniform(*_CEMENT_ALBEDO)), float(rng.uniform(0.0, 0.12))
     base = tone * np.array([1 + beige, 1.0, 1 - 1.4 * beige], np.float32)
-    shade = 1 + 0.09 * _fbm(rng, size, 3, 4) + 0.05 * _fbm(rng, size, int(90 / zoom), 2)
-    broom = float(rng.uniform(0.3, 1.0)) * _striations(rng, size, zoom)
+    texture = float(np.exp(rng.uniform(np.log(0.12), np.log(0.5))))  # real slabs: from mottled to near-flat
+    # real slabs carry little mottling at the scale of a few pixels (band-pass contrast ~0.6 %)
+    shade = 1 + texture * (0.07 * _fbm(rng, size, 3, 2) + 0.05 * _fbm(rng, size, int(90 / zoom), 2))
+    broom = texture * float(rng.uniform(0.3, 1.0)) * _striations(rng, size, zoom)
     pores = _smoothstep(1.6, 2.2, _noise(rng, int(150 / zoom), size))
     shade *= (1 + 0.06 * broom) * (1 - 0.5 * pores)
     height = 0.0012 * broom - 0.002 * pores
 
-    if rng.random() < 0.5:  # oil and water stains
+    if rng.random() < 0.35:  # oil and water stains
         stain = _smoothstep(0.0, 0.35, _fbm(rng, size, 4, 3) - float(rng.uniform(0.2, 0.5)))
-        shade *= 1 - float(rng.uniform(0.08, 0.25)) * stain
+        shade *= 1 - float(rng.uniform(0.03, 0.12)) * stain
     albedo = shade[..., None] * base
-    if rng.random() < 0.65:  # expansion / contraction joints: sealed, straight, slightly bevelled grooves
+    if rng.random() < 0.35:  # expansion / contraction joints: sealed, straight, slightly bevelled grooves
         joints = np.zeros((size, size), np.float32)
         for axis in range(1 + (rng.random() < 0.35)):
             angle = axis * np.pi / 2 + rng.normal(0, 0.04)
@@ -291,25 +320,30 @@ def _striations(rng: np.random.Generator, size: int, zoom: float) -> np.ndarray:
 
 def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
     """Loose crushed stone: angular faceted pieces at different depths, soil in the gaps."""
-    radius = float(rng.uniform(0.015, 0.028)) * zoom  # mean stone radius (~1-2 cm)
+    radius = float(np.exp(rng.uniform(np.log(0.016), np.log(0.04)))) * zoom  # mean stone radius (fine chippings to ~2 cm)
     points = _scatter(rng, int(2 / (np.pi * radius**2)), 1.5)
     index, to_edge = _voronoi(points, size)
     n = len(points)
     # Shrink each cell by its own gap and roughen its outline: loose stones, not a mosaic.
-    gap = (rng.uniform(0.03, 0.18, n) * radius).astype(np.float32)
+    gap = (rng.uniform(0.05, 0.25, n) * radius).astype(np.float32)
     inset = to_edge - gap[index] + 0.25 * radius * _noise(rng, int(1.2 / radius), size)
     stone = _smoothstep(0.0, 0.1 * radius, inset)
 
-    colour = _stone_colours(rng, n, _GRAVEL_PALETTE)
-    soil = float(rng.uniform(0.14, 0.28)) * np.array([1.05, 0.95, 0.8], np.float32)
+    # real gravel: crushed rock of mixed tones, high contrast (tuning photos: colour spread ~2x cobbles')
+    colour = _stone_colours(rng, n, _GRAVEL_PALETTE, 0.8, (0.6, 1.3))
+    if rng.random() < 0.15:  # dirt road: stones scattered in packed brown soil
+        stone *= (rng.random(n) < rng.uniform(0.2, 0.6)).astype(np.float32)[index]
+        soil = float(rng.uniform(0.25, 0.5)) * np.array([1.1, 0.92, 0.7], np.float32)
+    else:
+        soil = float(rng.uniform(0.2, 0.4)) * np.array([1.05, 0.95, 0.8], np.float32)
     albedo = colour[index] * (1 + 0.12 * _noise(rng, int(150 * zoom), size))[..., None]
-    albedo = _lerp(soil, albedo, stone[..., None])
+    albedo = _lerp(soil * (1 + 0.15 * _noise(rng, int(200 * zoom), size))[..., None], albedo, stone[..., None])
 
     # Each stone: sunk to its own depth, roof-shaped (facets meeting at ridges), tilted, flat-topped.
     depth = (rng.uniform(-0.6, 0.0, n) * radius).astype(np.float32)
-    steep = rng.uniform(0.5, 1.1, n).astype(np.float32)
+    steep = rng.uniform(0.8, 1.6, n).astype(np.float32)
     cap = (rng.uniform(0.3, 0.8, n) * radius).astype(np.float32)
-    tilt = rng.normal(0, 0.25, (n, 2)).astype(np.float32)
+    tilt = rng.normal(0, 0.5, (n, 2)).astype(np.float32)  # broken faces point every way: lit and shaded stones
     x, y = _coords(size)
     centre = points.astype(np.float32)[index]
     lean = (x - centre[..., 0]) * tilt[index, 0] + (y - centre[..., 1]) * tilt[index, 1]
@@ -318,38 +352,77 @@ def _gravel(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
 
 
 def _pebble(rng: np.random.Generator, size: int, zoom: float) -> _Surface:
-    """Pebble paving: rounded river stones of several cm bedded in dark mortar."""
-    spacing = float(rng.uniform(0.1, 0.15)) * zoom
-    centres = _hex_grid(spacing)
+    """Stone paving: rounded river stones, or squared setts laid in rows, bedded in mortar or sand."""
+    spacing = float(rng.uniform(0.09, 0.15)) * zoom  # zoom >= 1 (_ZOOM): smaller, the stones read as gravel
+    setts = rng.random() < 0.25
+    if setts:
+        centres, major, minor, angle, power = _sett_layout(rng, spacing)
+    else:
+        centres = _hex_grid(spacing)
+        centres += rng.uniform(-0.15, 0.15, centres.shape) * spacing  # laid, not dumped: even spacing and size
+        major = spacing * rng.uniform(0.5, 0.62, len(centres))
+        minor = major * rng.uniform(0.45, 0.95, len(centres))
+        if rng.random() < 0.65:  # laid in a pattern: stones on edge, all pointing one way
+            angle = float(rng.uniform(0, np.pi)) + rng.normal(0, 0.2, len(centres))
+        else:
+            angle = rng.uniform(0, np.pi, len(centres))
+        power = 2.0
     m = len(centres)
-    centres += rng.uniform(-0.2, 0.2, (m, 2)) * spacing
-    major = spacing * rng.uniform(0.46, 0.62, m)
-    minor = major * rng.uniform(0.6, 0.95, m)
-    angle = rng.uniform(0, np.pi, m)
     joint = float(rng.uniform(0.03, 0.08)) * spacing
     label = np.zeros((size, size), np.int32)
-    axes = np.stack([major, minor], 1)
-    centre_px, axes_px, ring_px = (_subpixel(v, size).tolist() for v in (centres, axes, axes + joint))
-    degrees = np.degrees(angle).tolist()
+    stones, rings = _superellipse(centres, major, minor, angle, power), _superellipse(centres, major + joint, minor + joint, angle, power)
+    stones_px, rings_px = _subpixel(stones, size), _subpixel(rings, size)
     for i in rng.permutation(m).tolist():  # each stone is set after its neighbours, with mortar around it
-        cv2.ellipse(label, centre_px[i], ring_px[i], degrees[i], 0, 360, 0, -1, cv2.LINE_8, 4)
-        cv2.ellipse(label, centre_px[i], axes_px[i], degrees[i], 0, 360, i + 1, -1, cv2.LINE_8, 4)
+        cv2.fillPoly(label, [rings_px[i]], 0, cv2.LINE_8, 4)
+        cv2.fillPoly(label, [stones_px[i]], i + 1, cv2.LINE_8, 4)
     stone = label > 0
     index = np.maximum(label - 1, 0)
 
-    # A half-ellipsoid dome per stone, from the pixel's elliptical radius about the stone's centre.
+    # A dome per stone from the pixel's superelliptic radius about the stone's centre (ellipsoid for river stones).
     x, y = _coords(size)
     dx, dy = x - centres[index, 0].astype(np.float32), y - centres[index, 1].astype(np.float32)
     cos, sin = np.cos(angle).astype(np.float32)[index], np.sin(angle).astype(np.float32)[index]
-    rho2 = ((dx * cos + dy * sin) / major.astype(np.float32)[index]) ** 2 \
-        + ((dy * cos - dx * sin) / minor.astype(np.float32)[index]) ** 2
-    relief = (rng.uniform(0.35, 0.7, m) * minor).astype(np.float32)
+    u = np.abs((dx * cos + dy * sin) / major.astype(np.float32)[index])
+    v = np.abs((dy * cos - dx * sin) / minor.astype(np.float32)[index])
+    rho2 = (u**power + v**power) ** np.float32(2 / power)
+    relief = (rng.uniform(0.12, 0.45, m) * minor).astype(np.float32)
     height = np.where(stone, relief[index] * np.sqrt(np.clip(1 - rho2, 0, 1)), np.float32(0))
 
-    colour = _stone_colours(rng, m, _PEBBLE_PALETTE)
-    mortar = float(rng.uniform(0.08, 0.2)) * np.array([1.0, 0.97, 0.9], np.float32)
+    # paving is laid from one batch of stone: few colours per image and similar tones (real cobble
+    # photos are half as varied as gravel ones)
+    colour = _stone_colours(rng, m, _PEBBLE_PALETTE, 0.15, (0.75, 1.0))
+    sandy = rng.random() < 0.4  # joints filled with sand or light mortar instead of dark mortar
+    mortar = float(rng.uniform(0.25, 0.5) if sandy else rng.uniform(0.12, 0.3)) * np.array([1.0, 0.95, 0.85], np.float32)
     grain = (1 + 0.1 * _fbm(rng, size, int(40 / zoom), 3))[..., None]
-    return _Surface(np.where(stone[..., None], colour[index], mortar) * grain, height, gloss=0.08)
+    return _Surface(np.where(stone[..., None], colour[index], mortar) * grain, height, gloss=0.15)  # worn smooth
+
+
+def _sett_layout(rng: np.random.Generator, spacing: float):
+    """Setts in straight courses at a random heading, each course offset from the last: centres,
+    half-length along the course, half-width across it, heading, superellipse power."""
+    heading = float(rng.uniform(0, np.pi))
+    pitch = spacing * float(rng.uniform(0.8, 1.1))
+    mean_len = pitch * float(rng.uniform(0.9, 1.6))
+    rows = np.arange(-0.8, 0.8 + pitch, pitch)
+    n_per_row = int(1.6 / mean_len) + 3
+    lengths = mean_len * rng.uniform(0.8, 1.2, (len(rows), n_per_row))
+    along = np.cumsum(lengths, axis=1) - lengths / 2 - 0.8 - rng.uniform(0, mean_len, (len(rows), 1))
+    across = np.broadcast_to(rows[:, None], along.shape) + rng.normal(0, 0.04, along.shape) * pitch
+    c, s = np.cos(heading), np.sin(heading)
+    centres = 0.5 + np.stack([along * c - across * s, along * s + across * c], -1).reshape(-1, 2)
+    m = len(centres)
+    angle = heading + rng.normal(0, 0.06, m)
+    return centres, lengths.ravel() * 0.47, np.full(m, pitch * 0.47), angle, float(rng.uniform(3.0, 6.0))
+
+
+def _superellipse(centres: np.ndarray, a: np.ndarray, b: np.ndarray, angle: np.ndarray, power: float) -> np.ndarray:
+    """(m, 24, 2) outline of each |u/a|^p + |v/b|^p = 1 stone, rotated by angle about its centre."""
+    t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    cu, su = np.cos(t), np.sin(t)
+    u = a[:, None] * np.sign(cu) * np.abs(cu) ** (2 / power)
+    v = b[:, None] * np.sign(su) * np.abs(su) ** (2 / power)
+    c, s = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return centres[:, None, :] + np.stack([u * c - v * s, u * s + v * c], -1)
 
 
 def _hex_grid(spacing: float) -> np.ndarray:
@@ -430,7 +503,7 @@ def _ambient_occlusion(h: np.ndarray) -> np.ndarray:
 
 def _cast_shadow(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     """Sometimes a soft shadow of foliage or a vehicle, lit only by the bluish sky."""
-    if rng.random() >= 0.35:
+    if rng.random() >= 0.15:
         return image
     size = image.shape[0]
     if rng.random() < 0.5:  # dappled tree shadow
@@ -447,32 +520,44 @@ def _cast_shadow(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
 
 def _perspective(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     """A forward-tilted camera: the near (bottom) edge shows a narrower strip, so textures grow
-    towards the bottom; small corner jitter adds yaw and roll."""
+    towards the bottom; small corner jitter adds yaw and roll. Oblique shots (a street photographed
+    from eye height) see the road foreshortened: the frame shows a strip squash times narrower
+    than it is deep, so stones look flattened."""
     if rng.random() >= 0.8:
         return image
     size = image.shape[0]
     keystone = rng.uniform(0, 0.18)
+    squash = float(rng.uniform(1.3, 2.0)) if rng.random() < 0.25 else 1.0
+    near, far = 0.5 / squash * (1 - 2 * keystone), 0.5 / squash
     inward = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
-    src = np.array([[0, 0], [1, 0], [1 - keystone, 1], [keystone, 1]]) + inward * rng.uniform(0, 0.05, (4, 2))
+    src = np.array([[0.5 - far, 0], [0.5 + far, 0], [0.5 + near, 1], [0.5 - near, 1]]) + inward * rng.uniform(0, 0.05, (4, 2))
     dst = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
     warp = cv2.getPerspectiveTransform((src * size).astype(np.float32), (dst * size).astype(np.float32))
     return cv2.warpPerspective(image, warp, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
 
 
 def _expose(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
-    """Exposure, colour temperature (warm sun to cool overcast) and tone curve."""
-    gain = float(np.exp(rng.uniform(np.log(0.6), np.log(1.35))))
+    """Auto exposure (partial: a dark road still comes out darker), white balance and colour casts
+    (warm sun to cool shade, phone-camera tints), tone curve."""
+    mean = float(image.mean()) + 1e-3
+    target = float(np.exp(rng.uniform(np.log(0.3), np.log(0.6))))
+    gain = (target / mean) ** float(rng.uniform(0.05, 0.35)) * float(np.exp(rng.uniform(np.log(0.8), np.log(1.25))))
     warmth = float(rng.uniform(-1, 1))
     balance = np.array([1 + 0.1 * warmth, 1.0, 1 - 0.12 * warmth], np.float32)
-    return cv2.pow(np.clip(image * (gain * balance), 0, 1), float(rng.uniform(0.85, 1.15)))
+    balance *= np.exp(rng.normal(0, 0.03 if rng.random() < 0.65 else 0.07, 3)).astype(np.float32)
+    # tone curve: cameras lift the mid-tones (sRGB-like gamma), so real road photos are lighter
+    # and flatter than the linear render
+    return cv2.pow(np.clip(image * (gain * balance), 0, 1), float(rng.uniform(0.6, 0.9)))
 
 
 def _blur(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     """Motion blur along the driving direction, or defocus, or neither."""
     size, kind = image.shape[0], rng.random()
+    # Kept mild and rare: a frame smeared past recognition teaches nothing (the recogniser would be
+    # fed sharp frames; real test photos are mostly sharp).
+    if kind < 0.15:
+        return cv2.filter2D(image, -1, _motion_kernel(rng.uniform(0.008, 0.025) * size, np.pi / 2 + rng.normal(0, 0.3)))
     if kind < 0.3:
-        return cv2.filter2D(image, -1, _motion_kernel(rng.uniform(0.008, 0.03) * size, np.pi / 2 + rng.normal(0, 0.3)))
-    if kind < 0.55:
         return cv2.GaussianBlur(image, (0, 0), float(rng.uniform(0.003, 0.009)) * size)
     return image
 
@@ -486,5 +571,21 @@ def _motion_kernel(length_px: float, angle: float) -> np.ndarray:
     return kernel / kernel.sum() if kernel.sum() > 0 else np.ones((1, 1), np.float32)
 
 
+def _photo(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+    """What the photo went through before it reached the network: taken at its own (often lower)
+    resolution, sensor noise there, JPEG-compressed, then resized up to the frame as folder.load_folder does."""
+    size = image.shape[0]
+    native = max(MIN_SIZE // 2, round(size * float(np.exp(rng.uniform(np.log(0.5), 0.0)))) if rng.random() < 0.3 else size)
+    quality = int(rng.uniform(40, 95)) if rng.random() < 0.5 else None
+    if native < size:
+        image = cv2.resize(image, (native, native), interpolation=cv2.INTER_AREA)
+    image = _sensor_noise(rng, image)
+    out = np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    if quality is not None:
+        ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, quality])
+        out = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    return cv2.resize(out, (size, size), interpolation=cv2.INTER_LINEAR) if native < size else out
+
+
 def _sensor_noise(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
-    return image + float(rng.uniform(0.005, 0.02)) * _white(rng, image.shape)
+    return image + float(np.exp(rng.uniform(np.log(0.001), np.log(0.006)))) * _white(rng, image.shape)
