@@ -102,15 +102,23 @@ augment:                          # Table 2 (ranges at 228 px; shift scales with
   seed: 8
 
 autoencoder:                      # section 3.1: dense, tied weights, sigmoid encoder and decoder
-  hidden: 2048                    # 1024 (300 originals, 600 train/class): 22.6 dB, CNN 0.83; 3072: 24.13 vs 24.11 dB, no gain
+  # Real photos (pavement-photos-dev, 75 train originals/class, split seeds 7 / 1): 4096 units code 3 767
+  # directions instead of 1 713 and lift the start's val PSNR from 25.15 to 25.87 dB (seed 7). Synthetic:
+  # 1024 (300 originals, 600 train/class): 22.6 dB, CNN 0.83; 3072: 24.13 vs 24.11 dB at 2048, no gain
+  hidden: 4096
   init: pca_staircase             # pca_staircase (principal directions, see vision/autoencoder.py) | glorot
                                   # glorot (hidden 1024, 600 train/class): 13.25 dB val PSNR, CNN on its output 0.54
-  init_samples: 4096              # training images the principal directions come from (2048: 0.5 dB lower val PSNR)
+  init_samples: 4800              # training images the principal directions come from: all 4 x 1 200 at this
+                                  # preset (synthetic: 2048 gave 0.5 dB lower val PSNR than 4096)
   weight_decay: 1.0e-06           # lambda of J(W, b)
   epochs: 2                       # the staircase start does most of the work (hidden 1024: 5 epochs 22.65 dB val, 2 epochs 22.58)
   batch_size: 64
-  lr: 0.001                       # Adam (the paper is silent). 1e-2 raised PSNR to 14.6 dB but the CNN on its
-                                  # output fell to 0.25 accuracy (snakemake -j2 --config 'overrides=["autoencoder.lr=0.01"]')
+  # Adam (the paper is silent), kept small so training fine-tunes the staircase start instead of undoing it:
+  # Adam moves every weight by ~lr a step, and the start's weights are ~0.04. On real photos (seed 7) the start
+  # alone: 25.15 dB, CNN on its output 0.78; 2 epochs at 1e-3: 23.64 dB, 0.69; at 1e-4: 25.45 dB, 0.72
+  # (hidden 4096: start 25.87 dB, 0.80; 1e-4: 26.22 dB, 0.76): PSNR rises but the decoded photos lose colour
+  # and the CNN accuracy falls. 1e-2 (synthetic) gave 14.6 dB, CNN 0.25.
+  lr: 1.0e-05
   seed: 9
 
 classifier:                       # section 3.2, Table 1 (VGG16-BN topology at any width)
