@@ -77,3 +77,16 @@ def test_a_measured_road_csv_is_a_dep_of_that_road_only(tmp_path):
     view = dag.SnakemakeView(config.load(["roads.gravel.source=csv", f"roads.gravel.csv={csv}"]), [])
     inputs = view.inputs("road")
     assert str(csv) in inputs(type("W", (), {"road": "gravel"})) and str(csv) not in inputs(type("W", (), {"road": "cement"}))
+
+
+def test_an_override_the_shell_must_quote_still_reaches_its_stages():
+    """A bracketed override is shell-quoted; it must still be matched to the stages whose keys it touches
+    (it once was not: the rules reran, but their commands ran without it)."""
+    from roadsense import config
+
+    ov = ["preset=tiny", "data.source=[synthetic]", "roads.gravel.weights=[0.4,0.6]"]
+    view = dag.SnakemakeView(config.load(ov), ov)
+    assert view.stage_overrides("images") == "preset=tiny 'data.source=[synthetic]'"
+    ga = view.stage_overrides("ga")
+    assert ga(type("W", (), {"road": "gravel"})) == "preset=tiny 'roads.gravel.weights=[0.4,0.6]'"
+    assert ga(type("W", (), {"road": "cement"})) == "preset=tiny"

@@ -209,7 +209,7 @@ class SnakemakeView:
 
     def __init__(self, cfg, overrides: list[str]):
         self.cfg, self.roads = cfg, list(cfg.roads)
-        self.overrides = [shlex.quote(o) for o in overrides]
+        self.overrides = list(overrides)   # quoted for the shell only once picked: _touches reads the raw key
 
     def inputs(self, name: str):
         """Declared deps, the photo folders' manifests (see manifest.py: Snakemake cannot see a photo
@@ -249,7 +249,7 @@ class SnakemakeView:
 
         def pick(road):
             keys = self._keys(name, road)
-            return " ".join(o for o in self.overrides if o.startswith("preset=") or _touches(o, keys))
+            return " ".join(shlex.quote(o) for o in self.overrides if o.startswith("preset=") or _touches(o, keys))
 
         if STAGES[name].per_road:
             return lambda wildcards: pick(wildcards.road)
