@@ -75,20 +75,21 @@ def part_sim(project, env, folder, preset):
 def part_few(project, env, folder, preset, ks, splits, tmp):
     classes = {d.name: image_files(d) for d in class_dirs(folder)}
     kmax = max(ks)
+    drawn = [{c: random.Random(split).sample(files, len(files)) for c, files in classes.items()}  # a permutation
+             for split in range(splits)]                                                         # per class and split
+    held = [_links(tmp / f"held-{split}", {c: f[kmax:] for c, f in d.items()}) for split, d in enumerate(drawn)]
     results = {k: [] for k in ks}
-    for split in range(splits):
-        rng = random.Random(split)
-        drawn = {c: rng.sample(files, len(files)) for c, files in classes.items()}   # a permutation per class
-        held = _links(tmp / f"held-{split}", {c: f[kmax:] for c, f in drawn.items()})
-        for k in ks:
-            # k = 0 is the synthetic-only model (no override, so it is not retrained between splits)
+    for k in sorted(ks):   # k = 0: the synthetic-only model, trained once and scored on every split's held-out photos
+        for split in range(splits) if k else [None]:
             overrides = [] if k == 0 else [
-                f"data.source=[synthetic,{_links(tmp / f'few-{split}-{k}', {c: f[:k] for c, f in drawn.items()})}]"]
+                f"data.source=[synthetic,{_links(tmp / f'few-{split}-{k}', {c: f[:k] for c, f in drawn[split].items()})}]"]
             wall = _smk(project, env, preset, overrides)
-            acc = _acc(_predict(project, env, held, f"results/few-{split}-{k}"))
-            results[k].append(acc)
-            print(f"[few] split {split}, {k:3d} real photos per class added: accuracy {acc:.4f} on "
-                  f"{sum(len(f) - kmax for f in drawn.values())} held-out photos ({wall:.0f} s of stages)", flush=True)
+            for s in range(splits) if k == 0 else [split]:
+                acc = _acc(_predict(project, env, held[s], f"results/few-{s}-{k}"))
+                results[k].append(acc)
+                print(f"[few] split {s}, {k:3d} real photos per class added: accuracy {acc:.4f} on "
+                      f"{sum(len(f) - kmax for f in drawn[s].values())} held-out photos ({wall:.0f} s of stages)",
+                      flush=True)
     for k in ks:
         print(f"[few] {k:3d} per class: mean accuracy {sum(results[k]) / len(results[k]):.4f} over {splits} split(s) "
               f"({', '.join(f'{a:.4f}' for a in results[k])})", flush=True)
