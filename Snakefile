@@ -26,7 +26,8 @@ OVERRIDES = [f"preset={config.get('preset', 'default')}"] + list(config.get("ove
 CFG = rs_config.load(OVERRIDES)
 # photo folders: a manifest per folder (rewritten only when a photo is added, replaced or deleted) is what
 # the stages reading it depend on, since the folder's own mtime does not change (roadsense/manifest.py)
-rs_manifest.refresh_all(CFG)
+for _folder in rs_dag.photo_folders(CFG):
+    rs_manifest.refresh(_folder)
 R = rs_dag.SnakemakeView(CFG, OVERRIDES)
 # one MLflow parent run per snakemake invocation
 os.environ.setdefault("ROADSENSE_PIPELINE_RUN", f"smk-{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:6]}")

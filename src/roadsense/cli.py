@@ -53,7 +53,7 @@ def _run(args) -> int:
 
     cfg = config.load(args.overrides)
     if os.environ.get("DVC_STAGE") and args.command != "config":
-        _check_dvc_yaml()
+        _check_dvc_yaml(cfg)
     if args.command == "config":
         import yaml
 
@@ -61,9 +61,7 @@ def _run(args) -> int:
         return 0
     stage = _stages()[args.command]
     if stage.name == "predict":
-        from .vision.predict import cli
-
-        cli(cfg, args.images, args.out)
+        stage.run(cfg, args.images, args.out)
     elif stage.per_road:
         cfg.road(args.road)  # unknown road: one-line error before any work
         stage.run(cfg, args.road)
@@ -72,12 +70,12 @@ def _run(args) -> int:
     return 0
 
 
-def _check_dvc_yaml() -> None:
+def _check_dvc_yaml(cfg) -> None:
     """Under `dvc repro`, refuse to run from a dvc.yaml that no longer matches params.yaml: its deps would
     miss a new photo folder or road CSV, and DVC would not notice when they change."""
     from . import dag
 
-    if dag.write_dvc_yaml(check=True, quiet=True):
+    if not dag.dvc_yaml_current(cfg):
         raise InputError("dvc.yaml does not match params.yaml (data.source, predict.images, roads or a road's csv "
                          "changed): run `roadsense dvc-yaml`, then `dvc repro` again")
 

@@ -125,12 +125,6 @@ class DataCfg(Strict):
             raise ValueError(f"lists an entry twice: {entries}")
         return v
 
-    @property
-    def folders(self) -> list[str]:
-        from .sources import folders
-
-        return folders(self.source)
-
 
 class PredictCfg(Strict):
     images: str | None            # a photo folder (flat or <class>/ folders): the DAG's predict stage runs on it

@@ -145,7 +145,7 @@ STAGES.update({s.name: s for s in [
            "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty"),
           metrics=(paths.CONTROL_METRICS,), threads=2, mem_mb=2000, runtime_min=20),
     Stage("predict", "the trained recogniser on photos it never saw (predict.images): predictions, accuracy, confusion",
-          "roadsense.vision.predict:stage", False,
+          "roadsense.vision.predict:cli", False,
           ("src/roadsense/vision/predict.py", "src/roadsense/vision/folder.py", "src/roadsense/vision/data.py",
            "src/roadsense/vision/evaluate.py", "src/roadsense/sources.py", "src/roadsense/manifest.py",
            "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py", *VISION_MODEL_CODE),
@@ -169,11 +169,18 @@ def active_stages(cfg) -> dict[str, Stage]:
 
 def stage_photo_folders(cfg, stage: Stage) -> list[str]:
     """The photo folders a stage reads (as written in the config)."""
+    from .sources import folders
+
     if stage.photos == "data":
-        return list(cfg.data.folders)
+        return folders(cfg.data.source)
     if stage.photos == "predict" and cfg.predict.images:
         return [cfg.predict.images]
     return []
+
+
+def photo_folders(cfg) -> list[str]:
+    """Every photo folder this config's DAG reads (the Snakefile keeps a manifest of each)."""
+    return list(dict.fromkeys(f for s in active_stages(cfg).values() for f in stage_photo_folders(cfg, s)))
 
 
 def _live(cfg, deps: list[str]) -> list[str]:
@@ -287,24 +294,22 @@ def dvc_yaml(cfg) -> dict:
     roads = list(cfg.roads)
     stages = {}
     for s in active_stages(cfg).values():
-        item = "${item}" if s.per_road else None
+        # a measured road's CSV is a dep of that road's item only: foreach over a dict whose items name the
+        # profile input (a synthesised road names its generator, already a dep: DVC accepts the repeat)
+        by_dict = s.name == "road" and any(_profile_dep(cfg, r) for r in roads)
+        item = ("${key}" if by_dict else "${item}") if s.per_road else None
         body = {
-            "cmd": s.cmd.replace("{road}", "${item}"),
+            "cmd": s.cmd.replace("{road}", item or ""),
             "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_files() + CONF_FILES,
-            "params": ["preset", *(k.replace("{road}", "${item}") for k in s.params)],
+            "params": ["preset", *(k.replace("{road}", item or "") for k in s.params)],
             "outs": _expand(s.outs, roads, item),
         }
         if s.metrics:
             body["metrics"] = _expand(s.metrics, roads, item)
         foreach = list(roads)
-        if s.name == "road" and any(_profile_dep(cfg, r) for r in roads):
-            # a measured road's CSV is a dep of that road's item only: foreach over a dict whose items name the
-            # profile input (a synthesised road names its generator, already a dep: DVC accepts the repeat)
+        if by_dict:
             foreach = {r: {"profile": (_profile_dep(cfg, r) or ["src/roadsense/roads/iso8608.py"])[0]} for r in roads}
-            body = {**body, "cmd": body["cmd"].replace("${item}", "${key}"),
-                    "deps": [d.replace("${item}", "${key}") for d in body["deps"]] + ["${item.profile}"],
-                    "params": [p.replace("${item}", "${key}") for p in body["params"]],
-                    "outs": [o.replace("${item}", "${key}") for o in body["outs"]]}
+            body["deps"].append("${item.profile}")
         stages[s.name] = {"foreach": foreach, "do": body} if s.per_road else body
     ga_plots = {paths.GA_HISTORY.format(road=r): "best_f" for r in roads}
     return {
@@ -331,21 +336,22 @@ def render_dvc_yaml(cfg) -> str:
     return HEADER + yaml.safe_dump(dvc_yaml(cfg), sort_keys=False, width=120)
 
 
-def write_dvc_yaml(check: bool = False, quiet: bool = False) -> int:
+def dvc_yaml_current(cfg) -> bool:
+    path = repo_root() / "dvc.yaml"
+    return path.is_file() and path.read_text() == render_dvc_yaml(cfg)
+
+
+def write_dvc_yaml(check: bool = False) -> int:
     from . import config
     from .io import write_text
 
     cfg = config.load()
-    text = render_dvc_yaml(cfg)
-    path = repo_root() / "dvc.yaml"
     if check:
-        current = path.read_text() if path.exists() else ""
-        if current != text:
-            if not quiet:
-                print("dvc.yaml is not current: run `roadsense dvc-yaml`")
+        if not dvc_yaml_current(cfg):
+            print("dvc.yaml is not current: run `roadsense dvc-yaml`")
             return 1
         return 0
-    write_text(path, text)
+    write_text(repo_root() / "dvc.yaml", render_dvc_yaml(cfg))
     for entry in _unversioned(cfg):
         print(f"note: {entry} is outside the project: DVC reruns when it changes but cannot version it (dvc push/pull "
               "will not carry it); copy it under data/ and `dvc add` it (README: Your own photos and road profiles)")
@@ -354,7 +360,6 @@ def write_dvc_yaml(check: bool = False, quiet: bool = False) -> int:
 
 def _unversioned(cfg) -> list[str]:
     """Photo folders and road CSVs the DAG reads from outside the repo."""
-    from .manifest import photo_folders
     from .sources import resolve
 
     inputs = photo_folders(cfg) + [r.csv for r in cfg.roads.values() if r.source == "csv"]

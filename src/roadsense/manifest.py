@@ -20,14 +20,9 @@ from pathlib import Path
 
 from . import repo_root
 from .io import write_text
-from .sources import class_dirs, folders, image_files, resolve
+from .sources import listing, resolve
 
 MANIFEST_DIR = "data/manifests"
-
-
-def listing(root: Path) -> list[Path]:
-    """The image files a stage reads from `root`: <class>/<image>, plus loose images at the top (predict)."""
-    return image_files(root) + [p for d in class_dirs(root) for p in image_files(d)]
 
 
 def manifest_path(entry: str) -> str:
@@ -81,12 +76,3 @@ def refresh(entry: str) -> bool:
     write_text(out, text)
     return True
 
-
-def photo_folders(cfg) -> list[str]:
-    """Every photo folder the config reads: data.source's folders and predict.images."""
-    return folders(cfg.data.source) + ([cfg.predict.images] if cfg.predict.images else [])
-
-
-def refresh_all(cfg) -> None:
-    for entry in photo_folders(cfg):
-        refresh(entry)

@@ -41,6 +41,11 @@ def image_files(folder: Path) -> list[Path]:
                   if p.is_file() and not p.name.startswith(".") and p.suffix.lower() in IMAGE_EXTS)
 
 
+def listing(root: Path) -> list[Path]:
+    """Every photo of a folder a stage reads: <class>/<image>, plus loose photos at the top (predict)."""
+    return image_files(root) + [p for d in class_dirs(root) for p in image_files(d)]
+
+
 def road_of(class_name: str, class_roads: dict[str, str]) -> str:
     return class_roads.get(class_name, class_name)
 

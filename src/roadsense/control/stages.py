@@ -55,9 +55,10 @@ def control(cfg) -> None:
         f_true = np.array([classes.index(route.roads[j]) for j in f_seg])
         rng = np.random.default_rng(c.seed)
         pick = np.array([rng.choice(np.flatnonzero(camera.labels == k)) for k in f_true])
-        from ..vision.models import recognise
+        from ..vision.models import Recogniser
 
-        probs, cnn_classes = recognise(cfg, np.stack([camera[int(i)][0] for i in pick]), cfg.control.seed)
+        recogniser = Recogniser(cfg, cfg.control.seed)
+        probs, cnn_classes = recogniser(np.stack([camera[int(i)][0] for i in pick])), recogniser.classes
         f_pred = probs.argmax(1)
         f_cmd = rt.majority_vote(f_pred, c.vote_frames)
 

@@ -77,14 +77,9 @@ def read_rgb8(path: Path, limits: ReadLimits = ReadLimits()) -> np.ndarray:
 
 
 def _to_rgb8(im: Image.Image) -> np.ndarray:
-    if im.mode in ("I;16", "I;16B", "I;16L", "I"):  # 16-bit (or 32-bit int) grey: scale, do not clip
-        grey = np.asarray(im, dtype=np.float64)
-        scale = 257.0 if grey.max(initial=0) > 255 or im.mode.startswith("I;16") else 1.0
-        grey = np.clip(np.rint(grey / scale), 0, 255).astype(np.uint8)
+    if im.mode.startswith("I"):  # 16-bit grey PNGs open as I;16 (or I): full scale 65535 -> 255
+        grey = np.clip(np.rint(np.asarray(im, dtype=np.float64) / 257.0), 0, 255).astype(np.uint8)
         return np.repeat(grey[..., None], 3, axis=2)
-    if im.mode == "F":
-        grey = np.clip(np.rint(np.asarray(im) * (255.0 if np.asarray(im).max(initial=0) <= 1 else 1.0)), 0, 255)
-        return np.repeat(grey.astype(np.uint8)[..., None], 3, axis=2)
     if im.mode == "P" and "transparency" in im.info:
         im = im.convert("RGBA")
     return np.asarray(im.convert("RGB"), dtype=np.uint8).copy()

@@ -32,45 +32,45 @@ def save_classifier(model, classes: list[str], image_size: int, cnn_input: str) 
 
 
 def load_classifier(cfg, device):
-    """(model in eval mode, class names); refuses a model trained on the other input (by-hand runs only:
-    in the DAG the classifier reruns first)."""
+    """(model in eval mode, class names, image side in px); refuses a model trained on the other input
+    (by-hand runs only: in the DAG the classifier reruns first)."""
+    if not Path(paths.CNN_MODEL).is_file():
+        raise InputError(f"{paths.CNN_MODEL}: no trained recogniser; run the pipeline first (snakemake -j2 evaluate)")
     state = torch.load(paths.CNN_MODEL, map_location=device, weights_only=False)
     if state["input"] != cfg.classifier.input:
         raise InputError(f"{paths.CNN_MODEL} was trained on {state['input']} images but classifier.input = "
                          f"{cfg.classifier.input}; run the classifier stage again")
     model = build_classifier(cfg.classifier, len(state["classes"]), state["image_size"]).to(device)
     model.load_state_dict(state["state"])
-    return model.eval(), state["classes"]
+    return model.eval(), list(state["classes"]), int(state["image_size"])
 
 
-def recognise(cfg, images_u8, seed: int, progress: bool = False):
-    """(class probabilities (N, C), class names) for uint8 RGB images of the model's size, through exactly
-    the CNN's training input path: the autoencoder, then 8-bit quantisation as in the decode stage, when
-    classifier.input = decoded. Used by the closed loop and by predict."""
-    import numpy as np
-    from tqdm import tqdm
+class Recogniser:
+    """The trained autoencoder and CNN, loaded once: class probabilities for uint8 RGB images of the model's
+    size (`image_size`), through exactly the CNN's training input path — the autoencoder, then 8-bit
+    quantisation as in the decode stage, when classifier.input = decoded. Used by the closed loop and predict."""
 
-    from .torch_utils import autocast, setup, to_tensor, to_uint8
+    def __init__(self, cfg, seed: int):
+        from .torch_utils import setup
 
-    device = setup(seed, cfg.classifier.device)
-    cnn, classes = load_classifier(cfg, device)
-    ae = load_autoencoder(device) if cfg.classifier.input == "decoded" else None
-    probs = []
-    with torch.no_grad():
+        self.device = setup(seed, cfg.classifier.device)
+        self.cnn, self.classes, self.image_size = load_classifier(cfg, self.device)
+        self.ae = load_autoencoder(self.device) if cfg.classifier.input == "decoded" else None
+
+    @torch.no_grad()
+    def __call__(self, images_u8, progress: bool = False):
+        import numpy as np
+        from tqdm import tqdm
+
+        from .torch_utils import autocast, to_tensor, to_uint8
+
+        probs = [np.zeros((0, len(self.classes)), np.float32)]
         for lo in tqdm(range(0, len(images_u8), 64), desc="recognising", unit="batch", disable=not progress,
                        mininterval=2.0):
             batch = images_u8[lo: lo + 64]
-            if ae is not None:
-                batch = to_uint8(ae(to_tensor(batch, device)))
-            with autocast(device):
-                logits = cnn(to_tensor(batch, device))
+            if self.ae is not None:
+                batch = to_uint8(self.ae(to_tensor(batch, self.device)))
+            with autocast(self.device):
+                logits = self.cnn(to_tensor(batch, self.device))
             probs.append(torch.softmax(logits.float(), dim=1).cpu().numpy())
-    return (np.concatenate(probs) if probs else np.zeros((0, len(classes)), np.float32)), list(classes)
-
-
-def load_classifier_meta() -> tuple[list[str], int]:
-    """(class names, image side in px) of the trained CNN: what predict resizes photos to."""
-    if not Path(paths.CNN_MODEL).is_file():
-        raise InputError(f"{paths.CNN_MODEL}: no trained recogniser; run the pipeline first (snakemake -j2 evaluate)")
-    state = torch.load(paths.CNN_MODEL, map_location="cpu", weights_only=False)
-    return list(state["classes"]), int(state["image_size"])
+        return np.concatenate(probs)

@@ -17,8 +17,7 @@ import pandas as pd
 
 from .. import paths
 from ..io import InputError, read_json, write_csv, write_json
-from ..manifest import listing
-from ..sources import IMAGE_EXTS, class_dirs, resolve, road_of
+from ..sources import IMAGE_EXTS, class_dirs, listing, resolve, road_of
 
 UNLABELLED = "(no class folder)"
 
@@ -58,18 +57,19 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     from .data import limits
     from .evaluate import confusion, per_class_scores
     from .folder import read_images
-    from .models import load_classifier_meta, recognise
+    from .models import Recogniser
 
     root, out = resolve(images_dir), Path(out_dir)
     if not root.is_dir():
         raise InputError(f"{images_dir}: not a folder of photos")
-    classes, size = load_classifier_meta()
+    recogniser = Recogniser(cfg, cfg.classifier.seed)
+    classes = recogniser.classes
     files, truth = _labelled_files(root, cfg.data.class_roads, classes)
-    images, ok, skipped = read_images(files, size, limits(cfg), cfg.data.skip_bad_files, log,
+    images, ok, skipped = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
                                       desc=f"reading {root.name}")
     files, truth = [files[k] for k in ok], [truth[k] for k in ok]
-    probs, classes = recognise(cfg, images, cfg.classifier.seed, progress=True)
-    pred = probs.argmax(1) if len(probs) else np.zeros(0, int)
+    probs = recogniser(images, progress=True)
+    pred = probs.argmax(1)
     frame = pd.DataFrame({"file": [p.relative_to(root).as_posix() for p in files],
                           "true": [t or "" for t in truth], "predicted": [classes[k] for k in pred]})
     for k, c in enumerate(classes):
@@ -107,7 +107,7 @@ def summary(metrics: dict) -> str:
     return head + (f"; {metrics['n_skipped']} skipped" if metrics["n_skipped"] else "")
 
 
-def cli(cfg, images: str | None, out: str | None) -> None:
+def cli(cfg, images: str | None = None, out: str | None = None) -> None:
     """`roadsense predict`: --images/--out, by default predict.images into results/predict/ (the DAG stage, whose
     figure goes to reports/figures/); logged as a `predict` MLflow run either way."""
     from ..tracking import stage_run
@@ -121,7 +121,3 @@ def cli(cfg, images: str | None, out: str | None) -> None:
         metrics = run_predict(cfg, images, out, figure)
         run.log_metrics({k: metrics[k] for k in ("n_images", "n_skipped", "accuracy", "macro_f1") if k in metrics})
     print(f"predict: {summary(metrics)} -> {out}/predictions.csv")
-
-
-def stage(cfg) -> None:
-    cli(cfg, None, None)

@@ -249,7 +249,7 @@ def evaluate(cfg) -> None:
     cc = cfg.classifier
     with stage_run("evaluate", cfg, None, cfg.subtree("classifier")) as run:
         device = setup(cc.seed, cc.device)
-        model, classes = load_classifier(cfg, device)
+        model, classes, _ = load_classifier(cfg, device)
         _, val_dir = input_dirs(cc.input)
         val = ShardDataset(val_dir)
         probs, labels = predict(model, val, cc.batch_size, device)
