@@ -66,10 +66,12 @@ stages:
       - src/roadsense/tracking.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
+      - src/roadsense/suspension/baseline_stages.py
       - src/roadsense/suspension/ga.py
       - src/roadsense/suspension/metrics.py
       - src/roadsense/suspension/mr_damper.py
       - src/roadsense/suspension/quarter_car.py
+      - src/roadsense/suspension/semi_active.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
@@ -102,10 +104,12 @@ stages:
       - src/roadsense/tracking.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
+      - src/roadsense/suspension/baseline_stages.py
       - src/roadsense/suspension/ga.py
       - src/roadsense/suspension/metrics.py
       - src/roadsense/suspension/mr_damper.py
       - src/roadsense/suspension/quarter_car.py
+      - src/roadsense/suspension/semi_active.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
@@ -403,10 +407,12 @@ stages:
     - src/roadsense/control/route.py
     - src/roadsense/control/stages.py
     - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/baseline_stages.py
     - src/roadsense/suspension/ga.py
     - src/roadsense/suspension/metrics.py
     - src/roadsense/suspension/mr_damper.py
     - src/roadsense/suspension/quarter_car.py
+    - src/roadsense/suspension/semi_active.py
     - src/roadsense/suspension/stages.py
     - src/roadsense/plots/control.py
     - src/roadsense/plots/style.py
@@ -438,6 +444,93 @@ stages:
     - reports/figures/route_control.png
     metrics:
     - results/control/metrics.json
+  baselines:
+    foreach:
+    - asphalt
+    - cement
+    - gravel
+    - pebble
+    do:
+      cmd: roadsense baselines --road ${item}
+      deps:
+      - results/roads/${item}.csv
+      - results/suspension/ga/${item}.json
+      - src/roadsense/config.py
+      - src/roadsense/io.py
+      - src/roadsense/paths.py
+      - src/roadsense/tracking.py
+      - src/roadsense/suspension/__init__.py
+      - src/roadsense/suspension/baseline_stages.py
+      - src/roadsense/suspension/ga.py
+      - src/roadsense/suspension/metrics.py
+      - src/roadsense/suspension/mr_damper.py
+      - src/roadsense/suspension/quarter_car.py
+      - src/roadsense/suspension/semi_active.py
+      - src/roadsense/suspension/stages.py
+      - src/roadsense/roads/profile.py
+      - conf/roadsense.yaml
+      - conf/preset
+      params:
+      - preset
+      - roads.${item}.speed_m_s
+      - roads.${item}.weights
+      - roads.${item}.paper_current_a
+      - car
+      - simulation
+      - mr_damper
+      - ga
+      - semi_active
+      - control.response_delay_s
+      outs:
+      - results/suspension/baselines/${item}.csv
+  baselines_report:
+    cmd: roadsense baselines_report
+    deps:
+    - results/suspension/baselines/asphalt.csv
+    - results/suspension/baselines/cement.csv
+    - results/suspension/baselines/gravel.csv
+    - results/suspension/baselines/pebble.csv
+    - results/roads/asphalt.csv
+    - results/roads/cement.csv
+    - results/roads/gravel.csv
+    - results/roads/pebble.csv
+    - results/suspension/ga/asphalt.json
+    - results/suspension/ga/cement.json
+    - results/suspension/ga/gravel.json
+    - results/suspension/ga/pebble.json
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/baseline_stages.py
+    - src/roadsense/suspension/ga.py
+    - src/roadsense/suspension/metrics.py
+    - src/roadsense/suspension/mr_damper.py
+    - src/roadsense/suspension/quarter_car.py
+    - src/roadsense/suspension/semi_active.py
+    - src/roadsense/suspension/stages.py
+    - src/roadsense/control/stages.py
+    - src/roadsense/control/route.py
+    - src/roadsense/plots/suspension.py
+    - src/roadsense/plots/style.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - roads
+    - car
+    - simulation
+    - mr_damper
+    - ga
+    - semi_active
+    - control.route
+    - control.response_delay_s
+    outs:
+    - results/suspension/baselines/table.csv
+    - reports/figures/semi_active_pareto.png
+    metrics:
+    - results/suspension/baselines/metrics.json
   reproduction:
     cmd: roadsense reproduction
     deps:
@@ -450,6 +543,7 @@ stages:
     - results/classifier/metrics.json
     - results/ablation/metrics.json
     - results/control/metrics.json
+    - results/suspension/baselines/table.csv
     - reports/figures/fig3_mr_damper.png
     - reports/figures/fig4b_road_profiles.png
     - reports/figures/contact_sheet.png
@@ -462,6 +556,7 @@ stages:
     - reports/figures/fig11_time_response.png
     - reports/figures/fig12_psd.png
     - reports/figures/route_control.png
+    - reports/figures/semi_active_pareto.png
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
@@ -482,6 +577,7 @@ stages:
     - autoencoder
     - classifier
     - control
+    - semi_active
     - predict
     outs:
     - reports/reproduction.md

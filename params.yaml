@@ -168,5 +168,15 @@ control:                          # the loop of Fig. 8 on a route: camera -> AE 
   fixed_grid: 201                 # currents scanned for the best single fixed current on the whole route
   seed: 15                        # which validation image each frame shows
 
+semi_active:                      # the field's semi-active controllers on the same MR damper (suspension/semi_active.py):
+  # the current limits are ga.current_bounds_a, the response delay control.response_delay_s; each law's gain is
+  # swept per road (the Pareto front), then ONE gain per law (the best mean objective over the roads, as one car
+  # is tuned once) is compared per road and on control.route
+  laws: [sky_onoff, skyhook, groundhook, hybrid, add]
+  current_gains_a: [0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0]     # on-current of sky_onoff and add
+  damping_gains_n_s_per_m: [250, 500, 1000, 1500, 2000, 3000, 5000, 7500, 10000, 20000]  # skyhook, groundhook, hybrid
+  hybrid_mix: 0.5                 # hybrid: share of skyhook (1 = skyhook, 0 = groundhook)
+  constant_grid: 41               # constant currents across ga.current_bounds_a for the Pareto front
+
 predict:                          # `roadsense predict` as a DAG stage: the trained recogniser on photos it never saw
   images: null                    # a folder (flat, or <class>/ folders mapped by data.class_roads); null = no stage

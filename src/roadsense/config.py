@@ -126,6 +126,14 @@ class DataCfg(Strict):
         return v
 
 
+class SemiActiveCfg(Strict):
+    laws: list[Literal["sky_onoff", "skyhook", "groundhook", "hybrid", "add"]] = Field(min_length=1)
+    current_gains_a: list[Current] = Field(min_length=1)      # on-current sweep of the on-off laws
+    damping_gains_n_s_per_m: list[Positive] = Field(min_length=1)  # gain sweep of the continuous laws
+    hybrid_mix: Probability
+    constant_grid: Annotated[int, Field(ge=2)]
+
+
 class PredictCfg(Strict):
     images: str | None            # a photo folder (flat or <class>/ folders): the DAG's predict stage runs on it
 
@@ -209,6 +217,7 @@ class Config(Strict):
     autoencoder: AutoencoderCfg
     classifier: ClassifierCfg
     control: ControlCfg
+    semi_active: SemiActiveCfg
     predict: PredictCfg
 
     @model_validator(mode="after")

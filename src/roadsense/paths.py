@@ -65,10 +65,18 @@ PREDICTIONS = "results/predict/predictions.csv"         # the predict stage (pre
 PREDICT_METRICS = "results/predict/metrics.json"
 FIG_PREDICT_CONFUSION = "reports/figures/predict_confusion.png"
 
+# semi-active baselines (suspension/baseline_stages.py)
+BASELINE_SWEEP = "results/suspension/baselines/{road}.csv"     # every law x gain, constant currents, passive
+BASELINE_TABLE = "results/suspension/baselines/table.csv"      # per road and the route: each law at its tuned gain
+BASELINE_METRICS = "results/suspension/baselines/metrics.json"
+FIG_PARETO = "reports/figures/semi_active_pareto.png"
+
 # every figure of the report, in reading order, with its title (reports/reproduction.md, snakemake --report)
 FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles",
            FIG_CONTACT: "Road image samples (contact sheet)", FIG7: "Fig. 7 — augmentation",
            FIG_AE: "Autoencoder reconstructions", FIG9: "Fig. 9 — CNN training", FIG10: "Fig. 10 — sample predictions",
            FIG_CONFUSION: "Confusion matrix", FIG_ABLATION: "Ablation — raw vs decoded CNN input",
            FIG11: "Fig. 11 — time responses", FIG12: "Fig. 12 — PSDs",
-           FIG_ROUTE: "Fig. 8 run on a route — recognition in the loop"}
+           FIG_ROUTE: "Fig. 8 run on a route — recognition in the loop",
+           FIG_PARETO: "Semi-active controllers — body acceleration against tyre deflection"}
+

@@ -9,6 +9,7 @@ import subprocess
 import time
 import urllib.request
 
+import pandas as pd
 import pytest
 import yaml
 from mlflow.tracking import MlflowClient
@@ -57,12 +58,20 @@ def test_snakemake_builds_every_output(smk_project):
     assert set(ctl) >= {"passive", "fixed", "recognition", "oracle", "recognition_accuracy", "n_frames"}
     assert ctl["passive"]["objective"] == pytest.approx(1.0) and ctl["oracle"]["wrong_current_s"] == 0.0
     assert ctl["route_length_m"] == pytest.approx(48.0) and ctl["n_frames"] == 30
+    base = pd.read_csv(project / "results/suspension/baselines/table.csv")
+    assert set(base["road"]) == {"asphalt", "cement", "gravel", "pebble", "route"}
+    assert set(base.loc[base["road"] == "gravel", "strategy"]) == {"passive", "table4", "paper", "sky_onoff", "skyhook",
+                                                                   "groundhook", "hybrid", "add"}
+    route = base[base["road"] == "route"].set_index("strategy")["objective"]
+    assert route["passive"] == pytest.approx(1.0)
+    assert route["oracle"] == pytest.approx(ctl["oracle"]["objective"], rel=1e-9)   # the control stage's, computed apart
     abl = json.loads((project / "results/ablation/metrics.json").read_text())
     assert set(abl["decoded"]) >= {"accuracy", "train_s", "iterations", "autoencoder_s"} and "raw" in abl
     assert abl["decoded"]["iterations"] == abl["raw"]["iterations"]
     report = (project / "reports/reproduction.md").read_text()
     for needle in ("Preset `tiny`", "params hash", "git commit", "| asphalt | 0.7 | 0.3 |", "0.0489", "Claims of section 4.2",
-                   "Ablation", "Recognition in the loop", "Decisions where the paper is silent"):
+                   "Ablation", "Recognition in the loop", "Semi-active baselines", "skyhook on-off",
+                   "acceleration-driven (ADD)", "Decisions where the paper is silent"):
         assert needle in report, needle
     assert "reproduced**" in report
     for fig in dag.FIGURES:
@@ -86,11 +95,11 @@ def test_snakemake_second_run_has_nothing_to_do(smk_project):
 def test_snakemake_one_road_param_reruns_only_that_road(smk_project):
     project, env = smk_project
     proc = run(["snakemake", "-n", *TINY, 'overrides=["roads.gravel.weights=[0.4,0.6]"]'], project, env=env)
-    downstream = {"suspension_report": 1, "control": 1, "reproduction": 1, "all": 1}
-    assert job_counts(proc.stdout) == {"ga": 1, "simulate": 1, **downstream}
+    downstream = {"suspension_report": 1, "baselines_report": 1, "control": 1, "reproduction": 1, "all": 1}
+    assert job_counts(proc.stdout) == {"ga": 1, "simulate": 1, "baselines": 1, **downstream}
     assert "wildcards: road=gravel" in proc.stdout and "road=asphalt" not in proc.stdout
     proc = run(["snakemake", "-n", *TINY, 'overrides=["ga.seed=5"]'], project, env=env)
-    assert job_counts(proc.stdout) == {"ga": 4, "simulate": 4, **downstream}
+    assert job_counts(proc.stdout) == {"ga": 4, "simulate": 4, "baselines": 4, **downstream}
 
 
 def test_snakemake_logged_one_mlflow_run_per_stage_under_one_parent(smk_project):
@@ -228,7 +237,7 @@ def test_dvc_nothing_changed_nothing_runs_and_one_road_param_reruns_only_that_ro
     params.write_text(params.read_text().replace("weights: [0.3, 0.7]", "weights: [0.4, 0.6]", 1))
     ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
     assert {"ga@gravel", "suspension_report"} <= ran <= {"ga@gravel", "simulate@gravel", "suspension_report", "control",
-                                                         "reproduction"}
+                                                         "baselines@gravel", "baselines_report", "reproduction"}
 
 
 def test_dvc_push_then_pull_into_a_fresh_clone(dvc_project, tmp_path):

@@ -3,6 +3,8 @@ fixed current and an oracle that knows the true road type."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
@@ -24,6 +26,50 @@ def _profiles(cfg, roads) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+@dataclass(frozen=True)
+class RouteSetup:
+    """The route as driven: its road input, step times, segment under the wheel, kept steps, and the score."""
+
+    route: rt.Route
+    road_half: np.ndarray
+    t: np.ndarray
+    segment: np.ndarray
+    keep: np.ndarray
+    weights: np.ndarray
+    dur: np.ndarray
+    passive: dict       # the Table 3 passive car's trace on the route
+    passive_rms: np.ndarray
+
+    def score(self, cfg, tr) -> tuple[np.ndarray, float]:
+        """Per-segment RMS and the score the GA minimises, on the route: eq. 4.1 + the travel penalty."""
+        g = cfg.ga
+        n_seg = len(self.route.roads)
+        r = rt.segment_rms(tr, self.segment, self.keep, n_seg)
+        excess = rt.time_mean(rt.travel_excess(r, g.deflection_sigmas, g.travel_limit_m), self.dur)
+        return r, rt.route_objective(r, self.passive_rms, self.weights, self.dur)[1] + g.penalty * excess
+
+
+def route_setup(cfg) -> RouteSetup:
+    """Stitch control.route from the road profiles and drive the passive car over it."""
+    c, dt = cfg.control, cfg.simulation.dt_s
+    used = sorted({s.road for s in c.route})
+    try:
+        route = rt.build([(s.road, s.length_m) for s in c.route], _profiles(cfg, used),
+                         {r: cfg.road(r).speed_m_s for r in used})
+    except ValueError as exc:
+        raise InputError(f"params.yaml: {exc}") from None
+    road_half = route.road_half(dt)
+    t = np.arange((len(road_half) - 1) // 2) * dt
+    segment = route.segment_at(route.position(t))
+    keep = t >= cfg.simulation.settle_s
+    n_seg = len(route.roads)
+    weights = np.array([cfg.road(r).weights for r in route.roads], dtype=float)
+    dur = np.array([np.sum(keep & (segment == j)) * dt for j in range(n_seg)])
+    passive = qc.trace(road_half, dt, metrics.car_from(cfg), qc.Damper.passive(cfg.car.passive_damping_n_s_per_m))
+    return RouteSetup(route, road_half, t, segment, keep, weights, dur, passive,
+                      rt.segment_rms(passive, segment, keep, n_seg))
+
+
 def control(cfg) -> None:
     from ..plots import control as plots
     from ..vision.shards import ShardDataset
@@ -33,15 +79,8 @@ def control(cfg) -> None:
                          "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty")
     with stage_run("control", cfg, None, params) as run:
         used = sorted({s.road for s in c.route})
-        try:
-            route = rt.build([(s.road, s.length_m) for s in c.route], _profiles(cfg, used),
-                             {r: cfg.road(r).speed_m_s for r in used})
-        except ValueError as exc:
-            raise InputError(f"params.yaml: {exc}") from None
-        road_half = route.road_half(dt)
-        t = np.arange((len(road_half) - 1) // 2) * dt
-        segment = route.segment_at(route.position(t))
-        keep = t >= cfg.simulation.settle_s
+        rs = route_setup(cfg)
+        route, road_half, t, segment, keep = rs.route, rs.road_half, rs.t, rs.segment, rs.keep
 
         # camera -> autoencoder -> CNN -> switching rule
         camera = ShardDataset(paths.AUG_VAL)   # validation images only: never one the CNN or AE trained on
@@ -73,27 +112,16 @@ def control(cfg) -> None:
                    "oracle": seg_current[segment]}
 
         car = metrics.car_from(cfg)
-        passive = qc.trace(road_half, dt, car, qc.Damper.passive(cfg.car.passive_damping_n_s_per_m))
-        n_seg = len(route.roads)
-        weights = np.array([cfg.road(r).weights for r in route.roads], dtype=float)
-        dur = np.array([np.sum(keep & (segment == j)) * dt for j in range(n_seg)])
-        rms = {"passive": rt.segment_rms(passive, segment, keep, n_seg)}
-
+        passive, n_seg, weights, dur = rs.passive, len(route.roads), rs.weights, rs.dur
+        rms = {"passive": rs.passive_rms}
         g = cfg.ga
-
-        def route_score(tr):
-            """Per-segment RMS and the score the GA minimises, on the route: eq. 4.1 + the travel penalty."""
-            r = rt.segment_rms(tr, segment, keep, n_seg)
-            excess = rt.time_mean(rt.travel_excess(r, g.deflection_sigmas, g.travel_limit_m), dur)
-            return r, rt.route_objective(r, rms["passive"], weights, dur)[1] + g.penalty * excess
-
         grid = np.linspace(*g.current_bounds_a, c.fixed_grid)
-        scores = [route_score(qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, [i])))[1] for i in grid]
+        scores = [rs.score(cfg, qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, [i])))[1] for i in grid]
         current["fixed"] = np.full(len(t), grid[int(np.argmin(scores))])
         traces = {"passive": passive}
         for s in ("fixed", "recognition", "oracle"):
             traces[s] = qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, current[s]))
-            rms[s] = route_score(traces[s])[0]
+            rms[s] = rs.score(cfg, traces[s])[0]
 
         rows, totals = [], {}
         f_ok = f_pred == f_true

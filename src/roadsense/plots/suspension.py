@@ -73,3 +73,42 @@ def fig12(psd_csvs: dict[str, str], out) -> None:
     axes[0, 0].legend()
     fig.suptitle("PSD comparison (Fig. 12 style)")
     save_figure(out, fig)
+
+
+LAW_LABEL = {"sky_onoff": "skyhook on-off", "skyhook": "skyhook", "groundhook": "groundhook",
+             "hybrid": "hybrid sky-ground", "add": "acceleration-driven (ADD)"}
+
+
+def pareto(sweeps: pd.DataFrame, tuned: dict[str, float], out) -> None:
+    """Per road: RMS body acceleration against RMS tyre deflection (both / passive) for constant currents and
+    each law's gain sweep; passive, Table 4's GA current, the paper's current and each tuned gain marked."""
+    roads = list(dict.fromkeys(sweeps["road"]))
+    cols = min(2, len(roads))
+    rows = -(-len(roads) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 4.0 * rows), squeeze=False)
+    for ax in axes.flat[len(roads):]:
+        ax.set_visible(False)
+    for ax, road in zip(axes.flat, roads):
+        g = sweeps[sweeps["road"] == road]
+        const = g[g["kind"] == "constant"].sort_values("gain")
+        ax.plot(const["ratio_tyre_deflection"], const["ratio_body_accel"], "k-", lw=1.2, label="constant 0-2 A")
+        for law, label in LAW_LABEL.items():
+            sub = g[g["kind"] == law].sort_values("gain")
+            if sub.empty:
+                continue
+            line, = ax.plot(sub["ratio_tyre_deflection"], sub["ratio_body_accel"], ".-", lw=0.8, ms=4, label=label)
+            pick = sub[sub["gain"] == tuned.get(law)]
+            ax.plot(pick["ratio_tyre_deflection"], pick["ratio_body_accel"], "o", mfc="none", ms=8, color=line.get_color())
+        for kind, style in {"passive": dict(marker="s", color="0.35", label="passive (Table 3)"),
+                            "table4": dict(marker="*", color="tab:red", ms=12, label="Table 4 (our GA)"),
+                            "paper": dict(marker="D", color="tab:purple", label="paper's current")}.items():
+            pt = g[g["kind"] == kind]
+            if not pt.empty:
+                ax.plot(pt["ratio_tyre_deflection"], pt["ratio_body_accel"], ls="none", **{"ms": 7, **style})
+        # the high gains run far off to the upper right: show the region around passive and the best points
+        lo_x, lo_y = g["ratio_tyre_deflection"].min(), g["ratio_body_accel"].min()
+        ax.set(title=road, xlabel="RMS tyre deflection / passive", ylabel="RMS body accel / passive",
+               xlim=(lo_x - 0.02, max(1.05, lo_x + 0.35)), ylim=(lo_y - 0.03, max(1.1, lo_y + 0.6)))
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Semi-active controllers on the MR damper (gain sweeps; open circles: the one tuned gain per law)")
+    save_figure(out, fig)

@@ -126,6 +126,37 @@ def _external(cfg) -> list[str]:
                    "confusion: figures/predict_confusion.png.", ""]
 
 
+def _baselines(cfg, ctl) -> list[str]:
+    """The field's semi-active controllers next to passive, Table 4's constant current and the oracle."""
+    from ..suspension.semi_active import GAIN_UNIT
+    from ..plots.suspension import LAW_LABEL
+
+    t = pd.read_csv(paths.BASELINE_TABLE)
+    names = {"passive": "passive (Table 3, 1 700 N·s/m)", "table4": "Table 4 current (our GA)",
+             "paper": "paper's Table 4 current", "oracle": "Table 4 current of the true road (oracle)",
+             "recognition": "road recognition in the loop (control stage)", **LAW_LABEL}
+    roads = list(dict.fromkeys(t["road"]))
+    strategies = list(dict.fromkeys(["passive", "table4", "paper", "oracle", "recognition", *cfg.semi_active.laws]))
+    obj = {(r.road, r.strategy): r.objective for r in t.itertuples()}
+    obj[("route", "recognition")] = ctl["recognition"]["objective"]
+    gains = {r.strategy: r.gain for r in t.itertuples() if r.strategy in GAIN_UNIT}
+    lines = ["## Semi-active baselines on the same MR damper", "",
+             f"Current limited to {list(cfg.ga.current_bounds_a)} A, {cfg.control.response_delay_s * 1e3:g} ms "
+             "response delay, measured signals only (body and wheel velocities, deflection and its rate, body "
+             "acceleration). One gain per controller, the best mean objective over the roads (tuned once, as a car "
+             "is). Objective: eq. 4.1 with the road's Table 4 weights plus the GA's travel penalty (passive = 1; "
+             "lower is better); the route row uses each segment's weights, as the control stage does.", "",
+             "| strategy | gain | " + " | ".join(roads) + " |", "|---|---|" + "---|" * len(roads)]
+    for s in strategies:
+        if not any((r, s) in obj for r in roads):
+            continue
+        gain = f"{gains[s]:g} {GAIN_UNIT[s]}" if s in gains else "—"
+        cells = [f"{obj[(r, s)]:.4f}" if (r, s) in obj else "—" for r in roads]
+        lines.append(f"| {names.get(s, s)} | {gain} | " + " | ".join(cells) + " |")
+    return lines + ["", f"Every gain of the sweep and the constant currents: `{paths.BASELINE_SWEEP}`; Pareto fronts: "
+                    "figures/semi_active_pareto.png.", ""]
+
+
 def markdown(cfg) -> str:
     table4 = pd.read_csv(paths.TABLE4_CSV)
     cls, ae = read_json(paths.CLASSIFIER_METRICS), read_json(paths.AE_METRICS)
@@ -175,6 +206,7 @@ def markdown(cfg) -> str:
                      f"{v['rms_tyre_deflection'] * 1e3:.3f} | {wrong} |")
     lines += ["", "Per segment: `results/control/segments.csv`. The objective is each segment's eq. 4.1 against the "
               "passive car on that segment, time-weighted (passive = 1).", "",
+              *_baselines(cfg, ctl),
               "## Decisions where the paper is silent", ""]
     lines += [f"- {d}" for d in decisions(cfg)]
     lines += ["", "## Figures", ""]

@@ -39,7 +39,10 @@ class Objective:
         return qc.rms(self.road_half, self.dt, self.car, mr_damper_from(self.cfg, currents), self.skip)
 
     def terms(self, currents) -> dict[str, np.ndarray]:
-        r = self.rms(currents)
+        return self.score(self.rms(currents))
+
+    def score(self, r: np.ndarray) -> dict[str, np.ndarray]:
+        """The objective and its terms from RMS (body accel, suspension deflection, tyre deflection), shape (P, 3)."""
         ratio = r / self.passive
         over = np.maximum(0.0, self.sigmas * r[:, 1] / self.limit - 1.0)
         base = self.w1 * ratio[:, 0] + self.w2 * ratio[:, 2]

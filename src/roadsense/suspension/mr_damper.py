@@ -9,22 +9,23 @@ equilibrium the car settles to, so the dynamic models here drop it (see `include
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 I_MAX_A = 2.0  # the RD-8041-1 accepts at most 2 A
 
 
+@nb.njit(inline="always")
+def coefficients_scalar(i):
+    """(c, k, alpha, beta, delta) at one current: the identified law, written once for numpy and numba."""
+    return 1929.0 * i + 1232.0, -1700.0 * i + 5100.0, -244.0 * i * i + 918.0 * i + 32.0, 100.0, 0.3 * i + 0.58
+
+
 def coefficients(current_a) -> dict[str, np.ndarray]:
     """c [N s/m], k [N/m], alpha [N], beta [s/m], delta [-], f0 [N] at current(s) i [A]."""
     i = np.asarray(current_a, dtype=float)
-    return {
-        "c": 1929.0 * i + 1232.0,
-        "k": -1700.0 * i + 5100.0,
-        "alpha": -244.0 * i**2 + 918.0 * i + 32.0,
-        "beta": np.full_like(i, 100.0),
-        "delta": 0.3 * i + 0.58,
-        "f0": -18.0 * i - 257.0,
-    }
+    c, k, alpha, beta, delta = coefficients_scalar.py_func(i)
+    return {"c": c, "k": k, "alpha": alpha, "beta": np.full_like(i, beta), "delta": delta, "f0": -18.0 * i - 257.0}
 
 
 def sign(x, smoothing_m: float = 0.0):
