@@ -66,6 +66,7 @@ stages:
       - src/roadsense/tracking.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
+      - src/roadsense/suspension/assumptions.py
       - src/roadsense/suspension/baseline_stages.py
       - src/roadsense/suspension/ga.py
       - src/roadsense/suspension/metrics.py
@@ -104,6 +105,7 @@ stages:
       - src/roadsense/tracking.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
+      - src/roadsense/suspension/assumptions.py
       - src/roadsense/suspension/baseline_stages.py
       - src/roadsense/suspension/ga.py
       - src/roadsense/suspension/metrics.py
@@ -407,6 +409,7 @@ stages:
     - src/roadsense/control/route.py
     - src/roadsense/control/stages.py
     - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/assumptions.py
     - src/roadsense/suspension/baseline_stages.py
     - src/roadsense/suspension/ga.py
     - src/roadsense/suspension/metrics.py
@@ -460,6 +463,7 @@ stages:
       - src/roadsense/paths.py
       - src/roadsense/tracking.py
       - src/roadsense/suspension/__init__.py
+      - src/roadsense/suspension/assumptions.py
       - src/roadsense/suspension/baseline_stages.py
       - src/roadsense/suspension/ga.py
       - src/roadsense/suspension/metrics.py
@@ -503,6 +507,7 @@ stages:
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
     - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/assumptions.py
     - src/roadsense/suspension/baseline_stages.py
     - src/roadsense/suspension/ga.py
     - src/roadsense/suspension/metrics.py
@@ -531,6 +536,49 @@ stages:
     - reports/figures/semi_active_pareto.png
     metrics:
     - results/suspension/baselines/metrics.json
+  assumptions:
+    cmd: roadsense assumptions
+    deps:
+    - results/suspension/table4.csv
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/assumptions.py
+    - src/roadsense/suspension/baseline_stages.py
+    - src/roadsense/suspension/ga.py
+    - src/roadsense/suspension/metrics.py
+    - src/roadsense/suspension/mr_damper.py
+    - src/roadsense/suspension/quarter_car.py
+    - src/roadsense/suspension/semi_active.py
+    - src/roadsense/suspension/stages.py
+    - src/roadsense/roads/__init__.py
+    - src/roadsense/roads/iso8608.py
+    - src/roadsense/roads/measured.py
+    - src/roadsense/roads/profile.py
+    - src/roadsense/report/assumptions.py
+    - src/roadsense/report/reproduction.py
+    - src/roadsense/plots/suspension.py
+    - src/roadsense/plots/style.py
+    - conf/roadsense.yaml
+    - conf/preset
+    params:
+    - preset
+    - assumptions
+    - roads
+    - car
+    - simulation
+    - mr_damper
+    - iso8608
+    - ga
+    outs:
+    - results/assumptions/optimal.csv
+    - results/assumptions/claims.csv
+    - reports/assumptions.md
+    - reports/figures/assumptions_speed.png
+    metrics:
+    - results/assumptions/metrics.json
   reproduction:
     cmd: roadsense reproduction
     deps:
@@ -544,6 +592,7 @@ stages:
     - results/ablation/metrics.json
     - results/control/metrics.json
     - results/suspension/baselines/table.csv
+    - results/assumptions/metrics.json
     - reports/figures/fig3_mr_damper.png
     - reports/figures/fig4b_road_profiles.png
     - reports/figures/contact_sheet.png
@@ -557,11 +606,13 @@ stages:
     - reports/figures/fig12_psd.png
     - reports/figures/route_control.png
     - reports/figures/semi_active_pareto.png
+    - reports/figures/assumptions_speed.png
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
     - src/roadsense/report/__init__.py
+    - src/roadsense/report/assumptions.py
     - src/roadsense/report/reproduction.py
     - conf/roadsense.yaml
     - conf/preset
@@ -578,6 +629,7 @@ stages:
     - classifier
     - control
     - semi_active
+    - assumptions
     - predict
     outs:
     - reports/reproduction.md

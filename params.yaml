@@ -178,5 +178,16 @@ semi_active:                      # the field's semi-active controllers on the s
   hybrid_mix: 0.5                 # hybrid: share of skyhook (1 = skyhook, 0 = groundhook)
   constant_grid: 41               # constant currents across ga.current_bounds_a for the Pareto front
 
+assumptions:                      # Table 4 under what the paper leaves unstated (suspension/assumptions.py, reports/assumptions.md)
+  seeds: 20                       # fresh ISO 8608 realisations per road class (seeds seed0, seed0 + 1, ...)
+  seed0: 1000
+  speeds_m_s: [5.0, 10.0, 15.0, 20.0, 25.0, 30.0]   # optimal current against speed (params.yaml's set only)
+  roughness: [lower, geomean, upper]                 # Gd(n0) at the class's lower bound, geometric mean, upper bound
+  stiffness_term: [true, false]                      # eq. 2.2's k x term
+  spring_n_per_m: [2000.0, 20000.0]                  # Table 3 prints 2 000; params.yaml uses 20 000
+  passive: [table3, mr_0a]                           # the reference: Table 3's 1 700 N s/m damper, or the MR damper at 0 A
+  scan_coarse: 21                 # constant currents across ga.current_bounds_a, then a fine grid around the best:
+  scan_fine: 21                   # (+- one coarse step): 0.01 A steps at 0-2 A (equals the GA within 0.01 A: tests/suspension/test_assumptions.py)
+
 predict:                          # `roadsense predict` as a DAG stage: the trained recogniser on photos it never saw
   images: null                    # a folder (flat, or <class>/ folders mapped by data.class_roads); null = no stage

@@ -38,3 +38,14 @@ control:
     - {road: cement, length_m: 15.0}
     - {road: pebble, length_m: 8.0}
   fixed_grid: 11
+assumptions:
+  seeds: 2
+  speeds_m_s: [10.0, 20.0]
+  roughness: [geomean, upper]
+  spring_n_per_m: [20000.0]
+  scan_coarse: 9
+  scan_fine: 5
+semi_active:
+  current_gains_a: [0.5, 2.0]
+  damping_gains_n_s_per_m: [1000, 5000]
+  constant_grid: 9

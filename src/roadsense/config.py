@@ -134,6 +134,18 @@ class SemiActiveCfg(Strict):
     constant_grid: Annotated[int, Field(ge=2)]
 
 
+class AssumptionsCfg(Strict):
+    seeds: Annotated[int, Field(ge=1)]
+    seed0: Annotated[int, Field(ge=0)]
+    speeds_m_s: list[Positive] = Field(min_length=1)
+    roughness: list[Literal["lower", "geomean", "upper"]] = Field(min_length=1)
+    stiffness_term: list[bool] = Field(min_length=1)
+    spring_n_per_m: list[Positive] = Field(min_length=1)
+    passive: list[Literal["table3", "mr_0a"]] = Field(min_length=1)
+    scan_coarse: Annotated[int, Field(ge=3)]
+    scan_fine: Annotated[int, Field(ge=3)]
+
+
 class PredictCfg(Strict):
     images: str | None            # a photo folder (flat or <class>/ folders): the DAG's predict stage runs on it
 
@@ -218,6 +230,7 @@ class Config(Strict):
     classifier: ClassifierCfg
     control: ControlCfg
     semi_active: SemiActiveCfg
+    assumptions: AssumptionsCfg
     predict: PredictCfg
 
     @model_validator(mode="after")

@@ -166,12 +166,21 @@ STAGES.update({s.name: s for s in [
           (paths.BASELINE_SWEEP, paths.ROAD_CSV, paths.GA_RESULT), (paths.BASELINE_TABLE, paths.FIG_PARETO),
           ("roads", "car", "simulation", "mr_damper", "ga", "semi_active", "control.route", "control.response_delay_s"),
           metrics=(paths.BASELINE_METRICS,)),
+    Stage("assumptions", "Table 4 and the section 4.2 claims over road realisations, speed, roughness, k x, spring, "
+          "passive reference", "roadsense.suspension.assumptions:stage", False,
+          ("src/roadsense/suspension", "src/roadsense/roads", "src/roadsense/report/assumptions.py",
+           "src/roadsense/report/reproduction.py", "src/roadsense/plots/suspension.py", "src/roadsense/plots/style.py"),
+          (paths.TABLE4_CSV,), (paths.ASSUMPTIONS_OPTIMAL, paths.ASSUMPTIONS_CLAIMS, paths.ASSUMPTIONS_MD,
+                                paths.FIG_ASSUMPTIONS_SPEED),
+          ("assumptions", "roads", "car", "simulation", "mr_damper", "iso8608", "ga"),
+          metrics=(paths.ASSUMPTIONS_METRICS,), threads=2, runtime_min=30),
     Stage("reproduction", "reports/reproduction.md: our numbers next to the paper's, claims, decisions",
           "roadsense.report.reproduction:report", False, ("src/roadsense/report",),
           (paths.TABLE4_CSV, paths.SIM_PSD, paths.AE_METRICS, paths.CLASSIFIER_METRICS, paths.ABLATION_METRICS,
-           paths.CONTROL_METRICS, paths.PREDICT_METRICS, paths.BASELINE_TABLE, *FIGURES), (paths.REPRODUCTION_MD,),
+           paths.CONTROL_METRICS, paths.PREDICT_METRICS, paths.BASELINE_TABLE, paths.ASSUMPTIONS_METRICS, *FIGURES),
+          (paths.REPRODUCTION_MD,),
           ("car", "simulation", "mr_damper", "iso8608", "roads", "ga", "data", "autoencoder", "classifier", "control",
-           "semi_active", "predict")),
+           "semi_active", "assumptions", "predict")),
 ]})
 
 

@@ -71,6 +71,13 @@ BASELINE_TABLE = "results/suspension/baselines/table.csv"      # per road and th
 BASELINE_METRICS = "results/suspension/baselines/metrics.json"
 FIG_PARETO = "reports/figures/semi_active_pareto.png"
 
+# assumption study (suspension/assumptions.py)
+ASSUMPTIONS_OPTIMAL = "results/assumptions/optimal.csv"   # per set, road, seed (and speed): the optimal current
+ASSUMPTIONS_CLAIMS = "results/assumptions/claims.csv"     # per set and seed: does each claim of section 4.2 hold
+ASSUMPTIONS_METRICS = "results/assumptions/metrics.json"
+ASSUMPTIONS_MD = "reports/assumptions.md"
+FIG_ASSUMPTIONS_SPEED = "reports/figures/assumptions_speed.png"
+
 # every figure of the report, in reading order, with its title (reports/reproduction.md, snakemake --report)
 FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles",
            FIG_CONTACT: "Road image samples (contact sheet)", FIG7: "Fig. 7 — augmentation",
@@ -78,5 +85,7 @@ FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles
            FIG_CONFUSION: "Confusion matrix", FIG_ABLATION: "Ablation — raw vs decoded CNN input",
            FIG11: "Fig. 11 — time responses", FIG12: "Fig. 12 — PSDs",
            FIG_ROUTE: "Fig. 8 run on a route — recognition in the loop",
-           FIG_PARETO: "Semi-active controllers — body acceleration against tyre deflection"}
+           FIG_PARETO: "Semi-active controllers — body acceleration against tyre deflection",
+           FIG_ASSUMPTIONS_SPEED: "Assumption study — optimal current against speed"}
+
 

@@ -65,12 +65,15 @@ def test_snakemake_builds_every_output(smk_project):
     route = base[base["road"] == "route"].set_index("strategy")["objective"]
     assert route["passive"] == pytest.approx(1.0)
     assert route["oracle"] == pytest.approx(ctl["oracle"]["objective"], rel=1e-9)   # the control stage's, computed apart
+    study = (project / "reports/assumptions.md").read_text()
+    assert "No set puts" in study or "Sets that put all four" in study
+    assert "| geomean Gd, k·x on, spring 20000, passive Table 3 **(params.yaml)** |" in study
     abl = json.loads((project / "results/ablation/metrics.json").read_text())
     assert set(abl["decoded"]) >= {"accuracy", "train_s", "iterations", "autoencoder_s"} and "raw" in abl
     assert abl["decoded"]["iterations"] == abl["raw"]["iterations"]
     report = (project / "reports/reproduction.md").read_text()
     for needle in ("Preset `tiny`", "params hash", "git commit", "| asphalt | 0.7 | 0.3 |", "0.0489", "Claims of section 4.2",
-                   "Ablation", "Recognition in the loop", "Semi-active baselines", "skyhook on-off",
+                   "Ablation", "Recognition in the loop", "Semi-active baselines", "skyhook on-off", "assumption sets put all four",
                    "acceleration-driven (ADD)", "Decisions where the paper is silent"):
         assert needle in report, needle
     assert "reproduced**" in report

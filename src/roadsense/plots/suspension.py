@@ -112,3 +112,28 @@ def pareto(sweeps: pd.DataFrame, tuned: dict[str, float], out) -> None:
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Semi-active controllers on the MR damper (gain sweeps; open circles: the one tuned gain per law)")
     save_figure(out, fig)
+
+
+def speed_study(optimal: pd.DataFrame, paper: dict, out) -> None:
+    """Optimal constant current against speed per road (params.yaml's assumptions): median and 5-95 % band over
+    road realisations, the paper's current as a line."""
+    import numpy as np
+
+    head = optimal[optimal["headline"]]
+    roads = list(dict.fromkeys(head["road"]))
+    fig, axes = plt.subplots(1, len(roads), figsize=(3.3 * len(roads), 3.2), squeeze=False, sharey=True)
+    for ax, road in zip(axes[0], roads):
+        g = head[head["road"] == road].groupby("speed_m_s")["current_a"]
+        q = g.quantile([0.05, 0.5, 0.95]).unstack()
+        ax.fill_between(q.index, q[0.05], q[0.95], alpha=0.3, label="5–95 % over seeds")
+        ax.plot(q.index, q[0.5], "o-", ms=3, label="median")
+        if paper.get(road) is not None:
+            ax.axhline(paper[road], color="tab:purple", ls="--", label="paper (Table 4)")
+        own = head[(head["road"] == road) & head["own_speed"]]["speed_m_s"]
+        if len(own):
+            ax.axvline(float(np.median(own)), color="0.5", lw=0.8, ls=":", label="this road's speed")
+        ax.set(title=road, xlabel="speed [m/s]")
+    axes[0, 0].set_ylabel("optimal constant current [A]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Optimal current against speed (params.yaml's assumptions)")
+    save_figure(out, fig)

@@ -28,8 +28,13 @@ def _band_ratio(psd_csv: str, column: str, band: tuple[float, float]) -> float:
     return float(p.loc[m, f"{column}_semi_active"].mean() / p.loc[m, f"{column}_passive"].mean())
 
 
-def claims(cfg, table4: pd.DataFrame) -> list[tuple[str, str, bool | None]]:
-    """(claim, our numbers, reproduced?) for the statements of section 4.2 (Figs. 11, 12, Table 4)."""
+def claims(cfg, table4: pd.DataFrame, band_ratio=None) -> list[tuple[str, str, bool | None]]:
+    """(claim, our numbers, reproduced?) for the statements of section 4.2 (Figs. 11, 12, Table 4).
+
+    band_ratio(road, column, band): semi-active over passive mean PSD in a band; default: from the simulate
+    stage's PSD files (the assumption study passes its own)."""
+    if band_ratio is None:
+        band_ratio = lambda r, col, band: _band_ratio(paths.fill(paths.SIM_PSD, road=r), col, band)  # noqa: E731
     t = table4.set_index("road")
     have = lambda roads: all(r in t.index for r in roads)  # noqa: E731
     out = []
@@ -57,7 +62,7 @@ def claims(cfg, table4: pd.DataFrame) -> list[tuple[str, str, bool | None]]:
         if not have(roads):
             out.append((text, "roads not configured", None))
             continue
-        vals = {r: _band_ratio(paths.fill(paths.SIM_PSD, road=r), col, band) for r in roads}
+        vals = {r: band_ratio(r, col, band) for r in roads}
         out.append((text, ", ".join(f"{r} {v:.3f}" for r, v in vals.items()) + " (semi-active / passive band mean)",
                     all((v < 1) == below for v in vals.values())))
     order = [r for r in ("asphalt", "cement", "gravel", "pebble") if r in t.index]
@@ -172,8 +177,15 @@ def markdown(cfg) -> str:
         paper = "—" if pd.isna(r.paper_current_a) else f"{r.paper_current_a:.4f}"
         lines.append(f"| {r.road} | {r.w1:g} | {r.w2:g} | {r.current_a:.4f} | {paper} | {r.ratio_body_accel:.3f} | "
                      f"{r.ratio_suspension_deflection:.3f} | {r.ratio_tyre_deflection:.3f} |")
+    study = read_json(paths.ASSUMPTIONS_METRICS)
     lines += ["", "Ratios: semi-active / passive RMS (below 1 = better than passive). The paper gives no ratios, "
-              "only Figs. 11–12.", "", "## Road recognition", "",
+              "only Figs. 11–12.", "",
+              f"Under the paper's unstated assumptions ([assumptions.md](assumptions.md): road realisations, speed, "
+              f"roughness within the class, eq. 2.2's k·x, the spring, the passive reference), "
+              f"{study['n_sets_all_paper_inside']} of {study['n_sets']} assumption sets put all four paper currents "
+              f"inside their 5–95 % bands over {cfg.assumptions.seeds} realisations; under params.yaml's set the "
+              f"claims below hold for {study['headline_claims_share']:.0%} of (claim, realisation) pairs.", "",
+              "## Road recognition", "",
               "| | ours | paper |", "|---|---|---|",
               f"| validation accuracy ({cls['input']} input, {cls['n_val']} images) | {cls['accuracy']:.4f} | "
               f"{PAPER_ACCURACY} |",

@@ -29,8 +29,6 @@ class Objective:
         self.road_half, self.dt, self.skip = road_half, cfg.simulation.dt_s, cfg.simulation.settle_s
         self.car = car or car_from(cfg)
         self.w1, self.w2 = weights
-        ga = cfg.ga
-        self.limit, self.sigmas, self.penalty = ga.travel_limit_m, ga.deflection_sigmas, ga.penalty
         self.cfg = cfg
         self.passive = qc.rms(road_half, self.dt, self.car, qc.Damper.passive(cfg.car.passive_damping_n_s_per_m),
                               self.skip)[0]
@@ -43,15 +41,20 @@ class Objective:
 
     def score(self, r: np.ndarray) -> dict[str, np.ndarray]:
         """The objective and its terms from RMS (body accel, suspension deflection, tyre deflection), shape (P, 3)."""
-        ratio = r / self.passive
-        over = np.maximum(0.0, self.sigmas * r[:, 1] / self.limit - 1.0)
-        base = self.w1 * ratio[:, 0] + self.w2 * ratio[:, 2]
-        return {"objective": base + self.penalty * over, "eq41": base, "constraint_excess": over,
-                "ratio_body_accel": ratio[:, 0], "ratio_suspension_deflection": ratio[:, 1],
-                "ratio_tyre_deflection": ratio[:, 2], "rms": r}
+        return score(r, self.passive, (self.w1, self.w2), self.cfg.ga)
 
     def __call__(self, currents) -> np.ndarray:
         return self.terms(currents)["objective"]
+
+
+def score(r: np.ndarray, passive: np.ndarray, weights, ga) -> dict[str, np.ndarray]:
+    """eq. 4.1 against `passive` (RMS of the reference car) plus the travel penalty, per row of r (P, 3)."""
+    ratio = r / passive
+    over = np.maximum(0.0, ga.deflection_sigmas * r[:, 1] / ga.travel_limit_m - 1.0)
+    base = weights[0] * ratio[:, 0] + weights[1] * ratio[:, 2]
+    return {"objective": base + ga.penalty * over, "eq41": base, "constraint_excess": over,
+            "ratio_body_accel": ratio[:, 0], "ratio_suspension_deflection": ratio[:, 1],
+            "ratio_tyre_deflection": ratio[:, 2], "rms": r}
 
 
 def psd(x: np.ndarray, dt: float, segment_s: float) -> tuple[np.ndarray, np.ndarray]:
