@@ -17,7 +17,8 @@ car:                              # Table 3
 simulation:
   dt_s: 0.001                     # RK4 step; halving it moves every RMS by < 0.5 % (tested)
   settle_s: 1.0                   # start-up transient excluded from every RMS and PSD
-  welch_segment_s: 2.0            # Welch segment length for the Fig. 12 PSDs
+  welch_segment_s: 4.0            # Welch segment length for the Fig. 12 PSDs: 0.25 Hz bins, 5 in the 1-2 Hz band
+                                  # of the body-PSD claim (2 s gave 3); the 9 s after settling give 3 segments
 
 mr_damper:
   # eq. 2.2's sgn(x) is regularised as tanh(x / sign_smoothing_m): with the hard sign the relay term
@@ -105,6 +106,10 @@ augment:                          # Table 2 (ranges at 228 px; shift scales with
   brightness: 0.5
   hflip_p: 0.5
   vflip_p: 0.5
+  # Table 2 lists the ops with their ranges, Fig. 7 shows each op on its own: `all` (default) reads Table 2 as one
+  # random transform, every op on every variant (more variety per copy); `one` gives each variant one op, chosen
+  # uniformly. The Table 2 values drawn are the same in both modes.
+  mode: all
   # Camera realism, TRAINING split only (not in the paper; issue 9 sim2real): with probability
   # camera_p a Table 2 variant is also shrunk to U(camera_min_scale, 1) of the frame and back
   # (real patches are often 50-150 px), blurred by U(0, camera_blur_px) px at 64 px, given a
@@ -173,8 +178,8 @@ semi_active:                      # the field's semi-active controllers on the s
   # swept per road (the Pareto front), then ONE gain per law (the best mean objective over the roads, as one car
   # is tuned once) is compared per road and on control.route
   laws: [sky_onoff, skyhook, groundhook, hybrid, add]
-  current_gains_a: [0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0]     # on-current of sky_onoff and add
-  damping_gains_n_s_per_m: [250, 500, 1000, 1500, 2000, 3000, 5000, 7500, 10000, 20000]  # skyhook, groundhook, hybrid
+  current_gains_a: [0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0]   # on-current of sky_onoff and add
+  damping_gains_n_s_per_m: [100, 250, 500, 1000, 1500, 2000, 3000, 5000, 7500, 10000, 20000]  # skyhook, groundhook, hybrid
   hybrid_mix: 0.5                 # hybrid: share of skyhook (1 = skyhook, 0 = groundhook)
   constant_grid: 41               # constant currents across ga.current_bounds_a for the Pareto front
 

@@ -159,6 +159,7 @@ class AugmentCfg(Strict):
     brightness: Annotated[float, Field(ge=0, lt=1)]
     hflip_p: Probability
     vflip_p: Probability
+    mode: Literal["all", "one"]   # every Table 2 op on each variant, or one op per variant (Fig. 7)
     camera_p: Probability  # training-only camera realism (augment.CameraRanges), not in the paper
     camera_min_scale: Annotated[float, Field(gt=0, le=1)]
     camera_blur_px: Annotated[float, Field(ge=0, le=10)]

@@ -68,3 +68,16 @@ def test_bad_profile_csv_is_one_line_error_naming_the_file(tmp_path, text, expec
 def test_profile_too_short_for_the_road(tmp_path):
     with pytest.raises(InputError, match="covers 1.00 m but the road needs"):
         measured.resample(np.array([0.0, 1.0]), np.zeros(2), 0.01, 50.0, "x.csv")
+
+
+def test_fitted_gd_n0_is_unbiased_over_realisations():
+    gd, dx, band = 2.56e-4, 0.05, (0.011, 2.83)
+    fits, logs = [], []
+    for seed in range(200):
+        _, elev = iso8608.synthesize(200.0, dx, gd, band, seed=seed)
+        fits.append(iso8608.fitted_gd_n0(elev, dx, band) / gd)
+        n, g = iso8608.welch_psd(elev, dx, 50.0)
+        sel = (n >= band[0]) & (n <= band[1]) & (g > 0)
+        logs.append(np.exp(np.mean(np.log(g[sel] * (n[sel] / 0.1) ** 2))) / gd)
+    assert np.mean(fits) == pytest.approx(1.0, abs=0.005)      # standard error over 200 seeds ~0.0014
+    assert np.mean(logs) < 0.99                                  # the mean-of-logs estimator it replaced: biased low

@@ -179,3 +179,23 @@ def test_camera_effects_soften_detail_and_keep_shape():
     detail = lambda x: np.abs(np.diff(x.astype(float), axis=1)).mean()
     assert detail(out) < 0.8 * detail(img)
     assert abs(out.mean() - img.mean()) < 8
+
+
+def test_one_op_mode_gives_each_variant_one_op_and_the_same_table2_draws():
+    import numpy as np
+
+    from roadsense.vision import augment as aug
+
+    rng = np.random.default_rng(0)
+    picks = [aug.variant_ops(rng, "one") for _ in range(500)]
+    assert all(len(p) == 1 for p in picks) and {p[0] for p in picks} == set(aug.OPS)
+    assert aug.variant_ops(rng, "all") == aug.OPS
+    images = np.random.default_rng(1).integers(0, 256, (4, 32, 32, 3), dtype=np.uint8)
+    labels = np.array([0, 0, 1, 1])
+    ranges = aug.AugmentRanges(reference_size=32)
+    one = [x for x, _ in aug.augment_to_count(images, labels, 6, 3, ranges, progress=False, mode="one")]
+    both = [x for x, _ in aug.augment_to_count(images, labels, 6, 3, ranges, progress=False, mode="all")]
+    # copy 0 is the original in both modes; the variants differ (fewer ops), yet come from the same plan
+    assert sum(np.array_equal(a, b) for a, b in zip(one, both)) == 4
+    with pytest.raises(ValueError, match="augment mode 'some'"):
+        next(aug.augment_to_count(images, labels, 6, 3, ranges, progress=False, mode="some"))

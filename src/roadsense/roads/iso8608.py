@@ -45,10 +45,13 @@ def welch_psd(elevation: np.ndarray, dx_m: float, segment_m: float) -> tuple[np.
 
 def fitted_gd_n0(elevation: np.ndarray, dx_m: float, band: tuple[float, float], n0: float = 0.1,
                  waviness: float = 2.0, segment_m: float | None = None) -> float:
-    """Gd(n0) estimated from a profile: geometric mean of Welch PSD x (n/n0)^w inside the band."""
+    """Gd(n0) estimated from a profile: mean of Welch PSD x (n/n0)^w inside the band.
+
+    The arithmetic mean: each Welch bin is an unbiased estimate of Gd(n), so their mean is unbiased; a mean of
+    logs (geometric mean) is biased low by E[log chi2] (~4 % at these segment counts)."""
     seg = segment_m or len(elevation) * dx_m / 4
     n, g = welch_psd(elevation, dx_m, seg)
     sel = (n >= band[0]) & (n <= band[1]) & (g > 0)
     if sel.sum() < 3:
         raise ValueError("profile too short to estimate its PSD inside the band")
-    return float(np.exp(np.mean(np.log(g[sel] * (n[sel] / n0) ** waviness))))
+    return float(np.mean(g[sel] * (n[sel] / n0) ** waviness))

@@ -162,6 +162,7 @@ def augment_to_count(
     ranges: AugmentRanges,
     progress: bool = True,
     camera: CameraRanges | None = None,
+    mode: str = "all",
 ) -> Iterator[tuple[np.ndarray, int]]:
     """Stream exactly `per_class` (image, label) samples for each class in `labels`, one at a time.
 
@@ -170,22 +171,31 @@ def augment_to_count(
     augment_plan(labels, per_class, np.random.default_rng(seed)); the same generator then draws the
     variants, so the stream is deterministic by seed. `camera` (training only) adds CameraRanges
     effects to a share of the variants, drawn from a second generator so the Table 2 draws (and
-    the stream with camera=None) are unchanged.
+    the stream with camera=None) are unchanged. mode "all" applies every Table 2 op to each variant (Table 2
+    read as one random transform); "one" applies one op per variant, chosen uniformly (as Fig. 7 shows them),
+    drawn from a third generator so the Table 2 values drawn are the same in both modes.
     """
+    if mode not in ("all", "one"):
+        raise ValueError(f"augment mode '{mode}': expected 'all' or 'one'")
     if len(images) != len(labels):
         raise ValueError(f"{len(images)} images but {len(labels)} labels")
     rng = np.random.default_rng(seed)
     origins, copies = augment_plan(labels, per_class, rng)
-    cam_rng = np.random.default_rng([seed, 1])
+    cam_rng, op_rng = np.random.default_rng([seed, 1]), np.random.default_rng([seed, 2])
     for origin, copy in tqdm(zip(origins, copies), total=origins.size, desc="augment", unit="img", disable=not progress):
         image = images[origin]
         if not copy:
             yield image.copy(), int(labels[origin])
             continue
-        out = augment_one(image, rng, ranges)[0]
+        out = augment_one(image, rng, ranges, variant_ops(op_rng, mode))[0]
         if camera is not None and camera.p > 0 and cam_rng.random() < camera.p:
             out = camera_effects(out, cam_rng, camera)
         yield out, int(labels[origin])
+
+
+def variant_ops(op_rng: np.random.Generator, mode: str) -> tuple[str, ...]:
+    """The ops one variant gets: all of Table 2, or one of them (mode "one")."""
+    return OPS if mode == "all" else (OPS[int(op_rng.integers(len(OPS)))],)
 
 
 def fig7_variants(image: np.ndarray, rng: np.random.Generator, ranges: AugmentRanges) -> dict[str, np.ndarray]:

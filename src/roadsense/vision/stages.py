@@ -73,7 +73,7 @@ def augment(cfg) -> None:
         for k, (split, per_class) in enumerate((("train", a.train_per_class), ("val", a.val_per_class))):
             idx = np.asarray(meta[split], dtype=int)
             stream = augment_to_count(imgs[idx], labels[idx], per_class, a.seed + k, ranges,
-                                      camera=_camera(cfg) if split == "train" else None)
+                                      camera=_camera(cfg) if split == "train" else None, mode=a.mode)
             write_shards(AUGMENTED[split], stream, per_class * len(classes), (size, size, 3),
                          a.shard_size, classes)
         rng = np.random.default_rng(a.seed)
