@@ -28,8 +28,11 @@ mr_damper:
   # eq. 2.2's k*x term (5100 N/m at 0 A, in parallel with the spring). Kept, as the paper writes it;
   # it stiffens the semi-active car against the passive one. false drops it (see reports/).
   stiffness_term: true
-  # f0 (gas preload) is a constant force at a constant current, balanced by static equilibrium:
-  # it shifts the ride height, not the dynamics, so the quarter car drops it.
+  # f0 (gas preload, -257 N at 0 A) is a constant force at a constant current, balanced by the static
+  # equilibrium. Dropping it is exact only if the car's static equilibrium sits at eq. 2.2's sgn(x) switch,
+  # i.e. if x in eq. 2.2 is measured from the loaded ride height (the test rig's centre). Kept (true), the car
+  # settles ~1 cm extended at 0 A, so sgn(x) no longer switches at the equilibrium (quarter_car.py).
+  include_f0: false
 
 damper_test:                      # Fig. 3: the test rig's sinusoidal displacement input
   currents_a: [0.0, 0.5, 1.0, 1.5, 2.0]

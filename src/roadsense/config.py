@@ -41,6 +41,7 @@ class SimulationCfg(Strict):
 class MrDamperCfg(Strict):
     sign_smoothing_m: Annotated[float, Field(ge=0, le=1e-3)]
     stiffness_term: bool
+    include_f0: bool          # keep eq. 2.2's preload f0 (moves the static equilibrium off the sgn(x) switch)
 
 
 class DamperTestCfg(Strict):

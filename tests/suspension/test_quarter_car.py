@@ -104,3 +104,29 @@ def test_hard_sign_chatters_and_smoothing_removes_it():
     smooth_fine = qc.rms(fine_road, DT / 8, CAR, qc.Damper.mr([2.0], XS), 0.5)[0, 0]
     assert 1.2 < hard / smooth_fine < 1.4 and 1.2 < hard_fine / smooth_fine < 1.4
     assert abs(smooth / smooth_fine - 1) < 0.005
+
+
+def test_preload_static_deflection_by_hand_and_rest_stays_at_rest():
+    from roadsense.suspension import quarter_car as qc
+
+    # 0 A, spring 20 000 N/m, k x on: (20000 + 5100) x + 32 tanh(0.58 sgn(x)) - 257 = 0, x > 0, sgn = 1
+    x_eq, relay0 = qc.static_deflection(0.0, 20000.0, 1.0, 1e5)
+    assert x_eq == pytest.approx((257.0 - 32.0 * np.tanh(0.58)) / 25100.0, rel=1e-6)
+    assert relay0 == pytest.approx(32.0 * np.tanh(0.58), rel=1e-6)
+    # 2 A: the relay (892 tanh(1.18) N) outweighs the preload: the car rests in the sgn(x) switch (|x| ~ smoothing)
+    assert abs(qc.static_deflection(2.0, 20000.0, 1.0, 1e5)[0]) < 1e-4
+    car = qc.Car(410.0, 40.0, 20000.0, 185000.0)
+    flat = np.zeros(2 * 2000 + 1)
+    for i in (0.0, 0.5, 2.0):   # on a flat road the static equilibrium is a rest state
+        assert qc.rms(flat, 0.001, car, qc.Damper.mr([i], 1e-5, True, 20000.0))[0, 0] < 1e-6
+
+
+def test_preload_off_is_the_plain_law_and_on_moves_the_response():
+    from roadsense.suspension import quarter_car as qc
+
+    car = qc.Car(410.0, 40.0, 20000.0, 185000.0)
+    t = np.arange(2 * 10000 + 1) * 0.0005
+    road = 0.004 * np.sin(2 * np.pi * 1.3 * t) + 0.001 * np.sin(2 * np.pi * 7.0 * t)
+    plain = qc.rms(road, 0.001, car, qc.Damper.mr([0.3], 1e-5, True), 1.0)
+    kept = qc.rms(road, 0.001, car, qc.Damper.mr([0.3], 1e-5, True, 20000.0), 1.0)
+    assert not np.allclose(plain, kept, rtol=0.01)

@@ -81,8 +81,9 @@ def decisions(cfg) -> list[str]:
         "0.35 Hz, 2 m static deflection), at odds with the paper's 1–2 Hz natural-frequency range.",
         f"MR damper: sgn(x) of eq. 2.2 regularised as tanh(x / {m.sign_smoothing_m:g} m) "
         "(`mr_damper.sign_smoothing_m`; the hard sign chatters at the step, +28 % RMS body accel, tested). "
-        f"eq. 2.2's k·x term kept: `mr_damper.stiffness_term` = {m.stiffness_term}. f0 (gas preload) is balanced "
-        "by static equilibrium and drops out of the dynamics.",
+        f"eq. 2.2's k·x term kept: `mr_damper.stiffness_term` = {m.stiffness_term}. f0 (gas preload): `mr_damper.include_f0` = "
+        f"{m.include_f0}; dropping it is exact only if eq. 2.2's x is measured from the loaded ride height "
+        "(the static equilibrium then sits at the sgn(x) switch); kept, the car settles ~1 cm extended at 0 A.",
         "Road profiles: the paper's measured profiles are unpublished; each road is an ISO 8608 synthesis of its "
         "class (`roads.<road>.iso_class`, geometric-mean Gd(n0), waviness "
         f"{cfg.iso8608.waviness:g}, band {list(cfg.iso8608.band_cycles_per_m)} cycles/m) or a CSV "

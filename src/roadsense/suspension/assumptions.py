@@ -79,7 +79,8 @@ class Road:
         self._traces: dict = {}
 
     def damper(self, currents, stiffness: bool) -> qc.Damper:
-        return qc.Damper.mr(currents, self.cfg.mr_damper.sign_smoothing_m, stiffness)
+        m = self.cfg.mr_damper
+        return qc.Damper.mr(currents, m.sign_smoothing_m, stiffness, self.car.spring_n_per_m if m.include_f0 else None)
 
     def reference(self, s: AssumptionSet) -> qc.Damper:
         return (qc.Damper.passive(self.cfg.car.passive_damping_n_s_per_m) if s.passive == "table3"
@@ -88,7 +89,7 @@ class Road:
     def rms(self, dampers: list[qc.Damper]) -> list[np.ndarray]:
         """RMS per damper group, from one kernel call."""
         cat = qc.Damper(*(np.concatenate([getattr(d, f) for d in dampers])
-                          for f in ("c", "k", "alpha", "beta", "delta", "inv_xs")))
+                          for f in ("c", "k", "alpha", "beta", "delta", "inv_xs", "x_eq", "relay0")))
         r = qc.rms(self.road_half, self.dt, self.car, cat, self.skip)
         return np.split(r, np.cumsum([len(d) for d in dampers])[:-1])
 

@@ -45,7 +45,7 @@ def _closed_loop(cfg, road_half, settings: sa.Settings, **kw) -> dict[str, np.nd
     m = cfg.mr_damper
     return sa.simulate(road_half, cfg.simulation.dt_s, metrics.car_from(cfg), settings, mix=cfg.semi_active.hybrid_mix,
                        current_bounds_a=cfg.ga.current_bounds_a, delay_s=cfg.control.response_delay_s,
-                       sign_smoothing_m=m.sign_smoothing_m, stiffness=m.stiffness_term, **kw)
+                       sign_smoothing_m=m.sign_smoothing_m, stiffness=m.stiffness_term, include_f0=m.include_f0, **kw)
 
 
 def sweep(cfg, name: str) -> None:

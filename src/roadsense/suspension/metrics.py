@@ -18,7 +18,7 @@ def car_from(cfg) -> qc.Car:
 def mr_damper_from(cfg, currents) -> qc.Damper:
     """The MR damper as params.yaml configures it, at each current."""
     m = cfg.mr_damper
-    return qc.Damper.mr(currents, m.sign_smoothing_m, m.stiffness_term)
+    return qc.Damper.mr(currents, m.sign_smoothing_m, m.stiffness_term, cfg.car.spring_n_per_m if m.include_f0 else None)
 
 
 class Objective:

@@ -3,8 +3,10 @@ coefficients identified in section 2.2 of the paper (RD-8041-1, 0-2 A).
 
     f_d = c*xdot + k*x + alpha*z + f0,    z = tanh(beta*xdot + delta*sgn(x))
 
-f0 (gas preload) is a constant force for a constant current: it is balanced by the static
-equilibrium the car settles to, so the dynamic models here drop it (see `include_f0`).
+f0 (gas preload) is a constant force for a constant current, balanced by the static equilibrium the car
+settles to. Dropping it (mr_damper.include_f0: false) is exact only if that equilibrium is at the sgn(x)
+switch, i.e. x is measured from the loaded ride height; kept, the equilibrium moves off the switch
+(quarter_car.static_deflection).
 """
 
 from __future__ import annotations

@@ -4,9 +4,13 @@ damper settings at once (the GA evaluates a whole population per call).
     m_b xb'' + f_d + k_s (xb - xw) = 0
     m_w xw'' - f_d - k_s (xb - xw) + k_t (xw - xr) = 0
 
-States are measured from static equilibrium, so gravity and the damper preload f0 drop out.
-The damper force is  c*v + k*x + alpha*tanh(beta*v + delta*sgn(x))  with x = xb - xw,
-v = xb' - xw'; a passive damper is the same law with k = alpha = 0.
+States are measured from static equilibrium, so gravity drops out. The damper force is
+c*v + k*x + alpha*tanh(beta*v + delta*sgn(x + x_eq)) - relay0  with x = xb - xw, v = xb' - xw';
+a passive damper is the same law with k = alpha = 0. Without the preload f0 (mr_damper.include_f0:
+false, the default) x_eq = relay0 = 0. With it, the car settles at the deflection x_eq where spring,
+k x, the relay and f0 balance (static_deflection); in deviations from that equilibrium f0 cancels, but
+sgn() switches at x = -x_eq instead of at the equilibrium, and relay0 = alpha*tanh(delta*sgn(x_eq))
+is the relay's static share.
 
 Speed: the kernel is compiled with numba; the inner loop runs over individuals with straight-line
 code (tanh is a rational approximation, no branches) so LLVM vectorises it, and blocks of
@@ -43,20 +47,29 @@ class Damper:
     beta: np.ndarray
     delta: np.ndarray
     inv_xs: np.ndarray  # 1 / sign_smoothing_m
+    x_eq: np.ndarray    # static deflection with the preload f0 (0 without it)
+    relay0: np.ndarray  # the relay's static force alpha*tanh(delta*sgn(x_eq)) (0 without f0)
 
     @staticmethod
-    def mr(currents_a, sign_smoothing_m: float = 0.0, stiffness: bool = True) -> "Damper":
+    def mr(currents_a, sign_smoothing_m: float = 0.0, stiffness: bool = True,
+           f0_spring_n_per_m: float | None = None) -> "Damper":
         """MR damper at each current. sign_smoothing_m > 0 replaces sgn(x) by tanh(x / sign_smoothing_m);
-        0 keeps the hard sign (numerically: tanh(x * 1e12)). stiffness=False drops eq. 2.2's k*x term."""
-        p = mr_damper.coefficients(np.atleast_1d(np.asarray(currents_a, dtype=float)))
+        0 keeps the hard sign (numerically: tanh(x * 1e12)). stiffness=False drops eq. 2.2's k*x term.
+        f0_spring_n_per_m: keep the preload f0, on a car with this suspension spring (None drops f0)."""
+        i = np.atleast_1d(np.asarray(currents_a, dtype=float))
+        p = mr_damper.coefficients(i)
         inv = np.full_like(p["c"], 1.0 / sign_smoothing_m if sign_smoothing_m > 0 else 1e12)
         k = p["k"] if stiffness else np.zeros_like(p["k"])
-        return Damper(p["c"], k, p["alpha"], p["beta"], p["delta"], inv)
+        x_eq, relay0 = np.zeros_like(i), np.zeros_like(i)
+        if f0_spring_n_per_m is not None:
+            for j, cur in enumerate(i):
+                x_eq[j], relay0[j] = static_deflection(cur, float(f0_spring_n_per_m), 1.0 if stiffness else 0.0, inv[j])
+        return Damper(p["c"], k, p["alpha"], p["beta"], p["delta"], inv, x_eq, relay0)
 
     @staticmethod
     def passive(c_n_s_per_m: float, n: int = 1) -> "Damper":
         z = np.zeros(n)
-        return Damper(np.full(n, float(c_n_s_per_m)), z, z, z, z, z)
+        return Damper(np.full(n, float(c_n_s_per_m)), z, z, z, z, z, z, z)
 
     def __len__(self) -> int:
         return len(self.c)
@@ -80,28 +93,46 @@ def _tanh(u):
     return u * p / q
 
 
+@nb.njit(fastmath=True)
+def static_deflection(i, ks, stiffness, inv_xs):
+    """(x_eq, relay0) with the preload: the root of (ks + k) x + alpha tanh(delta sgn(x)) + f0 = 0 (increasing
+    in x, so bisection), and the relay's static force there."""
+    c, k, a, beta, delta = mr_damper.coefficients_scalar(i)
+    f0 = -18.0 * i - 257.0
+    k = k * stiffness
+    lo, hi = -1.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if (ks + k) * mid + a * _tanh(delta * _tanh(mid * inv_xs)) + f0 > 0.0:
+            hi = mid
+        else:
+            lo = mid
+    x = 0.5 * (lo + hi)
+    return x, a * _tanh(delta * _tanh(x * inv_xs))
+
+
 @nb.njit(inline="always", fastmath=True)
-def _accels(xb, vb, xw, vw, r, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs):
+def _accels(xb, vb, xw, vw, r, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0):
     x = xb - xw
     v = vb - vw
-    sgn = _tanh(x * inv_xs)  # sgn(x), smoothed over |x| ~ 1/inv_xs (see Damper.sign_smoothing_m)
-    f = c * v + k * x + a * _tanh(beta * v + delta * sgn) + ks * x
+    sgn = _tanh((x + x_eq) * inv_xs)  # sgn(x), smoothed over |x| ~ 1/inv_xs (see Damper.sign_smoothing_m)
+    f = c * v + k * x + a * _tanh(beta * v + delta * sgn) - relay0 + ks * x
     return -f / mb, (f - kt * (xw - r)) / mw
 
 
 @nb.njit(inline="always", fastmath=True)
-def _rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs):
+def _rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0):
     """One RK4 step; returns the new state and the body acceleration at the old state."""
-    a1b, a1w = _accels(xb, vb, xw, vw, r0, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+    a1b, a1w = _accels(xb, vb, xw, vw, r0, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0)
     h2 = 0.5 * h
     a2b, a2w = _accels(xb + h2 * vb, vb + h2 * a1b, xw + h2 * vw, vw + h2 * a1w, rh,
-                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0)
     v2b, v2w = vb + h2 * a1b, vw + h2 * a1w
     a3b, a3w = _accels(xb + h2 * v2b, vb + h2 * a2b, xw + h2 * v2w, vw + h2 * a2w, rh,
-                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0)
     v3b, v3w = vb + h2 * a2b, vw + h2 * a2w
     a4b, a4w = _accels(xb + h * v3b, vb + h * a3b, xw + h * v3w, vw + h * a3w, r1,
-                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs)
+                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0)
     v4b, v4w = vb + h * a3b, vw + h * a3w
     h6 = h / 6.0
     nxb = xb + h6 * (vb + 2.0 * v2b + 2.0 * v3b + v4b)
@@ -112,7 +143,7 @@ def _rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, c, k, a, beta, delta, in
 
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
-def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, out):
+def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0, out):
     """road: elevation at t = 0, h/2, h, ... (2N+1 samples). out[j] = sums of squares over steps
     n >= n_skip of (body accel, suspension deflection, tyre deflection)."""
     n_ind = c.shape[0]
@@ -136,7 +167,7 @@ def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, o
                 g = lo + j
                 x0b, x0w = xb[j], xw[j]
                 xb[j], vb[j], xw[j], vw[j], ab = _rk4(x0b, vb[j], x0w, vw[j], r0, rh, r1, h, mb, mw, ks, kt,
-                                                      c[g], k[g], a[g], beta[g], delta[g], inv_xs[g])
+                                                      c[g], k[g], a[g], beta[g], delta[g], inv_xs[g], x_eq[g], relay0[g])
                 s[0, j] += w * ab * ab
                 s[1, j] += w * (x0b - x0w) * (x0b - x0w)
                 s[2, j] += w * (x0w - r0) * (x0w - r0)
@@ -147,7 +178,7 @@ def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, o
 
 
 @nb.njit(fastmath=True, cache=True)
-def _trace_kernel(road, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, out):
+def _trace_kernel(road, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0, out):
     """One car's time series: out[n] = (xb, vb, xw, vw, body accel) at t = n*h. The damper
     coefficients are per step (arrays of length N, held over each step): a fixed current is a
     constant schedule, the closed loop of control/route.py a switching one."""
@@ -156,7 +187,7 @@ def _trace_kernel(road, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, out):
     for n in range(n_steps):
         out[n, 0], out[n, 1], out[n, 2], out[n, 3] = xb, vb, xw, vw
         xb, vb, xw, vw, ab = _rk4(xb, vb, xw, vw, road[2 * n], road[2 * n + 1], road[2 * n + 2], h,
-                                  mb, mw, ks, kt, c[n], k[n], a[n], beta[n], delta[n], inv_xs[n])
+                                  mb, mw, ks, kt, c[n], k[n], a[n], beta[n], delta[n], inv_xs[n], x_eq[n], relay0[n])
         out[n, 4] = ab
 
 
@@ -165,7 +196,7 @@ def _car_args(car: Car):
 
 
 def _damper_args(d: Damper):
-    return tuple(np.ascontiguousarray(x, dtype=np.float64) for x in (d.c, d.k, d.alpha, d.beta, d.delta, d.inv_xs))
+    return tuple(np.ascontiguousarray(x, dtype=np.float64) for x in (d.c, d.k, d.alpha, d.beta, d.delta, d.inv_xs, d.x_eq, d.relay0))
 
 
 def rms(road_half: np.ndarray, dt: float, car: Car, damper: Damper, skip_s: float = 0.0) -> np.ndarray:

@@ -18,6 +18,9 @@ force F, which a semi-active damper can only give when F has the sign of v.
                               s_gnd = -vw if -vw v > 0 else 0                         (Ahmadian 2004)
   add        on-current [A]   gain if ab v > 0 else i_lo        (acceleration-driven damping, Savaresi 2005)
 
+With the preload f0 kept (include_f0), each step's current sets its own static equilibrium (quarter_car.py).
+The continuous laws' force-to-current inversion still uses the f0-free law (an approximation only then).
+
 "Nearest force" scans FORCE_GRID currents across [i_lo, i_hi] with the damper law at the measured (x, v):
 the damper law is not monotone in the current everywhere (k falls, alpha peaks near 1.9 A), so no closed-form
 inverse is assumed.
@@ -108,7 +111,7 @@ def command(law, gain, mix, x, v, vb, vw, ab, i_lo, i_hi, stiffness, inv_xs):
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
 def _closed_loop_kernel(road, h, n_skip, mb, mw, ks, kt, laws, gains, mix, i_lo, i_hi, delay, stiffness, inv_xs,
-                        out, currents):
+                        f0, out, currents):
     """out[j] = sums over steps n >= n_skip of (body accel^2, susp. deflection^2, tyre deflection^2, current);
     currents[j, n] = current applied at step n when currents has a row per setting (else it is (0, 0))."""
     n_set = laws.shape[0]
@@ -126,9 +129,10 @@ def _closed_loop_kernel(road, h, n_skip, mb, mw, ks, kt, laws, gains, mix, i_lo,
             buf[n % (delay + 1)] = cmd
             i = buf[(n + 1) % (delay + 1)] if delay > 0 else cmd   # the command of `delay` steps ago
             c, k, a, beta, delta = _coeffs(i, stiffness)
+            x_eq, relay0 = qc.static_deflection(i, ks, stiffness, inv_xs) if f0 else (0.0, 0.0)
             r0, rh, r1 = road[2 * n], road[2 * n + 1], road[2 * n + 2]
             nxb, nvb, nxw, nvw, ab = qc._rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, c, k, a, beta, delta,
-                                             inv_xs)
+                                             inv_xs, x_eq, relay0)
             if n >= n_skip:
                 s0 += ab * ab
                 s1 += x * x
@@ -142,7 +146,8 @@ def _closed_loop_kernel(road, h, n_skip, mb, mw, ks, kt, laws, gains, mix, i_lo,
 
 def simulate(road_half: np.ndarray, dt: float, car: qc.Car, settings: Settings, *, mix: float = 0.5,
              current_bounds_a=(0.0, mr_damper.I_MAX_A), delay_s: float = 0.0, sign_smoothing_m: float = 0.0,
-             stiffness: bool = True, skip_s: float = 0.0, keep_currents: bool = False) -> dict[str, np.ndarray]:
+             stiffness: bool = True, include_f0: bool = False, skip_s: float = 0.0,
+             keep_currents: bool = False) -> dict[str, np.ndarray]:
     """Closed-loop RMS (body accel, suspension deflection, tyre deflection) per setting, shape (P, 3), the mean
     current (P,), and with keep_currents the applied current per step (P, N)."""
     road_half = np.ascontiguousarray(road_half, dtype=np.float64)
@@ -156,7 +161,7 @@ def simulate(road_half: np.ndarray, dt: float, car: qc.Car, settings: Settings, 
     _closed_loop_kernel(road_half, float(dt), n_skip, *qc._car_args(car), np.ascontiguousarray(settings.law),
                         np.ascontiguousarray(settings.gain), float(mix), float(current_bounds_a[0]),
                         float(current_bounds_a[1]), int(round(delay_s / dt)), 1.0 if stiffness else 0.0, inv_xs,
-                        out, currents)
+                        bool(include_f0), out, currents)
     kept = n_steps - n_skip
     res = {"rms": np.sqrt(out[:, :3] / kept), "mean_current_a": out[:, 3] / kept}
     if keep_currents:
