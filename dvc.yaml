@@ -400,7 +400,7 @@ stages:
     - results/suspension/ga/pebble.json
     - results/vision/autoencoder/model.pt
     - results/classifier/model.pt
-    - results/vision/augmented/val
+    - data/originals
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
@@ -419,6 +419,7 @@ stages:
     - src/roadsense/suspension/stages.py
     - src/roadsense/plots/control.py
     - src/roadsense/plots/style.py
+    - src/roadsense/vision/augment.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/train.py
     - src/roadsense/vision/vgg.py
@@ -444,6 +445,7 @@ stages:
     - results/control/route_timeseries.csv
     - results/control/frames.csv
     - results/control/segments.csv
+    - results/control/vote_delay.csv
     - reports/figures/route_control.png
     metrics:
     - results/control/metrics.json
@@ -591,6 +593,8 @@ stages:
     - results/classifier/metrics.json
     - results/ablation/metrics.json
     - results/control/metrics.json
+    - results/control/vote_delay.csv
+    - results/control/segments.csv
     - results/suspension/baselines/table.csv
     - results/assumptions/metrics.json
     - reports/figures/fig3_mr_damper.png

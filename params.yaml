@@ -95,6 +95,8 @@ data:
                                   # not more augmented copies, is what lifts validation accuracy:
                                   # benchmarks/recognition_sweep.py, README "Recognition")
   val_fraction: 0.25              # originals held out BEFORE augmenting (paper: 10 000 of 40 000 after)
+  test_fraction: 0.05             # originals held out of training AND validation: the closed loop's camera
+                                  # sees only these (never trained on, never used to choose a param)
   skip_bad_files: false           # folder source: skip bad files (listed in the log and meta.json) instead of failing
   min_side_px: 16                 # a photo smaller than this a side is a bad file (a 1x1 px image says nothing)
   max_megapixels: 50              # a photo larger than this is a bad file (refused before it is decoded)
@@ -169,10 +171,14 @@ control:                          # the loop of Fig. 8 on a route: camera -> AE 
     - {road: pebble, length_m: 30.0}
     - {road: cement, length_m: 80.0}
     - {road: gravel, length_m: 45.0}
-  frame_rate_hz: 10.0             # camera frames per second; each is a held-out validation image of the true type
+  frame_rate_hz: 10.0             # camera frames per second; they show test originals (data.test_fraction):
   preview_m: 3.0                  # the camera sees the road this far ahead of the wheel
   vote_frames: 3                  # switching rule: majority of the last k predictions (ties: the newest wins)
   response_delay_s: 0.02          # MR-damper current response (pure delay; RD-8041 ~ 10-30 ms to 90 %)
+  photo_every_m: 4.0              # one photo per 4 m of road; consecutive frames show it shifted as the car
+  frame_shift_px: 40.0            # moves (this far over photo_every_m, at 228 px; scales with image size)
+  vote_grid: [1, 3, 5]            # the vote length x response delay table (reports/reproduction.md)
+  delay_grid_s: [0.0, 0.02, 0.05]
   fixed_grid: 201                 # currents scanned for the best single fixed current on the whole route
   seed: 15                        # which validation image each frame shows
 

@@ -113,6 +113,7 @@ class DataCfg(Strict):
     image_size: Annotated[int, Field(ge=32, le=1024)]  # five 2x2 pools need >= 32 px
     originals_per_class: Annotated[int, Field(ge=2)]
     val_fraction: Annotated[float, Field(gt=0, lt=1)]
+    test_fraction: Annotated[float, Field(ge=0, lt=1)]   # originals only the closed loop's camera sees
     skip_bad_files: bool
     min_side_px: Annotated[int, Field(ge=1)]
     max_megapixels: Positive
@@ -213,6 +214,10 @@ class ControlCfg(Strict):
     preview_m: Annotated[float, Field(ge=0)]
     vote_frames: Annotated[int, Field(ge=1)]
     response_delay_s: Annotated[float, Field(ge=0)]
+    photo_every_m: Positive          # the camera shows one test photo per this much road ...
+    frame_shift_px: Annotated[float, Field(ge=0)]  # ... shifted this far across it (at 228 px) as the car moves
+    vote_grid: list[Annotated[int, Field(ge=1)]] = Field(min_length=1)       # vote length x delay table
+    delay_grid_s: list[Annotated[float, Field(ge=0)]] = Field(min_length=1)
     fixed_grid: Annotated[int, Field(ge=2)]
     seed: Annotated[int, Field(ge=0)]
 

@@ -59,6 +59,7 @@ CONTROL_TIMESERIES = "results/control/route_timeseries.csv"
 CONTROL_FRAMES = "results/control/frames.csv"
 CONTROL_SEGMENTS = "results/control/segments.csv"
 CONTROL_METRICS = "results/control/metrics.json"
+CONTROL_VOTE_DELAY = "results/control/vote_delay.csv"   # route objective per vote length x response delay
 FIG_ROUTE = "reports/figures/route_control.png"
 REPRODUCTION_MD = "reports/reproduction.md"
 PREDICTIONS = "results/predict/predictions.csv"         # the predict stage (predict.images set)

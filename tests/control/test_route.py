@@ -92,3 +92,17 @@ def test_route_objective_is_one_for_passive_and_time_weighted():
     better = passive * np.array([[0.5], [1.0]])
     _, total = rt.route_objective(better, passive, w, np.array([3.0, 1.0]))
     assert total == pytest.approx((3 * 0.5 + 1 * 1.0) / 4)
+
+
+def test_photo_stretches_one_photo_per_stretch_and_the_shift_grows_along_it():
+    d = np.linspace(0.0, 100.0, 1001)
+    z = np.zeros_like(d)
+    route = rt.build([("a", 10.0), ("b", 6.0)], {"a": (d, z), "b": (d, z)}, {"a": 10.0, "b": 10.0})
+    times = np.arange(0.0, route.duration_s, 0.1)        # the wheel at 0, 1, 2, ... m
+    ids, along = rt.photo_stretches(route, times, preview_m=0.0, photo_every_m=4.0)
+    # segment a: stretches [0, 4), [4, 8), [8, 10); segment b (from 10 m): [10, 14), [14, 16)
+    assert len(np.unique(ids)) == 5
+    assert list(ids[:10]) == [ids[0]] * 4 + [ids[4]] * 4 + [ids[8]] * 2
+    assert ids[10] != ids[8] and ids[10] == ids[13] and ids[14] != ids[13]
+    np.testing.assert_allclose(along[:4], [0.0, 0.25, 0.5, 0.75])
+    assert np.all((along >= 0) & (along < 1))

@@ -65,3 +65,19 @@ def test_no_original_feeds_both_sides_after_augmentation():
     # augment_plan names the same origins (as indices into the subset it was given)
     plan_origins, _ = augment_plan(LABELS[train], 12, np.random.default_rng(2))
     np.testing.assert_array_equal(train[plan_origins], from_train)
+
+
+def test_hold_out_carves_test_from_train_and_leaves_val_alone():
+    from roadsense.vision.split import hold_out
+
+    labels = np.repeat([0, 1, 2], [20, 12, 4])
+    train, val = stratified_split(labels, 0.25, seed=3)
+    tr, te = hold_out(labels, train, 0.1, seed=3)
+    assert np.intersect1d(tr, te).size == 0 and np.intersect1d(te, val).size == 0
+    np.testing.assert_array_equal(np.union1d(tr, te), train)
+    assert np.bincount(labels[te]).tolist() == [2, 1, 1]          # round(0.1 * n), at least one
+    assert np.array_equal(hold_out(labels, train, 0.1, seed=3)[1], te)
+    tr0, te0 = hold_out(labels, train, 0.0, seed=3)
+    assert np.array_equal(tr0, train) and te0.size == 0
+    with pytest.raises(InputError, match="class 1 has 1 training original"):
+        hold_out(np.array([0, 0, 0, 1, 1]), np.array([0, 1, 3]), 0.2, seed=0)

@@ -7,7 +7,8 @@ Pure functions (no files, no MLflow): control/stages.py wires them to the DAG.
   the conditions they were optimised for. Elevations are shifted so each segment starts where the
   previous one ended (no step at the joins).
 - The camera takes a frame every 1 / frame_rate_hz seconds of the road preview_m ahead of the
-  wheel; a switching rule (majority of the last k predictions) picks a road type, whose current
+  wheel, one photo per photo_every_m of road shifted across as the car moves (consecutive frames are
+  correlated, as a real camera's are); a switching rule (majority of the last k predictions) picks a road type, whose current
   reaches the damper response_delay_s later (pure delay, zero-order hold between frames).
 """
 
@@ -87,6 +88,18 @@ def frame_times(route: Route, rate_hz: float) -> np.ndarray:
 def seen_segments(route: Route, times: np.ndarray, preview_m: float) -> np.ndarray:
     """Segment the camera sees at each frame time: preview_m ahead of the wheel."""
     return route.segment_at(np.minimum(route.position(times) + preview_m, route.start_m[-1]))
+
+
+def photo_stretches(route: Route, times: np.ndarray, preview_m: float, photo_every_m: float):
+    """Which photo each frame shows and how far across it: the camera takes one photo per photo_every_m of
+    each segment (counted from the segment's start) and consecutive frames show that photo shifted as
+    the car moves. Returns (stretch id per frame: equal ids = the same photo, fraction in [0, 1))."""
+    seen = np.minimum(route.position(times) + preview_m, route.start_m[-1])
+    seg = route.segment_at(seen)
+    along = (seen - route.start_m[seg]) / photo_every_m
+    k = np.floor(along).astype(int)
+    _, ids = np.unique(np.stack([seg, k], axis=1), axis=0, return_inverse=True)
+    return ids.ravel(), along - k
 
 
 def majority_vote(predicted: np.ndarray, k: int) -> np.ndarray:

@@ -72,7 +72,6 @@ def route_setup(cfg) -> RouteSetup:
 
 def control(cfg) -> None:
     from ..plots import control as plots
-    from ..vision.shards import ShardDataset
 
     c, dt = cfg.control, cfg.simulation.dt_s
     params = cfg.subtree("control", "roads", "car", "simulation", "mr_damper", "classifier", "ga.current_bounds_a",
@@ -82,22 +81,34 @@ def control(cfg) -> None:
         rs = route_setup(cfg)
         route, road_half, t, segment, keep = rs.route, rs.road_half, rs.t, rs.segment, rs.keep
 
-        # camera -> autoencoder -> CNN -> switching rule
-        camera = ShardDataset(paths.AUG_VAL)   # validation images only: never one the CNN or AE trained on
-        classes = camera.classes
+        # camera -> autoencoder -> CNN -> switching rule, on test originals only (never trained on, never used
+        # to choose a param), one photo per photo_every_m shifted across as the car moves
+        from ..vision.augment import NEUTRAL, apply_params
+        from ..vision.models import Recogniser
+        from ..vision.stages import read_originals
+
+        imgs, labels, meta = read_originals()
+        classes, test = meta["classes"], np.asarray(meta.get("test", []), dtype=int)
         missing = [r for r in used if r not in classes]
         if missing:
             raise InputError(f"control.route uses road(s) {missing} that the classifier does not know "
                              f"(its classes: {classes}); control needs image classes named like the roads")
+        if test.size == 0:
+            raise InputError("data.test_fraction is 0: the closed loop's camera needs test originals (set it > 0)")
         f_t = rt.frame_times(route, c.frame_rate_hz)
         f_seg = rt.seen_segments(route, f_t, c.preview_m)
         f_true = np.array([classes.index(route.roads[j]) for j in f_seg])
+        stretch, along = rt.photo_stretches(route, f_t, c.preview_m, c.photo_every_m)
         rng = np.random.default_rng(c.seed)
-        pick = np.array([rng.choice(np.flatnonzero(camera.labels == k)) for k in f_true])
-        from ..vision.models import Recogniser
-
+        photo = {}
+        for sid in np.unique(stretch):   # one test photo of the true type per stretch of road
+            photo[sid] = int(rng.choice(test[labels[test] == f_true[np.argmax(stretch == sid)]]))
+        pick = np.array([photo[sid] for sid in stretch])
+        shift_px = c.frame_shift_px * meta["image_size"] / 228.0
+        frames_img = np.stack([apply_params(imgs[i], {**NEUTRAL, "shift_y_px": a * shift_px})
+                               for i, a in zip(pick, along)])
         recogniser = Recogniser(cfg, cfg.control.seed)
-        probs, cnn_classes = recogniser(np.stack([camera[int(i)][0] for i in pick])), recogniser.classes
+        probs, cnn_classes = recogniser(frames_img), recogniser.classes
         f_pred = probs.argmax(1)
         f_cmd = rt.majority_vote(f_pred, c.vote_frames)
 
@@ -123,6 +134,16 @@ def control(cfg) -> None:
             traces[s] = qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, current[s]))
             rms[s] = rs.score(cfg, traces[s])[0]
 
+        # vote length x response delay: the same frames and predictions, each switching rule and damper delay
+        grid_rows = []
+        for k in c.vote_grid:
+            cmd = rt.majority_vote(f_pred, k)
+            for d in c.delay_grid_s:
+                tr = qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, rt.schedule(t, f_t, class_current[cmd], d)))
+                grid_rows.append({"vote_frames": k, "response_delay_s": d, "objective": rs.score(cfg, tr)[1],
+                                  "command_accuracy": float(np.mean(cmd == f_true))})
+        write_csv(paths.CONTROL_VOTE_DELAY, pd.DataFrame(grid_rows))
+
         rows, totals = [], {}
         f_ok = f_pred == f_true
         for s in STRATEGIES:
@@ -143,7 +164,7 @@ def control(cfg) -> None:
             totals[s] = {**whole, "objective": objective, "constraint_excess": rt.time_mean(excess, dur),
                          "wrong_current_s": float(np.sum(wrong[keep]) * dt)}
         summary = {"route_length_m": float(route.start_m[-1]), "duration_s": route.duration_s,
-                   "n_frames": int(len(f_t)), "recognition_accuracy": float(f_ok.mean()),
+                   "n_frames": int(len(f_t)), "n_photos": int(len(photo)), "recognition_accuracy": float(f_ok.mean()),
                    "fixed_current_a": float(current["fixed"][0]), **totals}
 
         step = max(1, int(round(0.005 / dt)))   # 5 ms is plenty for the figure and keeps the CSV small
@@ -157,7 +178,8 @@ def control(cfg) -> None:
         frames = pd.DataFrame({"time_s": f_t, "seen_m": np.minimum(route.position(f_t) + c.preview_m, route.start_m[-1]),
                                "true": [classes[k] for k in f_true], "predicted": [cnn_classes[k] for k in f_pred],
                                "probability": probs[np.arange(len(f_pred)), f_pred],
-                               "commanded": [cnn_classes[k] for k in f_cmd], "image_index": pick})
+                               "commanded": [cnn_classes[k] for k in f_cmd], "photo": stretch, "original_index": pick,
+                               "shift_px": along * shift_px})
         write_csv(paths.CONTROL_TIMESERIES, pd.DataFrame(series))
         write_csv(paths.CONTROL_FRAMES, frames)
         write_csv(paths.CONTROL_SEGMENTS, pd.DataFrame(rows))

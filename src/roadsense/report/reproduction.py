@@ -109,7 +109,10 @@ def decisions(cfg) -> list[str]:
         f"(paper preset: full size), Adam lr {cfg.classifier.lr:g} with cosine decay, {cfg.classifier.epochs} epochs, "
         f"dropout {cfg.classifier.dropout}.",
         "Closed loop (Fig. 8, not simulated in the paper): route segments cut from the roads' profiles, each "
-        "driven at its road's speed, joined without a step; camera frames are held-out validation images; "
+        "driven at its road's speed, joined without a step; the camera sees test originals only "
+        f"(`data.test_fraction` = {cfg.data.test_fraction:g}: never trained on, never used to choose a param), "
+        f"one photo per {cfg.control.photo_every_m:g} m shifted up to {cfg.control.frame_shift_px:g} px (at 228 px) "
+        "across it as the car moves, so consecutive frames are correlated as a real camera's are; "
         f"majority vote of {cfg.control.vote_frames} frames, {cfg.control.preview_m:g} m camera preview, "
         f"{cfg.control.response_delay_s * 1e3:g} ms damper delay. The oracle knows the type under the wheel "
         "at every step, without delay; the fixed strategy is the single current that minimises the route's "
@@ -217,8 +220,21 @@ def markdown(cfg) -> str:
         wrong = "—" if s == "passive" else f"{v['wrong_current_s']:.2f}"
         lines.append(f"| {s} | {v['objective']:.4f} | {v['rms_body_accel']:.4f} | {v['rms_suspension_deflection'] * 1e3:.3f} | "
                      f"{v['rms_tyre_deflection'] * 1e3:.3f} | {wrong} |")
+    seg = pd.read_csv(paths.CONTROL_SEGMENTS)
+    seg = seg[seg["strategy"] == "recognition"]
+    vd = pd.read_csv(paths.CONTROL_VOTE_DELAY)
+    delays = sorted(vd["response_delay_s"].unique())
     lines += ["", "Per segment: `results/control/segments.csv`. The objective is each segment's eq. 4.1 against the "
               "passive car on that segment, time-weighted (passive = 1).", "",
+              f"Frame accuracy per segment ({ctl.get('n_photos', '?')} test photos for {ctl['n_frames']} frames): "
+              + ", ".join(f"{r.segment + 1} {r.road} {r.recognition_accuracy:.2f}" for r in seg.itertuples()) + ".", "",
+              "Route objective by vote length (frames) and damper response delay:", "",
+              "| vote frames | " + " | ".join(f"{d * 1e3:g} ms" for d in delays) + " | commanded type right |",
+              "|---|" + "---|" * (len(delays) + 1)]
+    for k, g in vd.groupby("vote_frames"):
+        obj = g.set_index("response_delay_s")["objective"]
+        lines.append(f"| {k} | " + " | ".join(f"{obj[d]:.4f}" for d in delays) + f" | {g['command_accuracy'].iloc[0]:.3f} |")
+    lines += ["",
               *_baselines(cfg, ctl),
               "## Decisions where the paper is silent", ""]
     lines += [f"- {d}" for d in decisions(cfg)]

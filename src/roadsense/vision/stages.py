@@ -21,23 +21,25 @@ DECODED = {"train": paths.DEC_TRAIN, "val": paths.DEC_VAL}
 def images(cfg) -> None:
     """Make (synthetic) or read (folder) the originals and split them BEFORE augmenting."""
     from .data import load_originals
-    from .split import stratified_split
+    from .split import hold_out, stratified_split
 
     with stage_run("images", cfg, None, cfg.subtree("data")) as run:
         imgs, labels, classes, meta = load_originals(cfg)
         train_idx, val_idx = stratified_split(labels, cfg.data.val_fraction, cfg.data.seed)
+        train_idx, test_idx = hold_out(labels, train_idx, cfg.data.test_fraction, cfg.data.seed)
         with atomic_path(paths.ORIGINALS) as tmp:
             tmp.mkdir()
             np.save(tmp / "images.npy", imgs)
             np.save(tmp / "labels.npy", labels)
             write_json(tmp / "meta.json", {**meta, "classes": classes, "image_size": cfg.data.image_size,
-                                           "train": train_idx, "val": val_idx})
+                                           "train": train_idx, "val": val_idx, "test": test_idx})
         for entry in meta["skipped"]:
             print(f"skipped bad image {entry}")
         run.log_metrics({"n_originals": len(labels), "n_train_originals": len(train_idx),
-                         "n_val_originals": len(val_idx), "n_classes": len(classes), "n_skipped": len(meta["skipped"])})
+                         "n_val_originals": len(val_idx), "n_test_originals": len(test_idx), "n_classes": len(classes),
+                         "n_skipped": len(meta["skipped"])})
         print(f"images: {len(labels)} originals of {len(classes)} classes ({', '.join(classes)}); "
-              f"{len(train_idx)} train / {len(val_idx)} val")
+              f"{len(train_idx)} train / {len(val_idx)} val / {len(test_idx)} test (the closed loop's camera)")
 
 
 def read_originals() -> tuple[np.ndarray, np.ndarray, dict]:
