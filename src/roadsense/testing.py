@@ -5,8 +5,12 @@ import contextlib
 import csv
 import os
 import shutil
+import signal
+import socket
 import subprocess
 import tempfile
+import time
+import urllib.request
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
@@ -61,6 +65,43 @@ def temp_project(prefix: str, keep: bool = False):
             print(f"kept the project copy: {project}")
         else:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@contextlib.contextmanager
+def mlflow_server(backend_uri: str, cwd: Path, timeout: float = 240):
+    """A real `mlflow server` on a free 127.0.0.1 port (artifacts proxied into cwd/mlartifacts, its log in
+    cwd/mlflow-server.log): yields its URL once /health answers; its process group is stopped afterwards."""
+    port, log_path = free_port(), Path(cwd) / "mlflow-server.log"
+    with open(log_path, "w") as log:
+        server = subprocess.Popen([str(BIN / "mlflow"), "server", "--backend-store-uri", backend_uri, "--host", "127.0.0.1",
+                                   "--port", str(port), "--workers", "1"], cwd=cwd, stdout=log, stderr=subprocess.STDOUT,
+                                  start_new_session=True)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        t0 = time.time()
+        while True:
+            try:
+                with urllib.request.urlopen(f"{url}/health", timeout=5):
+                    break
+            except OSError:
+                if server.poll() is not None or time.time() - t0 > timeout:
+                    why = f"exited ({server.returncode})" if server.poll() is not None else f"no answer in {timeout:.0f} s"
+                    raise AssertionError(f"mlflow server on port {port}: {why}; log: {log_path}")
+                time.sleep(0.5)
+        yield url
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)   # its workers and job consumers share the group
+        try:
+            server.wait(60)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait()
 
 
 def write_photo_folder(root: Path, names=("asphalt", "concrete", "gravel", "cobblestone"), per_class: int = 4,

@@ -4,7 +4,6 @@ import json
 import os
 import re
 import signal
-import socket
 import subprocess
 import time
 import urllib.request
@@ -14,8 +13,8 @@ import yaml
 from mlflow.tracking import MlflowClient
 
 from roadsense import config, dag
-from roadsense.testing import project_env
-from tests.conftest import BIN, copy_project, run
+from roadsense.testing import mlflow_server, project_env
+from tests.conftest import copy_project, run
 
 TINY = ["--config", "preset=tiny"]
 # the stages of the default DAG (predict runs only when predict.images is set)
@@ -111,12 +110,6 @@ def test_snakemake_logged_one_mlflow_run_per_stage_under_one_parent(smk_project)
     assert "table4.md" in {a.path for a in client.list_artifacts(report.info.run_id)}
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 def _get(url: str, body: dict | None = None) -> dict:
     req = urllib.request.Request(url, data=None if body is None else json.dumps(body).encode(),
                                  headers={"Content-Type": "application/json"})
@@ -128,20 +121,9 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
     """A second pipeline run with one param changed; both, with their stage runs, read back over REST."""
     project, env = smk_project
     run(["snakemake", "-j2", *TINY, 'overrides=["control.vote_frames=1"]'], project, env=env)
-    port = _free_port()
-    server = subprocess.Popen([str(BIN / "mlflow"), "server", "--backend-store-uri", env["MLFLOW_TRACKING_URI"],
-                               "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
-                              cwd=project, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    api = f"http://127.0.0.1:{port}/api/2.0/mlflow"
-    try:
-        for _ in range(240):
-            try:
-                exp = _get(f"{api}/experiments/get-by-name?experiment_name=roadsense")["experiment"]
-                break
-            except OSError:
-                time.sleep(0.5)
-        else:
-            pytest.fail("mlflow server did not come up in 120 s")
+    with mlflow_server(env["MLFLOW_TRACKING_URI"], project) as url:
+        api = f"{url}/api/2.0/mlflow"
+        exp = _get(f"{api}/experiments/get-by-name?experiment_name=roadsense")["experiment"]
         runs = _get(f"{api}/runs/search", {"experiment_ids": [exp["experiment_id"]], "max_results": 1000})["runs"]
         tags = lambda r: {t["key"]: t["value"] for t in r["data"].get("tags", [])}  # noqa: E731
         parents = [r for r in runs if tags(r).get("roadsense.role") == "pipeline"]
@@ -157,9 +139,6 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
         assert params["control.vote_frames"] == "1"
         hist = _get(f"{api}/metrics/get-history?run_id={control['info']['run_id']}&metric_key=recognition_accuracy")
         assert 0.0 <= hist["metrics"][0]["value"] <= 1.0
-    finally:
-        os.killpg(server.pid, signal.SIGTERM)
-        server.wait(30)
 
 
 def _interrupt_after(cmd, project, env, ready, timeout=300):
