@@ -84,7 +84,7 @@ def _pids(state) -> dict[str, str]:
 def _ours_running(state) -> list[str]:
     """Processes with the state dir on their command line (what the script starts)."""
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout.splitlines()
-    return [p for p in ps if str(state) in p and "ps -eo" not in p]
+    return [p for p in ps if f"{state}/" in p]
 
 
 @pytest.mark.cluster

@@ -15,7 +15,7 @@
 # MinJobAge is an hour so squeue still lists a run's finished jobs.
 set -euo pipefail
 
-DIR=${ROADSENSE_SLURM_DIR:-${TMPDIR:-/tmp}/roadsense-slurm}
+DIR=$(realpath -m "${ROADSENSE_SLURM_DIR:-${TMPDIR:-/tmp}/roadsense-slurm}")   # absolute: it is matched in /proc/PID/cmdline
 CONF=$DIR/slurm.conf
 SOCKET=$DIR/munge/munge.socket
 # Job steps need the config at the default path: the slurm-jobstep plugin drops every SLURM_* variable
@@ -32,7 +32,7 @@ ours() {
     local pidfile=$DIR/$1.pid pid
     [[ -s $pidfile ]] || return 1
     pid=$(<"$pidfile")
-    [[ -r /proc/$pid/cmdline ]] && tr '\0' ' ' <"/proc/$pid/cmdline" | grep -qF -- "$DIR" && echo "$pid"
+    [[ -r /proc/$pid/cmdline ]] && tr '\0' ' ' <"/proc/$pid/cmdline" | grep -qF -- "$DIR/" && echo "$pid"
 }
 
 install_packages() {
