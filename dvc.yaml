@@ -255,6 +255,7 @@ stages:
     params:
     - preset
     - autoencoder.seed
+    - autoencoder.precision
     - augment.shard_size
     - classifier.device
     outs:
@@ -427,6 +428,7 @@ stages:
     - simulation
     - mr_damper
     - classifier
+    - autoencoder.precision
     - ga.current_bounds_a
     - ga.travel_limit_m
     - ga.deflection_sigmas

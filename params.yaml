@@ -138,6 +138,7 @@ autoencoder:                      # section 3.1: dense, tied weights, sigmoid en
   # and the CNN accuracy falls. 1e-2 (synthetic) gave 14.6 dB, CNN 0.25.
   lr: 1.0e-05
   seed: 9
+  precision: auto                 # auto | fp32 | bf16: training, decode and recognition (auto: as classifier.precision)
 
 classifier:                       # section 3.2, Table 1 (VGG16-BN topology at any width)
   input: decoded                  # decoded (paper: CNN on the autoencoder's output) | raw
@@ -149,7 +150,11 @@ classifier:                       # section 3.2, Table 1 (VGG16-BN topology at a
   lr: 0.001                       # Adam
   val_every: 25                   # iterations between validation passes (Fig. 9 curves)
   seed: 10
-  device: auto                    # auto (CUDA if present, bf16 autocast there) | cpu | cuda
+  device: auto                    # auto (CUDA if present) | cpu | cuda; the autoencoder runs here too
+  # auto | fp32 | bf16 autocast for training, evaluation and recognition; weights and optimiser state stay
+  # fp32. auto = bf16 on CUDA and on CPUs with AMX-BF16 / AVX512-BF16 (/proc/cpuinfo flags), else fp32.
+  # CPU runs are identical run to run at a fixed thread count either way (benchmarks/precision.py: accuracy)
+  precision: auto
 
 control:                          # the loop of Fig. 8 on a route: camera -> AE -> CNN -> road type -> Table 4 current
   route:                          # segments in driving order; each is cut from that road's profile and driven at its speed

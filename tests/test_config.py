@@ -35,6 +35,8 @@ def test_default_and_presets_compose():
     ("control.route=[]", "control.route"),
     ("control.vote_frames=0", "control.vote_frames = 0"),
     ("autoencoder.init=random", "autoencoder.init = 'random'"),
+    ("autoencoder.precision=fp16", "autoencoder.precision = 'fp16': Input should be 'auto', 'fp32' or 'bf16'"),
+    ("classifier.precision=half", "classifier.precision = 'half'"),
     ("augment.camera_p=1.5", "augment.camera_p = 1.5"),
     ("augment.camera_jpeg_quality=[90,30]", "low <= high"),
 ])

@@ -18,6 +18,7 @@ from .io import InputError, sha256_of
 Positive = Annotated[float, Field(gt=0)]
 Probability = Annotated[float, Field(ge=0, le=1)]
 Current = Annotated[float, Field(ge=0, le=2)]  # the RD-8041-1 takes 0-2 A
+Precision = Literal["auto", "fp32", "bf16"]     # vision.torch_utils.uses_bf16 says what auto resolves to
 
 
 class Strict(BaseModel):
@@ -165,6 +166,7 @@ class AutoencoderCfg(Strict):
     batch_size: Annotated[int, Field(ge=1)]
     lr: Positive
     seed: Annotated[int, Field(ge=0)]
+    precision: Precision
 
 
 class ClassifierCfg(Strict):
@@ -178,6 +180,7 @@ class ClassifierCfg(Strict):
     val_every: Annotated[int, Field(ge=1)]
     seed: Annotated[int, Field(ge=0)]
     device: Literal["auto", "cpu", "cuda"]
+    precision: Precision
 
 
 class SegmentCfg(Strict):

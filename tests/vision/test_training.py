@@ -59,7 +59,7 @@ def test_autoencoder_learns_and_decoded_stream_keeps_order_and_labels(shards):
     dev = setup(0, "cpu")
     model, hist = train_autoencoder(ae, shards["train"], dev, log=lambda m: None)
     assert hist[-1]["loss"] < 0.8 * hist[0]["loss"] and hist[-1]["psnr_db"] > hist[0]["psnr_db"] + 1.0
-    decoded = list(decode_stream(model, shards["val"], 5, dev))
+    decoded = list(decode_stream(model, shards["val"], 5, dev, ae.precision))
     assert [lab for _, lab in decoded] == shards["val"].labels.tolist()
     assert decoded[0][0].shape == (32, 32, 3) and decoded[0][0].dtype == np.uint8
 

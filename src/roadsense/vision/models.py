@@ -54,6 +54,7 @@ class Recogniser:
         from .torch_utils import setup
 
         self.device = setup(seed, cfg.classifier.device)
+        self.ae_precision, self.precision = cfg.autoencoder.precision, cfg.classifier.precision
         self.cnn, self.classes, self.image_size = load_classifier(cfg, self.device)
         self.ae = load_autoencoder(self.device) if cfg.classifier.input == "decoded" else None
 
@@ -62,15 +63,16 @@ class Recogniser:
         import numpy as np
         from tqdm import tqdm
 
-        from .torch_utils import autocast, to_tensor, to_uint8
+        from .torch_utils import autocast, to_tensor
+        from .train import decode_uint8
 
         probs = [np.zeros((0, len(self.classes)), np.float32)]
         for lo in tqdm(range(0, len(images_u8), 64), desc="recognising", unit="batch", disable=not progress,
                        mininterval=2.0):
             batch = images_u8[lo: lo + 64]
             if self.ae is not None:
-                batch = to_uint8(self.ae(to_tensor(batch, self.device)))
-            with autocast(self.device):
+                batch = decode_uint8(self.ae, batch, self.device, self.ae_precision)
+            with autocast(self.device, self.precision):
                 logits = self.cnn(to_tensor(batch, self.device))
             probs.append(torch.softmax(logits.float(), dim=1).cpu().numpy())
         return np.concatenate(probs)

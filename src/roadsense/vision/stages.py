@@ -92,11 +92,12 @@ def autoencoder(cfg) -> None:
 
     from .autoencoder import psnr
     from .models import save_autoencoder
-    from .torch_utils import setup, to_tensor, to_uint8
+    from .torch_utils import autocast, describe, setup, to_tensor, to_uint8
 
     ae = cfg.autoencoder
     with stage_run("autoencoder", cfg, None, cfg.subtree("autoencoder")) as run:
         device = setup(ae.seed, cfg.classifier.device)
+        print(f"autoencoder precision: {describe(ae.precision, device)}")
         from .train import train_autoencoder
 
         train, val = ShardDataset(paths.AUG_TRAIN), ShardDataset(paths.AUG_VAL)
@@ -106,9 +107,10 @@ def autoencoder(cfg) -> None:
         with torch.no_grad():
             model.eval()
             x = to_tensor(np.stack([val[i][0] for i in range(min(len(val), 512))]), device)
-            val_psnr = psnr(x, model(x))
-            shown = np.linspace(0, len(x) - 1, 8).astype(int)
-            recon = to_uint8(model(x[shown]))
+            with autocast(device, ae.precision):  # as the decode stage will run it
+                val_psnr = psnr(x, model(x).float())
+                shown = np.linspace(0, len(x) - 1, 8).astype(int)
+                recon = to_uint8(model(x[shown]).float())
         save_autoencoder(model)
         write_csv(paths.AE_HISTORY, pd.DataFrame(history))
         with atomic_path(paths.AE_SAMPLES) as tmp:
@@ -126,17 +128,18 @@ def autoencoder(cfg) -> None:
 def decode(cfg) -> None:
     """Every augmented image through the trained autoencoder: the CNN's 'decoded' input (Fig. 8)."""
     from .models import load_autoencoder
-    from .torch_utils import setup
+    from .torch_utils import describe, setup
     from .train import decode_stream
 
     with stage_run("decode", cfg, None, cfg.subtree("autoencoder")) as run:
         device = setup(cfg.autoencoder.seed, cfg.classifier.device)
+        print(f"decode precision: {describe(cfg.autoencoder.precision, device)}")
         model = load_autoencoder(device)
         n_decoded = 0
         for split, src in AUGMENTED.items():
             data = ShardDataset(src)
-            write_shards(DECODED[split], decode_stream(model, data, 256, device), len(data),
-                         data.image_shape, cfg.augment.shard_size, data.classes)
+            decoded = decode_stream(model, data, 256, device, cfg.autoencoder.precision)
+            write_shards(DECODED[split], decoded, len(data), data.image_shape, cfg.augment.shard_size, data.classes)
             n_decoded += len(data)
         run.log_metrics({"n_decoded": n_decoded})
 
@@ -178,11 +181,12 @@ def _log_history(run, frame: pd.DataFrame) -> pd.DataFrame:
 
 def classifier(cfg) -> None:
     from .models import save_classifier
-    from .torch_utils import setup
+    from .torch_utils import describe, setup
 
     cc = cfg.classifier
     with stage_run("classifier", cfg, None, cfg.subtree("classifier")) as run:
         device = setup(cc.seed, cc.device)
+        print(f"classifier precision: {describe(cc.precision, device)}")
         model, history, train, wall = train_cnn(cfg, cc.input, device)
         save_classifier(model, train.classes, train.image_shape[0], cc.input)
         frame = pd.DataFrame(history)
@@ -211,7 +215,7 @@ def ablation(cfg) -> None:
         device = setup(cc.seed, cc.device)
         model, history, _, wall = train_cnn(cfg, other, device, tag="ablation-")
         val = ShardDataset(input_dirs(other)[1])
-        probs, labels = predict(model, val, cc.batch_size, device)
+        probs, labels = predict(model, val, cc.batch_size, device, cc.precision)
         frame = pd.DataFrame(history)
         write_csv(paths.ABLATION_HISTORY, frame)
         main = pd.read_csv(paths.CNN_HISTORY)   # its last row's elapsed_s is the training time, resumes included
@@ -243,7 +247,7 @@ def evaluate(cfg) -> None:
     """Accuracy, per-class precision/recall/F1, confusion matrix, and 12 random validation samples."""
     from .evaluate import confusion, per_class_scores
     from .models import load_classifier
-    from .torch_utils import setup
+    from .torch_utils import setup, uses_bf16
     from .train import predict
 
     cc = cfg.classifier
@@ -252,7 +256,7 @@ def evaluate(cfg) -> None:
         model, classes, _ = load_classifier(cfg, device)
         _, val_dir = input_dirs(cc.input)
         val = ShardDataset(val_dir)
-        probs, labels = predict(model, val, cc.batch_size, device)
+        probs, labels = predict(model, val, cc.batch_size, device, cc.precision)
         pred = probs.argmax(1)
         cm = confusion(labels, pred, len(classes))
         scores = per_class_scores(cm, classes)
@@ -266,6 +270,7 @@ def evaluate(cfg) -> None:
                          probability=probs[pick, pred[pick]], classes=np.array(classes))
         metrics = {"accuracy": float((pred == labels).mean()), "macro_f1": float(scores["f1"].mean()),
                    "n_val": int(len(labels)), "input": cc.input,
+                   "precision": "bf16" if uses_bf16(cc.precision, device) else "fp32",
                    **{f"f1.{r['class']}": float(r["f1"]) for _, r in scores.iterrows()}}
         write_json(paths.CLASSIFIER_METRICS, metrics)
         run.log_metrics({k: v for k, v in metrics.items() if isinstance(v, float)})

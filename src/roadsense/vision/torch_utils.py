@@ -1,4 +1,4 @@
-"""Device, threads, seeding and batch conversion shared by the vision stages."""
+"""Device, threads, seeding, batch conversion and precision (fp32 | bf16 autocast) shared by the vision stages."""
 
 from __future__ import annotations
 
@@ -35,6 +35,35 @@ def to_uint8(batch: torch.Tensor) -> np.ndarray:
     return (batch.clamp(0, 1) * 255.0).round().to(torch.uint8).permute(0, 2, 3, 1).cpu().numpy()
 
 
-def autocast(device: torch.device):
-    """bf16 mixed precision on CUDA, a no-op on CPU."""
-    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=device.type == "cuda")
+CPUINFO = "/proc/cpuinfo"
+BF16_FLAGS = ("amx_bf16", "avx512_bf16")  # the CPU matrix / vector units oneDNN runs bf16 convs and matmuls on
+
+
+def cpu_has_bf16(cpuinfo: str | None = None) -> bool:
+    """Whether this CPU has AMX-BF16 or AVX512-BF16 (the kernel's flags in /proc/cpuinfo; no file: no)."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = open(CPUINFO).read()
+        except OSError:
+            return False
+    flags = {f for line in cpuinfo.splitlines() if line.startswith("flags") for f in line.split(":", 1)[-1].split()}
+    return any(f in flags for f in BF16_FLAGS)
+
+
+def uses_bf16(precision: str, device: torch.device) -> bool:
+    """precision (auto | fp32 | bf16) on `device`: auto = bf16 on CUDA and on CPUs with bf16 units, else fp32."""
+    if precision == "auto":
+        return device.type == "cuda" or cpu_has_bf16()
+    return precision == "bf16"
+
+
+def autocast(device: torch.device, precision: str):
+    """bf16 mixed precision where `precision` resolves to bf16 (weights and optimiser state stay fp32);
+    a no-op otherwise, so the fp32 path is exactly the plain one."""
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=uses_bf16(precision, device))
+
+
+def describe(precision: str, device: torch.device) -> str:
+    """What a stage prints: the precision it resolved to and why."""
+    resolved = "bf16" if uses_bf16(precision, device) else "fp32"
+    return f"{resolved} on {device.type}" + (" (precision=auto)" if precision == "auto" else "")

@@ -35,8 +35,9 @@ def train_autoencoder(ae_cfg, train: ShardDataset, device, log=print) -> tuple[T
         for xb, _ in tqdm(batches, total=-(-len(train) // ae_cfg.batch_size), desc=f"AE epoch {epoch + 1}",
                           unit="batch", mininterval=2.0):
             x = to_tensor(xb, device)
-            recon = model(x)
-            loss = ae_loss(model, x, recon, ae_cfg.weight_decay)
+            with autocast(device, ae_cfg.precision):
+                recon = model(x)
+            loss = ae_loss(model, x, recon.float(), ae_cfg.weight_decay)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -48,12 +49,20 @@ def train_autoencoder(ae_cfg, train: ShardDataset, device, log=print) -> tuple[T
 
 
 @torch.no_grad()
-def decode_stream(model: TiedAutoencoder, data: ShardDataset, batch_size: int, device):
+def decode_stream(model: TiedAutoencoder, data: ShardDataset, batch_size: int, device, precision: str):
     """(decoded uint8 image, label) for every sample, in stored order (the CNN's 'decoded' input)."""
     model.eval()
     for xb, yb in data.batches(batch_size, shuffle=False):
-        for img, label in zip(to_uint8(model(to_tensor(xb, device))), yb):
+        for img, label in zip(decode_uint8(model, xb, device, precision), yb):
             yield img, int(label)
+
+
+@torch.no_grad()
+def decode_uint8(model: TiedAutoencoder, batch_u8: np.ndarray, device, precision: str) -> np.ndarray:
+    """uint8 images through the autoencoder, back to uint8: the one decoding path (decode stage, recogniser)."""
+    with autocast(device, precision):
+        recon = model(to_tensor(batch_u8, device))
+    return to_uint8(recon.float())
 
 
 def build_classifier(cc, n_classes: int, image_size: int) -> VGG16BN:
@@ -61,20 +70,20 @@ def build_classifier(cc, n_classes: int, image_size: int) -> VGG16BN:
 
 
 @torch.no_grad()
-def predict(model, data: ShardDataset, batch_size: int, device) -> tuple[np.ndarray, np.ndarray]:
+def predict(model, data: ShardDataset, batch_size: int, device, precision: str) -> tuple[np.ndarray, np.ndarray]:
     """Class probabilities (N, C) and labels for every sample, in stored order."""
     model.eval()
     probs, labels = [], []
     for xb, yb in data.batches(batch_size, shuffle=False):
-        with autocast(device):
+        with autocast(device, precision):
             logits = model(to_tensor(xb, device))
         probs.append(torch.softmax(logits.float(), dim=1).cpu().numpy())
         labels.append(yb)
     return np.concatenate(probs), np.concatenate(labels)
 
 
-def _val_point(model, val, batch_size, device) -> tuple[float, float]:
-    probs, labels = predict(model, val, batch_size, device)
+def _val_point(model, val, batch_size, device, precision) -> tuple[float, float]:
+    probs, labels = predict(model, val, batch_size, device, precision)
     loss = F.nll_loss(torch.log(torch.from_numpy(probs).clamp_min(1e-12)), torch.from_numpy(labels)).item()
     return loss, float((probs.argmax(1) == labels).mean())
 
@@ -106,7 +115,7 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
         for xb, yb in train.batches(cc.batch_size, shuffle=True, seed=cc.seed, epoch=epoch):
             model.train()
             x, y = to_tensor(xb, device), torch.from_numpy(yb).to(device)
-            with autocast(device):
+            with autocast(device, cc.precision):
                 logits = model(x)
                 loss = F.cross_entropy(logits.float(), y)
             opt.zero_grad(set_to_none=True)
@@ -117,7 +126,7 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
             row = {"iteration": iteration, "epoch": epoch + 1, "train_loss": loss.item(),
                    "train_acc": (logits.argmax(1) == y).float().mean().item()}
             if iteration % cc.val_every == 0:
-                row["val_loss"], row["val_acc"] = _val_point(model, val, cc.batch_size, device)
+                row["val_loss"], row["val_acc"] = _val_point(model, val, cc.batch_size, device, cc.precision)
             row["elapsed_s"] = time.time() - clock0
             history.append(row)
             bar.update()
@@ -130,6 +139,6 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
             f" (checkpoint saved)")
     bar.close()
     if "val_loss" not in history[-1]:
-        history[-1]["val_loss"], history[-1]["val_acc"] = _val_point(model, val, cc.batch_size, device)
+        history[-1]["val_loss"], history[-1]["val_acc"] = _val_point(model, val, cc.batch_size, device, cc.precision)
         history[-1]["elapsed_s"] = time.time() - clock0
     return model, history
