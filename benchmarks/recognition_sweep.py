@@ -5,6 +5,8 @@ Hydra overrides (an empty string = the preset as is). Run from the repo root wit
 
     python benchmarks/recognition_sweep.py --raw "" "data.originals_per_class=300"
     python benchmarks/recognition_sweep.py "autoencoder.hidden=1024" "autoencoder.hidden=4096"
+    python benchmarks/recognition_sweep.py --raw "classifier.precision=fp32,autoencoder.precision=fp32" \
+        "classifier.precision=bf16,autoencoder.precision=bf16"        # bf16 against fp32 accuracy
 
 Prints, per point: autoencoder val PSNR, validation accuracy (decoded / raw), and the wall time of
 each stage that ran for it (Snakemake benchmark files).
@@ -36,6 +38,8 @@ def main() -> None:
             acc = json.loads((res / "classifier/metrics.json").read_text())
             line = (f"[{point or 'preset as is'}] AE val PSNR {ae['val_psnr_db']:.2f} dB, "
                     f"accuracy {acc['input']} {acc['accuracy']:.4f}")
+            if "precision" in acc:   # what classifier.precision resolved to
+                line += f" ({acc['precision']})"
             if args.raw:
                 abl = json.loads((res / "ablation/metrics.json").read_text())
                 other = "raw" if acc["input"] == "decoded" else "decoded"
