@@ -153,7 +153,7 @@ classifier:                       # section 3.2, Table 1 (VGG16-BN topology at a
   device: auto                    # auto (CUDA if present) | cpu | cuda; the autoencoder runs here too
   # auto | fp32 | bf16 autocast for training, evaluation and recognition; weights and optimiser state stay
   # fp32. auto = bf16 on CUDA and on CPUs with AMX-BF16 / AVX512-BF16 (/proc/cpuinfo flags), else fp32.
-  # CPU runs are identical run to run at a fixed thread count either way (benchmarks/precision.py: accuracy)
+  # CPU runs are identical run to run at a fixed thread count either way; accuracy against fp32: README Benchmarks
   precision: auto
 
 control:                          # the loop of Fig. 8 on a route: camera -> AE -> CNN -> road type -> Table 4 current

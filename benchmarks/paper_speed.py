@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import resource
 import time
 
@@ -35,23 +36,24 @@ from roadsense.vision.train import build_classifier, decode_uint8
 DECODE_BATCH = 256  # vision.stages.decode
 
 
-def timed(step, iterations: int, warmup: int, sync) -> float:
-    """Median seconds of one call of `step` over `iterations` timed calls."""
+def timed(step, iterations: int, warmup: int, sync) -> tuple[float, float]:
+    """Median wall and process-CPU seconds of one call of `step` over `iterations` timed calls."""
     for _ in range(warmup):
         step()
     sync()
-    times = []
+    wall, cpu = [], []
     for _ in range(iterations):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         step()
         sync()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall)), float(np.median(cpu))
 
 
-def measure(cfg, variant: str, device: torch.device, args, sync) -> dict[str, float]:
-    """images/s of each inner step at `variant`: a precision, '+cl' = the CNN's weights in channels_last too
-    (its activations already are: to_tensor's layout)."""
+def measure(cfg, variant: str, device: torch.device, args, sync) -> dict[str, tuple[float, float]]:
+    """(wall, CPU) seconds per image of each inner step at `variant`: a precision, '+cl' = the CNN's weights
+    in channels_last too (its activations already are: to_tensor's layout)."""
     precision, channels_last = variant.removesuffix("+cl"), variant.endswith("+cl")
     rng = np.random.default_rng(0)
     side, n_classes = cfg.data.image_size, len(cfg.roads)
@@ -76,11 +78,11 @@ def measure(cfg, variant: str, device: torch.device, args, sync) -> dict[str, fl
         loss.backward()
         opt.step()
 
-    out["autoencoder train"] = ae_cfg.batch_size / timed(ae_step, args.iterations, args.warmup, sync)
+    out["autoencoder train"] = per_image(ae_cfg.batch_size, timed(ae_step, args.iterations, args.warmup, sync))
     ae.eval()
     dec_batch = images(DECODE_BATCH)
-    out["decode"] = DECODE_BATCH / timed(lambda: decode_uint8(ae, dec_batch, device, precision), args.iterations,
-                                         args.warmup, sync)
+    out["decode"] = per_image(DECODE_BATCH, timed(lambda: decode_uint8(ae, dec_batch, device, precision),
+                                                  args.iterations, args.warmup, sync))
     del ae, opt
 
     net = build_classifier(cc, n_classes, side).to(device)
@@ -98,7 +100,7 @@ def measure(cfg, variant: str, device: torch.device, args, sync) -> dict[str, fl
         loss.backward()
         opt.step()
 
-    out["CNN train"] = cnn_batch / timed(cnn_step, args.iterations, args.warmup, sync)
+    out["CNN train"] = per_image(cnn_batch, timed(cnn_step, args.iterations, args.warmup, sync))
 
     @torch.no_grad()
     def eval_step():  # train.predict's loop body
@@ -107,12 +109,16 @@ def measure(cfg, variant: str, device: torch.device, args, sync) -> dict[str, fl
             logits = net(to_tensor(cnn_batch_u8, device))
         torch.softmax(logits.float(), dim=1).cpu()
 
-    out["CNN evaluate"] = cnn_batch / timed(eval_step, args.iterations, args.warmup, sync)
+    out["CNN evaluate"] = per_image(cnn_batch, timed(eval_step, args.iterations, args.warmup, sync))
     return out
 
 
+def per_image(batch: int, seconds: tuple[float, float]) -> tuple[float, float]:
+    return seconds[0] / batch, seconds[1] / batch
+
+
 def projection(cfg, ips: dict[str, float]) -> dict[str, float]:
-    """Seconds per torch stage of the paper-preset DAG at these images/s (the preset's counts)."""
+    """Seconds per torch stage of the preset's DAG at these images/s (the preset's counts)."""
     n_classes = len(cfg.roads)
     n_train, n_val = cfg.augment.train_per_class * n_classes, cfg.augment.val_per_class * n_classes
     cc = cfg.classifier
@@ -154,19 +160,32 @@ def main() -> None:
           f"AE hidden {cfg.autoencoder.hidden}; batches AE {cfg.autoencoder.batch_size}, decode {DECODE_BATCH}, "
           f"CNN {cnn_batch}{'' if cnn_batch == cfg.classifier.batch_size else f' (preset: {cfg.classifier.batch_size})'}; "
           f"{name}; median of {args.iterations} after {args.warmup} warm-up")
-    totals = {}
+    cpu = device.type == "cpu"
+    load0 = os.getloadavg()[0] if cpu else None
+    totals, cpu_totals = {}, {}
     for precision in args.precision.split(","):
-        ips = measure(cfg, precision, device, args, sync)
+        per = measure(cfg, precision, device, args, sync)
+        ips = {k: 1 / wall for k, (wall, _) in per.items()}
         stages = projection(cfg, ips)
         totals[precision] = sum(stages.values())
         print(f"[{precision}: {describe(precision.removesuffix('+cl'), device)}] images/s: "
               + ", ".join(f"{k} {v:.2f}" for k, v in ips.items()), flush=True)
         print("    projected: " + ", ".join(f"{k} {_dur(v)}" for k, v in stages.items())
               + f"; torch stages of the DAG {totals[precision] / 3600:.2f} h", flush=True)
+        if cpu:  # a shared machine: what the same work costs with the threads' cores to itself
+            alone = {k: args.threads / c for k, (_, c) in per.items()}
+            cpu_totals[precision] = sum(projection(cfg, alone).values())
+            print("    CPU time / threads (cores to itself): images/s "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in alone.items())
+                  + f"; torch stages {cpu_totals[precision] / 3600:.2f} h; share of {args.threads} cores "
+                  + ", ".join(f"{k} {c / w / args.threads:.0%}" for k, (w, c) in per.items()), flush=True)
     where = "GPU" if device.type == "cuda" else "CPU"
     print(f"projected torch-stage wall time on {where}: "
-          + ", ".join(f"{p} {s / 3600:.2f} h" for p, s in totals.items()))
-    if device.type == "cpu":
+          + ", ".join(f"{p} {s / 3600:.2f} h" for p, s in totals.items())
+          + ("" if not cpu else "; from CPU time / threads: "
+             + ", ".join(f"{p} {s / 3600:.2f} h" for p, s in cpu_totals.items())
+             + f"; load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"))
+    if cpu:
         print("GPU: " + ("present: run again with --device cuda" if torch.cuda.is_available() else
                          "not measured (no CUDA device here)"))
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20:.1f} GB")
