@@ -1,11 +1,13 @@
 """Precision (auto | fp32 | bf16): what auto resolves to, that bf16 autocast really runs, keeps fp32 weights and
 optimiser state, and is identical run to run on the CPU at a fixed thread count."""
 
+import numpy as np
 import pytest
 import torch
 
 from roadsense import config
 from roadsense.vision import synth
+from roadsense.vision.models import Recogniser, save_autoencoder, save_classifier
 from roadsense.vision.shards import ShardDataset, write_shards
 from roadsense.vision.torch_utils import autocast, cpu_has_bf16, setup, uses_bf16
 from roadsense.vision.train import decode_stream, predict, train_autoencoder, train_classifier
@@ -54,6 +56,16 @@ def shards(tmp_path_factory):
     return out
 
 
+class _OneBatch:
+    """What train.predict reads of a dataset: here one in-memory batch."""
+
+    def __init__(self, images, labels):
+        self.batch = (images, labels)
+
+    def batches(self, batch_size, shuffle=False):
+        yield self.batch
+
+
 def _cnn(cc, shards, path, seed):
     setup(seed, "cpu")
     return train_classifier(cc, shards["train"], shards["val"], CPU, path, log=lambda m: None)
@@ -84,3 +96,15 @@ def test_bf16_training_is_bitwise_identical_run_to_run_with_fp32_weights(shards,
     (a, ha, da), (b, hb, db) = runs
     assert torch.equal(a.W, b.W) and torch.equal(a.q, b.q) and ha == hb and a.W.dtype == torch.float32
     assert all((x == y).all() for (x, _), (y, _) in zip(da, db))
+
+    # the recogniser (control, predict) runs the decode stage's and evaluate's bf16 path, batch for batch
+    monkeypatch.chdir(tmp_path)
+    save_autoencoder(a)
+    save_classifier(m1, shards["train"].classes, 32, "decoded")
+    over = ["preset=tiny", "classifier.precision=bf16", "autoencoder.precision=bf16", "classifier.device=cpu"]
+    recognise = Recogniser(config.load(over), 0)
+    images = np.stack([shards["val"][i][0] for i in range(len(shards["val"]))])
+    decoded = list(decode_stream(a, shards["val"], 64, CPU, "bf16"))
+    expect = predict(m1, _OneBatch(np.stack([d for d, _ in decoded]), np.array([lab for _, lab in decoded])), 64,
+                     CPU, "bf16")[0]
+    assert np.array_equal(recognise(images), expect)
