@@ -138,7 +138,7 @@ autoencoder:                      # section 3.1: dense, tied weights, sigmoid en
   # and the CNN accuracy falls. 1e-2 (synthetic) gave 14.6 dB, CNN 0.25.
   lr: 1.0e-05
   seed: 9
-  precision: auto                 # auto | fp32 | bf16: training, decode and recognition (auto: as classifier.precision)
+  precision: auto                 # auto | fp32 | bf16 for training, decode and recognition (auto: see classifier.precision)
 
 classifier:                       # section 3.2, Table 1 (VGG16-BN topology at any width)
   input: decoded                  # decoded (paper: CNN on the autoencoder's output) | raw

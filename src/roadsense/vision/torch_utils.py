@@ -26,8 +26,8 @@ def setup(seed: int, device: str = "auto") -> torch.device:
 
 def to_tensor(batch_u8: np.ndarray, device: torch.device) -> torch.Tensor:
     """uint8 (B, H, W, 3) -> float (B, 3, H, W) in [0, 1], in channels_last memory (the permuted NHWC
-    storage): the convs keep that layout through the net, which is what makes the bf16 convs fast
-    (NCHW input measured slower; benchmarks/paper_speed.py '+cl' also converts the weights)."""
+    storage): the convs keep that layout through the net, so no explicit channels_last is needed (an NCHW
+    copy measured slower in fp32 and bf16; weights in channels_last too: benchmarks/paper_speed.py '+cl')."""
     t = torch.from_numpy(np.ascontiguousarray(batch_u8)).to(device, non_blocking=True)
     return t.permute(0, 3, 1, 2).float().div_(255.0)
 
