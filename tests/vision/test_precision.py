@@ -31,7 +31,8 @@ def test_precision_resolution():
     assert uses_bf16("auto", CUDA) and uses_bf16("bf16", CPU) and uses_bf16("bf16", CUDA)
     assert not uses_bf16("fp32", CPU) and not uses_bf16("fp32", CUDA)
     assert uses_bf16("auto", CPU) is cpu_has_bf16()
-    assert config.load(["preset=tiny"]).classifier.precision == "auto"
+    c = config.load(["preset=tiny", "classifier.precision=auto"])
+    assert c.classifier.precision == "auto" and c.autoencoder.precision == "fp32"   # the defaults: params.yaml
 
 
 def test_fp32_autocast_is_the_plain_path_and_bf16_is_not():
