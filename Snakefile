@@ -37,8 +37,17 @@ wildcard_constraints:
     road="|".join(CFG.roads),
 
 
+# the MLflow parent run: created before any job from the full config, ended with the pipeline
 onstart:
-    rs_tracking.init_store()
+    rs_tracking.pipeline_start(CFG)
+
+
+onsuccess:
+    rs_tracking.pipeline_end(CFG, "FINISHED")
+
+
+onerror:
+    rs_tracking.pipeline_end(CFG, "FAILED")
 
 
 rule all:

@@ -1,45 +1,100 @@
-"""Parallel stages must never fail on SQLite locks or the first-use schema race."""
+"""MLflow runs that tell the truth, and tracking faults that never fail a stage (real SQLite stores)."""
 
+import fcntl
+import json
 import os
+import socket
+import sqlite3
 import subprocess
 import sys
+import time
 
+import pytest
 from mlflow.tracking import MlflowClient
 
 from roadsense import tracking
 
+# a stage through the real API, in its own process: writes an output, then its run (with an artifact)
 WORKER = """
-import sys
+import sys, time
+from pathlib import Path
 from roadsense import config, tracking
 cfg = config.load(["preset=tiny"])
 with tracking.stage_run("probe", cfg, road=sys.argv[1], params={"i": sys.argv[1]}) as run:
+    time.sleep(0.3)
+    out = Path(sys.argv[2]) / f"out{sys.argv[1]}.txt"
+    out.write_text("result")
     run.log_metrics({"value": float(sys.argv[1])})
     run.log_series("curve", [1.0, 2.0, 3.0])
+    run.log_artifact(out)
 """
+START = "from roadsense import config, tracking; tracking.pipeline_start(config.load(['preset=tiny']))"
 
 
-def test_parallel_stage_runs_on_a_fresh_store_all_land(tmp_path):
-    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
-    env = {**os.environ, "MLFLOW_TRACKING_URI": uri, "ROADSENSE_PIPELINE_RUN": "pipeline-under-test"}
-    procs = [subprocess.Popen([sys.executable, "-c", WORKER, str(i)], env=env, stderr=subprocess.PIPE, text=True)
-             for i in range(6)]  # all start before the store exists
-    errors = [p.communicate(timeout=300)[1] for p in procs]
-    assert all(p.returncode == 0 for p in procs), errors
+def _worker(i, tmp_path, env, **kw):
+    return subprocess.Popen([sys.executable, "-c", WORKER, str(i), str(tmp_path)], env=env, stderr=subprocess.PIPE,
+                            text=True, **kw)
+
+
+def _env(tmp_path, uri=None, **extra):
+    return {**os.environ, "MLFLOW_TRACKING_URI": uri or f"sqlite:///{tmp_path / 'mlflow.db'}",
+            "ROADSENSE_ROOT": str(tmp_path), "ROADSENSE_PIPELINE_RUN": "pipeline-under-test", **extra}
+
+
+def _runs(uri):
     client = MlflowClient(tracking_uri=uri)
     exp = client.get_experiment_by_name(tracking.EXPERIMENT)
-    runs = client.search_runs([exp.experiment_id], max_results=100)
-    parents = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
-    children = [r for r in runs if "mlflow.parentRunId" in r.data.tags]
-    assert len(parents) == 1 and parents[0].data.tags[tracking.PIPELINE_TAG] == "pipeline-under-test"
-    assert sorted(r.data.tags["road"] for r in children) == [str(i) for i in range(6)]
+    return client, exp, client.search_runs([exp.experiment_id], max_results=100)
+
+
+@pytest.fixture
+def project(tmp_path):
+    """A root with the project's conf/ and params.yaml (configs load from the root) and its requirements.lock."""
+    from roadsense.testing import REPO
+
+    for name in ("conf", "params.yaml", "requirements.lock"):
+        subprocess.run(["cp", "-r", str(REPO / name), str(tmp_path / name)], check=True)
+    return tmp_path
+
+
+def test_parallel_stages_and_onstart_on_a_fresh_store_one_truthful_parent(project, monkeypatch):
+    env = _env(project)
+    uri = env["MLFLOW_TRACKING_URI"]
+    # onstart and four stages all start before the store exists: the schema race, and a parent that a
+    # stage may find before or after onstart made it
+    procs = [subprocess.Popen([sys.executable, "-c", START], env=env, stderr=subprocess.PIPE, text=True)]
+    procs += [_worker(i, project, env) for i in range(4)]
+    errors = [p.communicate(timeout=300)[1] for p in procs]
+    assert all(p.returncode == 0 for p in procs), errors
+    assert not any("warning" in e for e in errors), errors
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    from roadsense import config
+
+    (project / "results/classifier").mkdir(parents=True)
+    (project / "results/classifier/metrics.json").write_text(json.dumps({"accuracy": 0.75, "macro_f1": 0.7}))
+    tracking.pipeline_end(config.load(["preset=tiny"]), "FINISHED")  # onsuccess
+    client, exp, runs = _runs(uri)
+    assert exp.tags[tracking.KIND_TAG] == "custom_model_development"
+    parents = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"]
+    children = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "stage"]
+    assert len(parents) == 1 and len(runs) == 5
+    parent = parents[0]
+    assert parent.info.status == "FINISHED" and parent.data.tags[tracking.PIPELINE_TAG] == "pipeline-under-test"
+    assert parent.data.params["ga.population"] == "12" and parent.data.params["preset"] == "tiny"  # the whole config
+    assert parent.data.metrics == {"classifier.accuracy": 0.75, "classifier.macro_f1": 0.7}
+    assert "mlflow.source.git.commit" in parent.data.tags
+    assert {a.path for a in client.list_artifacts(parent.info.run_id)} == {"config.yaml", "requirements.lock"}
+    assert sorted(r.data.tags["road"] for r in children) == [str(i) for i in range(4)]
     for r in children:
-        assert r.data.tags["mlflow.parentRunId"] == parents[0].info.run_id
-        assert r.data.metrics["value"] == float(r.data.tags["road"])
-        assert r.data.params["i"] == r.data.tags["road"]
-        assert {"git_commit", "params_hash", "stage", "preset"} <= set(r.data.tags)
+        assert r.data.tags["mlflow.parentRunId"] == parent.info.run_id and r.info.status == "FINISHED"
+        assert r.info.end_time - r.info.start_time >= 300  # the stage's real duration, not its write's
+        assert parent.info.start_time <= r.info.start_time + 1000 and r.info.end_time <= parent.info.end_time
+        assert r.data.metrics["value"] == float(r.data.tags["road"]) and r.data.params["i"] == r.data.tags["road"]
+        assert {"git_commit", "mlflow.source.git.commit", "params_hash", "stage", "preset"} <= set(r.data.tags)
         hist = client.get_metric_history(r.info.run_id, "curve")
         assert [m.value for m in sorted(hist, key=lambda m: m.step)] == [1.0, 2.0, 3.0]
-    assert parents[0].data.params["ga.population"] == "12"  # the whole config on the parent
+        assert [a.path for a in client.list_artifacts(r.info.run_id)] == [f"out{r.data.tags['road']}.txt"]
 
 
 def test_failed_stage_logs_nothing(tmp_path, monkeypatch):
@@ -47,10 +102,130 @@ def test_failed_stage_logs_nothing(tmp_path, monkeypatch):
     from roadsense import config
 
     cfg = config.load(["preset=tiny"])
-    try:
+    with pytest.raises(RuntimeError):
         with tracking.stage_run("boom", cfg) as run:
             run.log_metrics({"x": 1})
             raise RuntimeError("stage failed")
-    except RuntimeError:
-        pass
     assert not (tmp_path / "mlflow.db").exists()
+
+
+def test_models_are_logged_registered_and_load_back(tmp_path, monkeypatch):
+    import mlflow.pytorch
+    import torch
+
+    from roadsense import config
+    from roadsense.vision.autoencoder import TiedAutoencoder
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    model = TiedAutoencoder(3 * 32 * 32, 32).eval()
+    for attempt in (1, 2):  # a second training registers version 2
+        t0 = time.time()
+        with tracking.stage_run("autoencoder", config.load(["preset=tiny"])) as run:
+            run.log_model(model, "autoencoder", "roadsense-autoencoder")
+        print(f"log_model + write, attempt {attempt}: {time.time() - t0:.2f} s")
+    mlflow.set_tracking_uri(uri)
+    t0 = time.time()
+    loaded = mlflow.pytorch.load_model("models:/roadsense-autoencoder/2")
+    print(f"mlflow.pytorch.load_model: {time.time() - t0:.2f} s")
+    x = torch.rand(2, 3, 32, 32)
+    with torch.no_grad():
+        assert torch.equal(loaded(x), model(x))
+    versions = MlflowClient(uri).search_model_versions("name = 'roadsense-autoencoder'")
+    assert sorted(int(v.version) for v in versions) == [1, 2]
+
+
+# ------------------------------------------------------------------ faults: the stage succeeds, the run is spooled
+
+def _spooled(root):
+    return sorted((root / tracking.SPOOL).glob("*.json"))
+
+
+def _assert_stage_kept_its_work(proc, err, root, i=0):
+    assert proc.returncode == 0, err
+    assert "roadsense: warning: MLflow write failed" in err and "roadsense tracking sync" in err, err
+    assert (root / f"out{i}.txt").read_text() == "result"
+
+
+def _sync(env):
+    return subprocess.run([sys.executable, "-m", "roadsense.cli", "tracking", "sync"], env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.mark.parametrize("holder", ["sqlite", "file lock"])
+def test_store_locked_past_the_retry_window_spools_then_sync_writes(project, holder):
+    env = _env(project, ROADSENSE_TRACKING_WINDOW_S="1")
+    db = project / "mlflow.db"
+    subprocess.run([sys.executable, "-m", "roadsense.cli", "init-tracking"], env=env, check=True)
+    if holder == "sqlite":  # another program (mlflow ui, a backup) holds the database
+        con = sqlite3.connect(db, isolation_level=None)
+        con.execute("BEGIN EXCLUSIVE")
+        release = con.close
+    else:  # another writer stuck holding the store's lock
+        fh = open(f"{db}.lock", "a")
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        release = fh.close
+    t0 = time.time()
+    proc = _worker(0, project, env)
+    err = proc.communicate(timeout=120)[1]
+    wall = time.time() - t0
+    release()
+    _assert_stage_kept_its_work(proc, err, project)
+    assert wall < 30, wall
+    assert len(_spooled(project)) == 1
+    out = _sync(env)
+    assert out.returncode == 0 and "1 spooled record(s) written" in out.stdout, out.stderr
+    assert not _spooled(project) and not list((project / tracking.SPOOL).iterdir())
+    _, _, runs = _runs(env["MLFLOW_TRACKING_URI"])
+    stage = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "stage"]
+    assert len(stage) == 1 and stage[0].info.status == "FINISHED" and stage[0].info.end_time - stage[0].info.start_time >= 300
+
+
+def _free_port():
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_server_down_is_seen_in_seconds_and_the_next_stage_replays_the_run(project):
+    down = _env(project, uri=f"http://127.0.0.1:{_free_port()}")
+    t0 = time.time()
+    proc = _worker(0, project, down)
+    err = proc.communicate(timeout=300)[1]
+    wall = time.time() - t0
+    print(f"stage with the MLflow server down: {wall:.1f} s")
+    _assert_stage_kept_its_work(proc, err, project)
+    assert "unreachable" in err and wall < 20, (wall, err)
+    assert len(_spooled(project)) == 1
+    up = _env(project)  # the store is back (here: the project's SQLite store): the next stage writes both
+    proc = _worker(1, project, up)
+    err = proc.communicate(timeout=300)[1]
+    assert proc.returncode == 0 and "warning" not in err, err
+    assert not _spooled(project)
+    client, _, runs = _runs(up["MLFLOW_TRACKING_URI"])
+    stage = sorted((r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "stage"), key=lambda r: r.data.tags["road"])
+    assert [r.data.tags["road"] for r in stage] == ["0", "1"] and all(r.info.status == "FINISHED" for r in stage)
+    assert len({r.data.tags["mlflow.parentRunId"] for r in stage}) == 1
+    assert stage[0].info.end_time < stage[1].info.start_time  # the spooled run kept its own times
+    assert [a.path for a in client.list_artifacts(stage[0].info.run_id)] == ["out0.txt"]
+
+
+def test_a_failing_write_spools_and_the_replay_writes_the_run_once(project):
+    env = _env(project)
+    subprocess.run([sys.executable, "-m", "roadsense.cli", "init-tracking"], env=env, check=True)
+    (project / "mlartifacts").write_text("not a folder")  # every artifact upload fails (a full or broken artifact store)
+    proc = _worker(0, project, env)
+    err = proc.communicate(timeout=120)[1]
+    _assert_stage_kept_its_work(proc, err, project)
+    assert len(_spooled(project)) == 1
+    (project / "out0.txt").write_text("changed since")  # the spool kept its own copy
+    out = _sync(env)
+    assert out.returncode == 1 and "error" in out.stderr  # still broken: one line, nothing lost
+    assert len(_spooled(project)) == 1
+    (project / "mlartifacts").unlink()
+    assert _sync(env).returncode == 0 and not _spooled(project)
+    client, _, runs = _runs(env["MLFLOW_TRACKING_URI"])
+    stage = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "stage"]  # the half-written tries are gone
+    assert len(stage) == 1 and stage[0].info.status == "FINISHED"
+    local = client.download_artifacts(stage[0].info.run_id, "out0.txt", str(project / "dl"))
+    assert open(local).read() == "result"

@@ -29,6 +29,8 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("dvc-yaml", help="write dvc.yaml from the stage registry")
     p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
     sub.add_parser("init-tracking", help="create the MLflow store and experiment (before parallel jobs)")
+    p = sub.add_parser("tracking", help="`tracking sync`: write the MLflow runs spooled when the store was unavailable")
+    p.add_argument("action", choices=["sync"])
     p = sub.add_parser("config", help="print the composed, validated config")
     p.add_argument("overrides", nargs="*")
     args = parser.parse_args(argv)
@@ -49,11 +51,22 @@ def _run(args) -> int:
 
         tracking.init_store()
         return 0
+    if args.command == "tracking":
+        from . import tracking
+
+        try:
+            written, left = tracking.sync()
+        except Exception as exc:  # the store is still unavailable: say so in one line
+            print(f"roadsense tracking sync: error: {' '.join(str(exc).split())[:300]}", file=sys.stderr)
+            return 1
+        print(f"roadsense tracking sync: {written} spooled record(s) written to {tracking.tracking_uri()}, {left} left")
+        return 0
     from . import config
 
     cfg = config.load(args.overrides)
     if os.environ.get("DVC_STAGE") and args.command != "config":
         _check_dvc_yaml(cfg)
+        config.check_not_shadowed(cfg.preset)
     if args.command == "config":
         import yaml
 

@@ -283,6 +283,37 @@ def load(overrides: list[str] | tuple[str, ...] = (), params_file: str | Path | 
     return validate(data, source=path.name)
 
 
+def _leaves(d, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(d, dict):
+        return {prefix.rstrip("."): d}
+    out = {}
+    for k, v in d.items():
+        out.update(_leaves(v, f"{prefix}{k}."))
+    return out
+
+
+def check_not_shadowed(preset: str) -> None:
+    """A params.yaml edit since the last commit (`dvc exp run -S key=value` makes one) to a key that the
+    active preset sets would be silently overridden by the preset, while `dvc exp show` lists the edited
+    value: refuse it in one line instead."""
+    import subprocess
+
+    preset_file = repo_root() / "conf" / "preset" / f"{preset}.yaml"
+    set_by_preset = _leaves(yaml.safe_load(preset_file.read_text()) or {}) if preset_file.is_file() else {}
+    if not set_by_preset:
+        return
+    head = subprocess.run(["git", "show", "HEAD:params.yaml"], cwd=repo_root(), capture_output=True, text=True)
+    if head.returncode != 0:
+        return  # not a git checkout, or params.yaml not committed: nothing to compare with
+    before, now = _leaves(yaml.safe_load(head.stdout) or {}), _leaves(_read_params(params_path()))
+    for key in sorted(k for k in now if now[k] != before.get(k)):
+        hit = next((p for p in set_by_preset if key == p or key.startswith(p + ".") or p.startswith(key + ".")), None)
+        if hit:
+            raise InputError(f"params.yaml: {key} = {now[key]!r} has no effect: the active preset '{preset}' sets "
+                             f"{hit} (conf/preset/{preset}.yaml), and a preset wins over params.yaml; set it "
+                             f"there, or use a key the preset leaves alone")
+
+
 def validate(data: dict, source: str = "params.yaml") -> Config:
     try:
         return Config.model_validate(data)

@@ -1,54 +1,134 @@
 """The only module that talks to MLflow.
 
-Each stage opens `stage_run(...)`, records params/metrics/artifacts in memory, and on success
-flushes them as one child run under the pipeline run's parent. Flushing holds an exclusive file
-lock, so parallel stages (snakemake -j2) never race on SQLite ("database is locked") or on the
-first-use schema migration; a lock error that still slips through (e.g. `mlflow ui` reading) is
-retried.
+Runs: experiment `roadsense`, one parent run per pipeline run, one child run per stage.
+- Snakemake: `onstart` creates the parent from the full composed config (`pipeline_start`), `onsuccess` /
+  `onerror` end it FINISHED (with the headline metrics read from the results files) or FAILED
+  (`pipeline_end`). Its jobs find it by $ROADSENSE_PIPELINE_RUN, which the Snakefile sets.
+- DVC (no hooks): the parent is keyed by git commit + params hash; the first stage to write creates it from
+  its config (the full one: a DVC stage loads params.yaml whole), the last stage (reproduction) ends it
+  FINISHED with the headline metrics, a failing stage FAILED.
+A stage records in memory and writes its child run once, when it succeeded, with its real start and end.
 
-Store: $MLFLOW_TRACKING_URI, else sqlite:///<root>/mlflow.db with artifacts in <root>/mlartifacts.
-Parent run: one per pipeline run, keyed by $ROADSENSE_PIPELINE_RUN (the Snakefile sets a fresh one
-per invocation), else by git commit + params hash (dvc repro).
+Tracking faults never cost work: every write is bounded (the store's file lock and SQLite's "database is
+locked" retries within $ROADSENSE_TRACKING_WINDOW_S, a server that is down found by a 2 s connect probe,
+MLflow's HTTP retries capped); a write that still fails is spooled (<project>/.mlflow-spool/, with copies
+of its files and models), a warning is printed and the stage succeeds. Spooled records are written, in
+order, before the next record (next stage, next pipeline run) or by `roadsense tracking sync`; each carries
+an id, so a replay never writes a run twice.
+
+Store: $MLFLOW_TRACKING_URI, else sqlite:///<project>/mlflow.db with artifacts in <project>/mlartifacts,
+<project> being the main checkout also for `dvc exp run --temp` / `--queue`, whose workspaces are temp
+folders under <project>/.dvc/tmp/exps/ (deleted with their own files).
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import json
 import os
+import shutil
+import socket
 import subprocess
+import sys
+import tempfile
 import time
+import uuid
 from pathlib import Path
 from typing import Any, Iterator
+from urllib.parse import urlparse
 
 from . import repo_root
 
 EXPERIMENT = "roadsense"
 PIPELINE_TAG = "roadsense.pipeline_run"
-ROLE_TAG = "roadsense.role"  # "pipeline" (parent) or "stage" (child)
+ROLE_TAG = "roadsense.role"      # "pipeline" (parent) or "stage" (child)
+RECORD_TAG = "roadsense.record"  # the id of the record a run was written from
+# MLflow 3's UI opens an experiment on its Traces tab unless this tag says it is model training
+KIND_TAG, KIND = "mlflow.experimentKind", "custom_model_development"
+SPOOL = ".mlflow-spool"
+# MLflow's HTTP client retries a refused connection for minutes by default (7 retries, backoff 2, 120 s timeout)
+HTTP_DEFAULTS = {"MLFLOW_HTTP_REQUEST_MAX_RETRIES": "2", "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR": "1",
+                 "MLFLOW_HTTP_REQUEST_TIMEOUT": "20"}
+
+
+def project_root() -> Path:
+    """The main checkout: repo_root(), or the project a DVC experiment's temp workspace lies in."""
+    root = repo_root()
+    parts = root.parts
+    for i in range(len(parts) - 3, 0, -1):
+        if parts[i:i + 3] == (".dvc", "tmp", "exps"):
+            return Path(*parts[:i])
+    return root
 
 
 def tracking_uri() -> str:
-    return os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{repo_root() / 'mlflow.db'}"
+    return os.environ.get("MLFLOW_TRACKING_URI") or f"sqlite:///{project_root() / 'mlflow.db'}"
+
+
+def spool_dir() -> Path:
+    return project_root() / SPOOL
+
+
+def _window_s() -> float:
+    return float(os.environ.get("ROADSENSE_TRACKING_WINDOW_S", "120"))
 
 
 def _lock_path() -> Path:
     uri = tracking_uri()
     if uri.startswith("sqlite:///"):
         return Path(uri.removeprefix("sqlite:///") + ".lock")
-    return repo_root() / ".mlflow.lock"
+    return project_root() / ".mlflow.lock"
+
+
+class TrackingUnavailable(RuntimeError):
+    pass
 
 
 @contextlib.contextmanager
-def _store_lock() -> Iterator[None]:
+def _store_lock(deadline: float) -> Iterator[None]:
+    """One writer at a time (parallel stages never race on SQLite or its first-use migration), waiting at
+    most until `deadline`."""
     path = _lock_path()
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
+        while True:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.time() > deadline:
+                    raise TrackingUnavailable(f"{path} held by another process for {_window_s():g} s") from None
+                time.sleep(0.1)
         try:
             yield
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _probe() -> None:
+    """A server that is down is known in 2 s, not after MLflow's HTTP retries."""
+    uri = urlparse(tracking_uri())
+    if uri.scheme in ("http", "https"):
+        port = uri.port or (443 if uri.scheme == "https" else 80)
+        try:
+            socket.create_connection((uri.hostname, port), timeout=2).close()
+        except OSError as exc:
+            raise TrackingUnavailable(f"MLflow server {uri.hostname}:{port} unreachable ({exc})") from None
+
+
+def _with_store(fn):
+    """fn(client) under the store lock, retried on SQLite lock errors until the retry window ends."""
+    deadline = time.time() + _window_s()
+    _probe()
+    with _store_lock(deadline):
+        for i in range(1000):
+            try:
+                return fn(_client())
+            except Exception as exc:  # sqlite lock errors surface as several exception types
+                if "locked" not in str(exc).lower() or time.time() > deadline:
+                    raise
+                time.sleep(min(0.2 * 2**i, max(0.0, deadline - time.time())))
 
 
 def git_commit() -> str:
@@ -62,6 +142,10 @@ def git_commit() -> str:
     return commit + ("-dirty" if dirty and commit != "unknown" else "")
 
 
+def under_snakemake() -> bool:
+    return bool(os.environ.get("ROADSENSE_PIPELINE_RUN"))
+
+
 def pipeline_run_key(commit: str, params_hash: str) -> str:
     return os.environ.get("ROADSENSE_PIPELINE_RUN") or f"{commit[:12]}-{params_hash}"
 
@@ -69,6 +153,8 @@ def pipeline_run_key(commit: str, params_hash: str) -> str:
 def _client():
     import logging
 
+    for key, value in HTTP_DEFAULTS.items():
+        os.environ.setdefault(key, value)
     from mlflow.tracking import MlflowClient
 
     logging.getLogger("mlflow").setLevel(logging.WARNING)  # keep schema-migration chatter out of stage logs
@@ -76,29 +162,27 @@ def _client():
 
 
 def _experiment_id(client) -> str:
+    from mlflow.exceptions import MlflowException
+
     exp = client.get_experiment_by_name(EXPERIMENT)
-    if exp is not None:
-        return exp.experiment_id
-    location = None
-    if tracking_uri().startswith("sqlite:///"):
-        location = (Path(tracking_uri().removeprefix("sqlite:///")).parent / "mlartifacts").as_uri()
-    return client.create_experiment(EXPERIMENT, artifact_location=location)
+    if exp is None:
+        location = None
+        if tracking_uri().startswith("sqlite:///"):
+            location = (Path(tracking_uri().removeprefix("sqlite:///")).parent / "mlartifacts").as_uri()
+        try:
+            return client.create_experiment(EXPERIMENT, artifact_location=location, tags={KIND_TAG: KIND})
+        except MlflowException as exc:  # created meanwhile by a writer on another machine (server store)
+            if exc.error_code != "RESOURCE_ALREADY_EXISTS":
+                raise
+            exp = client.get_experiment_by_name(EXPERIMENT)
+    if exp.tags.get(KIND_TAG) != KIND:
+        client.set_experiment_tag(exp.experiment_id, KIND_TAG, KIND)
+    return exp.experiment_id
 
 
 def init_store() -> None:
-    """Create the store, its schema and the experiment once (the Snakefile calls this on start)."""
-    _with_retry(lambda: _experiment_id(_client()))
-
-
-def _with_retry(fn, attempts: int = 8):
-    with _store_lock():
-        for i in range(attempts):
-            try:
-                return fn()
-            except Exception as exc:  # sqlite lock errors surface as several exception types
-                if "locked" not in str(exc).lower() or i == attempts - 1:
-                    raise
-                time.sleep(0.2 * 2**i)
+    """Create the store, its schema and the experiment (`roadsense init-tracking`)."""
+    _with_store(_experiment_id)
 
 
 def _flatten(d: dict, prefix: str = "") -> dict[str, str]:
@@ -112,6 +196,222 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, str]:
     return out
 
 
+def _now_ms() -> int:
+    return int(time.time() * 1000)
+
+
+def _commit_tags(commit: str) -> dict[str, str]:
+    return {"git_commit": commit, "mlflow.source.git.commit": commit.removesuffix("-dirty")}
+
+
+def _parent_info(cfg, full: bool, staging: Path) -> dict:
+    """What the parent run is created with: tags, and when `full` the whole composed config as params and
+    artifacts (config.yaml, requirements.lock)."""
+    import yaml
+
+    commit = git_commit()
+    key = pipeline_run_key(commit, cfg.params_hash())
+    info = {"key": key, "tags": {PIPELINE_TAG: key, ROLE_TAG: "pipeline"}, "params": {}, "artifacts": []}
+    if full:
+        info["tags"].update({"preset": cfg.preset, "params_hash": cfg.params_hash(), **_commit_tags(commit)})
+        info["params"] = _flatten(cfg.model_dump(mode="json"))
+        (staging / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False))
+        info["artifacts"] = [str(staging / "config.yaml")]
+        lock = repo_root() / "requirements.lock"
+        if lock.is_file():
+            info["artifacts"].append(str(lock))
+    return info
+
+
+# ------------------------------------------------------------------ headline metrics (the parent's)
+
+def headline_metrics(root: Path | None = None) -> dict[str, float]:
+    """The study's results, from the results files present: Table 4 currents, autoencoder PSNR, CNN accuracy,
+    route objectives (what two pipeline runs are compared on)."""
+    import csv
+
+    root = root or repo_root()
+    out: dict[str, float] = {}
+
+    def read(rel):
+        path = root / rel
+        return json.loads(path.read_text()) if path.is_file() else {}
+
+    table4 = root / "results/suspension/table4.csv"
+    if table4.is_file():
+        with open(table4) as fh:
+            out.update({f"table4.current_a.{r['road']}": float(r["current_a"]) for r in csv.DictReader(fh)})
+    ae = read("results/vision/autoencoder/metrics.json")
+    if "val_psnr_db" in ae:
+        out["autoencoder.val_psnr_db"] = ae["val_psnr_db"]
+    cnn = read("results/classifier/metrics.json")
+    out.update({f"classifier.{k}": cnn[k] for k in ("accuracy", "macro_f1") if k in cnn})
+    ctl = read("results/control/metrics.json")
+    out.update({f"control.{s}.objective": ctl[s]["objective"] for s in ("passive", "fixed", "recognition", "oracle")
+                if isinstance(ctl.get(s), dict) and "objective" in ctl[s]})
+    if "recognition_accuracy" in ctl:
+        out["control.recognition_accuracy"] = ctl["recognition_accuracy"]
+    abl = read("results/ablation/metrics.json")
+    out.update({f"ablation.{k}.accuracy": abl[k]["accuracy"] for k in ("decoded", "raw") if k in abl})
+    return {k: float(v) for k, v in out.items()}
+
+
+# ------------------------------------------------------------------ records: written, or spooled and replayed
+
+def _deliver(record: dict) -> bool:
+    """Write the spooled records, then `record`; on failure spool `record` and warn. True if written."""
+    try:
+        _with_store(lambda client: (_replay(client, quiet=True), _write(client, record)))
+        return True
+    except BaseException as exc:  # noqa: BLE001 — a tracking fault must never fail the stage
+        if not isinstance(exc, Exception):  # Ctrl-C / SIGTERM: keep the record, then stop as asked
+            _spool(record)
+            raise
+        reason = " ".join(str(exc).split())[:300]
+        try:
+            kept = f"is kept in {_spool(record)} and is written by the next stage, the next pipeline run or " \
+                   "`roadsense tracking sync`"
+        except OSError as spool_exc:
+            kept = f"is LOST: it could not be spooled either ({spool_exc})"
+        print(f"roadsense: warning: MLflow write failed ({reason}); the {record['name']} run {kept}", file=sys.stderr)
+        return False
+
+
+def _spool(record: dict) -> Path:
+    """The record as JSON in the spool, with copies of its files (the originals may change before replay)."""
+    d = spool_dir()
+    stem = f"{time.time_ns()}-{record['id']}"
+    files = d / stem
+    rec = json.loads(json.dumps(record))
+    for section in (rec, rec["parent"]):
+        for i, src in enumerate(section.get("artifacts", [])):
+            dest = files / f"a{len(list(files.glob('a*')))}" / Path(src).name
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            (shutil.copytree if Path(src).is_dir() else shutil.copy2)(src, dest)
+            section["artifacts"][i] = str(dest)
+    for model in rec.get("models", []):
+        dest = files / "models" / model["name"]
+        shutil.copytree(model["dir"], dest)
+        model["dir"] = str(dest)
+    from .io import atomic_path
+
+    with atomic_path(d / f"{stem}.json") as tmp:
+        Path(tmp).write_text(json.dumps(rec))
+    return d / f"{stem}.json"
+
+
+def _replay(client, quiet: bool) -> tuple[int, int]:
+    """Write the spooled records oldest first, removing each once written; stop at the first that fails
+    (raising it unless `quiet`). Returns (written, left)."""
+    pending = sorted(spool_dir().glob("*.json")) if spool_dir().is_dir() else []
+    for n, path in enumerate(pending):
+        try:
+            _write(client, json.loads(path.read_text()))
+        except Exception:
+            if quiet:
+                return n, len(pending) - n
+            raise
+        path.unlink()
+        shutil.rmtree(path.with_suffix(""), ignore_errors=True)
+    return len(pending), 0
+
+
+def sync() -> tuple[int, int]:
+    """`roadsense tracking sync`: write every spooled record now. Returns (written, left)."""
+    return _with_store(lambda client: _replay(client, quiet=False))
+
+
+def _find(client, exp: str, filter_string: str):
+    return client.search_runs([exp], filter_string=filter_string, max_results=10)
+
+
+def _parent(client, exp: str, info: dict, start_ms: int) -> str:
+    from mlflow.entities import Param
+
+    found = _find(client, exp, f"tags.`{PIPELINE_TAG}` = '{info['key']}' and tags.`{ROLE_TAG}` = 'pipeline'")
+    if found:
+        rid = found[0].info.run_id
+        for k, v in info["tags"].items():
+            client.set_tag(rid, k, v)
+    else:
+        rid = client.create_run(exp, run_name=f"pipeline {info['key']}", start_time=start_ms,
+                                tags=info["tags"]).info.run_id
+    params = [Param(k, v) for k, v in info["params"].items()]
+    for i in range(0, len(params), 100):  # MLflow caps a batch at 100 params; the same value again is allowed
+        client.log_batch(rid, params=params[i:i + 100])
+    for path in info["artifacts"]:
+        client.log_artifact(rid, path)
+    return rid
+
+
+def _write(client, rec: dict) -> None:
+    from mlflow.entities import Metric, Param
+
+    exp = _experiment_id(client)
+    parent = _parent(client, exp, rec["parent"], rec["start_ms"])
+    if rec["kind"] == "pipeline_end":
+        metrics = [Metric(k, v, rec["end_ms"], 0) for k, v in rec["metrics"].items()]
+        if metrics:
+            client.log_batch(parent, metrics=metrics)
+        client.set_terminated(parent, rec["status"], end_time=rec["end_ms"])
+        return
+    if rec["kind"] != "stage":
+        return
+    for old in _find(client, exp, f"tags.`{RECORD_TAG}` = '{rec['id']}'"):
+        if old.info.status == "FINISHED":
+            return  # written before; only its spool file's removal failed
+        client.delete_run(old.info.run_id)  # half-written by an attempt that failed: write it whole again
+    run = client.create_run(exp, run_name=rec["name"], start_time=rec["start_ms"],
+                            tags={**rec["tags"], RECORD_TAG: rec["id"], "mlflow.parentRunId": parent})
+    rid = run.info.run_id
+    params = [Param(k, v) for k, v in rec["params"].items()]
+    metrics = [Metric(k, v, rec["end_ms"], s) for k, v, s in rec["metrics"]]
+    for i in range(0, len(params), 100):  # MLflow caps a batch at 100 params / 1000 metrics
+        client.log_batch(rid, params=params[i:i + 100])
+    for i in range(0, len(metrics), 1000):
+        client.log_batch(rid, metrics=metrics[i:i + 1000])
+    for path in rec["artifacts"]:
+        client.log_artifact(rid, path)
+    for model in rec["models"]:
+        client.log_artifacts(rid, model["dir"], model["name"])
+        _register(client, model["registered_name"], f"{run.info.artifact_uri}/{model['name']}", rid)
+    client.set_terminated(rid, "FINISHED", end_time=rec["end_ms"])
+
+
+def _register(client, name: str, source: str, run_id: str) -> None:
+    from mlflow.exceptions import MlflowException
+
+    try:
+        client.create_registered_model(name)
+    except MlflowException as exc:
+        if exc.error_code != "RESOURCE_ALREADY_EXISTS":
+            raise
+    client.create_model_version(name, source, run_id=run_id)
+
+
+# ------------------------------------------------------------------ the pipeline (parent) run
+
+def pipeline_start(cfg) -> None:
+    """Snakemake onstart: the parent run, from the full composed config, before any job."""
+    with tempfile.TemporaryDirectory(prefix="roadsense-track-") as staging:
+        parent = _parent_info(cfg, True, Path(staging))
+        _deliver({"kind": "pipeline_start", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
+                  "parent": parent, "start_ms": _now_ms()})
+
+
+def pipeline_end(cfg, status: str) -> None:
+    """End the parent run: FINISHED with the headline metrics, or FAILED (Snakemake onsuccess / onerror;
+    under DVC the last stage, or a stage that failed)."""
+    with tempfile.TemporaryDirectory(prefix="roadsense-track-") as staging:
+        parent = _parent_info(cfg, not under_snakemake(), Path(staging))
+        metrics = headline_metrics() if status == "FINISHED" else {}
+        _deliver({"kind": "pipeline_end", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
+                  "parent": parent, "status": status, "metrics": metrics, "start_ms": _now_ms(),
+                  "end_ms": _now_ms()})
+
+
+# ------------------------------------------------------------------ stage (child) runs
+
 class StageRun:
     """What one stage records; written to MLflow only when the stage succeeds."""
 
@@ -120,9 +420,11 @@ class StageRun:
         self.params = _flatten(params)
         self.metrics: list[tuple[str, float, int]] = []
         self.artifacts: list[Path] = []
+        self.models: list[dict] = []
+        self.staging = Path(tempfile.mkdtemp(prefix="roadsense-track-"))
         self.tags = {"stage": stage, "road": road or "", "preset": cfg.preset, "params_hash": cfg.params_hash(),
-                     "git_commit": git_commit()}
-        self.started = time.time()
+                     ROLE_TAG: "stage", **_commit_tags(git_commit())}
+        self.started = _now_ms()
 
     def log_metrics(self, metrics: dict[str, float], step: int = 0) -> None:
         self.metrics += [(k, float(v), step) for k, v in metrics.items()]
@@ -134,46 +436,54 @@ class StageRun:
     def log_artifact(self, *paths: str | os.PathLike) -> None:
         self.artifacts += [Path(p) for p in paths]
 
-    def flush(self) -> str:
-        self.log_metrics({"duration_s": time.time() - self.started})
-        return _with_retry(self._write)
+    def log_model(self, model, name: str, registered_name: str) -> None:
+        """A torch model as an MLflow model (`mlflow.pytorch.load_model("models:/<registered_name>/<v>")`),
+        registered under `registered_name` when the run is written. Saved now (it may change later)."""
+        import mlflow.pytorch
 
-    def _write(self) -> str:
-        from mlflow.entities import Metric, Param
+        lock = repo_root() / "requirements.lock"
+        # pickle: MLflow 3's default (pt2, torch.export) needs an example input and fixes its batch size;
+        # the pinned environment as requirements: inferring them would import and run the model again
+        mlflow.pytorch.save_model(model, str(self.staging / name), serialization_format="pickle",
+                                  pip_requirements=str(lock) if lock.is_file() else None)
+        self.models.append({"name": name, "dir": str(self.staging / name), "registered_name": registered_name})
 
-        client = _client()
-        exp = _experiment_id(client)
-        key = pipeline_run_key(self.tags["git_commit"], self.tags["params_hash"])
-        found = client.search_runs([exp], filter_string=f"tags.`{PIPELINE_TAG}` = '{key}' and tags.`{ROLE_TAG}` = 'pipeline'",
-                                   max_results=1)
-        if found:
-            parent = found[0].info.run_id
-        else:
-            parent = client.create_run(exp, run_name=f"pipeline {key}", tags={PIPELINE_TAG: key, ROLE_TAG: "pipeline", "preset": self.cfg.preset,
-                                                                            "params_hash": self.tags["params_hash"],
-                                                                            "git_commit": self.tags["git_commit"]}).info.run_id
-            all_params = [Param(k, v) for k, v in _flatten(self.cfg.model_dump(mode="json")).items()]
-            for i in range(0, len(all_params), 100):
-                client.log_batch(parent, params=all_params[i:i + 100])
+    def record(self) -> dict:
         name = f"{self.stage}@{self.road}" if self.road else self.stage
-        run = client.create_run(exp, run_name=name, tags={**self.tags, PIPELINE_TAG: key, ROLE_TAG: "stage",
-                                                             "mlflow.parentRunId": parent})
-        rid = run.info.run_id
-        now = int(time.time() * 1000)
-        params = [Param(k, v) for k, v in self.params.items()]
-        metrics = [Metric(k, v, now, s) for k, v, s in self.metrics]
-        for i in range(0, len(params), 100):  # MLflow caps a batch at 100 params / 1000 metrics
-            client.log_batch(rid, params=params[i:i + 100])
-        for i in range(0, len(metrics), 1000):
-            client.log_batch(rid, metrics=metrics[i:i + 1000])
-        for path in self.artifacts:
-            client.log_artifact(rid, str(path))
-        client.set_terminated(rid)
-        return rid
+        end = _now_ms()
+        self.log_metrics({"duration_s": (end - self.started) / 1000})
+        parent = _parent_info(self.cfg, not under_snakemake(), self.staging)
+        return {"kind": "stage", "id": uuid.uuid4().hex, "name": name, "parent": parent,
+                "tags": {**self.tags, PIPELINE_TAG: parent["key"]}, "params": self.params, "metrics": self.metrics,
+                "artifacts": [str(p) for p in self.artifacts], "models": self.models,
+                "start_ms": self.started, "end_ms": end}
+
+    def flush(self) -> bool:
+        try:
+            return _deliver(self.record())
+        finally:
+            self.discard()
+
+    def discard(self) -> None:
+        shutil.rmtree(self.staging, ignore_errors=True)
 
 
 @contextlib.contextmanager
-def stage_run(stage: str, cfg, road: str | None = None, params: dict[str, Any] | None = None) -> Iterator[StageRun]:
+def stage_run(stage: str, cfg, road: str | None = None, params: dict[str, Any] | None = None,
+              last: bool = False) -> Iterator[StageRun]:
+    """A stage's child run, written when the block succeeds. `last`: the DAG's final stage, which ends the
+    pipeline run under DVC (Snakemake's onsuccess does it there)."""
     run = StageRun(stage, cfg, road, params or {})
-    yield run
+    try:
+        yield run
+    except Exception:
+        run.discard()
+        if os.environ.get("DVC_STAGE") and not under_snakemake():
+            pipeline_end(cfg, "FAILED")
+        raise
+    except BaseException:
+        run.discard()
+        raise
     run.flush()
+    if last and not under_snakemake():
+        pipeline_end(cfg, "FINISHED")

@@ -110,6 +110,7 @@ def autoencoder(cfg) -> None:
             shown = np.linspace(0, len(x) - 1, 8).astype(int)
             recon = to_uint8(model(x[shown]))
         save_autoencoder(model)
+        run.log_model(model, "autoencoder", "roadsense-autoencoder")
         write_csv(paths.AE_HISTORY, pd.DataFrame(history))
         with atomic_path(paths.AE_SAMPLES) as tmp:
             with open(tmp, "wb") as fh:
@@ -150,7 +151,8 @@ def input_dirs(cnn_input: str) -> tuple[str, str]:
 def train_cnn(cfg, cnn_input: str, device, tag: str = ""):
     """Train the CNN on `cnn_input` ('decoded' | 'raw') with the classifier params; resumes from its own
     checkpoint (keyed by config and data, so an interrupted run picks up where it stopped).
-    Returns (model, history rows, training set, training seconds)."""
+    Returns (model, history rows, training set, training seconds, checkpoint): the caller removes the
+    checkpoint only once everything else, the MLflow write included, is done."""
     from pathlib import Path
 
     from .train import train_classifier
@@ -163,8 +165,7 @@ def train_cnn(cfg, cnn_input: str, device, tag: str = ""):
                      "labels": [train.labels.tolist(), val.labels.tolist()]})[:16]
     ckpt = Path(paths.CNN_CHECKPOINTS) / f"{tag}{key}.pt"
     model, history = train_classifier(cc, train, val, device, ckpt)
-    ckpt.unlink(missing_ok=True)
-    return model, history, train, history[-1]["elapsed_s"]   # includes the time of runs it resumed
+    return model, history, train, history[-1]["elapsed_s"], ckpt   # elapsed: includes the runs it resumed
 
 
 def _log_history(run, frame: pd.DataFrame) -> pd.DataFrame:
@@ -183,14 +184,16 @@ def classifier(cfg) -> None:
     cc = cfg.classifier
     with stage_run("classifier", cfg, None, cfg.subtree("classifier")) as run:
         device = setup(cc.seed, cc.device)
-        model, history, train, wall = train_cnn(cfg, cc.input, device)
+        model, history, train, wall, ckpt = train_cnn(cfg, cc.input, device)
         save_classifier(model, train.classes, train.image_shape[0], cc.input)
+        run.log_model(model, "classifier", "roadsense-classifier")
         frame = pd.DataFrame(history)
         write_csv(paths.CNN_HISTORY, frame)
         val_rows = _log_history(run, frame)
         run.log_metrics({"train_wall_s": wall, "final_val_acc": float(val_rows["val_acc"].iloc[-1]),
                          "images_per_s": len(history) * cc.batch_size / wall})
         print(f"classifier ({cc.input} input): val accuracy {val_rows['val_acc'].iloc[-1]:.4f}, {wall:.1f} s")
+    ckpt.unlink(missing_ok=True)
 
 
 def _iterations_to(frame: pd.DataFrame, level: float) -> int | None:
@@ -209,7 +212,7 @@ def ablation(cfg) -> None:
     other = "raw" if cc.input == "decoded" else "decoded"
     with stage_run("ablation", cfg, None, cfg.subtree("classifier")) as run:
         device = setup(cc.seed, cc.device)
-        model, history, _, wall = train_cnn(cfg, other, device, tag="ablation-")
+        model, history, _, wall, ckpt = train_cnn(cfg, other, device, tag="ablation-")
         val = ShardDataset(input_dirs(other)[1])
         probs, labels = predict(model, val, cc.batch_size, device)
         frame = pd.DataFrame(history)
@@ -237,6 +240,7 @@ def ablation(cfg) -> None:
         run.log_metrics({f"{k}.{m}": v for k in ("decoded", "raw") for m, v in res[k].items() if v is not None})
         run.log_artifact(paths.ABLATION_METRICS, paths.FIG_ABLATION)
         print(f"ablation: {res['verdict']}")
+    ckpt.unlink(missing_ok=True)
 
 
 def evaluate(cfg) -> None:
