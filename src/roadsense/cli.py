@@ -29,8 +29,10 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("dvc-yaml", help="write dvc.yaml from the stage registry")
     p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
     sub.add_parser("init-tracking", help="create the MLflow store and experiment (before parallel jobs)")
-    p = sub.add_parser("tracking", help="`tracking sync`: write the MLflow runs spooled when the store was unavailable")
-    p.add_argument("action", choices=["sync"])
+    p = sub.add_parser("tracking", help="sync: write the MLflow runs spooled while the store was unavailable; "
+                                        "url: the MLflow UI's page of the runs")
+    p.add_argument("action", choices=["sync", "url"])
+    p.add_argument("--base", default="http://127.0.0.1:5000", help="url: where `mlflow ui` / `mlflow server` listens")
     p = sub.add_parser("config", help="print the composed, validated config")
     p.add_argument("overrides", nargs="*")
     args = parser.parse_args(argv)
@@ -54,6 +56,9 @@ def _run(args) -> int:
     if args.command == "tracking":
         from . import tracking
 
+        if args.action == "url":
+            print(tracking.ui_url(args.base))
+            return 0
         try:
             written, left = tracking.sync()
         except Exception as exc:  # the store is still unavailable: say so in one line

@@ -321,6 +321,12 @@ def sync() -> tuple[int, int]:
     return _with_store(lambda client: _replay(client, quiet=False))
 
 
+def ui_url(base: str = "http://127.0.0.1:5000") -> str:
+    """The experiment's runs page (MLflow 3.18's UI takes its GenAI/model-training switch from the URL or from
+    browser storage, GenAI by default, before the experiment's kind tag: workflowType picks runs)."""
+    return f"{base}/#/experiments/{_with_store(_experiment_id)}?workflowType=machine_learning"
+
+
 def _find(client, exp: str, filter_string: str):
     return client.search_runs([exp], filter_string=filter_string, max_results=10)
 

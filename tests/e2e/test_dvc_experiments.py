@@ -1,0 +1,85 @@
+"""DVC experiments (workspace, --temp, --queue + dvc queue start) all land in the main project's MLflow store,
+with the default store path (no MLFLOW_TRACKING_URI): the temp workspaces are deleted with their files."""
+
+import csv
+import io
+import subprocess
+import time
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+from roadsense import tracking
+from roadsense.testing import copy_project, project_env
+
+
+def _env(project):
+    env = project_env(project)
+    env.pop("MLFLOW_TRACKING_URI", None)  # the default store, <project>/mlflow.db, is what is under test
+    env.pop("ROADSENSE_ROOT", None)  # a temp workspace is the stages' root: they run there
+    return env
+
+
+def dvc(project, *args, check=True, timeout=1800):
+    proc = subprocess.run(["dvc", *args], cwd=project, env=_env(project), capture_output=True, text=True, timeout=timeout)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"dvc {' '.join(args)} failed ({proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+    return proc
+
+
+def git(project, *args):
+    return subprocess.run(["git", "-c", "user.email=t@t", "-c", "user.name=t", *args], cwd=project, check=True,
+                          capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def exp_project(tmp_path_factory):
+    project = copy_project(tmp_path_factory.mktemp("dvc-exp"))
+    params = project / "params.yaml"
+    params.write_text(params.read_text().replace("preset: default", "preset: tiny", 1))
+    git(project, "commit", "-qam", "tiny preset")
+    dvc(project, "repro")
+    git(project, "add", "dvc.lock")
+    git(project, "commit", "-qm", "results")  # the baseline the experiments start from (its outputs in the cache)
+    return project
+
+
+def test_set_param_on_a_key_the_preset_sets_is_a_one_line_error(exp_project):
+    proc = dvc(exp_project, "exp", "run", "-S", "ga.population=50", check=False)
+    git(exp_project, "checkout", "params.yaml")
+    assert proc.returncode != 0
+    line = next(ln for ln in (proc.stdout + proc.stderr).splitlines() if "has no effect" in ln)
+    assert "ga.population = 50" in line and "preset 'tiny' sets ga.population" in line and "conf/preset/tiny.yaml" in line
+
+
+def test_workspace_temp_and_queued_grid_experiments_land_in_the_main_store(exp_project):
+    project = exp_project
+    dvc(project, "exp", "run", "-n", "ws", "-S", "roads.gravel.seed=21")
+    dvc(project, "exp", "run", "--temp", "-n", "tmp", "-S", "roads.gravel.seed=22")
+    dvc(project, "exp", "run", "--queue", "-S", "roads.gravel.seed=23,24")  # a 2-point grid
+    dvc(project, "queue", "start")
+    t0 = time.time()
+    while True:
+        status = dvc(project, "queue", "status").stdout
+        if "Queued" not in status and "Running" not in status:
+            break
+        assert time.time() - t0 < 1800, status
+        time.sleep(5)
+    assert status.count("Success") == 2, status
+    client = MlflowClient(tracking_uri=f"sqlite:///{project / 'mlflow.db'}")
+    exp = client.get_experiment_by_name(tracking.EXPERIMENT)
+    runs = client.search_runs([exp.experiment_id], max_results=1000)
+    parents = {r.data.params["roads.gravel.seed"]: r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"}
+    assert set(parents) == {"13", "21", "22", "23", "24"}  # the baseline's dvc repro, then each experiment
+    for seed, parent in parents.items():
+        assert parent.info.status == "FINISHED", seed  # ended by the last stage
+        assert "control.recognition.objective" in parent.data.metrics and "table4.current_a.gravel" in parent.data.metrics
+        stages = {r.info.run_name for r in runs if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id}
+        if seed != "13":
+            assert {"road@gravel", "ga@gravel", "control", "reproduction"} <= stages and "ga@asphalt" not in stages, seed
+    currents = {seed: p.data.metrics["table4.current_a.gravel"] for seed, p in parents.items()}
+    assert len(set(currents.values())) > 1  # the profiles differ, so do the GA's currents
+    assert not list((project / ".dvc/tmp/exps").rglob("mlflow.db"))
+    shown = list(csv.DictReader(io.StringIO(dvc(project, "exp", "show", "--csv").stdout)))
+    used = {row["roads.gravel.seed"] for row in shown if row.get("Experiment")}
+    assert {"21", "22", "23", "24"} <= used, shown
