@@ -229,3 +229,15 @@ def test_a_failing_write_spools_and_the_replay_writes_the_run_once(project):
     assert len(stage) == 1 and stage[0].info.status == "FINISHED"
     local = client.download_artifacts(stage[0].info.run_id, "out0.txt", str(project / "dl"))
     assert open(local).read() == "result"
+
+
+def test_a_dvc_experiment_temp_workspace_writes_to_the_main_projects_store(tmp_path, monkeypatch):
+    main = tmp_path / "proj"
+    for ws in (main / ".dvc/tmp/exps/standalone/tmpab12", main / ".dvc/tmp/exps/tmpcd34"):  # --temp, --queue
+        ws.mkdir(parents=True)
+        monkeypatch.setenv("ROADSENSE_ROOT", str(ws))
+        monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+        assert tracking.project_root() == main and tracking.tracking_uri() == f"sqlite:///{main / 'mlflow.db'}"
+        assert tracking.spool_dir() == main / tracking.SPOOL
+    monkeypatch.setenv("ROADSENSE_ROOT", str(main))
+    assert tracking.project_root() == main
