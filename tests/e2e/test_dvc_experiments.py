@@ -77,9 +77,12 @@ def test_workspace_temp_and_queued_grid_experiments_land_in_the_main_store(exp_p
         stages = {r.info.run_name for r in runs if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id}
         if seed != "13":
             assert {"road@gravel", "ga@gravel", "control", "reproduction"} <= stages and "ga@asphalt" not in stages, seed
-    currents = {seed: p.data.metrics["table4.current_a.gravel"] for seed, p in parents.items()}
-    assert len(set(currents.values())) > 1  # the profiles differ, so do the GA's currents
+    rms = {}  # each experiment's own gravel profile (at tiny size the GA may settle on the same current)
+    for seed, parent in parents.items():
+        road = next(r for r in runs if r.info.run_name == "road@gravel" and r.data.tags["mlflow.parentRunId"] == parent.info.run_id)
+        rms[seed] = road.data.metrics["rms_elevation_m"]
+    assert len(set(rms.values())) == 5, rms
     assert not list((project / ".dvc/tmp/exps").rglob("mlflow.db"))
     shown = list(csv.DictReader(io.StringIO(dvc(project, "exp", "show", "--csv").stdout)))
-    used = {row["roads.gravel.seed"] for row in shown if row.get("Experiment")}
-    assert {"21", "22", "23", "24"} <= used, shown
+    column = next(c for c in shown[0] if c.endswith("roads.gravel.seed"))
+    assert {"21", "22", "23", "24"} <= {row[column] for row in shown}, shown
