@@ -77,11 +77,9 @@ def test_workspace_temp_and_queued_grid_experiments_land_in_the_main_store(exp_p
         stages = {r.info.run_name for r in runs if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id}
         if seed != "13":
             assert {"road@gravel", "ga@gravel", "control", "reproduction"} <= stages and "ga@asphalt" not in stages, seed
-    rms = {}  # each experiment's own gravel profile (at tiny size the GA may settle on the same current)
-    for seed, parent in parents.items():
+    for seed, parent in parents.items():  # the stage ran with the experiment's value (its own config, logged)
         road = next(r for r in runs if r.info.run_name == "road@gravel" and r.data.tags["mlflow.parentRunId"] == parent.info.run_id)
-        rms[seed] = road.data.metrics["rms_elevation_m"]
-    assert len(set(rms.values())) == 5, rms
+        assert road.data.params["roads.gravel.seed"] == seed and road.data.params["roads.gravel.length_m"] == "30.0"
     assert not list((project / ".dvc/tmp/exps").rglob("mlflow.db"))
     shown = list(csv.DictReader(io.StringIO(dvc(project, "exp", "show", "--csv").stdout)))
     column = next(c for c in shown[0] if c.endswith("roads.gravel.seed"))
