@@ -29,6 +29,10 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("dvc-yaml", help="write dvc.yaml from the stage registry")
     p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
     sub.add_parser("init-tracking", help="create the MLflow store and experiment (before parallel jobs)")
+    p = sub.add_parser("tracking", help="sync: write the MLflow runs spooled while the store was unavailable; "
+                                        "url: the MLflow UI's page of the runs")
+    p.add_argument("action", choices=["sync", "url"])
+    p.add_argument("--base", default="http://127.0.0.1:5000", help="url: where `mlflow ui` / `mlflow server` listens")
     p = sub.add_parser("config", help="print the composed, validated config")
     p.add_argument("overrides", nargs="*")
     args = parser.parse_args(argv)
@@ -49,11 +53,25 @@ def _run(args) -> int:
 
         tracking.init_store()
         return 0
+    if args.command == "tracking":
+        from . import tracking
+
+        if args.action == "url":
+            print(tracking.ui_url(args.base))
+            return 0
+        try:
+            written, left = tracking.sync()
+        except Exception as exc:  # the store is still unavailable: say so in one line
+            print(f"roadsense tracking sync: error: {' '.join(str(exc).split())[:300]}", file=sys.stderr)
+            return 1
+        print(f"roadsense tracking sync: {written} spooled record(s) written to {tracking.tracking_uri()}, {left} left")
+        return 0
     from . import config
 
     cfg = config.load(args.overrides)
     if os.environ.get("DVC_STAGE") and args.command != "config":
         _check_dvc_yaml(cfg)
+        config.check_not_shadowed(cfg.preset)
     if args.command == "config":
         import yaml
 
