@@ -9,6 +9,7 @@ import uuid
 
 from roadsense import config as rs_config
 from roadsense import dag as rs_dag
+from roadsense import dvc_state as rs_dvc_state
 from roadsense import manifest as rs_manifest
 from roadsense import tracking as rs_tracking
 
@@ -39,6 +40,11 @@ wildcard_constraints:
 
 onstart:
     rs_tracking.init_store()
+
+
+# the run's outputs go into dvc.lock and the DVC cache, so `dvc status` is clean after it (dvc_state.py)
+onsuccess:
+    rs_dvc_state.record(CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs])
 
 
 rule all:

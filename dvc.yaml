@@ -7,19 +7,20 @@ stages:
     - gravel
     - pebble
     do:
-      cmd: roadsense road --road ${item}
+      cmd: ROADSENSE_THREADS=1 roadsense road --road ${item}
       deps:
       - src/roadsense/config.py
       - src/roadsense/io.py
       - src/roadsense/paths.py
       - src/roadsense/tracking.py
+      - src/roadsense/threads.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/roads/__init__.py
       - src/roadsense/roads/iso8608.py
       - src/roadsense/roads/measured.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
-      - conf/preset
+      - conf/preset/${preset}.yaml
       params:
       - preset
       - roads.${item}.source
@@ -34,16 +35,17 @@ stages:
       - results/roads/${item}.csv
       - results/roads/${item}.json
   damper:
-    cmd: roadsense damper
+    cmd: ROADSENSE_THREADS=1 roadsense damper
     deps:
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/suspension/stages.py
     - src/roadsense/suspension/mr_damper.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - damper_test
@@ -57,13 +59,14 @@ stages:
     - gravel
     - pebble
     do:
-      cmd: roadsense ga --road ${item}
+      cmd: ROADSENSE_THREADS=1 roadsense ga --road ${item}
       deps:
       - results/roads/${item}.csv
       - src/roadsense/config.py
       - src/roadsense/io.py
       - src/roadsense/paths.py
       - src/roadsense/tracking.py
+      - src/roadsense/threads.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
       - src/roadsense/suspension/ga.py
@@ -73,7 +76,7 @@ stages:
       - src/roadsense/suspension/stages.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
-      - conf/preset
+      - conf/preset/${preset}.yaml
       params:
       - preset
       - roads.${item}.speed_m_s
@@ -92,7 +95,7 @@ stages:
     - gravel
     - pebble
     do:
-      cmd: roadsense simulate --road ${item}
+      cmd: ROADSENSE_THREADS=1 roadsense simulate --road ${item}
       deps:
       - results/roads/${item}.csv
       - results/suspension/ga/${item}.json
@@ -100,6 +103,7 @@ stages:
       - src/roadsense/io.py
       - src/roadsense/paths.py
       - src/roadsense/tracking.py
+      - src/roadsense/threads.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
       - src/roadsense/suspension/ga.py
@@ -109,7 +113,7 @@ stages:
       - src/roadsense/suspension/stages.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
-      - conf/preset
+      - conf/preset/${preset}.yaml
       params:
       - preset
       - roads.${item}.speed_m_s
@@ -121,7 +125,7 @@ stages:
       - results/suspension/sim/${item}_psd.csv
       - results/suspension/sim/${item}_rms.json
   suspension_report:
-    cmd: roadsense suspension_report
+    cmd: ROADSENSE_THREADS=1 roadsense suspension_report
     deps:
     - results/suspension/damper_loops.csv
     - results/roads/asphalt.csv
@@ -148,11 +152,12 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/suspension/stages.py
     - src/roadsense/plots/suspension.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - roads
@@ -168,12 +173,13 @@ stages:
     metrics:
     - results/suspension/metrics.json
   images:
-    cmd: roadsense images
+    cmd: ROADSENSE_THREADS=1 roadsense images
     deps:
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/data.py
     - src/roadsense/vision/synth.py
@@ -181,25 +187,26 @@ stages:
     - src/roadsense/vision/split.py
     - src/roadsense/sources.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - data
     outs:
     - data/originals
   augment:
-    cmd: roadsense augment
+    cmd: ROADSENSE_THREADS=1 roadsense augment
     deps:
     - data/originals
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/augment.py
     - src/roadsense/vision/shards.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - augment
@@ -208,7 +215,7 @@ stages:
     - results/vision/augmented/val
     - results/vision/fig7_variants.npz
   autoencoder:
-    cmd: roadsense autoencoder
+    cmd: ROADSENSE_THREADS=2 roadsense autoencoder
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -216,6 +223,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/train.py
     - src/roadsense/vision/autoencoder.py
@@ -223,7 +231,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - autoencoder
@@ -235,7 +243,7 @@ stages:
     metrics:
     - results/vision/autoencoder/metrics.json
   decode:
-    cmd: roadsense decode
+    cmd: ROADSENSE_THREADS=2 roadsense decode
     deps:
     - results/vision/autoencoder/model.pt
     - results/vision/augmented/train
@@ -244,6 +252,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/train.py
     - src/roadsense/vision/autoencoder.py
@@ -251,7 +260,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - autoencoder.seed
@@ -261,7 +270,7 @@ stages:
     - results/vision/decoded/train
     - results/vision/decoded/val
   classifier:
-    cmd: roadsense classifier
+    cmd: ROADSENSE_THREADS=2 roadsense classifier
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -271,6 +280,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/train.py
     - src/roadsense/vision/vgg.py
@@ -278,7 +288,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - classifier
@@ -286,7 +296,7 @@ stages:
     - results/classifier/model.pt
     - results/classifier/history.csv
   evaluate:
-    cmd: roadsense evaluate
+    cmd: ROADSENSE_THREADS=2 roadsense evaluate
     deps:
     - results/classifier/model.pt
     - results/vision/augmented/val
@@ -295,6 +305,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/evaluate.py
     - src/roadsense/vision/train.py
@@ -303,7 +314,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - classifier
@@ -314,7 +325,7 @@ stages:
     metrics:
     - results/classifier/metrics.json
   vision_report:
-    cmd: roadsense vision_report
+    cmd: ROADSENSE_THREADS=1 roadsense vision_report
     deps:
     - data/originals
     - results/vision/fig7_variants.npz
@@ -329,11 +340,12 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/plots/vision.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - data
@@ -349,7 +361,7 @@ stages:
     - reports/figures/confusion_matrix.png
     - reports/classifier.md
   ablation:
-    cmd: roadsense ablation
+    cmd: ROADSENSE_THREADS=2 roadsense ablation
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -362,6 +374,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/train.py
     - src/roadsense/vision/vgg.py
@@ -372,7 +385,7 @@ stages:
     - src/roadsense/plots/vision.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - classifier
@@ -382,7 +395,7 @@ stages:
     metrics:
     - results/ablation/metrics.json
   control:
-    cmd: roadsense control
+    cmd: ROADSENSE_THREADS=2 roadsense control
     deps:
     - results/roads/asphalt.csv
     - results/roads/cement.csv
@@ -399,6 +412,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/control/__init__.py
     - src/roadsense/control/route.py
     - src/roadsense/control/stages.py
@@ -418,7 +432,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - control
@@ -439,7 +453,7 @@ stages:
     metrics:
     - results/control/metrics.json
   reproduction:
-    cmd: roadsense reproduction
+    cmd: ROADSENSE_THREADS=1 roadsense reproduction
     deps:
     - results/suspension/table4.csv
     - results/suspension/sim/asphalt_psd.csv
@@ -466,10 +480,11 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/report/__init__.py
     - src/roadsense/report/reproduction.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - car

@@ -16,7 +16,7 @@ def test_snakemake_lint_is_clean():
 
 
 def snakemake_jobs():
-    out = run(["snakemake", "-n", "-p", "--forceall", "--config", "preset=tiny"], REPO).stdout
+    out = run(["snakemake", "-n", "-p", "--cores", "2", "--forceall", "--config", "preset=tiny"], REPO).stdout  # 2 cores: the declared threads
     jobs = {}
     for block in re.split(r"\n(?=rule \w+:)", out):
         m = re.match(r"rule (\w+):", block)
@@ -26,8 +26,11 @@ def snakemake_jobs():
         road = re.search(r"wildcards: road=(\w+)", block)
         name = f"{m.group(1)}@{road.group(1)}" if road else m.group(1)
         cmd = re.search(r"Shell command: (.*)$", block, re.M).group(1)
-        cmd = re.sub(r"^ROADSENSE_THREADS=\d+ | preset=\S+| > \S+ 2>&1$", "", cmd)
-        inputs = {("conf/preset" if p.startswith("conf/preset/") else p) for p in field("input")}
+        cmd = re.sub(r" preset=\S+| > \S+ 2>&1$", "", cmd)
+        # the params file is Snakemake's stand-in for DVC's params (dag.refresh_params); the active preset
+        # is tiny here and default (params.yaml) for DVC
+        inputs = {p.replace("conf/preset/tiny.yaml", "conf/preset/default.yaml") for p in field("input")
+                  if not p.startswith("results/params/")}
         jobs[name] = (cmd, inputs, set(field("output")))
     return jobs
 
@@ -73,7 +76,7 @@ def test_a_measured_road_csv_is_a_dep_of_that_road_only(tmp_path):
     assert road["foreach"]["gravel"] == {"profile": str(csv)}
     # a synthesised road's item names its generator, already one of its deps
     assert road["foreach"]["asphalt"]["profile"] == "src/roadsense/roads/iso8608.py" in road["do"]["deps"]
-    assert "${item.profile}" in road["do"]["deps"] and road["do"]["cmd"] == "roadsense road --road ${key}"
+    assert "${item.profile}" in road["do"]["deps"] and road["do"]["cmd"] == "ROADSENSE_THREADS=1 roadsense road --road ${key}"
     view = dag.SnakemakeView(config.load(["roads.gravel.source=csv", f"roads.gravel.csv={csv}"]), [])
     inputs = view.inputs("road")
     assert str(csv) in inputs(type("W", (), {"road": "gravel"})) and str(csv) not in inputs(type("W", (), {"road": "cement"}))

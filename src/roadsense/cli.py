@@ -49,8 +49,10 @@ def _run(args) -> int:
 
         tracking.init_store()
         return 0
-    from . import config
+    from . import config, threads
 
+    if args.command != "config":
+        threads.pin(threads.count(_stages()[args.command].threads))  # before the stage loads numpy/numba/torch
     cfg = config.load(args.overrides)
     if os.environ.get("DVC_STAGE") and args.command != "config":
         _check_dvc_yaml(cfg)
@@ -59,14 +61,19 @@ def _run(args) -> int:
 
         print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), end="")
         return 0
+    from . import dag
+
     stage = _stages()[args.command]
+    if stage.per_road:
+        cfg.road(args.road)  # unknown road: one-line error before any work
+    dag.refresh_params(cfg, stage, args.road if stage.per_road else None)
     if stage.name == "predict":
         stage.run(cfg, args.images, args.out)
     elif stage.per_road:
-        cfg.road(args.road)  # unknown road: one-line error before any work
         stage.run(cfg, args.road)
     else:
         stage.run(cfg)
+    print(threads.report())
     return 0
 
 

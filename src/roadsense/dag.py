@@ -17,8 +17,10 @@ from typing import Callable
 
 from . import paths, repo_root
 
-CONF_FILES = ["conf/roadsense.yaml", "conf/preset"]
-CORE_CODE = ["src/roadsense/config.py", "src/roadsense/io.py", "src/roadsense/paths.py", "src/roadsense/tracking.py"]
+# only the active preset is a dep (dvc.yaml interpolates params.yaml's `preset`): editing another reruns nothing
+CONF_FILES = ["conf/roadsense.yaml", "conf/preset/${preset}.yaml"]
+CORE_CODE = ["src/roadsense/config.py", "src/roadsense/io.py", "src/roadsense/paths.py", "src/roadsense/tracking.py",
+             "src/roadsense/threads.py"]
 
 
 @dataclass(frozen=True)
@@ -220,15 +222,18 @@ class SnakemakeView:
 
     def inputs(self, name: str):
         """Declared deps, the photo folders' manifests (see manifest.py: Snakemake cannot see a photo
-        replaced inside a folder), a measured road's CSV, code and conf files."""
+        replaced inside a folder), a measured road's CSV, code and conf files, and the stage's params file
+        (refreshed here, see refresh_params)."""
         from .manifest import manifest_path
 
         s = STAGES[name]
         fixed = (_live(self.cfg, _expand(s.deps, self.roads, "{road}" if s.per_road else None))
-                 + [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files() + _conf_files())
-        if s.name == "road":
-            return lambda wildcards: fixed + _profile_dep(self.cfg, wildcards.road)
-        return fixed
+                 + [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files()
+                 + _conf_files(self.cfg))
+        if s.per_road:
+            return lambda wildcards: (fixed + _profile_dep(self.cfg, wildcards.road) if s.name == "road" else fixed) + [
+                refresh_params(self.cfg, s, wildcards.road)]
+        return fixed + [refresh_params(self.cfg, s)]
 
     def outputs(self, name: str) -> list:
         """Declared outputs; folders as directory(), figures marked report() for `snakemake --report`."""
@@ -243,12 +248,6 @@ class SnakemakeView:
 
     def _keys(self, name: str, road: str | None) -> list[str]:
         return [k.replace("{road}", road) if road else k for k in STAGES[name].params]
-
-    def params(self, name: str):
-        """The config subtree the stage reads (Snakemake reruns the rule when it changes)."""
-        if STAGES[name].per_road:
-            return lambda wildcards: self.cfg.subtree(*self._keys(name, wildcards.road))
-        return self.cfg.subtree(*self._keys(name, None))
 
     def stage_overrides(self, name: str):
         """The preset and the overrides that touch this stage's keys: passing only those keeps an
@@ -284,9 +283,32 @@ def _touches(override: str, keys: list[str]) -> bool:
     return any(key == k or key.startswith(k + ".") or k.startswith(key + ".") for k in keys)
 
 
-def _conf_files() -> list[str]:
-    root = repo_root()
-    return ["conf/roadsense.yaml"] + sorted(str(p.relative_to(root)) for p in (root / "conf/preset").glob("*.yaml"))
+def _conf_files(cfg) -> list[str]:
+    return [c.replace("${preset}", cfg.preset) for c in CONF_FILES]
+
+
+def params_file(stage: Stage, road: str | None = None) -> str:
+    return paths.STAGE_PARAMS.format(stage=stage.name + (f"/{road}" if stage.per_road else ""))
+
+
+def refresh_params(cfg, stage: Stage, road: str | None = None) -> str:
+    """Write the config subtree `stage` reads to its params file if it changed; return the file.
+
+    The file stands in for Snakemake's own params tracking: a param edit reaches Snakemake as this
+    input's mtime (so only the stages that read the key rerun), and a stage run by `dvc repro`
+    refreshes it before writing its outputs (cli.py), so Snakemake sees that DVC's outputs are newer
+    and reruns nothing. Snakemake's `params:` would stay stale in .snakemake/ after a DVC run."""
+    import json
+
+    from .io import write_text
+
+    keys = [k.replace("{road}", road) if road else k for k in stage.params]
+    text = json.dumps(cfg.subtree(*keys), indent=1, sort_keys=True) + "\n"
+    path = params_file(stage, road)
+    out = repo_root() / path
+    if not (out.is_file() and out.read_text() == text):
+        write_text(out, text)
+    return path
 
 
 def dvc_yaml(cfg) -> dict:
@@ -299,7 +321,8 @@ def dvc_yaml(cfg) -> dict:
         by_dict = s.name == "road" and any(_profile_dep(cfg, r) for r in roads)
         item = ("${key}" if by_dict else "${item}") if s.per_road else None
         body = {
-            "cmd": s.cmd.replace("{road}", item or ""),
+            # the thread count Snakemake sets ({threads}), so both tools run a stage alike (threads.py)
+            "cmd": f"ROADSENSE_THREADS={s.threads} " + s.cmd.replace("{road}", item or ""),
             "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_files() + CONF_FILES,
             "params": ["preset", *(k.replace("{road}", item or "") for k in s.params)],
             "outs": _expand(s.outs, roads, item),

@@ -19,6 +19,7 @@ FIG11 = "reports/figures/fig11_time_response.png"
 FIG12 = "reports/figures/fig12_psd.png"
 LOG = "results/logs/{stage}.log"
 BENCHMARK = "results/benchmarks/{stage}.tsv"
+STAGE_PARAMS = "results/params/{stage}.json"       # the params a stage read (dag.refresh_params)
 
 
 def fill(template: str, **kw) -> str:

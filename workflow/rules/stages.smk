@@ -3,7 +3,8 @@
 # command, log, benchmark, threads and resources all come from the registry, so the rules and
 # dvc.yaml cannot drift apart. The command is a param (R.command), not part of the shell string:
 # a shell string built from the loop variable would be formatted at run time, after the loop has
-# moved on, and every rule would run the last stage's command.
+# moved on, and every rule would run the last stage's command. The config a stage reads is an input
+# file (dag.refresh_params), not a param, so that a stage run by DVC is not rerun by Snakemake.
 
 for _name in rs_dag.active_stages(CFG):
 
@@ -16,7 +17,6 @@ for _name in rs_dag.active_stages(CFG):
             R.outputs(_name),
         params:
             cmd=R.command(_name),
-            cfg=R.params(_name),
             overrides=R.stage_overrides(_name),
         log:
             R.log(_name),

@@ -1,0 +1,63 @@
+"""One state for both front ends: a successful `snakemake` run is recorded in dvc.lock and the DVC cache.
+
+Without it, `dvc status` after `snakemake -j2` lists every stage as changed (there is no dvc.lock),
+`dvc repro` reruns the whole DAG and `dvc push` uploads nothing. The Snakefile's `onsuccess` calls
+`record`, which runs `dvc commit -f` on the stages of the run's DAG: Snakemake has just made every one
+of them up to date, so DVC may take their outputs as the results of their current deps and params.
+(The other direction, DVC's outputs seen as current by Snakemake, is dag.refresh_params.)
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from . import repo_root
+
+
+def dvc_names(jobs) -> list[str]:
+    """DVC stage names (`ga@gravel`) of Snakemake jobs given as (rule, wildcards dict) pairs."""
+    from .dag import STAGES
+
+    names = []
+    for rule, wildcards in jobs:
+        if rule in STAGES:
+            names.append(f"{rule}@{wildcards['road']}" if STAGES[rule].per_road else rule)
+    return sorted(set(names))
+
+
+def skip_reason(cfg) -> str | None:
+    """Why this run's outputs must not go into dvc.lock, or None."""
+    from . import config, dag
+
+    if not (repo_root() / ".dvc").is_dir():
+        return "not a DVC project (no .dvc/)"
+    if cfg.model_dump(mode="json") != config.load().model_dump(mode="json"):
+        return ("the run used --config values that params.yaml does not hold, so its outputs are not what dvc.yaml's "
+                "stages make from params.yaml (dvc status lists them as changed; put the values in params.yaml "
+                "and run snakemake again, or dvc repro)")
+    if not dag.dvc_yaml_current(cfg):
+        return "dvc.yaml does not match params.yaml: run `roadsense dvc-yaml`, then `dvc commit -f`"
+    return None
+
+
+def record(cfg, jobs) -> bool:
+    """`dvc commit -f` the stages of the finished run's DAG; a note (never a failure) when it cannot be done:
+    the outputs are good either way. True when dvc.lock was written."""
+    names = dvc_names(jobs)
+    reason = skip_reason(cfg)
+    if reason or not names:
+        print(f"roadsense: dvc.lock not updated: {reason or 'no stage ran'}", file=sys.stderr)
+        return False
+    dvc = shutil.which("dvc") or str(Path(sys.executable).with_name("dvc"))
+    proc = subprocess.run([dvc, "commit", "--force", "--quiet", *names], cwd=repo_root(), capture_output=True, text=True)
+    if proc.returncode != 0:
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+        print(f"roadsense: warning: `dvc commit -f` of {len(names)} stages failed ({tail[0]}); the outputs are kept: "
+              "run `dvc commit -f` to record them", file=sys.stderr)
+        return False
+    print(f"roadsense: {len(names)} stages recorded in dvc.lock and the DVC cache (dvc status: up to date)",
+          file=sys.stderr)
+    return True

@@ -1,0 +1,51 @@
+"""Pin every thread pool a stage uses (BLAS/OpenMP, numba, torch) to the stage's declared threads.
+
+The count comes from ROADSENSE_THREADS, which both front ends set on the command line (Snakemake: the
+threads it grants the job; dvc.yaml: the stage's declared threads), else the declared threads. The
+same count under both tools is what makes their results identical (a reduction split over another
+number of threads rounds differently) and keeps a 1-thread stage from taking every core."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+ENV_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+def count(declared: int) -> int:
+    raw = os.environ.get("ROADSENSE_THREADS", "")
+    if not raw:
+        return declared
+    if not raw.isdigit() or int(raw) < 1:
+        from .io import InputError
+
+        raise InputError(f"ROADSENSE_THREADS = {raw!r}: expected a positive integer")
+    return int(raw)
+
+
+def pin(n: int) -> None:
+    """Before the stage imports its libraries: the env vars size the pools of those not loaded yet
+    (numba reads NUMBA_NUM_THREADS once, at import); loaded ones are limited directly."""
+    for var in ENV_VARS:
+        os.environ[var] = str(n)
+    os.environ["ROADSENSE_THREADS"] = str(n)  # torch_utils.setup and child processes read it
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(n)
+    if "numba" in sys.modules:
+        sys.modules["numba"].set_num_threads(n)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(n)
+
+
+def report() -> str:
+    """The thread counts of the pools the stage actually loaded (the stage log's last line)."""
+    from threadpoolctl import threadpool_info
+
+    parts = [f"{p['internal_api']} {p['num_threads']}" for p in threadpool_info()]
+    if "numba" in sys.modules:
+        parts.append(f"numba {sys.modules['numba'].get_num_threads()}")
+    if "torch" in sys.modules:
+        parts.append(f"torch {sys.modules['torch'].get_num_threads()}")
+    return "threads: " + ", ".join(parts)
