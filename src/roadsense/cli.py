@@ -66,7 +66,10 @@ def _run(args) -> int:
     stage = _stages()[args.command]
     if stage.per_road:
         cfg.road(args.road)  # unknown road: one-line error before any work
-    dag.refresh_params(cfg, stage, args.road if stage.per_road else None)
+    road = args.road if stage.per_road else None
+    dag.refresh_params(cfg, stage, road)
+    if os.environ.get("DVC_STAGE"):
+        dag.drop_benchmark(stage, road)
     if stage.name == "predict":
         stage.run(cfg, args.images, args.out)
     elif stage.per_road:

@@ -291,6 +291,13 @@ def params_file(stage: Stage, road: str | None = None) -> str:
     return paths.STAGE_PARAMS.format(stage=stage.name + (f"/{road}" if stage.per_road else ""))
 
 
+def drop_benchmark(stage: Stage, road: str | None = None) -> None:
+    """Under `dvc repro`: remove Snakemake's benchmark of the run whose outputs DVC is replacing. It no longer
+    describes them, and Snakemake takes its mtime as an output's: left older than the new inputs, it would
+    make Snakemake rerun what DVC just ran."""
+    (repo_root() / paths.BENCHMARK.format(stage=stage.name + (f"/{road}" if stage.per_road else ""))).unlink(missing_ok=True)
+
+
 def refresh_params(cfg, stage: Stage, road: str | None = None) -> str:
     """Write the config subtree `stage` reads to its params file if it changed; return the file.
 

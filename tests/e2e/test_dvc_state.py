@@ -1,0 +1,161 @@
+"""Snakemake and DVC share one state (tiny preset, real binaries, one temp copy).
+
+One `snakemake -j2` (params.yaml as is, `preset: tiny`) is shared; the tests then run in file order,
+each on the state the one before left: DVC takes Snakemake's outputs as current and the other way
+round, only the active preset is a dependency, a param edit reruns only what reads it under either
+tool, every stage runs on its declared threads, and both tools give the same metrics.
+"""
+
+import json
+import os
+import re
+
+import pytest
+
+from roadsense import config, dag
+from tests.conftest import copy_project, run
+from tests.e2e.test_pipeline import expected_targets, job_counts, ran_stages
+
+STAGES = dag.active_stages(config.load(["preset=tiny"]))
+N_STAGES = sum(4 if s.per_road else 1 for s in STAGES.values())
+METRICS = [m for s in STAGES.values() for m in s.metrics]
+# wall-clock seconds, and the ablation sentence that quotes them, differ from run to run on any tool
+WALL_CLOCK = {"train_s", "autoencoder_s", "verdict"}
+# what reads roads.gravel.weights (simulate@gravel reruns under DVC only if the GA's current moved)
+GRAVEL = {"ga@gravel", "simulate@gravel", "suspension_report", "control", "reproduction"}
+UP_TO_DATE = "Data and pipelines are up to date."
+NOTHING = "Nothing to be done"
+
+
+def comparable(obj):
+    if isinstance(obj, dict):
+        return {k: comparable(v) for k, v in obj.items() if k not in WALL_CLOCK}
+    return obj
+
+
+def metrics(project) -> dict:
+    return {m: comparable(json.loads((project / m).read_text())) for m in METRICS}
+
+
+THREADS = re.compile(r"^threads: (.*)$", re.M)
+
+
+def thread_counts(text: str) -> set[int]:
+    """The pool sizes a stage reported (cli.py prints threads.report() last)."""
+    lines = THREADS.findall(text)
+    assert len(lines) == 1, text[-2000:]
+    return {int(part.rsplit(" ", 1)[1]) for part in lines[0].split(", ")}
+
+
+def dry_run(project, env) -> str:
+    proc = run(["snakemake", "-n"], project, env=env)
+    return proc.stdout + proc.stderr
+
+
+def set_gravel_weights(project, weights: str) -> None:
+    params = project / "params.yaml"
+    text = re.sub(r"(gravel: .*?weights: )\[[^\]]*\]", rf"\g<1>{weights}", params.read_text(), count=1, flags=re.S)
+    params.write_text(text)
+
+
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory):
+    project = copy_project(tmp_path_factory.mktemp("state"))
+    params = project / "params.yaml"
+    params.write_text(params.read_text().replace("preset: default", "preset: tiny", 1))
+    run(["git", "-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qam", "tiny preset"], project)
+    env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
+    proc = run(["snakemake", "-j2"], project, env=env)
+    logs = {name: (project / "results/logs" / (name.replace("@", "/") + ".log")).read_text()
+            for name in dvc_names()}
+    return project, env, metrics(project), logs, proc.stderr
+
+
+def dvc_names() -> list[str]:
+    roads = ["asphalt", "cement", "gravel", "pebble"]
+    return [f"{n}@{r}" if s.per_road else n for n, s in STAGES.items() for r in (roads if s.per_road else [None])]
+
+
+def declared(name: str) -> int:
+    return STAGES[name.split("@")[0]].threads
+
+
+def test_snakemake_pins_every_stage_to_its_declared_threads(shared):
+    _, _, _, logs, _ = shared
+    assert len(logs) == N_STAGES
+    wrong = {name: thread_counts(log) for name, log in logs.items() if thread_counts(log) != {declared(name)}}
+    assert not wrong  # e.g. the GA's numba kernel took both cores while its rule declares 1
+
+
+def test_after_snakemake_dvc_is_up_to_date_and_push_pull_restores_every_output(shared, tmp_path):
+    project, env, _, _, smk_err = shared
+    assert f"{N_STAGES} stages recorded in dvc.lock" in smk_err
+    assert UP_TO_DATE in run(["dvc", "status"], project, env=env).stdout
+    assert ran_stages(run(["dvc", "repro", "--dry"], project, env=env).stdout) == set()
+    remote = tmp_path / "remote"
+    run(["dvc", "remote", "modify", "--local", "local", "url", str(remote)], project)
+    pushed = run(["dvc", "push"], project, env=env).stdout
+    assert re.search(r"\d+ files? pushed", pushed), pushed
+    run(["git", "add", "dvc.lock"], project)
+    run(["git", "-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qm", "results"], project)
+    clone = tmp_path / "clone"
+    run(["git", "clone", "-q", str(project), str(clone)], tmp_path)
+    run(["dvc", "remote", "modify", "--local", "local", "url", str(remote)], clone)
+    run(["dvc", "pull"], clone, env=env)
+    files = [p.relative_to(project) for t in expected_targets(project)
+             for p in ([project / t] if (project / t).is_file() else sorted((project / t).rglob("*")))
+             if p.is_file()]
+    assert len(files) > N_STAGES
+    differ = [str(f) for f in files if not (clone / f).is_file() or (clone / f).read_bytes() != (project / f).read_bytes()]
+    assert not differ
+    assert UP_TO_DATE in run(["dvc", "status"], clone, env=env).stdout
+
+
+def test_only_the_active_preset_is_a_dependency(shared):
+    project, env, _, _, _ = shared
+    for name, used in (("paper", False), ("default", False), ("tiny", True)):
+        preset = project / "conf/preset" / f"{name}.yaml"
+        text, st = preset.read_text(), preset.stat()
+        preset.write_text(text + "# edited\n")
+        try:
+            dvc_clean = UP_TO_DATE in run(["dvc", "status"], project, env=env).stdout
+            smk = dry_run(project, env)
+            assert dvc_clean == (not used), name
+            assert (NOTHING in smk) == (not used), name
+            if used:  # the active preset is read by every stage
+                assert sum(job_counts(smk).values()) == N_STAGES + 1
+        finally:
+            preset.write_text(text)
+            os.utime(preset, ns=(st.st_atime_ns, st.st_mtime_ns))
+
+
+def test_snakemake_then_a_param_edit_then_dvc_repro_runs_only_what_reads_it(shared):
+    project, env, _, _, _ = shared
+    set_gravel_weights(project, "[0.4, 0.6]")
+    ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
+    assert GRAVEL - {"simulate@gravel"} <= ran <= GRAVEL
+    # what DVC just made is current for Snakemake too
+    assert NOTHING in dry_run(project, env)
+
+
+def test_dvc_repro_then_a_param_edit_then_snakemake_runs_only_what_reads_it(shared):
+    project, env, _, _, _ = shared
+    set_gravel_weights(project, "[0.5, 0.5]")
+    dry = dry_run(project, env)
+    assert job_counts(dry) == {"ga": 1, "simulate": 1, "suspension_report": 1, "control": 1, "reproduction": 1, "all": 1}
+    assert "wildcards: road=gravel" in dry and "road=asphalt" not in dry
+    smk = run(["snakemake", "-j2"], project, env=env)
+    assert f"{N_STAGES} stages recorded in dvc.lock" in smk.stderr
+    assert UP_TO_DATE in run(["dvc", "status"], project, env=env).stdout
+
+
+def test_dvc_repro_gives_snakemakes_metrics_on_the_declared_threads_and_snakemake_takes_its_outputs(shared):
+    project, env, smk_metrics, _, _ = shared
+    run(["git", "checkout", "params.yaml"], project)  # the params of the shared snakemake run
+    out = run(["dvc", "repro", "--force", "--no-run-cache"], project, env=env).stdout
+    assert len(ran_stages(out)) == N_STAGES
+    assert metrics(project) == smk_metrics
+    per_stage = dict(re.findall(r"Running stage '([^']+)':\n(.*?)(?=\nRunning stage '|\Z)", out, re.S))
+    wrong = {name: thread_counts(text) for name, text in per_stage.items() if thread_counts(text) != {declared(name)}}
+    assert len(per_stage) == N_STAGES and not wrong
+    assert NOTHING in dry_run(project, env)
