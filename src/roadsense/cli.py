@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 
 from .io import InputError
 
@@ -66,16 +67,18 @@ def _run(args) -> int:
     stage = _stages()[args.command]
     if stage.per_road:
         cfg.road(args.road)  # unknown road: one-line error before any work
-    road = args.road if stage.per_road else None
-    dag.refresh_params(cfg, stage, road)
-    if os.environ.get("DVC_STAGE"):
-        dag.drop_benchmark(stage, road)
+    started = time.time()
     if stage.name == "predict":
         stage.run(cfg, args.images, args.out)
     elif stage.per_road:
         stage.run(cfg, args.road)
     else:
         stage.run(cfg)
+    # the params the outputs were made from, dated before them (so Snakemake takes a DVC run's outputs as current)
+    road = args.road if stage.per_road else None
+    dag.refresh_params(cfg, stage, road, mtime=started)
+    if os.environ.get("DVC_STAGE"):
+        dag.drop_benchmark(stage, road)
     print(threads.report())
     return 0
 

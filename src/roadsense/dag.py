@@ -298,14 +298,16 @@ def drop_benchmark(stage: Stage, road: str | None = None) -> None:
     (repo_root() / paths.BENCHMARK.format(stage=stage.name + (f"/{road}" if stage.per_road else ""))).unlink(missing_ok=True)
 
 
-def refresh_params(cfg, stage: Stage, road: str | None = None) -> str:
+def refresh_params(cfg, stage: Stage, road: str | None = None, mtime: float | None = None) -> str:
     """Write the config subtree `stage` reads to its params file if it changed; return the file.
 
     The file stands in for Snakemake's own params tracking: a param edit reaches Snakemake as this
     input's mtime (so only the stages that read the key rerun), and a stage run by `dvc repro`
-    refreshes it before writing its outputs (cli.py), so Snakemake sees that DVC's outputs are newer
-    and reruns nothing. Snakemake's `params:` would stay stale in .snakemake/ after a DVC run."""
+    refreshes it once it succeeded, dated to its start (`mtime`; cli.py), so Snakemake sees DVC's
+    outputs as newer and reruns nothing. Snakemake's `params:` would stay stale in .snakemake/ after a
+    DVC run."""
     import json
+    import os
 
     from .io import write_text
 
@@ -315,6 +317,8 @@ def refresh_params(cfg, stage: Stage, road: str | None = None) -> str:
     out = repo_root() / path
     if not (out.is_file() and out.read_text() == text):
         write_text(out, text)
+        if mtime is not None:
+            os.utime(out, (mtime, mtime))
     return path
 
 
