@@ -109,6 +109,9 @@ def test_after_snakemake_dvc_is_up_to_date_and_push_pull_restores_every_output(s
     differ = [str(f) for f in files if not (clone / f).is_file() or (clone / f).read_bytes() != (project / f).read_bytes()]
     assert not differ
     assert UP_TO_DATE in run(["dvc", "status"], clone, env=env).stdout
+    # checkout times are not run times: --touch makes Snakemake take the pulled files as they are (README)
+    run(["snakemake", "--touch", "-j1"], clone, env=env)
+    assert NOTHING in dry_run(clone, env)
 
 
 def test_only_the_active_preset_is_a_dependency(shared):
