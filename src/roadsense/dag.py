@@ -230,10 +230,14 @@ class SnakemakeView:
         fixed = (_live(self.cfg, _expand(s.deps, self.roads, "{road}" if s.per_road else None))
                  + [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files()
                  + _conf_files(self.cfg))
-        if s.per_road:
-            return lambda wildcards: (fixed + _profile_dep(self.cfg, wildcards.road) if s.name == "road" else fixed) + [
-                refresh_params(self.cfg, s, wildcards.road)]
-        return fixed + [refresh_params(self.cfg, s)]
+        if not s.per_road:
+            return fixed + [refresh_params(self.cfg, s)]
+
+        def per_road(wildcards):
+            profile = _profile_dep(self.cfg, wildcards.road) if s.name == "road" else []
+            return fixed + profile + [refresh_params(self.cfg, s, wildcards.road)]
+
+        return per_road
 
     def outputs(self, name: str) -> list:
         """Declared outputs; folders as directory(), figures marked report() for `snakemake --report`."""
@@ -247,7 +251,7 @@ class SnakemakeView:
                 for p in outs]
 
     def _keys(self, name: str, road: str | None) -> list[str]:
-        return [k.replace("{road}", road) if road else k for k in STAGES[name].params]
+        return stage_keys(STAGES[name], road)
 
     def stage_overrides(self, name: str):
         """The preset and the overrides that touch this stage's keys: passing only those keeps an
@@ -287,15 +291,20 @@ def _conf_files(cfg) -> list[str]:
     return [c.replace("${preset}", cfg.preset) for c in CONF_FILES]
 
 
-def params_file(stage: Stage, road: str | None = None) -> str:
-    return paths.STAGE_PARAMS.format(stage=stage.name + (f"/{road}" if stage.per_road else ""))
+def stage_keys(stage: Stage, road: str | None) -> list[str]:
+    return [k.replace("{road}", road) if road else k for k in stage.params]
+
+
+def _job(stage: Stage, road: str | None) -> str:
+    """The job's name in log, benchmark and params paths: `ga/gravel`, `damper`."""
+    return stage.name + (f"/{road}" if stage.per_road else "")
 
 
 def drop_benchmark(stage: Stage, road: str | None = None) -> None:
     """Under `dvc repro`: remove Snakemake's benchmark of the run whose outputs DVC is replacing. It no longer
     describes them, and Snakemake takes its mtime as an output's: left older than the new inputs, it would
     make Snakemake rerun what DVC just ran."""
-    (repo_root() / paths.BENCHMARK.format(stage=stage.name + (f"/{road}" if stage.per_road else ""))).unlink(missing_ok=True)
+    (repo_root() / paths.BENCHMARK.format(stage=_job(stage, road))).unlink(missing_ok=True)
 
 
 def refresh_params(cfg, stage: Stage, road: str | None = None, mtime: float | None = None) -> str:
@@ -311,9 +320,8 @@ def refresh_params(cfg, stage: Stage, road: str | None = None, mtime: float | No
 
     from .io import write_text
 
-    keys = [k.replace("{road}", road) if road else k for k in stage.params]
-    text = json.dumps(cfg.subtree(*keys), indent=1, sort_keys=True) + "\n"
-    path = params_file(stage, road)
+    text = json.dumps(cfg.subtree(*stage_keys(stage, road)), indent=1, sort_keys=True) + "\n"
+    path = paths.STAGE_PARAMS.format(stage=_job(stage, road))
     out = repo_root() / path
     if not (out.is_file() and out.read_text() == text):
         write_text(out, text)
