@@ -52,7 +52,9 @@ def record(cfg, jobs) -> bool:
         print(f"roadsense: dvc.lock not updated: {reason or 'no stage ran'}", file=sys.stderr)
         return False
     dvc = shutil.which("dvc") or str(Path(sys.executable).with_name("dvc"))
-    proc = subprocess.run([dvc, "commit", "--force", "--quiet", *names], cwd=repo_root(), capture_output=True, text=True)
+    # --no-relink: a relink rewrites every output in the targets' order, and an input rewritten after its
+    # consumer's outputs makes Snakemake rerun the consumer
+    proc = subprocess.run([dvc, "commit", "--force", "--no-relink", "--quiet", *names], cwd=repo_root(), capture_output=True, text=True)
     if proc.returncode != 0:
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
         print(f"roadsense: warning: `dvc commit -f` of {len(names)} stages failed ({tail[0]}); the outputs are kept: "
