@@ -24,6 +24,7 @@ WALL_CLOCK = {"train_s", "autoencoder_s", "verdict"}
 # what reads roads.gravel.weights (simulate@gravel reruns under DVC only if the GA's current moved)
 GRAVEL = {"ga@gravel", "simulate@gravel", "suspension_report", "control", "reproduction"}
 UP_TO_DATE = "Data and pipelines are up to date."
+LONG = 3000  # s: a whole tiny DAG takes ~2 min alone, 15+ on a shared 2-core machine
 NOTHING = "Nothing to be done"
 
 
@@ -65,7 +66,7 @@ def shared(tmp_path_factory):
     params.write_text(params.read_text().replace("preset: default", "preset: tiny", 1))
     run(["git", "-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qam", "tiny preset"], project)
     env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
-    proc = run(["snakemake", "-j2"], project, env=env)
+    proc = run(["snakemake", "-j2"], project, env=env, timeout=LONG)
     logs = {name: (project / "results/logs" / (name.replace("@", "/") + ".log")).read_text()
             for name in dvc_names()}
     return project, env, metrics(project), logs, proc.stderr
@@ -135,7 +136,7 @@ def test_only_the_active_preset_is_a_dependency(shared):
 def test_snakemake_then_a_param_edit_then_dvc_repro_runs_only_what_reads_it(shared):
     project, env, _, _, _ = shared
     set_gravel_weights(project, "[0.4, 0.6]")
-    ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
+    ran = ran_stages(run(["dvc", "repro"], project, env=env, timeout=LONG).stdout)
     assert GRAVEL - {"simulate@gravel"} <= ran <= GRAVEL
     # what DVC just made is current for Snakemake too
     assert NOTHING in dry_run(project, env)
@@ -147,7 +148,7 @@ def test_dvc_repro_then_a_param_edit_then_snakemake_runs_only_what_reads_it(shar
     dry = dry_run(project, env)
     assert job_counts(dry) == {"ga": 1, "simulate": 1, "suspension_report": 1, "control": 1, "reproduction": 1, "all": 1}
     assert "wildcards: road=gravel" in dry and "road=asphalt" not in dry
-    smk = run(["snakemake", "-j2"], project, env=env)
+    smk = run(["snakemake", "-j2"], project, env=env, timeout=LONG)
     assert f"{N_STAGES} stages recorded in dvc.lock" in smk.stderr
     assert UP_TO_DATE in run(["dvc", "status"], project, env=env).stdout
 
@@ -155,7 +156,7 @@ def test_dvc_repro_then_a_param_edit_then_snakemake_runs_only_what_reads_it(shar
 def test_dvc_repro_gives_snakemakes_metrics_on_the_declared_threads_and_snakemake_takes_its_outputs(shared):
     project, env, smk_metrics, _, _ = shared
     run(["git", "checkout", "params.yaml"], project)  # the params of the shared snakemake run
-    out = run(["dvc", "repro", "--force", "--no-run-cache"], project, env=env).stdout
+    out = run(["dvc", "repro", "--force", "--no-run-cache"], project, env=env, timeout=LONG).stdout
     assert len(ran_stages(out)) == N_STAGES
     assert metrics(project) == smk_metrics
     per_stage = dict(re.findall(r"Running stage '([^']+)':\n(.*?)(?=\nRunning stage '|\Z)", out, re.S))
