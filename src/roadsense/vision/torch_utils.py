@@ -10,7 +10,7 @@ import torch
 
 
 def setup(seed: int, device: str = "auto") -> torch.device:
-    """Seed everything, pin the thread count to ROADSENSE_THREADS (set per job by the Snakefile) and
+    """Seed everything, pin torch to ROADSENSE_THREADS (threads.pin sets it for every stage, under both tools) and
     pick the device: CUDA when present (device=auto), else CPU, where runs are deterministic."""
     threads = os.environ.get("ROADSENSE_THREADS")
     if threads:
