@@ -7,19 +7,20 @@ stages:
     - gravel
     - pebble
     do:
-      cmd: roadsense road --road ${item}
+      cmd: ROADSENSE_THREADS=1 roadsense road --road ${item}
       deps:
       - src/roadsense/config.py
       - src/roadsense/io.py
       - src/roadsense/paths.py
       - src/roadsense/tracking.py
+      - src/roadsense/threads.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/roads/__init__.py
       - src/roadsense/roads/iso8608.py
       - src/roadsense/roads/measured.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
-      - conf/preset
+      - conf/preset/${preset}.yaml
       params:
       - preset
       - roads.${item}.source
@@ -34,16 +35,17 @@ stages:
       - results/roads/${item}.csv
       - results/roads/${item}.json
   damper:
-    cmd: roadsense damper
+    cmd: ROADSENSE_THREADS=1 roadsense damper
     deps:
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/suspension/stages.py
     - src/roadsense/suspension/mr_damper.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - damper_test
@@ -57,13 +59,14 @@ stages:
     - gravel
     - pebble
     do:
-      cmd: roadsense ga --road ${item}
+      cmd: ROADSENSE_THREADS=1 roadsense ga --road ${item}
       deps:
       - results/roads/${item}.csv
       - src/roadsense/config.py
       - src/roadsense/io.py
       - src/roadsense/paths.py
       - src/roadsense/tracking.py
+      - src/roadsense/threads.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
       - src/roadsense/suspension/assumptions.py
@@ -76,7 +79,7 @@ stages:
       - src/roadsense/suspension/stages.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
-      - conf/preset
+      - conf/preset/${preset}.yaml
       params:
       - preset
       - roads.${item}.speed_m_s
@@ -95,7 +98,7 @@ stages:
     - gravel
     - pebble
     do:
-      cmd: roadsense simulate --road ${item}
+      cmd: ROADSENSE_THREADS=1 roadsense simulate --road ${item}
       deps:
       - results/roads/${item}.csv
       - results/suspension/ga/${item}.json
@@ -103,6 +106,7 @@ stages:
       - src/roadsense/io.py
       - src/roadsense/paths.py
       - src/roadsense/tracking.py
+      - src/roadsense/threads.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
       - src/roadsense/suspension/assumptions.py
@@ -115,7 +119,7 @@ stages:
       - src/roadsense/suspension/stages.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
-      - conf/preset
+      - conf/preset/${preset}.yaml
       params:
       - preset
       - roads.${item}.speed_m_s
@@ -127,7 +131,7 @@ stages:
       - results/suspension/sim/${item}_psd.csv
       - results/suspension/sim/${item}_rms.json
   suspension_report:
-    cmd: roadsense suspension_report
+    cmd: ROADSENSE_THREADS=1 roadsense suspension_report
     deps:
     - results/suspension/damper_loops.csv
     - results/roads/asphalt.csv
@@ -154,11 +158,12 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/suspension/stages.py
     - src/roadsense/plots/suspension.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - roads
@@ -174,12 +179,13 @@ stages:
     metrics:
     - results/suspension/metrics.json
   images:
-    cmd: roadsense images
+    cmd: ROADSENSE_THREADS=1 roadsense images
     deps:
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/data.py
     - src/roadsense/vision/synth.py
@@ -187,25 +193,26 @@ stages:
     - src/roadsense/vision/split.py
     - src/roadsense/sources.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - data
     outs:
     - data/originals
   augment:
-    cmd: roadsense augment
+    cmd: ROADSENSE_THREADS=1 roadsense augment
     deps:
     - data/originals
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/augment.py
     - src/roadsense/vision/shards.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - augment
@@ -214,7 +221,7 @@ stages:
     - results/vision/augmented/val
     - results/vision/fig7_variants.npz
   autoencoder:
-    cmd: roadsense autoencoder
+    cmd: ROADSENSE_THREADS=2 roadsense autoencoder
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -222,6 +229,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/train.py
     - src/roadsense/vision/autoencoder.py
@@ -229,7 +237,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - autoencoder
@@ -241,7 +249,7 @@ stages:
     metrics:
     - results/vision/autoencoder/metrics.json
   decode:
-    cmd: roadsense decode
+    cmd: ROADSENSE_THREADS=2 roadsense decode
     deps:
     - results/vision/autoencoder/model.pt
     - results/vision/augmented/train
@@ -250,6 +258,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/train.py
     - src/roadsense/vision/autoencoder.py
@@ -257,7 +266,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - autoencoder.seed
@@ -268,7 +277,7 @@ stages:
     - results/vision/decoded/train
     - results/vision/decoded/val
   classifier:
-    cmd: roadsense classifier
+    cmd: ROADSENSE_THREADS=2 roadsense classifier
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -278,6 +287,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/train.py
     - src/roadsense/vision/vgg.py
@@ -285,7 +295,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - classifier
@@ -293,7 +303,7 @@ stages:
     - results/classifier/model.pt
     - results/classifier/history.csv
   evaluate:
-    cmd: roadsense evaluate
+    cmd: ROADSENSE_THREADS=2 roadsense evaluate
     deps:
     - results/classifier/model.pt
     - results/vision/augmented/val
@@ -302,6 +312,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/evaluate.py
     - src/roadsense/vision/train.py
@@ -310,7 +321,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - classifier
@@ -321,7 +332,7 @@ stages:
     metrics:
     - results/classifier/metrics.json
   vision_report:
-    cmd: roadsense vision_report
+    cmd: ROADSENSE_THREADS=1 roadsense vision_report
     deps:
     - data/originals
     - results/vision/fig7_variants.npz
@@ -336,11 +347,12 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/plots/vision.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - data
@@ -356,7 +368,7 @@ stages:
     - reports/figures/confusion_matrix.png
     - reports/classifier.md
   ablation:
-    cmd: roadsense ablation
+    cmd: ROADSENSE_THREADS=2 roadsense ablation
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -369,6 +381,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/vision/stages.py
     - src/roadsense/vision/train.py
     - src/roadsense/vision/vgg.py
@@ -379,7 +392,7 @@ stages:
     - src/roadsense/plots/vision.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - classifier
@@ -389,7 +402,7 @@ stages:
     metrics:
     - results/ablation/metrics.json
   control:
-    cmd: roadsense control
+    cmd: ROADSENSE_THREADS=2 roadsense control
     deps:
     - results/roads/asphalt.csv
     - results/roads/cement.csv
@@ -406,6 +419,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/control/__init__.py
     - src/roadsense/control/route.py
     - src/roadsense/control/stages.py
@@ -429,7 +443,7 @@ stages:
     - src/roadsense/vision/shards.py
     - src/roadsense/vision/models.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - control
@@ -458,7 +472,7 @@ stages:
     - gravel
     - pebble
     do:
-      cmd: roadsense baselines --road ${item}
+      cmd: ROADSENSE_THREADS=1 roadsense baselines --road ${item}
       deps:
       - results/roads/${item}.csv
       - results/suspension/ga/${item}.json
@@ -466,6 +480,7 @@ stages:
       - src/roadsense/io.py
       - src/roadsense/paths.py
       - src/roadsense/tracking.py
+      - src/roadsense/threads.py
       - src/roadsense/suspension/__init__.py
       - src/roadsense/suspension/assumptions.py
       - src/roadsense/suspension/baseline_stages.py
@@ -477,7 +492,7 @@ stages:
       - src/roadsense/suspension/stages.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
-      - conf/preset
+      - conf/preset/${preset}.yaml
       params:
       - preset
       - roads.${item}.speed_m_s
@@ -492,7 +507,7 @@ stages:
       outs:
       - results/suspension/baselines/${item}.csv
   baselines_report:
-    cmd: roadsense baselines_report
+    cmd: ROADSENSE_THREADS=1 roadsense baselines_report
     deps:
     - results/suspension/baselines/asphalt.csv
     - results/suspension/baselines/cement.csv
@@ -510,6 +525,7 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/suspension/__init__.py
     - src/roadsense/suspension/assumptions.py
     - src/roadsense/suspension/baseline_stages.py
@@ -524,7 +540,7 @@ stages:
     - src/roadsense/plots/suspension.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - roads
@@ -541,13 +557,14 @@ stages:
     metrics:
     - results/suspension/baselines/metrics.json
   assumptions:
-    cmd: roadsense assumptions
+    cmd: ROADSENSE_THREADS=2 roadsense assumptions
     deps:
     - results/suspension/table4.csv
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/suspension/__init__.py
     - src/roadsense/suspension/assumptions.py
     - src/roadsense/suspension/baseline_stages.py
@@ -566,7 +583,7 @@ stages:
     - src/roadsense/plots/suspension.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - assumptions
@@ -584,7 +601,7 @@ stages:
     metrics:
     - results/assumptions/metrics.json
   reproduction:
-    cmd: roadsense reproduction
+    cmd: ROADSENSE_THREADS=1 roadsense reproduction
     deps:
     - results/suspension/table4.csv
     - results/suspension/sim/asphalt_psd.csv
@@ -617,11 +634,12 @@ stages:
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/tracking.py
+    - src/roadsense/threads.py
     - src/roadsense/report/__init__.py
     - src/roadsense/report/assumptions.py
     - src/roadsense/report/reproduction.py
     - conf/roadsense.yaml
-    - conf/preset
+    - conf/preset/${preset}.yaml
     params:
     - preset
     - car

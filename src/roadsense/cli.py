@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 
 from .io import InputError
 
@@ -66,8 +67,10 @@ def _run(args) -> int:
             return 1
         print(f"roadsense tracking sync: {written} spooled record(s) written to {tracking.tracking_uri()}, {left} left")
         return 0
-    from . import config
+    from . import config, threads
 
+    if args.command != "config":
+        threads.pin(threads.count(_stages()[args.command].threads))  # before the stage loads numpy/numba/torch
     cfg = config.load(args.overrides)
     if os.environ.get("DVC_STAGE") and args.command != "config":
         _check_dvc_yaml(cfg)
@@ -77,14 +80,24 @@ def _run(args) -> int:
 
         print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), end="")
         return 0
+    from . import dag
+
     stage = _stages()[args.command]
+    if stage.per_road:
+        cfg.road(args.road)  # unknown road: one-line error before any work
+    started = time.time()
     if stage.name == "predict":
         stage.run(cfg, args.images, args.out)
     elif stage.per_road:
-        cfg.road(args.road)  # unknown road: one-line error before any work
         stage.run(cfg, args.road)
     else:
         stage.run(cfg)
+    # the params the outputs were made from, dated before them (so Snakemake takes a DVC run's outputs as current)
+    road = args.road if stage.per_road else None
+    dag.refresh_params(cfg, stage, road, mtime=started)
+    if os.environ.get("DVC_STAGE"):
+        dag.drop_benchmark(stage, road)
+    print(threads.report())
     return 0
 
 

@@ -97,7 +97,8 @@ def test_snakemake_second_run_has_nothing_to_do(smk_project):
 def test_snakemake_one_road_param_reruns_only_that_road(smk_project):
     project, env = smk_project
     proc = run(["snakemake", "-n", *TINY, 'overrides=["roads.gravel.weights=[0.4,0.6]"]'], project, env=env)
-    downstream = {"suspension_report": 1, "baselines_report": 1, "control": 1, "reproduction": 1, "all": 1}
+    downstream = {"suspension_report": 1, "baselines_report": 1, "assumptions": 1, "control": 1, "reproduction": 1,
+                  "all": 1}
     assert job_counts(proc.stdout) == {"ga": 1, "simulate": 1, "baselines": 1, **downstream}
     assert "wildcards: road=gravel" in proc.stdout and "road=asphalt" not in proc.stdout
     proc = run(["snakemake", "-n", *TINY, 'overrides=["ga.seed=5"]'], project, env=env)
@@ -219,7 +220,8 @@ def test_dvc_nothing_changed_nothing_runs_and_one_road_param_reruns_only_that_ro
     params.write_text(params.read_text().replace("weights: [0.3, 0.7]", "weights: [0.4, 0.6]", 1))
     ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
     assert {"ga@gravel", "suspension_report"} <= ran <= {"ga@gravel", "simulate@gravel", "suspension_report", "control",
-                                                         "baselines@gravel", "baselines_report", "reproduction"}
+                                                         "baselines@gravel", "baselines_report", "assumptions",
+                                                         "reproduction"}
 
 
 def test_dvc_push_then_pull_into_a_fresh_clone(dvc_project, tmp_path):
