@@ -60,3 +60,28 @@ def test_classifier_model_of_the_other_input_is_refused(tmp_path, monkeypatch):
                tmp_path / "results/classifier/model.pt")
     with pytest.raises(InputError, match="trained on decoded images but classifier.input = raw"):
         load_classifier(config.load(["preset=tiny", "classifier.input=raw"]), torch.device("cpu"))
+
+
+class _Payload:
+    """Unpickling this runs code (os.system would do the same): the weights-only loader must refuse it."""
+
+    def __reduce__(self):
+        return (print, ("unpickled code ran",))
+
+
+def test_a_model_file_that_is_not_only_weights_is_refused(tmp_path, monkeypatch, capsys):
+    import torch
+
+    from roadsense import config, paths
+    from roadsense.io import InputError
+    from roadsense.vision.models import load_autoencoder, load_classifier
+
+    monkeypatch.chdir(tmp_path)
+    for path in (paths.AE_MODEL, paths.CNN_MODEL):
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        torch.save({"state": {}, "payload": _Payload(), "input": "decoded"}, tmp_path / path)
+    cfg = config.load(["preset=tiny"])
+    for load in (load_autoencoder, lambda dev: load_classifier(cfg, dev)):
+        with pytest.raises(InputError, match=r"model.pt: not a roadsense model file \(refused by the weights-only"):
+            load(torch.device("cpu"))
+    assert "unpickled code ran" not in capsys.readouterr().out

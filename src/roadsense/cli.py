@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
 from .io import InputError
@@ -32,11 +33,25 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("config", help="print the composed, validated config")
     p.add_argument("overrides", nargs="*")
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return _run(args)
     except InputError as exc:
         print(f"roadsense {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print(f"roadsense {args.command}: stopped by SIGTERM (unfinished outputs removed)", file=sys.stderr)
+        return 128 + signal.SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (scancel, a SLURM time limit, a job killed by snakemake or dvc), raised where the stage is,
+    so it unwinds like Ctrl-C: atomic writes remove their temps and the last checkpoint stays. Left at
+    the default action, SIGTERM ends the process on the spot and leaves every temp behind."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
 
 
 def _run(args) -> int:
@@ -60,14 +75,26 @@ def _run(args) -> int:
         print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), end="")
         return 0
     stage = _stages()[args.command]
+    if stage.per_road:
+        cfg.road(args.road)  # unknown road: one-line error before any work
+    _remove_stale_temps(stage, cfg, getattr(args, "road", None))
     if stage.name == "predict":
         stage.run(cfg, args.images, args.out)
     elif stage.per_road:
-        cfg.road(args.road)  # unknown road: one-line error before any work
         stage.run(cfg, args.road)
     else:
         stage.run(cfg)
     return 0
+
+
+def _remove_stale_temps(stage, cfg, road) -> None:
+    """A run killed with SIGKILL (or the machine going down) leaves its temps: remove those of this
+    stage's outputs before it starts, as only this stage writes them."""
+    from .io import remove_stale_temps
+
+    for out in stage.out_paths(list(cfg.roads), road):
+        for tmp in remove_stale_temps(out):
+            print(f"removed {tmp}: left by a killed run")
 
 
 def _check_dvc_yaml(cfg) -> None:

@@ -49,6 +49,10 @@ class Stage:
         module, func = self.func.split(":")
         getattr(importlib.import_module(module), func)(cfg, *args)
 
+    def out_paths(self, roads: list[str], road: str | None = None) -> list[str]:
+        """Outputs and metrics files, for one road of a per-road stage (else over every road)."""
+        return _expand((*self.outs, *self.metrics), roads, road)
+
     def code_files(self) -> list[str]:
         """The code deps as files (folders expanded), relative to the repo root."""
         root = repo_root()

@@ -16,28 +16,59 @@ class InputError(Exception):
     """Bad user input (file or param). The CLI prints it as one line and exits non-zero."""
 
 
+TEMP_TAG = ".tmp-"  # temp names are ".<target name>.tmp-<random><suffix>", next to the target
+
+
+def _temp_glob(path: Path) -> str:
+    return f".{path.name}{TEMP_TAG}*"
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temp path in the target's folder; rename it onto `path` only if the block succeeds.
 
-    Works for files and folders (the block may create either at the yielded path).
+    Works for files and folders (the block may create either at the yielded path). A replaced folder
+    is first renamed to a temp name, so a kill at any point leaves the old folder whole, the new one
+    whole, or none (and temps that `remove_stale_temps` clears).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix or ".tmp", dir=path.parent)
-    os.close(fd)
-    os.unlink(tmp)  # the block creates the file or folder itself
-    tmp = Path(tmp)
+    remove_stale_temps(path)
+    tmp = _new_temp(path, suffix)
     try:
         yield tmp
         if path.is_dir() and not path.is_symlink():
-            shutil.rmtree(path)
-        os.replace(tmp, path)
+            old = _new_temp(path, ".old")
+            os.replace(path, old)
+            os.replace(tmp, path)
+            shutil.rmtree(old)
+        else:
+            os.replace(tmp, path)
     finally:
         if tmp.is_dir():
             shutil.rmtree(tmp, ignore_errors=True)
         elif tmp.exists():
             tmp.unlink()
+
+
+def _new_temp(path: Path, suffix: str | None) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_TAG}", suffix=suffix or path.suffix or ".tmp", dir=path.parent)
+    os.close(fd)
+    os.unlink(tmp)  # the caller creates the file or folder itself
+    return Path(tmp)
+
+
+def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
+    """Delete the temps that atomic_path(path) left behind when its process was killed (kill -9, power
+    loss): at paper size a shard folder's temp is GBs. Only the writer of `path` may call this."""
+    path = Path(path)
+    stale = sorted(path.parent.glob(_temp_glob(path))) if path.parent.is_dir() else []
+    for tmp in stale:
+        if tmp.is_dir() and not tmp.is_symlink():
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            tmp.unlink(missing_ok=True)
+    return stale
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:

@@ -3,6 +3,7 @@ them back (decode, evaluate and the control stage all read them here)."""
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
 import torch
@@ -13,13 +14,23 @@ from .autoencoder import TiedAutoencoder
 from .train import build_classifier
 
 
+def load_weights(path, device) -> dict:
+    """A saved model's dict of tensors and plain values. weights_only: a .pt may come from a DVC remote
+    or another machine, and a full unpickle would run whatever code it names."""
+    try:
+        return torch.load(path, map_location=device, weights_only=True)
+    except pickle.UnpicklingError as exc:
+        raise InputError(f"{path}: not a roadsense model file (refused by the weights-only loader: "
+                         f"{' '.join(str(exc).split())[:200]})") from None
+
+
 def save_autoencoder(model: TiedAutoencoder) -> None:
     with atomic_path(paths.AE_MODEL) as tmp:
         torch.save({"state": model.state_dict(), "n_input": model.n_input, "hidden": model.n_hidden}, tmp)
 
 
 def load_autoencoder(device) -> TiedAutoencoder:
-    state = torch.load(paths.AE_MODEL, map_location=device, weights_only=False)
+    state = load_weights(paths.AE_MODEL, device)
     model = TiedAutoencoder(state["n_input"], state["hidden"]).to(device)
     model.load_state_dict(state["state"])
     return model.eval()
@@ -36,7 +47,7 @@ def load_classifier(cfg, device):
     (by-hand runs only: in the DAG the classifier reruns first)."""
     if not Path(paths.CNN_MODEL).is_file():
         raise InputError(f"{paths.CNN_MODEL}: no trained recogniser; run the pipeline first (snakemake -j2 evaluate)")
-    state = torch.load(paths.CNN_MODEL, map_location=device, weights_only=False)
+    state = load_weights(paths.CNN_MODEL, device)
     if state["input"] != cfg.classifier.input:
         raise InputError(f"{paths.CNN_MODEL} was trained on {state['input']} images but classifier.input = "
                          f"{cfg.classifier.input}; run the classifier stage again")

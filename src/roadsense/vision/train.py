@@ -12,7 +12,7 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from ..io import atomic_path
+from ..io import atomic_path, remove_stale_temps
 from .autoencoder import TiedAutoencoder, ae_loss, psnr
 from .shards import ShardDataset
 from .torch_utils import autocast, to_tensor, to_uint8
@@ -90,8 +90,9 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
     # accuracy by tens of points between checks
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=cc.epochs * per_epoch)
     start_epoch, iteration, history = 0, 0, []
+    remove_stale_temps(checkpoint)  # a checkpoint write killed mid-way (kill -9)
     if checkpoint.exists():
-        state = torch.load(checkpoint, map_location=device, weights_only=False)
+        state = torch.load(checkpoint, map_location=device, weights_only=True)  # tensors and plain values only
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
