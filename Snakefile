@@ -4,26 +4,38 @@
 # Rules take inputs/outputs/params/commands from the stage registry (src/roadsense/dag.py),
 # the same registry dvc.yaml is generated from.
 import os
+import sys
 import time
 import uuid
+
+from snakemake.utils import min_version, validate
 
 from roadsense import config as rs_config
 from roadsense import dag as rs_dag
 from roadsense import manifest as rs_manifest
 from roadsense import tracking as rs_tracking
+from roadsense.io import InputError
+
+min_version("9.27")  # the version requirements.lock pins, the only one tested
 
 
 configfile: "params.yaml"
 
 
-# --config may only pick a preset or pass overrides: a nested key there would silently replace a
-# whole section, so it is refused.
-_extra = {k for k in config if k not in ("preset", "overrides")} - set(rs_config.load().model_dump())
-if _extra:
-    raise ValueError(f"--config {', '.join(sorted(_extra))}: unknown; use --config preset=NAME or "
-                     "--config 'overrides=[\"key=value\"]'")
-OVERRIDES = [f"preset={config.get('preset', 'default')}"] + list(config.get("overrides", []))
-CFG = rs_config.load(OVERRIDES)
+report: "workflow/report/workflow.rst"
+
+
+# Params come from params.yaml, a preset and Hydra overrides only: --configfile, or --config on any key
+# but preset/overrides, would merge into Snakemake's `config`, which no stage reads, and be silently
+# ignored. Refused in one line (sys.exit prints just the message).
+try:
+    OVERRIDES = rs_dag.snakemake_overrides(dict(workflow.config_settings.config), workflow.overwrite_configfiles,
+                                           config.get("preset", "default"))
+    CFG = rs_config.load(OVERRIDES)
+except InputError as exc:
+    sys.exit(f"roadsense: {exc}")
+# the same model as a JSON schema, the Snakemake way (load() above already gave any error in one line)
+validate(config, "workflow/schemas/config.schema.yaml", set_default=False)
 # photo folders: a manifest per folder (rewritten only when a photo is added, replaced or deleted) is what
 # the stages reading it depend on, since the folder's own mtime does not change (roadsense/manifest.py)
 for _folder in rs_dag.photo_folders(CFG):

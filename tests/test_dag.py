@@ -1,6 +1,9 @@
 """Snakefile and dvc.yaml describe one DAG: both come from the registry, and the real tools agree."""
 
 import re
+from pathlib import Path
+
+import pytest
 
 from roadsense import dag
 from tests.conftest import REPO, run
@@ -90,3 +93,58 @@ def test_an_override_the_shell_must_quote_still_reaches_its_stages():
     ga = view.stage_overrides("ga")
     assert ga(type("W", (), {"road": "gravel"})) == "preset=tiny 'roads.gravel.weights=[0.4,0.6]'"
     assert ga(type("W", (), {"road": "cement"})) == "preset=tiny"
+
+
+USE = "use --config preset=NAME and/or --config 'overrides=[\"ga.population=50\"]'"
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--config", "ga=5"], f"roadsense: --config ga: not a --config key (it would be ignored); {USE}"),
+    (["--config", "preset=tiny", "foo=1"], "roadsense: --config foo: not a --config key"),
+    (["--configfile", "CONFIGFILE"], "roadsense: --configfile CONFIGFILE: not supported (params come from params.yaml"),
+    (["--config", "overrides=ga.population=5"], "roadsense: --config overrides='ga.population=5': expected a list"),
+    (["--config", "preset=huge"], "roadsense: params.yaml: preset = 'huge': no conf/preset/huge.yaml"),
+])
+def test_snakemake_refuses_what_it_would_ignore_in_one_line(tmp_path, args, expect):
+    configfile = tmp_path / "x.yaml"
+    configfile.write_text("ga:\n  population: 3\n")
+    args = [str(configfile) if a == "CONFIGFILE" else a for a in args]
+    proc = run(["snakemake", "-n", *args], REPO, check=False)
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(expect.replace("CONFIGFILE", str(configfile))), proc.stderr
+
+
+def test_config_schema_is_current_and_matches_the_model():
+    import jsonschema
+    import yaml
+
+    from roadsense import config
+
+    assert config.write_schema(check=True) == 0, "run `roadsense config-schema`"
+    schema = yaml.safe_load((REPO / config.SCHEMA_PATH).read_text())
+    validator = jsonschema.Draft202012Validator(schema)   # the validator snakemake.utils.validate uses
+    params = yaml.safe_load(config.params_path().read_text())
+    validator.validate({**params, "overrides": ["ga.population=50"]})
+    for preset in ("tiny", "paper"):
+        validator.validate(config.load([f"preset={preset}"]).model_dump(mode="json"))
+    bad = [{**params, "ga": {**params["ga"], "population": "many"}}, {**params, "gaa": {}},
+           {**params, "ga": {**params["ga"], "popsize": 3}}, {**params, "overrides": "ga.population=5"}]
+    for data in bad:
+        assert not validator.is_valid(data), data
+
+
+def test_every_report_figure_and_table_has_a_caption():
+    from snakemake.io import get_flag_value, is_flagged
+
+    from roadsense import config, paths
+
+    cfg = config.load(["preset=tiny", f"predict.images={REPO / 'conf'}"])   # any folder: predict's figure too
+    view = dag.SnakemakeView(cfg, [])
+    flagged = {str(o): get_flag_value(o, "report") for n in dag.active_stages(cfg) for o in view.outputs(n)
+               if is_flagged(o, "report")}
+    assert set(flagged) == {*paths.FIGURES, paths.FIG_PREDICT_CONFUSION, *dag.REPORT_TABLES}
+    for path, rep in flagged.items():
+        text = Path(rep.caption).read_text()
+        assert "Params:" in text and "snakemake.params.overrides" in text, path
+        assert rep.category and rep.labels, path

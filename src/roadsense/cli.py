@@ -29,6 +29,8 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. preset=tiny ga.population=50")
     p = sub.add_parser("dvc-yaml", help="write dvc.yaml from the stage registry")
     p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
+    p = sub.add_parser("config-schema", help="write workflow/schemas/config.schema.yaml from the config model")
+    p.add_argument("--check", action="store_true", help="exit 1 if the schema is not current")
     sub.add_parser("init-tracking", help="create the MLflow store and experiment (before parallel jobs)")
     p = sub.add_parser("config", help="print the composed, validated config")
     p.add_argument("overrides", nargs="*")
@@ -59,6 +61,10 @@ def _run(args) -> int:
         from . import dag
 
         return dag.write_dvc_yaml(check=args.check)
+    if args.command == "config-schema":
+        from . import config
+
+        return config.write_schema(check=args.check)
     if args.command == "init-tracking":
         from . import tracking
 

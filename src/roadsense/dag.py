@@ -213,6 +213,34 @@ def _expand(templates, roads, road: str | None) -> list[str]:
 
 REPORT_CATEGORY = {"suspension_report": "Suspension (Figs. 3, 4b, 11, 12)", "vision_report": "Recognition (Figs. 7, 9, 10)",
                    "ablation": "Ablation", "control": "Closed loop (Fig. 8)"}
+# CSV outputs shown as tables in `snakemake --report` (their captions render the CSV)
+REPORT_TABLES = {paths.TABLE4_CSV: "Table 4 — GA-optimised current per road", paths.PER_CLASS: "Per-class scores",
+                 paths.CONTROL_SEGMENTS: "Route segments (Fig. 8 run)"}
+REPORT_CAPTIONS = "workflow/report"   # <figure or table file stem>.rst: what it shows, which params
+
+
+def report_caption(path: str) -> Path:
+    return repo_root() / REPORT_CAPTIONS / f"{Path(path).stem}.rst"
+
+
+def snakemake_overrides(cli_config: dict, configfiles, params_preset: str = "default") -> list[str]:
+    """The Hydra overrides a snakemake invocation asks for (`--config preset=NAME 'overrides=[...]'`;
+    the preset defaults to params.yaml's).
+    --configfile, and --config on any other key, would only change Snakemake's `config`, which no stage
+    reads: refused in one line instead of silently ignored."""
+    from .io import InputError
+
+    use = "use --config preset=NAME and/or --config 'overrides=[\"ga.population=50\"]'"
+    if configfiles:
+        raise InputError(f"--configfile {' '.join(map(str, configfiles))}: not supported (params come from "
+                         f"params.yaml, a preset and overrides); {use}")
+    extra = sorted(set(cli_config) - {"preset", "overrides"})
+    if extra:
+        raise InputError(f"--config {', '.join(extra)}: not a --config key (it would be ignored); {use}")
+    overrides = cli_config.get("overrides", [])
+    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
+        raise InputError(f"--config overrides={overrides!r}: expected a list of key=value strings; {use}")
+    return [f"preset={cli_config.get('preset', params_preset)}", *overrides]
 
 
 class SnakemakeView:
@@ -235,15 +263,25 @@ class SnakemakeView:
         return fixed
 
     def outputs(self, name: str) -> list:
-        """Declared outputs; folders as directory(), figures marked report() for `snakemake --report`."""
-        from snakemake.io import directory, report
+        """Declared outputs; folders as directory(); figures and REPORT_TABLES marked report() for
+        `snakemake --report`, each with its caption from workflow/report/."""
+        from snakemake.io import directory
 
         s = STAGES[name]
         outs = _expand((*s.outs, *s.metrics), self.roads, "{road}" if s.per_road else None)
-        return [directory(p) if p in paths.DIRECTORIES else
-                report(p, category=REPORT_CATEGORY.get(name, "Figures"), labels={"figure": Path(p).stem})
-                if p.endswith(".png") else p
-                for p in outs]
+        return [directory(p) if p in paths.DIRECTORIES else self._report(name, p) for p in outs]
+
+    @staticmethod
+    def _report(name: str, path: str):
+        from snakemake.io import report
+
+        if path.endswith(".png"):
+            return report(path, caption=str(report_caption(path)), category=REPORT_CATEGORY.get(name, "Figures"),
+                          labels={"figure": paths.FIGURES.get(path, Path(path).stem)})
+        if path in REPORT_TABLES:
+            return report(path, caption=str(report_caption(path)), category="Tables",
+                          labels={"table": REPORT_TABLES[path]})
+        return path
 
     def _keys(self, name: str, road: str | None) -> list[str]:
         return [k.replace("{road}", road) if road else k for k in STAGES[name].params]

@@ -162,8 +162,8 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
         server.wait(30)
 
 
-def _interrupt_after(cmd, project, env, ready, timeout=300):
-    """Start `cmd`, wait until `ready()` holds (then a little longer), and Ctrl-C its process group."""
+def _interrupt_after(cmd, project, env, ready, timeout=300, sig=signal.SIGINT):
+    """Start `cmd`, wait until `ready()` holds (then a little longer), and Ctrl-C (or `sig`) its process group."""
     # a shell starts background jobs with SIGINT ignored, and an ignored signal stays ignored across exec:
     # restore the default so the Ctrl-C below reaches snakemake/dvc and the stage however pytest was started
     proc = subprocess.Popen(cmd, cwd=project, env=project_env(project, env), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -174,7 +174,7 @@ def _interrupt_after(cmd, project, env, ready, timeout=300):
         assert time.time() - t0 < timeout, "never got ready"
         time.sleep(0.2)
     time.sleep(0.3)
-    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, sig)
     return proc.wait(120)
 
 
@@ -182,21 +182,40 @@ def _checkpoints(project):
     return list((project / "results/checkpoints/classifier").glob("*.pt"))
 
 
-def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_project):
+def _temps(project):
+    return [p for p in (project / "results").rglob(".*.tmp-*")]
+
+
+# SIGTERM is what scancel and a SLURM time limit send to every process of the job
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_project, sig):
     project, env = smk_project
     # the target goes before --config, which takes every word after it; an epoch is ~0.1 s at tiny size
     cmd = ["snakemake", "-j2", "classifier", "--workflow-profile", "workflow/profiles/default", *TINY,
            'overrides=["classifier.epochs=400"]']
     model = project / "results/classifier/model.pt"
-    rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)))
+    rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)), sig=sig)
     assert rc != 0
     assert not model.exists() and not (project / "results/classifier/history.csv").exists()
-    assert _checkpoints(project)  # the per-epoch checkpoint survives
+    assert _checkpoints(project) and not _temps(project)  # the per-epoch checkpoint survives, no temp does
     run(cmd, project, env=env)
     log = (project / "results/logs/classifier.log").read_text()
     assert re.search(r"resuming from .* after epoch [1-9]", log)
     rows = sum(1 for _ in open(project / "results/classifier/history.csv")) - 1
     assert model.exists() and rows == 400 * 4 and not _checkpoints(project)
+
+
+def test_snakemake_sigterm_mid_write_leaves_no_temp(smk_project):
+    """SIGTERM to the whole job (as scancel sends it) while augment writes its shards: the stage's temp
+    folder goes too, not only the outputs snakemake knows of. (Last of the snakemake tests: augment's
+    outputs are gone afterwards.)"""
+    project, env = smk_project
+    cmd = ["snakemake", "-j2", "augment", *TINY, 'overrides=["augment.train_per_class=20000","augment.shard_size=256"]']
+    shard_temps = lambda: list((project / "results/vision/augmented").glob(".train.tmp-*"))  # noqa: E731
+    rc = _interrupt_after(cmd, project, env, lambda: bool(shard_temps()), sig=signal.SIGTERM)
+    assert rc != 0 and not (project / "results/vision/augmented/train").exists()
+    assert not _temps(project)
+    assert "stopped by SIGTERM" in (project / "results/logs/augment.log").read_text()
 
 
 @pytest.fixture(scope="module")
