@@ -1,26 +1,31 @@
 # Two commands do all the set-up on a fresh machine (Python 3.11):
 #   make reproduce   -> venv + pinned install + `snakemake -j2` on the default preset + reports/report.html
 #   make test        -> venv + pinned install + the test suite (tiny preset, CPU)
+# `make reproduce PRESET=paper` picks a preset (default: params.yaml's). Paths are quoted: a checkout
+# path with spaces works (tested: tests/e2e/test_pipeline.py runs these recipes from such a path).
 VENV ?= .venv
 BIN := $(VENV)/bin
 PYTHON ?= python3.11
+PRESET ?=
+RUN := PATH="$(CURDIR)/$(BIN):$$PATH"
+SMK_CONFIG := $(if $(PRESET),--config preset=$(PRESET))
 
 $(BIN)/.installed: requirements.lock pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -r requirements.lock
-	$(BIN)/pip install -q --no-deps -e .
-	touch $@
+	$(PYTHON) -m venv "$(VENV)"
+	"$(BIN)/pip" install -q --upgrade pip
+	"$(BIN)/pip" install -q -r requirements.lock
+	"$(BIN)/pip" install -q --no-deps -e .
+	touch "$@"
 
 .PHONY: install reproduce test test-slow
 install: $(BIN)/.installed
 
 reproduce: install
-	PATH=$(CURDIR)/$(BIN):$$PATH snakemake -j2 --workflow-profile workflow/profiles/default
-	PATH=$(CURDIR)/$(BIN):$$PATH snakemake --report reports/report.html
+	$(RUN) snakemake -j2 --workflow-profile workflow/profiles/default $(SMK_CONFIG)
+	$(RUN) snakemake --report reports/report.html $(SMK_CONFIG)
 
 test: install
-	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/pytest -q
+	$(RUN) "$(BIN)/pytest" -q
 
 test-slow: install
-	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/pytest -q -m slow
+	$(RUN) "$(BIN)/pytest" -q -m slow

@@ -13,7 +13,7 @@ import pytest
 import yaml
 from mlflow.tracking import MlflowClient
 
-from roadsense import config, dag
+from roadsense import config, dag, paths
 from roadsense.testing import project_env
 from tests.conftest import BIN, copy_project, run
 
@@ -34,11 +34,20 @@ def expected_targets(project):
     return [p for s in STAGES.values() for p in dag._expand((*s.outs, *s.metrics), roads, None)]
 
 
+def make(target, project, env, *args):
+    """A README command (`make reproduce`, `make test`) in a project copy, with the venv already installed:
+    .venv links to the test's own venv and -o skips the install step."""
+    if not (project / ".venv").exists():
+        (project / ".venv").symlink_to(BIN.parent, target_is_directory=True)
+    return run(["make", "-o", ".venv/bin/.installed", target, *args], project, env=env)
+
+
 @pytest.fixture(scope="module")
 def smk_project(tmp_path_factory):
-    project = copy_project(tmp_path_factory.mktemp("smk"))
+    """The tiny DAG and its report, run as `make reproduce` runs them, from a checkout path with spaces."""
+    project = copy_project(tmp_path_factory.mktemp("smk") / "a check out")
     env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
-    run(["snakemake", "-j2", *TINY], project, env=env)
+    make("reproduce", project, env, "PRESET=tiny")
     return project, env
 
 
@@ -69,12 +78,30 @@ def test_snakemake_builds_every_output(smk_project):
         assert (project / fig).stat().st_size > 10_000, fig
 
 
-def test_snakemake_report_html_has_every_figure(smk_project):
-    project, env = smk_project
-    run(["snakemake", "--report", "report.html", *TINY], project, env=env)
-    html = (project / "report.html").read_text(errors="replace")
+def test_make_reproduce_report_has_every_figure_and_table_with_its_caption(smk_project):
+    project, _ = smk_project
+    html = (project / "reports/report.html").read_text(errors="replace")
+    esc = lambda text: json.dumps(text)[1:-1]  # noqa: E731  (the report holds captions as JSON strings)
     missing = [f for f in dag.FIGURES if os.path.basename(f) not in html]
     assert not missing
+    # every figure's caption, rendered, and with this run's params filled in (tiny's GA, not the default's)
+    for fig, title in paths.FIGURES.items():
+        opening = re.match(r"\*\*(.+?)\*\*", dag.report_caption(fig).read_text()).group(1)
+        assert esc(f"<strong>{opening}</strong>") in html and esc(title) in html, fig
+    ga = config.load(["preset=tiny"]).ga
+    assert esc(f"({ga.population} individuals x\n{ga.generations} generations here)") in html
+    assert esc('Run: <tt class="docutils literal">preset=tiny</tt>') in html
+    # the three tables rendered from their CSVs, under their labels
+    for path, label in dag.REPORT_TABLES.items():
+        first_cell = (project / path).read_text().splitlines()[1].split(",")[0]
+        assert esc(label) in html and f"<tr><td>{first_cell}</td>" in html, path
+
+
+def test_make_test_runs_in_a_path_with_spaces(smk_project):
+    project, env = smk_project
+    env = {**env, "PYTEST_ADDOPTS": "-p no:cacheprovider tests/test_config.py::test_default_and_presets_compose"}
+    out = make("test", project, env).stdout
+    assert "1 passed" in out
 
 
 def test_snakemake_second_run_has_nothing_to_do(smk_project):
