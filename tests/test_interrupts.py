@@ -17,15 +17,17 @@ from tests.conftest import copy_project, run
 SLOW_AUGMENT = ["roadsense", "augment", "preset=tiny", "augment.train_per_class=20000", "augment.shard_size=256"]
 
 
-def test_remove_stale_temps_takes_only_the_targets_own(tmp_path):
-    target = tmp_path / "a.csv"
-    own = [tmp_path / ".a.csv.tmp-x1.csv", tmp_path / ".a.csv.tmp-x2.old"]
-    others = [tmp_path / ".a.csv.gz.tmp-x3.gz", tmp_path / ".b.csv.tmp-x4.csv", tmp_path / "a.csv.tmp-x5", target]
+@pytest.mark.parametrize("name", ["a.csv", "a[1].csv"])
+def test_remove_stale_temps_takes_only_the_targets_own(tmp_path, name):
+    target = tmp_path / name
+    own = [tmp_path / f".{name}.tmp-x1.csv", tmp_path / f".{name}.tmp-x2.old"]
+    others = [tmp_path / f".{name}.gz.tmp-x3.gz", tmp_path / ".b.csv.tmp-x4.csv", tmp_path / f"{name}.tmp-x5",
+              tmp_path / ".a1.csv.tmp-x6.csv", target]
     for p in own + others:
         p.write_text("x")
-    (tmp_path / ".a.csv.tmp-dir").mkdir()
-    (tmp_path / ".a.csv.tmp-dir" / "shard.npy").write_text("x")
-    assert set(remove_stale_temps(target)) == {*own, tmp_path / ".a.csv.tmp-dir"}
+    (tmp_path / f".{name}.tmp-dir").mkdir()
+    (tmp_path / f".{name}.tmp-dir" / "shard.npy").write_text("x")
+    assert set(remove_stale_temps(target)) == {*own, tmp_path / f".{name}.tmp-dir"}
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in others)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import glob
 import hashlib
 import json
 import os
@@ -20,7 +21,7 @@ TEMP_TAG = ".tmp-"  # temp names are ".<target name>.tmp-<random><suffix>", next
 
 
 def _temp_glob(path: Path) -> str:
-    return f".{path.name}{TEMP_TAG}*"
+    return f".{glob.escape(path.name)}{TEMP_TAG}*"
 
 
 @contextlib.contextmanager
