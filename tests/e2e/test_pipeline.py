@@ -8,6 +8,7 @@ import socket
 import subprocess
 import time
 import urllib.request
+from pathlib import Path
 
 import pytest
 import yaml
@@ -202,7 +203,24 @@ def _interrupt_after(cmd, project, env, ready, timeout=300, sig=signal.SIGINT):
         time.sleep(0.2)
     time.sleep(0.3)
     os.killpg(proc.pid, sig)
-    return proc.wait(120)
+    rc = proc.wait(120)
+    for _ in range(300):   # the stage's own clean-up may outlive snakemake's exit: wait for the whole group
+        if not _running_in_group(proc.pid):
+            return rc
+        time.sleep(0.1)
+    pytest.fail(f"{cmd}: processes left 30 s after the interrupt")
+
+
+def _running_in_group(pgid: int) -> bool:
+    """A live (not zombie) process in process group `pgid` (Linux /proc)."""
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            state, _, group = stat.read_text().rsplit(")", 1)[1].split()[:3]
+        except (OSError, IndexError):
+            continue
+        if int(group) == pgid and state != "Z":
+            return True
+    return False
 
 
 def _checkpoints(project):
