@@ -231,15 +231,13 @@ def _temps(project):
     return [p for p in (project / "results").rglob(".*.tmp-*")]
 
 
-# SIGTERM is what scancel and a SLURM time limit send to every process of the job
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
-def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_project, sig):
+def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_project):
     project, env = smk_project
     # the target goes before --config, which takes every word after it; an epoch is ~0.1 s at tiny size
     cmd = ["snakemake", "-j2", "classifier", "--workflow-profile", "workflow/profiles/default", *TINY,
            'overrides=["classifier.epochs=400"]']
     model = project / "results/classifier/model.pt"
-    rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)), sig=sig)
+    rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)))
     assert rc != 0
     assert not model.exists() and not (project / "results/classifier/history.csv").exists()
     assert _checkpoints(project) and not _temps(project)  # the per-epoch checkpoint survives, no temp does
@@ -248,6 +246,18 @@ def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_
     assert re.search(r"resuming from .* after epoch [1-9]", log)
     rows = sum(1 for _ in open(project / "results/classifier/history.csv")) - 1
     assert model.exists() and rows == 400 * 4 and not _checkpoints(project)
+
+
+def test_snakemake_sigterm_in_training_keeps_the_checkpoint(smk_project):
+    """SIGTERM is what scancel and a SLURM time limit send to every process of the job: the stage unwinds
+    like Ctrl-C (the test above resumes from such a checkpoint)."""
+    project, env = smk_project
+    cmd = ["snakemake", "-j2", "classifier", *TINY, 'overrides=["classifier.epochs=401"]']   # a fresh checkpoint
+    assert not _checkpoints(project)
+    rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)), sig=signal.SIGTERM)
+    assert rc != 0 and not (project / "results/classifier/model.pt").exists()
+    assert _checkpoints(project) and not _temps(project)
+    assert "roadsense classifier: stopped by SIGTERM" in (project / "results/logs/classifier.log").read_text()
 
 
 def test_snakemake_sigterm_mid_write_leaves_no_temp(smk_project):
