@@ -35,12 +35,12 @@ def expected_targets(project):
     return [p for s in STAGES.values() for p in dag._expand((*s.outs, *s.metrics), roads, None)]
 
 
-def make(target, project, env, *args):
+def make(target, project, env, *args, timeout=900):
     """A README command (`make reproduce`, `make test`) in a project copy, with the venv already installed:
     .venv links to the test's own venv and -o skips the install step."""
     if not (project / ".venv").exists():
         (project / ".venv").symlink_to(BIN.parent, target_is_directory=True)
-    return run(["make", "-o", ".venv/bin/.installed", target, *args], project, env=env)
+    return run(["make", "-o", ".venv/bin/.installed", target, *args], project, env=env, timeout=timeout)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def smk_project(tmp_path_factory):
     """The tiny DAG and its report, run as `make reproduce` runs them, from a checkout path with spaces."""
     project = copy_project(tmp_path_factory.mktemp("smk") / "a check out")
     env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
-    make("reproduce", project, env, "PRESET=tiny")
+    make("reproduce", project, env, "PRESET=tiny", timeout=2400)   # ~2 min alone, 15 on a loaded 2-core machine
     return project, env
 
 
