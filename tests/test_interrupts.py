@@ -2,6 +2,7 @@
 the temps a killed run left are removed when the stage starts again. (Under snakemake: tests/e2e.)"""
 
 import os
+import re
 import signal
 import subprocess
 import time
@@ -82,7 +83,8 @@ def _nothing_complete(project):
 def test_sigterm_mid_write_removes_the_temps_like_ctrl_c(project):
     rc, err = _stop_mid_write(project, signal.SIGTERM)
     assert rc == 128 + signal.SIGTERM
-    assert "roadsense augment: stopped by SIGTERM (unfinished outputs removed)" in err.splitlines()  # among tqdm's
+    # ends a line (tqdm's progress bar, which writes no newline, may sit before it)
+    assert re.search(r"roadsense augment: stopped by SIGTERM \(unfinished outputs removed\)$", err, re.M), err
     assert _nothing_complete(project) and not _temps(project)
 
 
