@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 
@@ -29,6 +30,8 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. preset=tiny ga.population=50")
     p = sub.add_parser("dvc-yaml", help="write dvc.yaml from the stage registry")
     p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
+    p = sub.add_parser("config-schema", help="write workflow/schemas/config.schema.yaml from the config model")
+    p.add_argument("--check", action="store_true", help="exit 1 if the schema is not current")
     sub.add_parser("init-tracking", help="create the MLflow store and experiment (before parallel jobs)")
     p = sub.add_parser("tracking", help="sync: write the MLflow runs spooled while the store was unavailable; "
                                         "url: the MLflow UI's page of the runs")
@@ -37,11 +40,25 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("config", help="print the composed, validated config")
     p.add_argument("overrides", nargs="*")
     args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return _run(args)
     except InputError as exc:
         print(f"roadsense {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print(f"roadsense {args.command}: stopped by SIGTERM (unfinished outputs removed)", file=sys.stderr)
+        return 128 + signal.SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (scancel, a SLURM time limit, a job killed by snakemake or dvc), raised where the stage is,
+    so it unwinds like Ctrl-C: atomic writes remove their temps and the last checkpoint stays. Left at
+    the default action, SIGTERM ends the process on the spot and leaves every temp behind."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
 
 
 def _run(args) -> int:
@@ -49,6 +66,10 @@ def _run(args) -> int:
         from . import dag
 
         return dag.write_dvc_yaml(check=args.check)
+    if args.command == "config-schema":
+        from . import config
+
+        return config.write_schema(check=args.check)
     if args.command == "init-tracking":
         from . import tracking
 
@@ -85,6 +106,7 @@ def _run(args) -> int:
     stage = _stages()[args.command]
     if stage.per_road:
         cfg.road(args.road)  # unknown road: one-line error before any work
+    _remove_stale_temps(stage, cfg, getattr(args, "road", None))
     started = time.time()
     if stage.name == "predict":
         stage.run(cfg, args.images, args.out)
@@ -99,6 +121,16 @@ def _run(args) -> int:
         dag.drop_benchmark(stage, road)
     print(threads.report())
     return 0
+
+
+def _remove_stale_temps(stage, cfg, road) -> None:
+    """A run killed with SIGKILL (or the machine going down) leaves its temps: remove those of this
+    stage's outputs before it starts, as only this stage writes them."""
+    from .io import remove_stale_temps
+
+    for out in stage.out_paths(list(cfg.roads), road):
+        for tmp in remove_stale_temps(out):
+            print(f"removed {tmp}: left by a killed run")
 
 
 def _check_dvc_yaml(cfg) -> None:

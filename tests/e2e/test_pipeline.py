@@ -7,15 +7,16 @@ import signal
 import subprocess
 import time
 import urllib.request
+from pathlib import Path
 
 import pandas as pd
 import pytest
 import yaml
 from mlflow.tracking import MlflowClient
 
-from roadsense import config, dag
+from roadsense import config, dag, paths
 from roadsense.testing import mlflow_server, project_env
-from tests.conftest import copy_project, run
+from tests.conftest import BIN, copy_project, run
 
 TINY = ["--config", "preset=tiny"]
 # the stages of the default DAG (predict runs only when predict.images is set)
@@ -34,11 +35,20 @@ def expected_targets(project):
     return [p for s in STAGES.values() for p in dag._expand((*s.outs, *s.metrics), roads, None)]
 
 
+def make(target, project, env, *args, timeout=900):
+    """A README command (`make reproduce`, `make test`) in a project copy, with the venv already installed:
+    .venv links to the test's own venv and -o skips the install step."""
+    if not (project / ".venv").exists():
+        (project / ".venv").symlink_to(BIN.parent, target_is_directory=True)
+    return run(["make", "-o", ".venv/bin/.installed", target, *args], project, env=env, timeout=timeout)
+
+
 @pytest.fixture(scope="module")
 def smk_project(tmp_path_factory):
-    project = copy_project(tmp_path_factory.mktemp("smk"))
+    """The tiny DAG and its report, run as `make reproduce` runs them, from a checkout path with spaces."""
+    project = copy_project(tmp_path_factory.mktemp("smk") / "a check out")
     env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
-    run(["snakemake", "-j2", *TINY], project, env=env)
+    make("reproduce", project, env, "PRESET=tiny", timeout=2400)   # ~2 min alone, 15 on a loaded 2-core machine
     return project, env
 
 
@@ -80,12 +90,30 @@ def test_snakemake_builds_every_output(smk_project):
         assert (project / fig).stat().st_size > 10_000, fig
 
 
-def test_snakemake_report_html_has_every_figure(smk_project):
-    project, env = smk_project
-    run(["snakemake", "--report", "report.html", *TINY], project, env=env)
-    html = (project / "report.html").read_text(errors="replace")
+def test_make_reproduce_report_has_every_figure_and_table_with_its_caption(smk_project):
+    project, _ = smk_project
+    html = (project / "reports/report.html").read_text(errors="replace")
+    esc = lambda text: json.dumps(text)[1:-1]  # noqa: E731  (the report holds captions as JSON strings)
     missing = [f for f in dag.FIGURES if os.path.basename(f) not in html]
     assert not missing
+    # every figure's caption, rendered, and with this run's params filled in (tiny's GA, not the default's)
+    for fig, title in paths.FIGURES.items():
+        opening = re.match(r"\*\*(.+?)\*\*", dag.report_caption(fig).read_text()).group(1)
+        assert esc(f"<strong>{opening}</strong>") in html and esc(title) in html, fig
+    ga = config.load(["preset=tiny"]).ga
+    assert esc(f"({ga.population} individuals x\n{ga.generations} generations here)") in html
+    assert esc('Run: <tt class="docutils literal">preset=tiny</tt>') in html
+    # the three tables rendered from their CSVs, under their labels
+    for path, label in dag.REPORT_TABLES.items():
+        first_cell = (project / path).read_text().splitlines()[1].split(",")[0]
+        assert esc(label) in html and f"<tr><td>{first_cell}</td>" in html, path
+
+
+def test_make_test_runs_in_a_path_with_spaces(smk_project):
+    project, env = smk_project
+    env = {**env, "PYTEST_ADDOPTS": "-p no:cacheprovider tests/test_config.py::test_default_and_presets_compose"}
+    out = make("test", project, env).stdout
+    assert "1 passed" in out
 
 
 def test_snakemake_second_run_has_nothing_to_do(smk_project):
@@ -154,8 +182,8 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
         assert 0.0 <= hist["metrics"][0]["value"] <= 1.0
 
 
-def _interrupt_after(cmd, project, env, ready, timeout=300):
-    """Start `cmd`, wait until `ready()` holds (then a little longer), and Ctrl-C its process group."""
+def _interrupt_after(cmd, project, env, ready, timeout=300, sig=signal.SIGINT):
+    """Start `cmd`, wait until `ready()` holds (then a little longer), and Ctrl-C (or `sig`) its process group."""
     # a shell starts background jobs with SIGINT ignored, and an ignored signal stays ignored across exec:
     # restore the default so the Ctrl-C below reaches snakemake/dvc and the stage however pytest was started
     proc = subprocess.Popen(cmd, cwd=project, env=project_env(project, env), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -166,12 +194,33 @@ def _interrupt_after(cmd, project, env, ready, timeout=300):
         assert time.time() - t0 < timeout, "never got ready"
         time.sleep(0.2)
     time.sleep(0.3)
-    os.killpg(proc.pid, signal.SIGINT)
-    return proc.wait(120)
+    os.killpg(proc.pid, sig)
+    rc = proc.wait(120)
+    for _ in range(300):   # the stage's own clean-up may outlive snakemake's exit: wait for the whole group
+        if not _running_in_group(proc.pid):
+            return rc
+        time.sleep(0.1)
+    pytest.fail(f"{cmd}: processes left 30 s after the interrupt")
+
+
+def _running_in_group(pgid: int) -> bool:
+    """A live (not zombie) process in process group `pgid` (Linux /proc)."""
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            state, _, group = stat.read_text().rsplit(")", 1)[1].split()[:3]
+        except (OSError, IndexError):
+            continue
+        if int(group) == pgid and state != "Z":
+            return True
+    return False
 
 
 def _checkpoints(project):
     return list((project / "results/checkpoints/classifier").glob("*.pt"))
+
+
+def _temps(project):
+    return [p for p in (project / "results").rglob(".*.tmp-*")]
 
 
 def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_project):
@@ -183,12 +232,37 @@ def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_
     rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)))
     assert rc != 0
     assert not model.exists() and not (project / "results/classifier/history.csv").exists()
-    assert _checkpoints(project)  # the per-epoch checkpoint survives
+    assert _checkpoints(project) and not _temps(project)  # the per-epoch checkpoint survives, no temp does
     run(cmd, project, env=env)
     log = (project / "results/logs/classifier.log").read_text()
     assert re.search(r"resuming from .* after epoch [1-9]", log)
     rows = sum(1 for _ in open(project / "results/classifier/history.csv")) - 1
     assert model.exists() and rows == 400 * 4 and not _checkpoints(project)
+
+
+def test_snakemake_sigterm_in_training_keeps_the_checkpoint(smk_project):
+    """SIGTERM is what scancel and a SLURM time limit send to every process of the job: the stage unwinds
+    like Ctrl-C (the test above resumes from such a checkpoint)."""
+    project, env = smk_project
+    cmd = ["snakemake", "-j2", "classifier", *TINY, 'overrides=["classifier.epochs=401"]']   # a fresh checkpoint
+    assert not _checkpoints(project)
+    rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)), sig=signal.SIGTERM)
+    assert rc != 0 and not (project / "results/classifier/model.pt").exists()
+    assert _checkpoints(project) and not _temps(project)
+    assert "roadsense classifier: stopped by SIGTERM" in (project / "results/logs/classifier.log").read_text()
+
+
+def test_snakemake_sigterm_mid_write_leaves_no_temp(smk_project):
+    """SIGTERM to the whole job (as scancel sends it) while augment writes its shards: the stage's temp
+    folder goes too, not only the outputs snakemake knows of. (Last of the snakemake tests: augment's
+    outputs are gone afterwards.)"""
+    project, env = smk_project
+    cmd = ["snakemake", "-j2", "augment", *TINY, 'overrides=["augment.train_per_class=20000","augment.shard_size=256"]']
+    shard_temps = lambda: list((project / "results/vision/augmented").glob(".train.tmp-*"))  # noqa: E731
+    rc = _interrupt_after(cmd, project, env, lambda: bool(shard_temps()), sig=signal.SIGTERM)
+    assert rc != 0 and not (project / "results/vision/augmented/train").exists()
+    assert not _temps(project)
+    assert "stopped by SIGTERM" in (project / "results/logs/augment.log").read_text()
 
 
 @pytest.fixture(scope="module")
