@@ -6,9 +6,7 @@ import pytest
 import torch
 
 from roadsense import config
-from roadsense.vision import synth
 from roadsense.vision.models import Recogniser, save_autoencoder, save_classifier
-from roadsense.vision.shards import ShardDataset, write_shards
 from roadsense.vision.torch_utils import autocast, cpu_has_bf16, setup, uses_bf16
 from roadsense.vision.train import decode_stream, predict, train_autoencoder, train_classifier
 
@@ -46,15 +44,6 @@ def test_fp32_autocast_is_the_plain_path_and_bf16_is_not():
     assert half.dtype == torch.bfloat16
 
 
-@pytest.fixture(scope="module")
-def shards(tmp_path_factory):
-    root = tmp_path_factory.mktemp("shards")
-    out = {}
-    for split, n, seed in (("train", 6, 1), ("val", 3, 2)):
-        imgs, labels = synth.generate_set(list(synth.ROAD_TYPES), n, 32, seed)
-        write_shards(root / split, zip(imgs, labels.tolist()), len(labels), (32, 32, 3), 10, list(synth.ROAD_TYPES))
-        out[split] = ShardDataset(root / split)
-    return out
 
 
 class _OneBatch:

@@ -199,17 +199,23 @@ def _damper_args(d: Damper):
     return tuple(np.ascontiguousarray(x, dtype=np.float64) for x in (d.c, d.k, d.alpha, d.beta, d.delta, d.inv_xs, d.x_eq, d.relay0))
 
 
+def steps(road_half: np.ndarray, dt: float, skip_s: float) -> tuple[np.ndarray, int, int]:
+    """The road as the kernels take it, its step count and the steps skipped (an error if nothing is left)."""
+    road_half = np.ascontiguousarray(road_half, dtype=np.float64)
+    n_steps = (len(road_half) - 1) // 2
+    n_skip = int(round(skip_s / dt))
+    if n_steps - n_skip < 1:
+        raise ValueError(f"road of {n_steps} steps is not longer than the {skip_s} s skipped")
+    return road_half, n_steps, n_skip
+
+
 def rms(road_half: np.ndarray, dt: float, car: Car, damper: Damper, skip_s: float = 0.0) -> np.ndarray:
     """RMS (body accel [m/s^2], suspension deflection [m], tyre deflection [m]) per individual, shape (P, 3).
 
     road_half holds the road elevation at t = 0, dt/2, dt, ... (odd length, 2N+1 for N steps).
     The first skip_s seconds (start-up transient) are excluded.
     """
-    road_half = np.ascontiguousarray(road_half, dtype=np.float64)
-    n_steps = (len(road_half) - 1) // 2
-    n_skip = int(round(skip_s / dt))
-    if n_steps - n_skip < 1:
-        raise ValueError(f"road of {n_steps} steps is not longer than the {skip_s} s skipped")
+    road_half, n_steps, n_skip = steps(road_half, dt, skip_s)
     out = np.zeros((len(damper), 3))
     _rms_kernel(road_half, float(dt), n_skip, *_car_args(car), *_damper_args(damper), out)
     return np.sqrt(out / (n_steps - n_skip))

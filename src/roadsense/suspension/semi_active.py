@@ -150,11 +150,7 @@ def simulate(road_half: np.ndarray, dt: float, car: qc.Car, settings: Settings, 
              keep_currents: bool = False) -> dict[str, np.ndarray]:
     """Closed-loop RMS (body accel, suspension deflection, tyre deflection) per setting, shape (P, 3), the mean
     current (P,), and with keep_currents the applied current per step (P, N)."""
-    road_half = np.ascontiguousarray(road_half, dtype=np.float64)
-    n_steps = (len(road_half) - 1) // 2
-    n_skip = int(round(skip_s / dt))
-    if n_steps - n_skip < 1:
-        raise ValueError(f"road of {n_steps} steps is not longer than the {skip_s} s skipped")
+    road_half, n_steps, n_skip = qc.steps(road_half, dt, skip_s)
     out = np.zeros((len(settings), 4))
     currents = np.zeros((len(settings), n_steps) if keep_currents else (0, 0))
     inv_xs = 1.0 / sign_smoothing_m if sign_smoothing_m > 0 else 1e12   # as qc.Damper.mr
