@@ -116,6 +116,15 @@ def test_make_test_runs_in_a_path_with_spaces(smk_project):
     assert "1 passed" in out
 
 
+def test_make_test_installs_and_runs_in_a_path_with_spaces(tmp_path):
+    """The README's set-up from a fresh copy in a path with spaces, the install step included (venv + pinned
+    install, ~80 s), then one test through it."""
+    project = copy_project(tmp_path / "a fresh check out")
+    env = {"PYTEST_ADDOPTS": "-p no:cacheprovider tests/test_config.py::test_default_and_presets_compose"}
+    out = run(["make", "test"], project, env=env, timeout=1800).stdout
+    assert "1 passed" in out and (project / ".venv/bin/.installed").is_file()
+
+
 def test_snakemake_second_run_has_nothing_to_do(smk_project):
     project, env = smk_project
     proc = run(["snakemake", "-n", *TINY], project, env=env)
