@@ -23,9 +23,10 @@ def _mark(ok: bool | None) -> str:
 
 def _band_ratio(psd_csv: str, column: str, band: tuple[float, float]) -> float:
     """Mean semi-active PSD over mean passive PSD in a frequency band."""
+    from ..suspension.metrics import band_ratio
+
     p = pd.read_csv(psd_csv)
-    m = (p["frequency_hz"] >= band[0]) & (p["frequency_hz"] <= band[1])
-    return float(p.loc[m, f"{column}_semi_active"].mean() / p.loc[m, f"{column}_passive"].mean())
+    return band_ratio(p["frequency_hz"], p[f"{column}_semi_active"], p[f"{column}_passive"], band)
 
 
 def claims(cfg, table4: pd.DataFrame, band_ratio=None) -> list[tuple[str, str, bool | None]]:

@@ -14,6 +14,7 @@ speed, and the roughness bounds scale its elevation by sqrt(factor): every set s
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass
 
@@ -73,8 +74,7 @@ class Road:
 
     def __init__(self, cfg, road_half, spring_n_per_m: float, weights):
         self.cfg, self.road_half, self.weights = cfg, road_half, weights
-        c = cfg.car
-        self.car = qc.Car(c.body_mass_kg, c.wheel_mass_kg, float(spring_n_per_m), c.tyre_n_per_m)
+        self.car = dataclasses.replace(metrics.car_from(cfg), spring_n_per_m=float(spring_n_per_m))
         self.dt, self.skip = cfg.simulation.dt_s, cfg.simulation.settle_s
         self._traces: dict = {}
 
@@ -129,9 +129,7 @@ class Road:
 
 def band_ratio(psds: dict, column: str, band: tuple[float, float]) -> float:
     f, semi = psds[("semi_active", column)]
-    _, pas = psds[("passive", column)]
-    m = (f >= band[0]) & (f <= band[1])
-    return float(semi[m].mean() / pas[m].mean())
+    return metrics.band_ratio(f, semi, psds[("passive", column)][1], band)
 
 
 def realisation(cfg, name: str, seed: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
@@ -165,8 +163,7 @@ def run(cfg, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
         psds: dict[tuple[AssumptionSet, str], dict] = {}
         for name in roads:
             r = cfg.road(name)
-            _, z = realisation(cfg, name, seed, dx)
-            d = np.arange(len(z)) * dx
+            d, z = realisation(cfg, name, seed, dx)
             for (rough, spring), members in groups.items():
                 road = Road(cfg, profile.time_signal(d, z * np.sqrt(ROUGHNESS[rough]), r.speed_m_s, dt), spring, r.weights)
                 for s, res in road.optimise(members).items():

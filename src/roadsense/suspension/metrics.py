@@ -57,6 +57,12 @@ def score(r: np.ndarray, passive: np.ndarray, weights, ga) -> dict[str, np.ndarr
             "ratio_tyre_deflection": ratio[:, 2], "rms": r}
 
 
+def band_ratio(freq_hz, semi, passive, band: tuple[float, float]) -> float:
+    """Mean semi-active PSD over mean passive PSD in a frequency band (the Fig. 12 claims)."""
+    m = (np.asarray(freq_hz) >= band[0]) & (np.asarray(freq_hz) <= band[1])
+    return float(np.mean(np.asarray(semi)[m]) / np.mean(np.asarray(passive)[m]))
+
+
 def psd(x: np.ndarray, dt: float, segment_s: float) -> tuple[np.ndarray, np.ndarray]:
     """One-sided Welch PSD (Hz, unit^2/Hz)."""
     from scipy import signal  # lazy, see roads.iso8608.welch_psd
