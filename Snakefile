@@ -55,6 +55,7 @@ wildcard_constraints:
 # the MLflow parent run: created before any job from the full config, ended with the pipeline
 onstart:
     rs_tracking.pipeline_start(CFG)
+    rs_tracking.writer_start()   # jobs spool their MLflow runs, this process writes them
 
 
 # Snakemake keeps only the last onsuccess block: one block does both.
@@ -62,10 +63,12 @@ onstart:
 # then the MLflow parent run ends FINISHED with the headline metrics.
 onsuccess:
     rs_dvc_state.record(CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs])
+    rs_tracking.writer_stop()
     rs_tracking.pipeline_end(CFG, "FINISHED")
 
 
 onerror:
+    rs_tracking.writer_stop()
     rs_tracking.pipeline_end(CFG, "FAILED")
 
 

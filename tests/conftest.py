@@ -10,3 +10,4 @@ def _isolated_tracking(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{store}")
     monkeypatch.setenv("ROADSENSE_ROOT", str(REPO))
     monkeypatch.delenv("ROADSENSE_PIPELINE_RUN", raising=False)
+    monkeypatch.delenv("ROADSENSE_TRACKING_DEFER", raising=False)

@@ -97,6 +97,40 @@ def test_parallel_stages_and_onstart_on_a_fresh_store_one_truthful_parent(projec
         assert [a.path for a in client.list_artifacts(r.info.run_id)] == [f"out{r.data.tags['road']}.txt"]
 
 
+
+def test_under_snakemake_stages_spool_without_importing_mlflow_and_the_writer_thread_writes_them(project, monkeypatch):
+    """Snakemake's onstart starts the writer: a stage then spools its record (no MLflow import: ~3 s of a short
+    stage) and the thread writes it while the pipeline still runs, with the stage's own start and end."""
+    env = _env(project, **{tracking.DEFER_ENV: "1"})
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    subprocess.run([sys.executable, "-c", START], env=env, check=True, timeout=300)
+    check = WORKER + "\nassert 'mlflow' not in sys.modules, 'a deferred stage imported mlflow'\n"
+    proc = subprocess.run([sys.executable, "-c", check, "7", str(project)], env=env, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0 and "warning" not in proc.stderr, proc.stderr
+    assert len(_spooled(project)) == 1
+    monkeypatch.delenv(tracking.DEFER_ENV)
+    tracking.writer_start(every_s=0.2)
+    try:
+        deadline = time.time() + 120
+        while _spooled(project) and time.time() < deadline:
+            time.sleep(0.2)
+        client, exp, runs = _runs(env["MLFLOW_TRACKING_URI"])
+        stage = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "stage"]
+        parent = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"]
+        assert len(stage) == 1 and len(parent) == 1 and parent[0].info.status == "RUNNING"  # written mid-pipeline
+        assert os.environ[tracking.DEFER_ENV] == "1"  # what the jobs Snakemake starts from now inherit
+    finally:
+        tracking.writer_stop()
+    assert tracking.DEFER_ENV not in os.environ
+    run = stage[0]
+    assert run.data.tags["mlflow.parentRunId"] == parent[0].info.run_id and run.info.status == "FINISHED"
+    assert run.info.end_time - run.info.start_time >= 300 and run.data.metrics["value"] == 7.0
+    assert [a.path for a in client.list_artifacts(run.info.run_id)] == ["out7.txt"]
+    assert not _spooled(project)
+
+
 def test_failed_stage_logs_nothing(tmp_path, monkeypatch):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
     from roadsense import config

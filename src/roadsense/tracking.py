@@ -8,6 +8,9 @@ Runs: experiment `roadsense`, one parent run per pipeline run, one child run per
   its config (the full one: a DVC stage loads params.yaml whole), the last stage (reproduction) ends it
   FINISHED with the headline metrics, a failing stage FAILED.
 A stage records in memory and writes its child run once, when it succeeded, with its real start and end.
+Under Snakemake a stage only spools its record (no MLflow import, no store to open: ~3 s of a short
+stage's ~5 s) and one writer thread in the Snakemake process (`writer_start` in onstart) writes the spool
+every 2 s, so runs still appear while the pipeline runs; `writer_stop` (onsuccess / onerror) writes the rest.
 
 Tracking faults never cost work: every write is bounded (the store's file lock and SQLite's "database is
 locked" retries within $ROADSENSE_TRACKING_WINDOW_S, a server that is down found by a 2 s connect probe,
@@ -47,6 +50,7 @@ RECORD_TAG = "roadsense.record"  # the id of the record a run was written from
 # MLflow 3's UI opens an experiment on its Traces tab unless this tag says it is model training
 KIND_TAG, KIND = "mlflow.experimentKind", "custom_model_development"
 SPOOL = ".mlflow-spool"
+DEFER_ENV = "ROADSENSE_TRACKING_DEFER"  # "1": a writer thread (Snakemake's process) writes the stages' records
 # MLflow's HTTP client retries a refused connection for minutes by default (7 retries, backoff 2, 120 s timeout)
 HTTP_DEFAULTS = {"MLFLOW_HTTP_REQUEST_MAX_RETRIES": "2", "MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR": "1",
                  "MLFLOW_HTTP_REQUEST_TIMEOUT": "20"}
@@ -416,6 +420,57 @@ def pipeline_end(cfg, status: str) -> None:
                   "end_ms": _now_ms()})
 
 
+class _Writer:
+    """The thread that writes spooled records while the pipeline runs, under the store lock; a fault is
+    printed once and retried on the next tick (the records stay spooled, as with any tracking fault)."""
+
+    def __init__(self, every_s: float):
+        import threading
+
+        self.every_s, self.warned = every_s, ""
+        self.stopping = threading.Event()
+        self.thread = threading.Thread(target=self._loop, name="roadsense-mlflow-writer", daemon=True)
+
+    def _loop(self) -> None:
+        while not self.stopping.wait(self.every_s):
+            self.drain()
+
+    def drain(self) -> None:
+        if not (spool_dir().is_dir() and any(spool_dir().glob("*.json"))):
+            return
+        try:
+            _with_store(lambda client: _replay(client, quiet=True))
+        except Exception as exc:  # noqa: BLE001 — a tracking fault must never stop the pipeline
+            reason = " ".join(str(exc).split())[:300]
+            if reason != self.warned:
+                print(f"roadsense: warning: MLflow write failed ({reason}); the stage runs stay in {spool_dir()} "
+                      "and are written by the next pipeline run or `roadsense tracking sync`", file=sys.stderr)
+                self.warned = reason
+
+
+_writer: _Writer | None = None
+
+
+def writer_start(every_s: float = 2.0) -> None:
+    """Snakemake onstart: stages spool their runs from now on ($ROADSENSE_TRACKING_DEFER, inherited by jobs),
+    and this process writes them."""
+    global _writer
+    if _writer is None:
+        _writer = _Writer(every_s)
+        os.environ[DEFER_ENV] = "1"
+        _writer.thread.start()
+
+
+def writer_stop() -> None:
+    """Snakemake onsuccess / onerror: stop the thread; `pipeline_end` then writes what is left first."""
+    global _writer
+    if _writer is not None:
+        _writer.stopping.set()
+        _writer.thread.join(timeout=max(60.0, _window_s() + 10))
+        _writer = None
+    os.environ.pop(DEFER_ENV, None)
+
+
 # ------------------------------------------------------------------ stage (child) runs
 
 class StageRun:
@@ -466,7 +521,14 @@ class StageRun:
 
     def flush(self) -> bool:
         try:
-            return _deliver(self.record())
+            record = self.record()
+            if os.environ.get(DEFER_ENV) == "1":
+                try:
+                    _spool(record)   # the writer thread writes it
+                    return True
+                except OSError:
+                    pass             # no spool to write to: write it now
+            return _deliver(record)
         finally:
             self.discard()
 
