@@ -10,7 +10,8 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from roadsense import tracking
-from roadsense.testing import copy_project, project_env
+from roadsense.testing import project_env
+from tests.e2e.conftest import clone
 
 
 def _env(project):
@@ -33,12 +34,9 @@ def git(project, *args):
 
 
 @pytest.fixture(scope="module")
-def exp_project(tmp_path_factory):
-    project = copy_project(tmp_path_factory.mktemp("dvc-exp"))
-    params = project / "params.yaml"
-    params.write_text(params.read_text().replace("preset: default", "preset: tiny", 1))
-    git(project, "commit", "-qam", "tiny preset")
-    dvc(project, "repro")
+def exp_project(dvc_tiny, tmp_path_factory):
+    """The session's `dvc repro` (default store: <project>/mlflow.db), cloned."""
+    project, _ = clone(dvc_tiny[0], tmp_path_factory.mktemp("dvc-exp") / "project")
     git(project, "add", "dvc.lock")
     git(project, "commit", "-qm", "results")  # the baseline the experiments start from (its outputs in the cache)
     return project

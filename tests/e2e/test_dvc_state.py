@@ -1,9 +1,10 @@
 """Snakemake and DVC share one state (tiny preset, real binaries, one temp copy).
 
-One `snakemake -j2` (params.yaml as is, `preset: tiny`) is shared; the tests then run in file order,
-each on the state the one before left: DVC takes Snakemake's outputs as current and the other way
-round, only the active preset is a dependency, a param edit reruns only what reads it under either
-tool, every stage runs on its declared threads, and both tools give the same metrics.
+The session's Snakemake run (`make reproduce`, params.yaml with `preset: tiny`) is cloned; the tests then
+run in file order, each on the state the one before left: DVC takes Snakemake's outputs as current and the
+other way round, only the active preset is a dependency, a param edit reruns only what reads it under either
+tool, every stage runs on its declared threads, and the session's own `dvc repro` (another fresh copy)
+gives the same metrics.
 """
 
 import json
@@ -13,7 +14,8 @@ import re
 import pytest
 
 from roadsense import config, dag
-from tests.conftest import copy_project, run
+from tests.conftest import run
+from tests.e2e.conftest import LONG, clone
 from tests.e2e.test_pipeline import expected_targets, job_counts, ran_stages
 
 STAGES = dag.active_stages(config.load(["preset=tiny"]))
@@ -25,7 +27,6 @@ WALL_CLOCK = {"train_s", "autoencoder_s", "verdict"}
 GRAVEL = {"ga@gravel", "simulate@gravel", "suspension_report", "control", "baselines@gravel", "baselines_report",
           "assumptions", "reproduction"}
 UP_TO_DATE = "Data and pipelines are up to date."
-LONG = 3000  # s: a whole tiny DAG takes ~2 min alone, 15+ on a shared 2-core machine
 NOTHING = "Nothing to be done"
 
 
@@ -61,16 +62,11 @@ def set_gravel_weights(project, weights: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def shared(tmp_path_factory):
-    project = copy_project(tmp_path_factory.mktemp("state"))
-    params = project / "params.yaml"
-    params.write_text(params.read_text().replace("preset: default", "preset: tiny", 1))
-    run(["git", "-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qam", "tiny preset"], project)
-    env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
-    proc = run(["snakemake", "-j2"], project, env=env, timeout=LONG)
+def shared(smk_tiny, tmp_path_factory):
+    project, env = clone(smk_tiny[0], tmp_path_factory.mktemp("state") / "project")
     logs = {name: (project / "results/logs" / (name.replace("@", "/") + ".log")).read_text()
             for name in dvc_names()}
-    return project, env, metrics(project), logs, proc.stderr
+    return project, env, metrics(project), logs, smk_tiny[1]
 
 
 def dvc_names() -> list[str]:
@@ -155,13 +151,14 @@ def test_dvc_repro_then_a_param_edit_then_snakemake_runs_only_what_reads_it(shar
     assert UP_TO_DATE in run(["dvc", "status"], project, env=env).stdout
 
 
-def test_dvc_repro_gives_snakemakes_metrics_on_the_declared_threads_and_snakemake_takes_its_outputs(shared):
-    project, env, smk_metrics, _, _ = shared
-    run(["git", "checkout", "params.yaml"], project)  # the params of the shared snakemake run
-    out = run(["dvc", "repro", "--force", "--no-run-cache"], project, env=env, timeout=LONG).stdout
+def test_dvc_repro_gives_snakemakes_metrics_on_the_declared_threads_and_snakemake_takes_its_outputs(shared, dvc_tiny,
+                                                                                                     tmp_path):
+    _, _, smk_metrics, _, _ = shared
+    src, out = dvc_tiny   # `dvc repro` from another fresh copy, same params
     assert len(ran_stages(out)) == N_STAGES
-    assert metrics(project) == smk_metrics
+    assert metrics(src) == smk_metrics
     per_stage = dict(re.findall(r"Running stage '([^']+)':\n(.*?)(?=\nRunning stage '|\Z)", out, re.S))
     wrong = {name: thread_counts(text) for name, text in per_stage.items() if thread_counts(text) != {declared(name)}}
     assert len(per_stage) == N_STAGES and not wrong
+    project, env = clone(src, tmp_path / "project")   # Snakemake, never run there, takes DVC's outputs as they are
     assert NOTHING in dry_run(project, env)

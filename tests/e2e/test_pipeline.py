@@ -16,7 +16,8 @@ from mlflow.tracking import MlflowClient
 
 from roadsense import config, dag, paths
 from roadsense.testing import mlflow_server, project_env
-from tests.conftest import BIN, copy_project, run
+from tests.conftest import copy_project, run
+from tests.e2e.conftest import clone, make
 
 TINY = ["--config", "preset=tiny"]
 # the stages of the default DAG (predict runs only when predict.images is set)
@@ -35,21 +36,17 @@ def expected_targets(project):
     return [p for s in STAGES.values() for p in dag._expand((*s.outs, *s.metrics), roads, None)]
 
 
-def make(target, project, env, *args, timeout=900):
-    """A README command (`make reproduce`, `make test`) in a project copy, with the venv already installed:
-    .venv links to the test's own venv and -o skips the install step."""
-    if not (project / ".venv").exists():
-        (project / ".venv").symlink_to(BIN.parent, target_is_directory=True)
-    return run(["make", "-o", ".venv/bin/.installed", target, *args], project, env=env, timeout=timeout)
-
-
 @pytest.fixture(scope="module")
-def smk_project(tmp_path_factory):
-    """The tiny DAG and its report, run as `make reproduce` runs them, from a checkout path with spaces."""
-    project = copy_project(tmp_path_factory.mktemp("smk") / "a check out")
-    env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
-    make("reproduce", project, env, "PRESET=tiny", timeout=2400)   # ~2 min alone, 15 on a loaded 2-core machine
-    return project, env
+def smk_project(smk_tiny, tmp_path_factory):
+    """The session's `make reproduce PRESET=tiny` (a checkout path with spaces), cloned: these tests change it."""
+    return clone(smk_tiny[0], tmp_path_factory.mktemp("smk-clone") / "a check out")
+
+
+def test_make_reproduce_passes_preset_to_both_snakemake_commands(smk_project):
+    project, env = smk_project
+    dry = make("reproduce", project, env, "PRESET=paper", "-n").stdout
+    assert dry.count("--config preset=paper") == 2, dry   # the DAG and the report
+    assert "--config" not in make("reproduce", project, env, "-n").stdout  # params.yaml's preset otherwise
 
 
 def test_snakemake_builds_every_output(smk_project):
@@ -275,14 +272,10 @@ def test_snakemake_sigterm_mid_write_leaves_no_temp(smk_project):
 
 
 @pytest.fixture(scope="module")
-def dvc_project(tmp_path_factory):
-    project = copy_project(tmp_path_factory.mktemp("dvc"))
-    params = project / "params.yaml"
-    params.write_text(params.read_text().replace("preset: default", "preset: tiny", 1))
-    run(["git", "commit", "-qam", "tiny preset"], project)
-    env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
-    proc = run(["dvc", "repro"], project, env=env)
-    return project, env, proc.stdout
+def dvc_project(dvc_tiny, tmp_path_factory):
+    """The session's `dvc repro`, cloned: these tests change it."""
+    project, env = clone(dvc_tiny[0], tmp_path_factory.mktemp("dvc-clone") / "project")
+    return project, env, dvc_tiny[1]
 
 
 def ran_stages(out: str) -> set[str]:

@@ -1,0 +1,57 @@
+"""One tiny DAG per front end for the whole e2e session: `make reproduce` (Snakemake) and `dvc repro`, each
+from a fresh copy with `preset: tiny` committed in params.yaml. They are never changed; a test module that
+changes files works on its own `clone` of one (outputs, .snakemake/, dvc.lock, the DVC cache and the MLflow
+store copied, mtimes kept, so both tools take the clone as up to date)."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import BIN, copy_project, run
+
+LONG = 3000  # s: a whole tiny DAG takes ~1.5 min alone, 15+ on a shared 2-core machine
+
+
+def commit_tiny_preset(project: Path) -> None:
+    params = project / "params.yaml"
+    params.write_text(params.read_text().replace("preset: default", "preset: tiny", 1))
+    run(["git", "-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qam", "tiny preset"], project)
+
+
+def store_env(project: Path) -> dict[str, str]:
+    return {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
+
+
+def make(target, project, env, *args, timeout=900):
+    """A README command (`make reproduce`, `make test`) in a project copy, with the venv already installed:
+    .venv links to the test's own venv and -o skips the install step."""
+    if not (project / ".venv").exists():
+        (project / ".venv").symlink_to(BIN.parent, target_is_directory=True)
+    return run(["make", "-o", ".venv/bin/.installed", target, *args], project, env=env, timeout=timeout)
+
+
+def clone(src: Path, dest: Path) -> tuple[Path, dict[str, str]]:
+    """A copy of a finished project to change: (project, env with its own copy of the MLflow store). The
+    copied store's runs keep their artifacts in `src`, which stays as it is for the session."""
+    shutil.copytree(src, dest, symlinks=True)
+    return dest, store_env(dest)
+
+
+@pytest.fixture(scope="session")
+def smk_tiny(tmp_path_factory):
+    """The tiny DAG and its report as `make reproduce PRESET=tiny` makes them, in a checkout path with spaces:
+    (project, `make`'s stderr, which holds Snakemake's)."""
+    project = copy_project(tmp_path_factory.mktemp("smk") / "a check out")
+    commit_tiny_preset(project)
+    proc = make("reproduce", project, store_env(project), "PRESET=tiny", timeout=LONG)
+    return project, proc.stderr
+
+
+@pytest.fixture(scope="session")
+def dvc_tiny(tmp_path_factory):
+    """The tiny DAG as `dvc repro` makes it: (project, dvc's stdout)."""
+    project = copy_project(tmp_path_factory.mktemp("dvc") / "project")
+    commit_tiny_preset(project)
+    proc = run(["dvc", "repro"], project, env=store_env(project), timeout=LONG)
+    return project, proc.stdout
