@@ -131,6 +131,34 @@ def test_under_snakemake_stages_spool_without_importing_mlflow_and_the_writer_th
     assert not _spooled(project)
 
 
+
+def test_a_pipeline_run_whose_process_died_is_ended_killed_by_the_next_one_and_a_live_one_is_left(project, monkeypatch):
+    """kill -9 of snakemake or dvc leaves its pipeline run RUNNING for ever; the next pipeline run (or
+    `roadsense tracking sync`) ends it KILLED at its last stage's end, and leaves runs whose process lives."""
+    env = _env(project)
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    dead = subprocess.Popen([sys.executable, "-c", START + "; print('written', flush=True); import time; time.sleep(600)"],
+                            env={**env, "ROADSENSE_PIPELINE_RUN": "killed-9"}, stdout=subprocess.PIPE, text=True)
+    assert dead.stdout.readline().strip() == "written"   # its parent is in the store; now kill -9 (no onerror)
+    dead.kill()
+    dead.wait(60)
+    _worker(0, project, {**env, "ROADSENSE_PIPELINE_RUN": "killed-9"}).communicate(timeout=300)  # one stage it ran
+    monkeypatch.setenv("ROADSENSE_PIPELINE_RUN", "alive")
+    from roadsense import config
+
+    tracking.pipeline_start(config.load(["preset=tiny"]))   # this process: alive
+    subprocess.run([sys.executable, "-c", START], env={**env, "ROADSENSE_PIPELINE_RUN": "next"}, check=True, timeout=300)
+    client, exp, runs = _runs(env["MLFLOW_TRACKING_URI"])
+    by_key = {r.data.tags[tracking.PIPELINE_TAG]: r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"}
+    stage = next(r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "stage")
+    killed = by_key["killed-9"]
+    assert killed.info.status == "KILLED" and killed.info.end_time == stage.info.end_time
+    assert "ended without ending it" in killed.data.tags["roadsense.ended"]
+    assert by_key["alive"].info.status == "RUNNING"   # its process (this one) still runs
+    assert by_key["next"].info.status == "RUNNING"    # ended only by onsuccess/onerror or a later run
+
+
 def test_failed_stage_logs_nothing(tmp_path, monkeypatch):
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
     from roadsense import config

@@ -47,6 +47,7 @@ EXPERIMENT = "roadsense"
 PIPELINE_TAG = "roadsense.pipeline_run"
 ROLE_TAG = "roadsense.role"      # "pipeline" (parent) or "stage" (child)
 RECORD_TAG = "roadsense.record"  # the id of the record a run was written from
+OWNER_TAG = "roadsense.owner"    # host:pid:start-ticks of the process a pipeline run lives in (snakemake, dvc)
 # MLflow 3's UI opens an experiment on its Traces tab unless this tag says it is model training
 KIND_TAG, KIND = "mlflow.experimentKind", "custom_model_development"
 SPOOL = ".mlflow-spool"
@@ -218,6 +219,9 @@ def _parent_info(cfg, full: bool, staging: Path) -> dict:
     info = {"key": key, "tags": {PIPELINE_TAG: key, ROLE_TAG: "pipeline"}, "params": {}, "artifacts": []}
     if full:
         info["tags"].update({"preset": cfg.preset, "params_hash": cfg.params_hash(), **_commit_tags(commit)})
+        owner = _owner()
+        if owner:
+            info["tags"][OWNER_TAG] = owner
         info["params"] = _flatten(cfg.model_dump(mode="json"))
         (staging / "config.yaml").write_text(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False))
         info["artifacts"] = [str(staging / "config.yaml")]
@@ -225,6 +229,58 @@ def _parent_info(cfg, full: bool, staging: Path) -> dict:
         if lock.is_file():
             info["artifacts"].append(str(lock))
     return info
+
+
+# ------------------------------------------------------------------ pipeline runs whose process is gone
+
+def _proc_start(pid: int) -> str | None:
+    """The start time (clock ticks since boot) of a live process, None if there is none: with the pid it
+    names one process, even after the pid is reused."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat.rsplit(")", 1)[1].split()
+    return None if fields[0] == "Z" else fields[19]
+
+
+def _owner() -> str | None:
+    """The process a pipeline run lives in: under Snakemake this one (onstart runs in Snakemake's process),
+    under DVC the `dvc` process the stage runs under (found up the parent chain). None off Linux."""
+    pid = os.getpid()
+    if not under_snakemake():
+        pid = os.getppid()
+        while pid > 1:
+            try:
+                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+                ppid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                return None
+            if any(os.path.basename(a.decode(errors="replace")) == "dvc" for a in argv[:2]):
+                break
+            pid = ppid
+        else:
+            return None
+    start = _proc_start(pid)
+    return f"{socket.gethostname()}:{pid}:{start}" if start else None
+
+
+def _reap(client, exp: str) -> None:
+    """Pipeline runs left RUNNING by a process that is gone (kill -9, a killed `dvc repro`, a node lost) are
+    ended KILLED at their last stage's end; only runs of this host are judged."""
+    host = socket.gethostname()
+    stale = client.search_runs([exp], filter_string=f"tags.`{ROLE_TAG}` = 'pipeline' and attributes.status = 'RUNNING'",
+                               max_results=200)
+    for run in stale:
+        h, _, rest = run.data.tags.get(OWNER_TAG, "").partition(":")
+        pid, _, start = rest.partition(":")
+        if h != host or not pid.isdigit() or _proc_start(int(pid)) == start:
+            continue
+        last = client.search_runs([exp], filter_string=f"tags.`mlflow.parentRunId` = '{run.info.run_id}'",
+                                  order_by=["attributes.end_time DESC"], max_results=1)
+        end = max([run.info.start_time] + [r.info.end_time or 0 for r in last])
+        client.set_tag(run.info.run_id, "roadsense.ended", f"KILLED: its process {h}:{pid} ended without ending it")
+        client.set_terminated(run.info.run_id, "KILLED", end_time=end)
 
 
 # ------------------------------------------------------------------ headline metrics (the parent's)
@@ -321,8 +377,9 @@ def _replay(client, quiet: bool) -> tuple[int, int]:
 
 
 def sync() -> tuple[int, int]:
-    """`roadsense tracking sync`: write every spooled record now. Returns (written, left)."""
-    return _with_store(lambda client: _replay(client, quiet=False))
+    """`roadsense tracking sync`: write every spooled record now, and end pipeline runs whose process is gone.
+    Returns (written, left)."""
+    return _with_store(lambda client: (_replay(client, quiet=False), _reap(client, _experiment_id(client)))[0])
 
 
 def ui_url(base: str = "http://127.0.0.1:5000") -> str:
@@ -344,6 +401,7 @@ def _parent(client, exp: str, info: dict, start_ms: int) -> str:
         for k, v in info["tags"].items():
             client.set_tag(rid, k, v)
     else:
+        _reap(client, exp)   # a new pipeline run: end the ones whose process died first
         rid = client.create_run(exp, run_name=f"pipeline {info['key']}", start_time=start_ms,
                                 tags=info["tags"]).info.run_id
     params = [Param(k, v) for k, v in info["params"].items()]
