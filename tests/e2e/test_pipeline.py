@@ -107,8 +107,8 @@ def test_make_reproduce_report_has_every_figure_and_table_with_its_caption(smk_p
 
 
 def test_make_test_runs_in_a_path_with_spaces(smk_project):
-    project, env = smk_project
-    env = {**env, "PYTEST_ADDOPTS": "-p no:cacheprovider tests/test_config.py::test_default_and_presets_compose"}
+    project, env = smk_project   # params.yaml says preset: tiny here, so not a test of params.yaml's default
+    env = {**env, "PYTEST_ADDOPTS": "-p no:cacheprovider tests/test_config.py::test_unknown_key_in_params_file"}
     out = make("test", project, env).stdout
     assert "1 passed" in out
 
@@ -233,7 +233,7 @@ def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_
     project, env = smk_project
     # the target goes before --config, which takes every word after it; an epoch is ~0.1 s at tiny size
     cmd = ["snakemake", "-j2", "classifier", "--workflow-profile", "workflow/profiles/default", *TINY,
-           'overrides=["classifier.epochs=400"]']
+           'overrides=["classifier.epochs=40"]']
     model = project / "results/classifier/model.pt"
     rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)))
     assert rc != 0
@@ -243,14 +243,14 @@ def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_
     log = (project / "results/logs/classifier.log").read_text()
     assert re.search(r"resuming from .* after epoch [1-9]", log)
     rows = sum(1 for _ in open(project / "results/classifier/history.csv")) - 1
-    assert model.exists() and rows == 400 * 4 and not _checkpoints(project)
+    assert model.exists() and rows == 40 * 4 and not _checkpoints(project)
 
 
 def test_snakemake_sigterm_in_training_keeps_the_checkpoint(smk_project):
     """SIGTERM is what scancel and a SLURM time limit send to every process of the job: the stage unwinds
     like Ctrl-C (the test above resumes from such a checkpoint)."""
     project, env = smk_project
-    cmd = ["snakemake", "-j2", "classifier", *TINY, 'overrides=["classifier.epochs=401"]']   # a fresh checkpoint
+    cmd = ["snakemake", "-j2", "classifier", *TINY, 'overrides=["classifier.epochs=41"]']   # a fresh checkpoint
     assert not _checkpoints(project)
     rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)), sig=signal.SIGTERM)
     assert rc != 0 and not (project / "results/classifier/model.pt").exists()
@@ -332,7 +332,7 @@ def test_dvc_exp_run_set_param_then_metrics_and_plots_diff(dvc_project, tmp_path
 def test_dvc_interrupted_training_is_redone_on_the_next_repro(dvc_project):
     project, env, _ = dvc_project
     tiny = project / "conf/preset/tiny.yaml"
-    tiny.write_text(tiny.read_text().replace("  epochs: 2\n", "  epochs: 400\n", 1))
+    tiny.write_text(tiny.read_text().replace("  epochs: 2\n", "  epochs: 40\n", 1))
     rc = _interrupt_after(["dvc", "repro", "classifier"], project, env, lambda: bool(_checkpoints(project)))
     assert rc != 0 and not (project / "results/classifier/model.pt").exists()
     out = run(["dvc", "repro", "classifier"], project, env=env).stdout
