@@ -64,7 +64,7 @@ onstart:
 onsuccess:
     rs_dvc_state.record(CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs])
     rs_tracking.writer_stop()
-    rs_tracking.pipeline_end(CFG, "FINISHED")
+    rs_tracking.pipeline_end(CFG, "FINISHED", [str(f) for j in workflow.dag.jobs for f in j.output])
 
 
 onerror:

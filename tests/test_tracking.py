@@ -303,3 +303,21 @@ def test_a_dvc_experiment_temp_workspace_writes_to_the_main_projects_store(tmp_p
         assert tracking.spool_dir() == main / tracking.SPOOL
     monkeypatch.setenv("ROADSENSE_ROOT", str(main))
     assert tracking.project_root() == main
+
+
+def test_headline_metrics_of_a_partial_run_are_only_those_of_its_dag(tmp_path):
+    """`snakemake control` ends its pipeline run with the control stage's numbers, not with an ablation or a
+    Table 4 that other params may have left in results/."""
+    (tmp_path / "results/suspension").mkdir(parents=True)
+    (tmp_path / "results/suspension/table4.csv").write_text("road,current_a\nasphalt,0.0\npebble,0.25\n")
+    (tmp_path / "results/control").mkdir()
+    (tmp_path / "results/control/metrics.json").write_text(json.dumps(
+        {"passive": {"objective": 1.0}, "recognition": {"objective": 0.97}, "recognition_accuracy": 0.9}))
+    (tmp_path / "results/ablation").mkdir()
+    (tmp_path / "results/ablation/metrics.json").write_text(json.dumps({"raw": {"accuracy": 0.5}}))
+    every = tracking.headline_metrics(tmp_path)
+    assert every == {"table4.current_a.asphalt": 0.0, "table4.current_a.pebble": 0.25, "control.passive.objective": 1.0,
+                     "control.recognition.objective": 0.97, "control.recognition_accuracy": 0.9,
+                     "ablation.raw.accuracy": 0.5}
+    dag = ["results/control/metrics.json", "./results/control/route.csv"]
+    assert tracking.headline_metrics(tmp_path, dag) == {k: v for k, v in every.items() if k.startswith("control.")}

@@ -285,20 +285,24 @@ def _reap(client, exp: str) -> None:
 
 # ------------------------------------------------------------------ headline metrics (the parent's)
 
-def headline_metrics(root: Path | None = None) -> dict[str, float]:
+def headline_metrics(root: Path | None = None, outputs: list[str] | None = None) -> dict[str, float]:
     """The study's results, from the results files present: Table 4 currents, autoencoder PSNR, CNN accuracy,
-    route objectives (what two pipeline runs are compared on)."""
+    route objectives (what two pipeline runs are compared on). `outputs`: the files of the run's DAG, so a
+    partial run (`snakemake control`) does not report files that other params may have made."""
     import csv
 
     root = root or repo_root()
     out: dict[str, float] = {}
+    wanted = None if outputs is None else {os.path.normpath(o) for o in outputs}
+
+    def present(rel):
+        return (root / rel).is_file() and (wanted is None or rel in wanted)
 
     def read(rel):
-        path = root / rel
-        return json.loads(path.read_text()) if path.is_file() else {}
+        return json.loads((root / rel).read_text()) if present(rel) else {}
 
     table4 = root / "results/suspension/table4.csv"
-    if table4.is_file():
+    if present("results/suspension/table4.csv"):
         with open(table4) as fh:
             out.update({f"table4.current_a.{r['road']}": float(r["current_a"]) for r in csv.DictReader(fh)})
     ae = read("results/vision/autoencoder/metrics.json")
@@ -467,12 +471,12 @@ def pipeline_start(cfg) -> None:
                   "parent": parent, "start_ms": _now_ms()})
 
 
-def pipeline_end(cfg, status: str) -> None:
-    """End the parent run: FINISHED with the headline metrics, or FAILED (Snakemake onsuccess / onerror;
-    under DVC the last stage, or a stage that failed)."""
+def pipeline_end(cfg, status: str, outputs: list[str] | None = None) -> None:
+    """End the parent run: FINISHED with the headline metrics (of `outputs` only, when given: the files of
+    Snakemake's DAG), or FAILED (Snakemake onsuccess / onerror; under DVC the last stage, or a stage that failed)."""
     with tempfile.TemporaryDirectory(prefix="roadsense-track-") as staging:
         parent = _parent_info(cfg, not under_snakemake(), Path(staging))
-        metrics = headline_metrics() if status == "FINISHED" else {}
+        metrics = headline_metrics(outputs=outputs) if status == "FINISHED" else {}
         _deliver({"kind": "pipeline_end", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
                   "parent": parent, "status": status, "metrics": metrics, "start_ms": _now_ms(),
                   "end_ms": _now_ms()})
