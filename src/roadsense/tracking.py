@@ -7,6 +7,8 @@ Runs: experiment `roadsense`, one parent run per pipeline run, one child run per
 - DVC (no hooks): the parent is keyed by git commit + params hash; the first stage to write creates it from
   its config (the full one: a DVC stage loads params.yaml whole), the last stage (reproduction) ends it
   FINISHED with the headline metrics, a failing stage FAILED.
+A pipeline run left RUNNING by a process that died (kill -9, a lost node) is ended KILLED by the next
+pipeline run or `roadsense tracking sync` (its owner process is a tag: host, pid and start time).
 A stage records in memory and writes its child run once, when it succeeded, with its real start and end.
 Under Snakemake a stage only spools its record (no MLflow import, no store to open: ~3 s of a short
 stage's ~5 s) and one writer thread in the Snakemake process (`writer_start` in onstart) writes the spool
