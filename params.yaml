@@ -164,8 +164,8 @@ classifier:                       # section 3.2, Table 1 (VGG16-BN topology at a
   device: auto                    # auto (CUDA if present) | cpu | cuda; the autoencoder runs here too
   # auto | fp32 | bf16 autocast for training, evaluation and recognition; weights and optimiser state stay
   # fp32. auto = bf16 on CUDA and on CPUs with AMX-BF16 / AVX512-BF16 (/proc/cpuinfo flags), else fp32.
-  # CPU runs are identical run to run at a fixed thread count either way. fp32 by default until bf16's accuracy
-  # against fp32 at this preset is measured (`recognition_sweep.py`, README Benchmarks): the README's numbers are fp32
+  # CPU runs are identical run to run at a fixed thread count either way. fp32 by default: the README's numbers
+  # are fp32. Measured (`recognition_sweep.py`, README Benchmarks): bf16 0.9513 vs fp32 0.9550 decoded, 129 -> 99 s
   precision: fp32
 
 control:                          # the loop of Fig. 8 on a route: camera -> AE -> CNN -> road type -> Table 4 current
