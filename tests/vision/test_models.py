@@ -204,3 +204,17 @@ def test_pca_staircase_init_codes_principal_directions_where_glorot_does_not():
     a, b = TiedAutoencoder(300, 16), TiedAutoencoder(300, 16)
     a.init_pca_staircase(x), b.init_pca_staircase(x)
     torch.testing.assert_close(a.W, b.W)
+
+
+def test_saved_model_bytes_depend_on_the_weights_only(tmp_path):
+    """The same weights saved to two places give the same bytes (torch.save names its zip folder after the
+    file it writes; through a random temp name every run's model.pt differed, and DVC saw a change)."""
+    from roadsense.vision.torch_utils import save
+
+    torch.manual_seed(0)
+    state = {"state": TiedAutoencoder(48, 8).state_dict(), "hidden": 8}
+    save(state, tmp_path / "a" / "model.pt")
+    save(state, tmp_path / "b" / "other.pt")
+    assert (tmp_path / "a/model.pt").read_bytes() == (tmp_path / "b/other.pt").read_bytes()
+    loaded = torch.load(tmp_path / "b/other.pt", weights_only=True)
+    assert torch.equal(loaded["state"]["W"], state["state"]["W"]) and not list(tmp_path.rglob(".*tmp*"))

@@ -9,8 +9,9 @@ from pathlib import Path
 import torch
 
 from .. import paths
-from ..io import InputError, atomic_path
+from ..io import InputError
 from .autoencoder import TiedAutoencoder
+from .torch_utils import save
 from .train import build_classifier
 
 
@@ -25,8 +26,7 @@ def load_weights(path, device) -> dict:
 
 
 def save_autoencoder(model: TiedAutoencoder) -> None:
-    with atomic_path(paths.AE_MODEL) as tmp:
-        torch.save({"state": model.state_dict(), "n_input": model.n_input, "hidden": model.n_hidden}, tmp)
+    save({"state": model.state_dict(), "n_input": model.n_input, "hidden": model.n_hidden}, paths.AE_MODEL)
 
 
 def load_autoencoder(device) -> TiedAutoencoder:
@@ -37,9 +37,8 @@ def load_autoencoder(device) -> TiedAutoencoder:
 
 
 def save_classifier(model, classes: list[str], image_size: int, cnn_input: str) -> None:
-    with atomic_path(paths.CNN_MODEL) as tmp:
-        torch.save({"state": model.state_dict(), "classes": classes, "image_size": image_size, "input": cnn_input},
-                   tmp)
+    save({"state": model.state_dict(), "classes": classes, "image_size": image_size, "input": cnn_input},
+         paths.CNN_MODEL)
 
 
 def load_classifier(cfg, device):

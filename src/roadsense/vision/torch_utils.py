@@ -1,4 +1,4 @@
-"""Device, threads, seeding, batch conversion and precision (fp32 | bf16 autocast) shared by the vision stages."""
+"""Device, threads, seeding, saving, batch conversion and precision (fp32 | bf16 autocast) shared by the vision stages."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ import random
 
 import numpy as np
 import torch
+
+from ..io import atomic_path
 
 
 def setup(seed: int, device: str = "auto") -> torch.device:
@@ -22,6 +24,14 @@ def setup(seed: int, device: str = "auto") -> torch.device:
     if dev.type == "cpu":
         torch.use_deterministic_algorithms(True)
     return dev
+
+
+def save(obj, path) -> None:
+    """torch.save, atomically, with bytes that depend on `obj` only: torch.save names the zip's root folder
+    after the file it writes to, and atomic_path's temp name is random (so every run's model.pt differed,
+    and DVC saw a change); written through a file object the folder is always `archive`."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        torch.save(obj, fh)
 
 
 def to_tensor(batch_u8: np.ndarray, device: torch.device) -> torch.Tensor:

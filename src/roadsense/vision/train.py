@@ -12,10 +12,10 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from ..io import atomic_path, remove_stale_temps
+from ..io import remove_stale_temps
 from .autoencoder import TiedAutoencoder, ae_loss, psnr
 from .shards import ShardDataset
-from .torch_utils import autocast, to_tensor, to_uint8
+from .torch_utils import autocast, save, to_tensor, to_uint8
 from .vgg import VGG16BN
 
 
@@ -132,10 +132,8 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
             history.append(row)
             bar.update()
             bar.set_postfix(loss=f"{row['train_loss']:.3f}", refresh=False)
-        with atomic_path(checkpoint) as tmp:
-            torch.save({"model": model.state_dict(), "optimizer": opt.state_dict(),
-                        "scheduler": sched.state_dict(), "rng": torch.get_rng_state(),
-                        "epoch": epoch + 1, "iteration": iteration, "history": history}, tmp)
+        save({"model": model.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+              "rng": torch.get_rng_state(), "epoch": epoch + 1, "iteration": iteration, "history": history}, checkpoint)
         log(f"epoch {epoch + 1}/{cc.epochs}: {time.time() - t0:.1f} s, last train loss {history[-1]['train_loss']:.4f}"
             f" (checkpoint saved)")
     bar.close()
