@@ -3,6 +3,7 @@
 # `snakemake -j2 --config 'overrides=["ga.population=100"]'` overrides any param (Hydra syntax).
 # Rules take inputs/outputs/params/commands from the stage registry (src/roadsense/dag.py),
 # the same registry dvc.yaml is generated from.
+import concurrent.futures
 import os
 import sys
 import time
@@ -54,17 +55,20 @@ wildcard_constraints:
 
 # the MLflow parent run: created before any job from the full config, ended with the pipeline
 onstart:
-    rs_tracking.pipeline_start(CFG)
     rs_tracking.writer_start()   # jobs spool their MLflow runs, this process writes them
+    rs_tracking.pipeline_start(CFG)   # spooled too: the writer writes it before any stage's run
 
 
 # Snakemake keeps only the last onsuccess block: one block does both.
 # The run's outputs go into dvc.lock and the DVC cache, so `dvc status` is clean after it (dvc_state.py),
 # then the MLflow parent run ends FINISHED with the headline metrics.
 onsuccess:
-    rs_dvc_state.record(CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs])
-    rs_tracking.writer_stop()
-    rs_tracking.pipeline_end(CFG, "FINISHED", [str(f) for j in workflow.dag.jobs for f in j.output])
+    # `dvc commit` (a subprocess) and the last MLflow writes side by side: neither reads what the other writes
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        recorded = pool.submit(rs_dvc_state.record, CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs])
+        rs_tracking.writer_stop()
+        rs_tracking.pipeline_end(CFG, "FINISHED", [str(f) for j in workflow.dag.jobs for f in j.output])
+        recorded.result()
 
 
 onerror:

@@ -132,6 +132,43 @@ def test_under_snakemake_stages_spool_without_importing_mlflow_and_the_writer_th
 
 
 
+def test_with_the_writer_running_onstart_spools_the_pipeline_run_and_the_thread_writes_it_first(project, monkeypatch,
+                                                                                                 capfd):
+    """Snakemake's onstart starts the writer, then spools the parent (no job waits for MLflow's import and the
+    store); the thread writes it before the stages' runs, whole: config params, artifacts, owner."""
+    for k, v in _env(project).items():
+        monkeypatch.setenv(k, v)
+    monkeypatch.delenv(tracking.DEFER_ENV, raising=False)
+    monkeypatch.setenv("ROADSENSE_TRACKING_WINDOW_S", "30")   # a write that waited on the lock would warn in 30 s
+    from roadsense import config
+
+    lock = tracking._lock_path()
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)   # the store is busy: the thread cannot write yet
+        tracking.writer_start(every_s=0.2)
+        try:
+            tracking.pipeline_start(config.load(["preset=tiny"]))
+            assert [json.loads(p.read_text())["kind"] for p in _spooled(project)] == ["pipeline_start"]
+            stage = subprocess.run([sys.executable, "-c", WORKER, "3", str(project)], env=dict(os.environ),
+                                   capture_output=True, text=True, timeout=300)   # inherits the deferral
+            assert stage.returncode == 0, stage.stderr
+            assert len(_spooled(project)) == 2
+            fcntl.flock(held, fcntl.LOCK_UN)
+            deadline = time.time() + 120
+            while _spooled(project) and time.time() < deadline:
+                time.sleep(0.2)
+        finally:
+            tracking.writer_stop()
+    client, exp, runs = _runs(os.environ["MLFLOW_TRACKING_URI"])
+    parent = next(r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline")
+    child = next(r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "stage")
+    assert len(runs) == 2 and not _spooled(project) and "warning" not in capfd.readouterr().err
+    assert parent.info.status == "RUNNING" and parent.data.params["ga.population"] == "12"
+    assert tracking.OWNER_TAG in parent.data.tags and parent.info.start_time <= child.info.start_time
+    assert {a.path for a in client.list_artifacts(parent.info.run_id)} == {"config.yaml", "requirements.lock"}
+    assert child.data.tags["mlflow.parentRunId"] == parent.info.run_id
+
 def test_a_pipeline_run_whose_process_died_is_ended_killed_by_the_next_one_and_a_live_one_is_left(project, monkeypatch):
     """kill -9 of snakemake or dvc leaves its pipeline run RUNNING for ever; the next pipeline run (or
     `roadsense tracking sync`) ends it KILLED at its last stage's end, and leaves runs whose process lives."""

@@ -466,11 +466,18 @@ def _register(client, name: str, source: str, run_id: str) -> None:
 # ------------------------------------------------------------------ the pipeline (parent) run
 
 def pipeline_start(cfg) -> None:
-    """Snakemake onstart: the parent run, from the full composed config, before any job."""
+    """Snakemake onstart: the parent run, from the full composed config, before any job. With the writer
+    thread running (`writer_start` first) it is spooled, and the thread writes it ahead of every stage's
+    run, so no job waits for MLflow's import and the store (~3 s on a new store)."""
     with tempfile.TemporaryDirectory(prefix="roadsense-track-") as staging:
         parent = _parent_info(cfg, True, Path(staging))
-        _deliver({"kind": "pipeline_start", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
-                  "parent": parent, "start_ms": _now_ms()})
+        record = {"kind": "pipeline_start", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
+                  "parent": parent, "start_ms": _now_ms()}
+        if _writer is not None:
+            with contextlib.suppress(OSError):  # no spool to write to: write it now
+                _spool(record)
+                return
+        _deliver(record)
 
 
 def pipeline_end(cfg, status: str, outputs: list[str] | None = None) -> None:
