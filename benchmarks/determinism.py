@@ -15,6 +15,7 @@ import argparse
 import hashlib
 import io
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -24,6 +25,7 @@ import pandas as pd
 from roadsense.testing import run, temp_project
 
 SKIP_PARTS = {"benchmarks", "logs"}
+SECONDS = re.compile(r"\d+(\.\d+)? s\b")
 WALL_CLOCK = {"train_s", "elapsed_s", "duration_s", "train_wall_s", "autoencoder_s", "images_per_s"}
 
 
@@ -33,9 +35,12 @@ def digests(results: Path) -> dict[str, str]:
 
 
 def json_diff(a: object, b: object, at: str = "") -> list[str]:
-    """The differences between two JSON values, as "key: a vs b" lines."""
+    """The differences between two JSON values, as "key: a vs b" lines; in text, durations ("129 s") are
+    wall-clock too (the ablation's verdict quotes its CNN times)."""
     if isinstance(a, dict) and isinstance(b, dict):
         return [d for k in sorted(set(a) | set(b)) for d in json_diff(a.get(k), b.get(k), f"{at}.{k}")]
+    if isinstance(a, str) and isinstance(b, str) and SECONDS.sub("N s", a) == SECONDS.sub("N s", b):
+        return []
     return [] if a == b else [f"{at.lstrip('.')}: {a!r} vs {b!r}"]
 
 
