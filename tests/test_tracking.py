@@ -8,6 +8,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from mlflow.tracking import MlflowClient
@@ -235,6 +236,53 @@ def test_models_are_logged_registered_and_load_back(tmp_path, monkeypatch):
 
 
 # ------------------------------------------------------------------ faults: the stage succeeds, the run is spooled
+
+def _fake_dvc(project, body: str) -> Path:
+    """A `dvc` process as tracking sees one (a parent process named dvc), running `body` as its stage."""
+    script = project / "bin" / "dvc"
+    script.parent.mkdir(exist_ok=True)
+    script.write_text(f"#!/bin/bash\n{body}\n")
+    script.chmod(0o755)
+    return script
+
+
+def test_a_partial_dvc_repro_is_ended_finished_and_one_killed_mid_stage_killed(project, monkeypatch):
+    """`dvc repro <stage>` runs no final stage, so nothing ends its pipeline run: once its dvc process has
+    exited with no stage running, the next pipeline run (or sync) ends it FINISHED; a dvc killed while a stage
+    ran (its mark left) is ended KILLED, naming the stage."""
+    env = {**_env(project), "DVC_STAGE": "probe"}
+    env.pop("ROADSENSE_PIPELINE_RUN")   # under DVC: the run is keyed by commit + params hash
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    monkeypatch.delenv("ROADSENSE_PIPELINE_RUN", raising=False)
+    partial = _fake_dvc(project, f'"{sys.executable}" -c "$WORKER" 1 "{project}"')
+    proc = subprocess.run([str(partial)], env={**env, "WORKER": WORKER}, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    client, exp, runs = _runs(env["MLFLOW_TRACKING_URI"])
+    (parent,) = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"]
+    assert parent.info.status == "RUNNING"   # no final stage ran: nothing ended it
+    tracking.sync()
+    parent = client.get_run(parent.info.run_id)
+    assert parent.info.status == "FINISHED" and "no stage running" in parent.data.tags["roadsense.ended"]
+
+    # another pipeline run (another params hash): one stage done, then dvc killed while the next one runs
+    other_cfg = WORKER.replace('["preset=tiny"]', '["preset=tiny", "ga.seed=5"]')
+    hanging = other_cfg.replace("time.sleep(0.3)", "print('started', flush=True); time.sleep(600)")
+    killed = _fake_dvc(project, f'"{sys.executable}" -c "$WORKER" 2 "{project}" && '
+                                f'"{sys.executable}" -c "$HANGING" 3 "{project}"')
+    cfg_env = {**env, "WORKER": other_cfg, "HANGING": hanging}
+    dvc = subprocess.Popen([str(killed)], env=cfg_env, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    assert dvc.stdout.readline().strip() == "started"
+    os.killpg(dvc.pid, 9)
+    dvc.wait(60)
+    tracking.sync()
+    runs = client.search_runs([exp.experiment_id], max_results=100)
+    ended = {r.data.tags["params_hash"]: r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"}
+    assert len(ended) == 2
+    other = next(r for r in ended.values() if r.info.run_id != parent.info.run_id)
+    assert other.info.status == "KILLED" and "while probe@3 ran" in other.data.tags["roadsense.ended"]
+    assert not (project / tracking.SPOOL / "dvc").exists() or not any((project / tracking.SPOOL / "dvc").iterdir())
+
 
 def _spooled(root):
     return sorted((root / tracking.SPOOL).glob("*.json"))

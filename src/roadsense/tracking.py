@@ -8,7 +8,8 @@ Runs: experiment `roadsense`, one parent run per pipeline run, one child run per
   its config (the full one: a DVC stage loads params.yaml whole), the last stage (reproduction) ends it
   FINISHED with the headline metrics, a failing stage FAILED.
 A pipeline run left RUNNING by a process that died (kill -9, a lost node) is ended KILLED by the next
-pipeline run or `roadsense tracking sync` (its owner process is a tag: host, pid and start time).
+pipeline run or `roadsense tracking sync` (its owner process is a tag: host, pid and start time); one of a
+`dvc repro <stage>` that exited with no stage running (marks in <spool>/dvc/) is ended FINISHED there.
 A stage records in memory and writes its child run once, when it succeeded, with its real start and end.
 Under Snakemake a stage only spools its record (no MLflow import, no store to open: ~3 s of a short
 stage's ~5 s) and one writer thread in the Snakemake process (`writer_start` in onstart) writes the spool
@@ -267,22 +268,60 @@ def _owner() -> str | None:
     return f"{socket.gethostname()}:{pid}:{start}" if start else None
 
 
+def _dvc_marks(owner: str) -> Path:
+    """Under `dvc repro`: the folder of marks of the stages that `dvc` process (host:pid:start) is running."""
+    _, pid, start = owner.split(":", 2)
+    return spool_dir() / "dvc" / f"{pid}-{start}"
+
+
+@contextlib.contextmanager
+def _running_mark(stage: str) -> Iterator[None]:
+    """A DVC stage's mark while it runs, removed when it ends by itself (succeeded, or failed: that ends the
+    pipeline run FAILED), kept when it is interrupted or killed: so once its `dvc` process is gone, a
+    pipeline run that no final stage ended (`dvc repro <stage>`) is told from one killed mid-stage."""
+    owner = _owner() if os.environ.get("DVC_STAGE") and not under_snakemake() else None
+    if owner is None:
+        yield
+        return
+    mark = _dvc_marks(owner) / f"{stage}-{os.getpid()}"
+    mark.parent.mkdir(parents=True, exist_ok=True)
+    mark.touch()
+    try:
+        yield
+    except Exception:
+        mark.unlink(missing_ok=True)
+        raise
+    mark.unlink(missing_ok=True)
+
+
 def _reap(client, exp: str) -> None:
-    """Pipeline runs left RUNNING by a process that is gone (kill -9, a killed `dvc repro`, a node lost) are
-    ended KILLED at their last stage's end; only runs of this host are judged."""
+    """Pipeline runs left RUNNING by a process that is gone are ended at their last stage's end: KILLED
+    (kill -9, Ctrl-C, a node lost), or FINISHED when it was a `dvc repro` of part of the DAG that exited with
+    no stage running (its marks, in this project). Only runs of this host are judged."""
     host = socket.gethostname()
     stale = client.search_runs([exp], filter_string=f"tags.`{ROLE_TAG}` = 'pipeline' and attributes.status = 'RUNNING'",
                                max_results=200)
     for run in stale:
-        h, _, rest = run.data.tags.get(OWNER_TAG, "").partition(":")
+        owner = run.data.tags.get(OWNER_TAG, "")
+        h, _, rest = owner.partition(":")
         pid, _, start = rest.partition(":")
         if h != host or not pid.isdigit() or _proc_start(int(pid)) == start:
             continue
         last = client.search_runs([exp], filter_string=f"tags.`mlflow.parentRunId` = '{run.info.run_id}'",
                                   order_by=["attributes.end_time DESC"], max_results=1)
         end = max([run.info.start_time] + [r.info.end_time or 0 for r in last])
-        client.set_tag(run.info.run_id, "roadsense.ended", f"KILLED: its process {h}:{pid} ended without ending it")
-        client.set_terminated(run.info.run_id, "KILLED", end_time=end)
+        marks = _dvc_marks(owner)
+        running = sorted(m.name.rsplit("-", 1)[0] for m in marks.iterdir()) if marks.is_dir() else None
+        if running == []:
+            status, why = "FINISHED", (f"FINISHED: its dvc process {h}:{pid} exited with no stage running (a `dvc "
+                                       "repro` of part of the DAG, which no final stage ends)")
+        else:
+            status = "KILLED"
+            why = f"KILLED: its process {h}:{pid} ended without ending it" + (
+                f", while {', '.join(running)} ran" if running else "")
+        client.set_tag(run.info.run_id, "roadsense.ended", why)
+        client.set_terminated(run.info.run_id, status, end_time=end)
+        shutil.rmtree(marks, ignore_errors=True)
 
 
 # ------------------------------------------------------------------ headline metrics (the parent's)
@@ -580,8 +619,12 @@ class StageRun:
                                   pip_requirements=str(lock) if lock.is_file() else None)
         self.models.append({"name": name, "dir": str(self.staging / name), "registered_name": registered_name})
 
+    @property
+    def name(self) -> str:
+        return f"{self.stage}@{self.road}" if self.road else self.stage
+
     def record(self) -> dict:
-        name = f"{self.stage}@{self.road}" if self.road else self.stage
+        name = self.name
         end = _now_ms()
         self.log_metrics({"duration_s": (end - self.started) / 1000})
         parent = _parent_info(self.cfg, not under_snakemake(), self.staging)
@@ -613,16 +656,17 @@ def stage_run(stage: str, cfg, road: str | None = None, params: dict[str, Any] |
     """A stage's child run, written when the block succeeds. `last`: the DAG's final stage, which ends the
     pipeline run under DVC (Snakemake's onsuccess does it there)."""
     run = StageRun(stage, cfg, road, params or {})
-    try:
-        yield run
-    except Exception:
-        run.discard()
-        if os.environ.get("DVC_STAGE") and not under_snakemake():
-            pipeline_end(cfg, "FAILED")
-        raise
-    except BaseException:
-        run.discard()
-        raise
-    run.flush()
+    with _running_mark(run.name):
+        try:
+            yield run
+        except Exception:
+            run.discard()
+            if os.environ.get("DVC_STAGE") and not under_snakemake():
+                pipeline_end(cfg, "FAILED")
+            raise
+        except BaseException:
+            run.discard()
+            raise
+        run.flush()
     if last and not under_snakemake():
         pipeline_end(cfg, "FINISHED")
