@@ -221,7 +221,7 @@ stages:
     - results/vision/augmented/val
     - results/vision/fig7_variants.npz
   autoencoder:
-    cmd: ROADSENSE_THREADS=2 roadsense autoencoder
+    cmd: roadsense autoencoder
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -242,6 +242,7 @@ stages:
     - preset
     - autoencoder
     - classifier.device
+    - stage_threads
     outs:
     - results/vision/autoencoder/model.pt
     - results/vision/autoencoder/history.csv
@@ -249,7 +250,7 @@ stages:
     metrics:
     - results/vision/autoencoder/metrics.json
   decode:
-    cmd: ROADSENSE_THREADS=2 roadsense decode
+    cmd: roadsense decode
     deps:
     - results/vision/autoencoder/model.pt
     - results/vision/augmented/train
@@ -273,11 +274,12 @@ stages:
     - autoencoder.precision
     - augment.shard_size
     - classifier.device
+    - stage_threads
     outs:
     - results/vision/decoded/train
     - results/vision/decoded/val
   classifier:
-    cmd: ROADSENSE_THREADS=2 roadsense classifier
+    cmd: roadsense classifier
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -299,11 +301,12 @@ stages:
     params:
     - preset
     - classifier
+    - stage_threads
     outs:
     - results/classifier/model.pt
     - results/classifier/history.csv
   evaluate:
-    cmd: ROADSENSE_THREADS=2 roadsense evaluate
+    cmd: roadsense evaluate
     deps:
     - results/classifier/model.pt
     - results/vision/augmented/val
@@ -325,6 +328,7 @@ stages:
     params:
     - preset
     - classifier
+    - stage_threads
     outs:
     - results/classifier/confusion.csv
     - results/classifier/per_class.csv
@@ -368,7 +372,7 @@ stages:
     - reports/figures/confusion_matrix.png
     - reports/classifier.md
   ablation:
-    cmd: ROADSENSE_THREADS=2 roadsense ablation
+    cmd: roadsense ablation
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -396,13 +400,14 @@ stages:
     params:
     - preset
     - classifier
+    - stage_threads
     outs:
     - results/ablation/history.csv
     - reports/figures/ablation_input.png
     metrics:
     - results/ablation/metrics.json
   control:
-    cmd: ROADSENSE_THREADS=2 roadsense control
+    cmd: roadsense control
     deps:
     - results/roads/asphalt.csv
     - results/roads/cement.csv
@@ -457,6 +462,7 @@ stages:
     - ga.travel_limit_m
     - ga.deflection_sigmas
     - ga.penalty
+    - stage_threads
     outs:
     - results/control/route_timeseries.csv
     - results/control/frames.csv
@@ -557,7 +563,7 @@ stages:
     metrics:
     - results/suspension/baselines/metrics.json
   assumptions:
-    cmd: ROADSENSE_THREADS=2 roadsense assumptions
+    cmd: roadsense assumptions
     deps:
     - results/suspension/table4.csv
     - src/roadsense/config.py
@@ -593,6 +599,7 @@ stages:
     - mr_damper
     - iso8608
     - ga
+    - stage_threads
     outs:
     - results/assumptions/optimal.csv
     - results/assumptions/claims.csv

@@ -3,6 +3,10 @@
 # they name: `default` (this file as is, laptop scale), `tiny` (tests) and `paper` (full size).
 # Precedence: this file < preset < command-line overrides (Hydra syntax, e.g. ga.population=100).
 preset: default
+# Threads of each parallel stage (autoencoder, decode, classifier, evaluate, ablation, control, predict,
+# assumptions; the others use 1). Part of the results: a sum split over another count rounds differently.
+# Under `snakemake -jN` two such stages run side by side when 2 x this <= N.
+stage_threads: 2
 
 car:                              # Table 3
   body_mass_kg: 410.0

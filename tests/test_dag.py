@@ -29,7 +29,8 @@ def snakemake_jobs():
         road = re.search(r"wildcards: road=(\w+)", block)
         name = f"{m.group(1)}@{road.group(1)}" if road else m.group(1)
         cmd = re.search(r"Shell command: (.*)$", block, re.M).group(1)
-        cmd = re.sub(r" preset=\S+| > \S+ 2>&1$", "", cmd)
+        # the thread count: Snakemake always names the one it grants, DVC only for 1-thread stages (checked below)
+        cmd = re.sub(r"^ROADSENSE_THREADS=\d+ | preset=\S+| > \S+ 2>&1$", "", cmd)
         # the params file is Snakemake's stand-in for DVC's params (dag.refresh_params); the active preset
         # is tiny here and default (params.yaml) for DVC
         inputs = {p.replace("conf/preset/tiny.yaml", "conf/preset/default.yaml") for p in field("input")
@@ -47,7 +48,7 @@ def dvc_stages():
         for st in repo.index.stages:
             deps = {str(d.def_path) for d in st.deps if not isinstance(d, ParamsDependency)}
             outs = {str(o.def_path) for o in st.outs}
-            stages[st.name] = (st.cmd, deps, outs)
+            stages[st.name] = (st.cmd.removeprefix("ROADSENSE_THREADS=1 "), deps, outs)
     return stages
 
 
@@ -151,3 +152,21 @@ def test_every_report_figure_and_table_has_a_caption():
         text = Path(rep.caption).read_text()
         assert "Params:" in text and "snakemake.params.overrides" in text, path
         assert rep.category and rep.labels, path
+
+
+def test_parallel_stages_run_on_stage_threads_and_depend_on_it():
+    """A stage declaring more than 1 thread runs on the config's `stage_threads` (a preset may set it: tiny 1),
+    reruns when it changes (it changes the rounding), and its DVC command leaves the count to the config."""
+    from roadsense import config
+
+    default, tiny = config.load([]), config.load(["preset=tiny"])
+    stages = dag.active_stages(default)
+    parallel = {n for n, s in stages.items() if s.threads > 1}
+    assert {"autoencoder", "classifier", "ablation", "assumptions"} <= parallel and "ga" not in parallel
+    assert {stages[n].thread_count(default) for n in parallel} == {2} and {stages[n].thread_count(tiny) for n in parallel} == {1}
+    assert stages["ga"].thread_count(config.load(["stage_threads=8"])) == 1
+    dvc = dag.dvc_yaml(default)["stages"]
+    for name, s in stages.items():
+        body = dvc[name]["do"] if s.per_road else dvc[name]
+        assert ("stage_threads" in body["params"]) == (name in parallel), name
+        assert body["cmd"].startswith("ROADSENSE_THREADS=1 ") == (name not in parallel), name

@@ -1,5 +1,6 @@
 # @package _global_
 # Tests: the whole DAG in seconds. Same code paths, tiny sizes.
+stage_threads: 1      # at these sizes a torch stage is start-up more than work: two run side by side
 roads:
   asphalt: {length_m: 40.0}
   cement: {length_m: 40.0}

@@ -90,9 +90,9 @@ def _run(args) -> int:
         return 0
     from . import config, threads
 
+    cfg = config.load(args.overrides)   # loads no numpy/numba/torch: the pools are sized before they load
     if args.command != "config":
-        threads.pin(threads.count(_stages()[args.command].threads))  # before the stage loads numpy/numba/torch
-    cfg = config.load(args.overrides)
+        threads.pin(threads.count(_stages()[args.command].thread_count(cfg)))
     if os.environ.get("DVC_STAGE") and args.command != "config":
         _check_dvc_yaml(cfg)
         config.check_not_shadowed(cfg.preset)

@@ -227,6 +227,7 @@ class ControlCfg(Strict):
 
 class Config(Strict):
     preset: str
+    stage_threads: Annotated[int, Field(ge=1)]   # threads of each parallel stage (torch, the assumption study)
     car: CarCfg
     simulation: SimulationCfg
     mr_damper: MrDamperCfg

@@ -34,11 +34,19 @@ class Stage:
     outs: tuple[str, ...]
     params: tuple[str, ...]        # param keys the stage reads (the subtree Snakemake tracks)
     metrics: tuple[str, ...] = ()  # outputs that are DVC metrics
-    threads: int = 1
+    threads: int = 1               # 1, or >1: a parallel stage, which runs on the `stage_threads` param's count
     mem_mb: int = 1000
     runtime_min: int = 10
     photos: str = ""               # "data": data.source's photo folders are inputs; "predict": predict.images is
     enabled: Callable | None = None  # cfg -> bool: the stage is in the DAG only when this holds (default: always)
+
+    def __post_init__(self):
+        if self.threads > 1 and "stage_threads" not in self.params:  # the count changes a reduction's rounding
+            object.__setattr__(self, "params", (*self.params, "stage_threads"))
+
+    def thread_count(self, cfg) -> int:
+        """What the stage runs on: 1, or for a parallel stage the config's `stage_threads`."""
+        return 1 if self.threads == 1 else cfg.stage_threads
 
     def active(self, cfg) -> bool:
         return self.enabled is None or bool(self.enabled(cfg))
@@ -408,8 +416,9 @@ def dvc_yaml(cfg) -> dict:
         by_dict = s.name == "road" and any(_profile_dep(cfg, r) for r in roads)
         item = ("${key}" if by_dict else "${item}") if s.per_road else None
         body = {
-            # the thread count Snakemake sets ({threads}), so both tools run a stage alike (threads.py)
-            "cmd": f"ROADSENSE_THREADS={s.threads} " + s.cmd.replace("{road}", item or ""),
+            # a 1-thread stage says so; a parallel one takes `stage_threads` from the composed config (a preset
+            # may set it, and dvc.yaml sees only params.yaml), as under Snakemake (threads.py)
+            "cmd": ("ROADSENSE_THREADS=1 " if s.threads == 1 else "") + s.cmd.replace("{road}", item or ""),
             "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_files() + CONF_FILES,
             "params": ["preset", *(k.replace("{road}", item or "") for k in s.params)],
             "outs": _expand(s.outs, roads, item),

@@ -1,9 +1,10 @@
 """Pin every thread pool a stage uses (BLAS/OpenMP, numba, torch) to the stage's declared threads.
 
-The count comes from ROADSENSE_THREADS, which both front ends set on the command line (Snakemake: the
-threads it grants the job; dvc.yaml: the stage's declared threads), else the declared threads. The
-same count under both tools is what makes their results identical (a reduction split over another
-number of threads rounds differently) and keeps a 1-thread stage from taking every core."""
+The count comes from ROADSENSE_THREADS, which Snakemake sets to the threads it grants the job and dvc.yaml
+to 1 for a 1-thread stage; else (a parallel stage under DVC, or by hand) from the composed config's
+`stage_threads`, which is also what Snakemake grants. The same count under both tools is what makes their
+results identical (a reduction split over another number of threads rounds differently) and keeps a
+1-thread stage from taking every core."""
 
 from __future__ import annotations
 
@@ -13,10 +14,11 @@ import sys
 ENV_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
-def count(declared: int) -> int:
+def count(default: int) -> int:
+    """ROADSENSE_THREADS, else `default` (the stage's count from the config: `dag.Stage.thread_count`)."""
     raw = os.environ.get("ROADSENSE_THREADS", "")
     if not raw:
-        return declared
+        return default
     if not raw.isdigit() or int(raw) < 1:
         from .io import InputError
 

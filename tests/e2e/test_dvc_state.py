@@ -18,7 +18,8 @@ from tests.conftest import run
 from tests.e2e.conftest import LONG, clone
 from tests.e2e.test_pipeline import expected_targets, job_counts, ran_stages
 
-STAGES = dag.active_stages(config.load(["preset=tiny"]))
+TINY = config.load(["preset=tiny"])
+STAGES = dag.active_stages(TINY)
 N_STAGES = sum(4 if s.per_road else 1 for s in STAGES.values())
 METRICS = [m for s in STAGES.values() for m in s.metrics]
 # wall-clock seconds, and the ablation sentence that quotes them, differ from run to run on any tool
@@ -75,7 +76,7 @@ def dvc_names() -> list[str]:
 
 
 def declared(name: str) -> int:
-    return STAGES[name.split("@")[0]].threads
+    return STAGES[name.split("@")[0]].thread_count(TINY)
 
 
 def test_snakemake_pins_every_stage_to_its_declared_threads(shared):
@@ -162,3 +163,17 @@ def test_dvc_repro_gives_snakemakes_metrics_on_the_declared_threads_and_snakemak
     assert len(per_stage) == N_STAGES and not wrong
     project, env = clone(src, tmp_path / "project")   # Snakemake, never run there, takes DVC's outputs as they are
     assert NOTHING in dry_run(project, env)
+
+
+def test_a_parallel_stage_runs_on_stage_threads_under_both_tools(shared):
+    """The tiny preset runs every stage on 1 thread; `stage_threads=2` gives a parallel stage 2 under
+    Snakemake (the threads it grants) and under DVC's command, which leaves the count to the config."""
+    project, env, _, _, _ = shared
+    assert STAGES["evaluate"].threads > 1 and TINY.stage_threads == 1
+    run(["snakemake", "-j2", "evaluate", "--forcerun", "evaluate", "--config", "preset=tiny",
+         'overrides=["stage_threads=2"]'], project, env=env, timeout=LONG)
+    assert thread_counts((project / "results/logs/evaluate.log").read_text()) == {2}
+    cmd = dag.dvc_yaml(TINY)["stages"]["evaluate"]["cmd"]
+    assert cmd == "roadsense evaluate"   # no ROADSENSE_THREADS: the stage reads stage_threads
+    by_dvc = run([*cmd.split(), "stage_threads=2"], project, env={**env, "ROADSENSE_THREADS": ""}, timeout=LONG)
+    assert thread_counts(by_dvc.stdout + by_dvc.stderr) == {2}

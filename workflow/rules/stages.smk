@@ -22,7 +22,7 @@ for _name in rs_dag.active_stages(CFG):
             R.log(_name),
         benchmark:
             R.benchmark(_name)
-        threads: rs_dag.STAGES[_name].threads
+        threads: rs_dag.STAGES[_name].thread_count(CFG)
         conda:
             "../envs/roadsense.yaml"
         resources:

@@ -791,6 +791,10 @@ properties:
   preset:
     title: Preset
     type: string
+  stage_threads:
+    minimum: 1
+    title: Stage Threads
+    type: integer
   car:
     $ref: '#/$defs/CarCfg'
   simulation:
@@ -832,6 +836,7 @@ properties:
     description: Hydra overrides, e.g. ga.population=50 (--config only)
 required:
 - preset
+- stage_threads
 - car
 - simulation
 - mr_damper
