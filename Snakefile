@@ -53,22 +53,22 @@ wildcard_constraints:
     road="|".join(CFG.roads),
 
 
-# the MLflow parent run: created before any job from the full config, ended with the pipeline
+# the MLflow parent run: made from the full config before any job (spooled, then written by the writer
+# thread ahead of every stage's run), ended with the pipeline
 onstart:
     rs_tracking.writer_start()   # jobs spool their MLflow runs, this process writes them
     rs_tracking.pipeline_start(CFG)   # spooled too: the writer writes it before any stage's run
 
 
-# Snakemake keeps only the last onsuccess block: one block does both.
-# The run's outputs go into dvc.lock and the DVC cache, so `dvc status` is clean after it (dvc_state.py),
-# then the MLflow parent run ends FINISHED with the headline metrics.
+# Snakemake keeps only the last onsuccess block: one block does both, side by side (neither writes what
+# the other reads; each warns instead of failing): the run's outputs go into dvc.lock and the DVC cache, so
+# `dvc status` is clean after it (dvc_state.py), and the MLflow parent run ends FINISHED with the headline metrics.
 onsuccess:
-    # `dvc commit` (a subprocess) and the last MLflow writes side by side: neither reads what the other writes
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        recorded = pool.submit(rs_dvc_state.record, CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs])
+        recorded = pool.submit(rs_dvc_state.record, CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs],
+                               rs_dvc_state.granted_threads(workflow.dag.jobs))
         rs_tracking.writer_stop()
         rs_tracking.pipeline_end(CFG, "FINISHED", [str(f) for j in workflow.dag.jobs for f in j.output])
-        recorded.result()
 
 
 onerror:

@@ -221,7 +221,7 @@ stages:
     - results/vision/augmented/val
     - results/vision/fig7_variants.npz
   autoencoder:
-    cmd: roadsense autoencoder
+    cmd: ROADSENSE_THREADS= roadsense autoencoder
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -250,7 +250,7 @@ stages:
     metrics:
     - results/vision/autoencoder/metrics.json
   decode:
-    cmd: roadsense decode
+    cmd: ROADSENSE_THREADS= roadsense decode
     deps:
     - results/vision/autoencoder/model.pt
     - results/vision/augmented/train
@@ -279,7 +279,7 @@ stages:
     - results/vision/decoded/train
     - results/vision/decoded/val
   classifier:
-    cmd: roadsense classifier
+    cmd: ROADSENSE_THREADS= roadsense classifier
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -306,7 +306,7 @@ stages:
     - results/classifier/model.pt
     - results/classifier/history.csv
   evaluate:
-    cmd: roadsense evaluate
+    cmd: ROADSENSE_THREADS= roadsense evaluate
     deps:
     - results/classifier/model.pt
     - results/vision/augmented/val
@@ -372,7 +372,7 @@ stages:
     - reports/figures/confusion_matrix.png
     - reports/classifier.md
   ablation:
-    cmd: roadsense ablation
+    cmd: ROADSENSE_THREADS= roadsense ablation
     deps:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -407,7 +407,7 @@ stages:
     metrics:
     - results/ablation/metrics.json
   control:
-    cmd: roadsense control
+    cmd: ROADSENSE_THREADS= roadsense control
     deps:
     - results/roads/asphalt.csv
     - results/roads/cement.csv
@@ -563,7 +563,7 @@ stages:
     metrics:
     - results/suspension/baselines/metrics.json
   assumptions:
-    cmd: roadsense assumptions
+    cmd: ROADSENSE_THREADS= roadsense assumptions
     deps:
     - results/suspension/table4.csv
     - src/roadsense/config.py

@@ -62,8 +62,8 @@ def one_run(preset: str, targets: list[str], label: str) -> tuple[dict[str, str]
         run(["snakemake", "-j2", *targets, "--config", f"preset={preset}"], project, env=env, timeout=7200)
         wall = time.time() - since
         res = project / "results"
-        texts = {k: (res / k).read_text() for k in digests(res) if k.endswith((".json", ".csv"))}
-        return digests(res), texts, wall
+        sums = digests(res)
+        return sums, {k: (res / k).read_text() for k in sums if k.endswith((".json", ".csv"))}, wall
 
 
 def main() -> None:

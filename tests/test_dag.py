@@ -48,7 +48,7 @@ def dvc_stages():
         for st in repo.index.stages:
             deps = {str(d.def_path) for d in st.deps if not isinstance(d, ParamsDependency)}
             outs = {str(o.def_path) for o in st.outs}
-            stages[st.name] = (st.cmd.removeprefix("ROADSENSE_THREADS=1 "), deps, outs)
+            stages[st.name] = (re.sub(r"^ROADSENSE_THREADS=1? ", "", st.cmd), deps, outs)
     return stages
 
 
@@ -155,13 +155,13 @@ def test_every_report_figure_and_table_has_a_caption():
 
 
 def test_parallel_stages_run_on_stage_threads_and_depend_on_it():
-    """A stage declaring more than 1 thread runs on the config's `stage_threads` (a preset may set it: tiny 1),
+    """A parallel stage runs on the config's `stage_threads` (a preset may set it: tiny 1),
     reruns when it changes (it changes the rounding), and its DVC command leaves the count to the config."""
     from roadsense import config
 
     default, tiny = config.load([]), config.load(["preset=tiny"])
     stages = dag.active_stages(default)
-    parallel = {n for n, s in stages.items() if s.threads > 1}
+    parallel = {n for n, s in stages.items() if s.parallel}
     assert {"autoencoder", "classifier", "ablation", "assumptions"} <= parallel and "ga" not in parallel
     assert {stages[n].thread_count(default) for n in parallel} == {2} and {stages[n].thread_count(tiny) for n in parallel} == {1}
     assert stages["ga"].thread_count(config.load(["stage_threads=8"])) == 1
@@ -169,4 +169,5 @@ def test_parallel_stages_run_on_stage_threads_and_depend_on_it():
     for name, s in stages.items():
         body = dvc[name]["do"] if s.per_road else dvc[name]
         assert ("stage_threads" in body["params"]) == (name in parallel), name
-        assert body["cmd"].startswith("ROADSENSE_THREADS=1 ") == (name not in parallel), name
+        # a parallel stage's count comes from the config: empty, so an exported ROADSENSE_THREADS cannot override it
+        assert body["cmd"].startswith("ROADSENSE_THREADS= " if name in parallel else "ROADSENSE_THREADS=1 "), name

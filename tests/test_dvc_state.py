@@ -8,8 +8,31 @@ def test_a_run_on_params_yaml_as_is_is_recorded_one_with_other_values_is_not():
     assert dvc_state.skip_reason(config.load(["preset=default"])) is None  # the value params.yaml holds
     assert "--config values that params.yaml does not hold" in dvc_state.skip_reason(config.load(["preset=tiny"]))
     assert "--config values" in dvc_state.skip_reason(config.load(["ga.population=50"]))
+    # -j1 runs the parallel stages on 1 thread, while params.yaml says stage_threads = 2
+    assert "parallel stages ran on 1 thread(s), not on stage_threads = 2" in dvc_state.skip_reason(config.load(), 1)
+    assert dvc_state.skip_reason(config.load(), 2) is None
+
+
+def test_a_failing_record_is_a_warning_not_a_failure(monkeypatch, capsys):
+    """onsuccess runs after every job succeeded: a DVC fault (no dvc binary, a broken config) must not fail it."""
+    def broken(*_):
+        raise FileNotFoundError("dvc: not found")
+
+    monkeypatch.setattr(dvc_state, "_record", broken)
+    assert dvc_state.record(config.load(), [("damper", {})], 2) is False
+    assert "warning: dvc.lock not updated (dvc: not found)" in capsys.readouterr().err
 
 
 def test_snakemake_jobs_map_to_dvc_stage_names():
     jobs = [("ga", {"road": "gravel"}), ("all", {}), ("damper", {}), ("ga", {"road": "gravel"})]
     assert dvc_state.dvc_names(jobs) == ["damper", "ga@gravel"]
+
+
+def test_the_threads_granted_are_the_fewest_any_parallel_job_got():
+    from types import SimpleNamespace as NS
+
+    jobs = [NS(rule=NS(name="ga"), threads=1), NS(rule=NS(name="classifier"), threads=2),
+            NS(rule=NS(name="evaluate"), threads=1), NS(rule=NS(name="all"), threads=1)]
+    assert dvc_state.granted_threads(jobs) == 1           # `snakemake -j1`, or an evaluate capped at 1
+    assert dvc_state.granted_threads(jobs[:2]) == 2
+    assert dvc_state.granted_threads(jobs[:1]) is None    # no parallel stage in the run

@@ -30,6 +30,9 @@ with tracking.stage_run("probe", cfg, road=sys.argv[1], params={"i": sys.argv[1]
     run.log_artifact(out)
 """
 START = "from roadsense import config, tracking; tracking.pipeline_start(config.load(['preset=tiny']))"
+# the same stage as `roadsense <stage>` runs it under DVC: inside its running mark (cli.py)
+DVC_WORKER = ("import sys\nfrom roadsense import tracking\nwith tracking.running_mark(f'probe@{sys.argv[1]}'):\n"
+              + "".join(f"    {line}\n" for line in WORKER.strip().splitlines()))
 
 
 def _worker(i, tmp_path, env, **kw):
@@ -98,7 +101,6 @@ def test_parallel_stages_and_onstart_on_a_fresh_store_one_truthful_parent(projec
         assert [a.path for a in client.list_artifacts(r.info.run_id)] == [f"out{r.data.tags['road']}.txt"]
 
 
-
 def test_under_snakemake_stages_spool_without_importing_mlflow_and_the_writer_thread_writes_them(project, monkeypatch):
     """Snakemake's onstart starts the writer: a stage then spools its record (no MLflow import: ~3 s of a short
     stage) and the thread writes it while the pipeline still runs, with the stage's own start and end."""
@@ -132,7 +134,6 @@ def test_under_snakemake_stages_spool_without_importing_mlflow_and_the_writer_th
     assert not _spooled(project)
 
 
-
 def test_with_the_writer_running_onstart_spools_the_pipeline_run_and_the_thread_writes_it_first(project, monkeypatch,
                                                                                                  capfd):
     """Snakemake's onstart starts the writer, then spools the parent (no job waits for MLflow's import and the
@@ -140,7 +141,7 @@ def test_with_the_writer_running_onstart_spools_the_pipeline_run_and_the_thread_
     for k, v in _env(project).items():
         monkeypatch.setenv(k, v)
     monkeypatch.delenv(tracking.DEFER_ENV, raising=False)
-    monkeypatch.setenv("ROADSENSE_TRACKING_WINDOW_S", "30")   # a write that waited on the lock would warn in 30 s
+    monkeypatch.setenv("ROADSENSE_TRACKING_WINDOW_S", "300")   # a write that waited on the lock would warn after it
     from roadsense import config
 
     lock = tracking._lock_path()
@@ -166,9 +167,10 @@ def test_with_the_writer_running_onstart_spools_the_pipeline_run_and_the_thread_
     child = next(r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "stage")
     assert len(runs) == 2 and not _spooled(project) and "warning" not in capfd.readouterr().err
     assert parent.info.status == "RUNNING" and parent.data.params["ga.population"] == "12"
-    assert tracking.OWNER_TAG in parent.data.tags and parent.info.start_time <= child.info.start_time
+    assert tracking.OWNER_TAG in parent.data.tags and parent.info.start_time < child.info.start_time
     assert {a.path for a in client.list_artifacts(parent.info.run_id)} == {"config.yaml", "requirements.lock"}
     assert child.data.tags["mlflow.parentRunId"] == parent.info.run_id
+
 
 def test_a_pipeline_run_whose_process_died_is_ended_killed_by_the_next_one_and_a_live_one_is_left(project, monkeypatch):
     """kill -9 of snakemake or dvc leaves its pipeline run RUNNING for ever; the next pipeline run (or
@@ -256,7 +258,8 @@ def test_a_partial_dvc_repro_is_ended_finished_and_one_killed_mid_stage_killed(p
         monkeypatch.setenv(k, v)
     monkeypatch.delenv("ROADSENSE_PIPELINE_RUN", raising=False)
     partial = _fake_dvc(project, f'"{sys.executable}" -c "$WORKER" 1 "{project}"')
-    proc = subprocess.run([str(partial)], env={**env, "WORKER": WORKER}, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([str(partial)], env={**env, "WORKER": DVC_WORKER}, capture_output=True, text=True,
+                          timeout=300)
     assert proc.returncode == 0, proc.stderr
     client, exp, runs = _runs(env["MLFLOW_TRACKING_URI"])
     (parent,) = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"]
@@ -266,7 +269,7 @@ def test_a_partial_dvc_repro_is_ended_finished_and_one_killed_mid_stage_killed(p
     assert parent.info.status == "FINISHED" and "no stage running" in parent.data.tags["roadsense.ended"]
 
     # another pipeline run (another params hash): one stage done, then dvc killed while the next one runs
-    other_cfg = WORKER.replace('["preset=tiny"]', '["preset=tiny", "ga.seed=5"]')
+    other_cfg = DVC_WORKER.replace('["preset=tiny"]', '["preset=tiny", "ga.seed=5"]')
     hanging = other_cfg.replace("time.sleep(0.3)", "print('started', flush=True); time.sleep(600)")
     killed = _fake_dvc(project, f'"{sys.executable}" -c "$WORKER" 2 "{project}" && '
                                 f'"{sys.executable}" -c "$HANGING" 3 "{project}"')
@@ -281,7 +284,7 @@ def test_a_partial_dvc_repro_is_ended_finished_and_one_killed_mid_stage_killed(p
     assert len(ended) == 2
     other = next(r for r in ended.values() if r.info.run_id != parent.info.run_id)
     assert other.info.status == "KILLED" and "while probe@3 ran" in other.data.tags["roadsense.ended"]
-    assert not (project / tracking.SPOOL / "dvc").exists() or not any((project / tracking.SPOOL / "dvc").iterdir())
+    assert not any((project / tracking.SPOOL / "dvc").iterdir())   # both dvc processes are gone: no marks kept
 
 
 def _spooled(root):

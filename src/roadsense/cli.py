@@ -88,6 +88,17 @@ def _run(args) -> int:
             return 1
         print(f"roadsense tracking sync: {written} spooled record(s) written to {tracking.tracking_uri()}, {left} left")
         return 0
+    if args.command != "config" and os.environ.get("DVC_STAGE"):
+        from . import tracking
+
+        road = getattr(args, "road", None)
+        with tracking.running_mark(f"{args.command}@{road}" if road else args.command):
+            return _run_stage(args)
+    return _run_stage(args)
+
+
+def _run_stage(args) -> int:
+    """A stage (or `config`): config, threads, the stage, its params file."""
     from . import config, threads
 
     cfg = config.load(args.overrides)   # loads no numpy/numba/torch: the pools are sized before they load

@@ -34,19 +34,19 @@ class Stage:
     outs: tuple[str, ...]
     params: tuple[str, ...]        # param keys the stage reads (the subtree Snakemake tracks)
     metrics: tuple[str, ...] = ()  # outputs that are DVC metrics
-    threads: int = 1               # 1, or >1: a parallel stage, which runs on the `stage_threads` param's count
+    parallel: bool = False         # runs on the `stage_threads` param's count of threads (else on 1)
     mem_mb: int = 1000
     runtime_min: int = 10
     photos: str = ""               # "data": data.source's photo folders are inputs; "predict": predict.images is
     enabled: Callable | None = None  # cfg -> bool: the stage is in the DAG only when this holds (default: always)
 
     def __post_init__(self):
-        if self.threads > 1 and "stage_threads" not in self.params:  # the count changes a reduction's rounding
+        if self.parallel and "stage_threads" not in self.params:  # the count changes a reduction's rounding
             object.__setattr__(self, "params", (*self.params, "stage_threads"))
 
     def thread_count(self, cfg) -> int:
         """What the stage runs on: 1, or for a parallel stage the config's `stage_threads`."""
-        return 1 if self.threads == 1 else cfg.stage_threads
+        return cfg.stage_threads if self.parallel else 1
 
     def active(self, cfg) -> bool:
         return self.enabled is None or bool(self.enabled(cfg))
@@ -113,24 +113,24 @@ STAGES.update({s.name: s for s in [
     Stage("autoencoder", "train the tied-weight sigmoid autoencoder (section 3.1)", "roadsense.vision.stages:autoencoder",
           False, (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/autoencoder.py", *TORCH_CODE),
           (paths.AUG_TRAIN, paths.AUG_VAL), (paths.AE_MODEL, paths.AE_HISTORY, paths.AE_SAMPLES),
-          ("autoencoder", "classifier.device"), metrics=(paths.AE_METRICS,), threads=2, mem_mb=4000, runtime_min=60),
+          ("autoencoder", "classifier.device"), metrics=(paths.AE_METRICS,), parallel=True, mem_mb=4000, runtime_min=60),
     Stage("decode", "pass every augmented image through the autoencoder (the CNN's decoded input)",
           "roadsense.vision.stages:decode", False,
           (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/autoencoder.py", *TORCH_CODE),
           (paths.AE_MODEL, paths.AUG_TRAIN, paths.AUG_VAL), (paths.DEC_TRAIN, paths.DEC_VAL),
-          ("autoencoder.seed", "autoencoder.precision", "augment.shard_size", "classifier.device"), threads=2,
+          ("autoencoder.seed", "autoencoder.precision", "augment.shard_size", "classifier.device"), parallel=True,
           mem_mb=4000, runtime_min=30),
     Stage("classifier", "train the VGG16-BN of Table 1 (checkpoint per epoch, resumes)",
           "roadsense.vision.stages:classifier", False,
           (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py", *TORCH_CODE),
           (paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL), (paths.CNN_MODEL, paths.CNN_HISTORY),
-          ("classifier",), threads=2, mem_mb=4000, runtime_min=120),
+          ("classifier",), parallel=True, mem_mb=4000, runtime_min=120),
     Stage("evaluate", "accuracy, per-class scores, confusion matrix, 12 random validation predictions",
           "roadsense.vision.stages:evaluate", False,
           (VIS, "src/roadsense/vision/evaluate.py", "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py",
            *TORCH_CODE), (paths.CNN_MODEL, paths.AUG_VAL, paths.DEC_VAL),
           (paths.CONFUSION, paths.PER_CLASS, paths.PREDICTION_SAMPLES), ("classifier",),
-          metrics=(paths.CLASSIFIER_METRICS,), threads=2, mem_mb=4000, runtime_min=20),
+          metrics=(paths.CLASSIFIER_METRICS,), parallel=True, mem_mb=4000, runtime_min=20),
     Stage("vision_report", "contact sheet, Figs. 7/9/10, reconstructions, confusion matrix, classifier report",
           "roadsense.vision.stages:report", False, (VIS, "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py"),
           (paths.ORIGINALS, paths.FIG7_SAMPLES, paths.AE_SAMPLES, paths.AE_METRICS, paths.CNN_HISTORY,
@@ -149,7 +149,7 @@ STAGES.update({s.name: s for s in [
           (*VISION_MODEL_CODE, "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py"),
           (paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL, paths.CNN_HISTORY,
            paths.CLASSIFIER_METRICS, paths.AE_METRICS), (paths.ABLATION_HISTORY, paths.FIG_ABLATION), ("classifier",),
-          metrics=(paths.ABLATION_METRICS,), threads=2, mem_mb=4000, runtime_min=120),
+          metrics=(paths.ABLATION_METRICS,), parallel=True, mem_mb=4000, runtime_min=120),
     Stage("control", "recognition in the loop (Fig. 8) on a route vs passive, best fixed current and oracle",
           "roadsense.control.stages:control", False,
           ("src/roadsense/control", "src/roadsense/suspension", "src/roadsense/plots/control.py",
@@ -159,7 +159,7 @@ STAGES.update({s.name: s for s in [
            paths.FIG_ROUTE),
           ("control", "roads", "car", "simulation", "mr_damper", "classifier", "autoencoder.precision",
            "ga.current_bounds_a", "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty"),
-          metrics=(paths.CONTROL_METRICS,), threads=2, mem_mb=2000, runtime_min=20),
+          metrics=(paths.CONTROL_METRICS,), parallel=True, mem_mb=2000, runtime_min=20),
     Stage("predict", "the trained recogniser on photos it never saw (predict.images): predictions, accuracy, confusion",
           "roadsense.vision.predict:cli", False,
           ("src/roadsense/vision/predict.py", "src/roadsense/vision/folder.py", "src/roadsense/vision/data.py",
@@ -167,7 +167,7 @@ STAGES.update({s.name: s for s in [
            "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py", *VISION_MODEL_CODE),
           (paths.AE_MODEL, paths.CNN_MODEL, paths.GA_RESULT), (paths.PREDICTIONS, paths.FIG_PREDICT_CONFUSION),
           ("predict", "data.class_roads", "data.skip_bad_files", "data.min_side_px", "data.max_megapixels",
-           "classifier", "autoencoder.precision"), metrics=(paths.PREDICT_METRICS,), threads=2, mem_mb=2000, photos="predict",
+           "classifier", "autoencoder.precision"), metrics=(paths.PREDICT_METRICS,), parallel=True, mem_mb=2000, photos="predict",
           enabled=lambda cfg: cfg.predict.images is not None),
     Stage("baselines", "semi-active controllers (skyhook, groundhook, hybrid, ADD) and constant currents on one road",
           "roadsense.suspension.baseline_stages:sweep", True,
@@ -189,7 +189,7 @@ STAGES.update({s.name: s for s in [
           (paths.TABLE4_CSV,), (paths.ASSUMPTIONS_OPTIMAL, paths.ASSUMPTIONS_CLAIMS, paths.ASSUMPTIONS_MD,
                                 paths.FIG_ASSUMPTIONS_SPEED),
           ("assumptions", "roads", "car", "simulation", "mr_damper", "iso8608", "ga"),
-          metrics=(paths.ASSUMPTIONS_METRICS,), threads=2, runtime_min=30),
+          metrics=(paths.ASSUMPTIONS_METRICS,), parallel=True, runtime_min=30),
     Stage("reproduction", "reports/reproduction.md: our numbers next to the paper's, claims, decisions",
           "roadsense.report.reproduction:report", False, ("src/roadsense/report",),
           (paths.TABLE4_CSV, paths.SIM_PSD, paths.AE_METRICS, paths.CLASSIFIER_METRICS, paths.ABLATION_METRICS,
@@ -417,8 +417,9 @@ def dvc_yaml(cfg) -> dict:
         item = ("${key}" if by_dict else "${item}") if s.per_road else None
         body = {
             # a 1-thread stage says so; a parallel one takes `stage_threads` from the composed config (a preset
-            # may set it, and dvc.yaml sees only params.yaml), as under Snakemake (threads.py)
-            "cmd": ("ROADSENSE_THREADS=1 " if s.threads == 1 else "") + s.cmd.replace("{road}", item or ""),
+            # may set it, and dvc.yaml sees only params.yaml), as under Snakemake (threads.py); the empty
+            # value keeps a ROADSENSE_THREADS exported in the caller's shell from overriding it
+            "cmd": f"ROADSENSE_THREADS={'' if s.parallel else 1} " + s.cmd.replace("{road}", item or ""),
             "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_files() + CONF_FILES,
             "params": ["preset", *(k.replace("{road}", item or "") for k in s.params)],
             "outs": _expand(s.outs, roads, item),

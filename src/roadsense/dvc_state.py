@@ -28,12 +28,16 @@ def dvc_names(jobs) -> list[str]:
     return sorted(set(names))
 
 
-def skip_reason(cfg) -> str | None:
-    """Why this run's outputs must not go into dvc.lock, or None."""
+def skip_reason(cfg, threads: int | None = None) -> str | None:
+    """Why this run's outputs must not go into dvc.lock, or None. `threads`: the fewest Snakemake granted a
+    parallel stage (-jN caps them at N)."""
     from . import config, dag
 
     if not (repo_root() / ".dvc").is_dir():
         return "not a DVC project (no .dvc/)"
+    if threads is not None and threads < cfg.stage_threads:
+        return (f"the parallel stages ran on {threads} thread(s), not on stage_threads = {cfg.stage_threads} (-jN "
+                "caps them at N), so their outputs are not what dvc.yaml's stages make; use -jN with N >= stage_threads")
     if cfg.model_dump(mode="json") != config.load().model_dump(mode="json"):
         return ("the run used --config values that params.yaml does not hold, so its outputs are not what dvc.yaml's "
                 "stages make from params.yaml (dvc status lists them as changed; put the values in params.yaml "
@@ -43,11 +47,27 @@ def skip_reason(cfg) -> str | None:
     return None
 
 
-def record(cfg, jobs) -> bool:
+def granted_threads(dag_jobs) -> int | None:
+    """The fewest threads Snakemake granted a parallel stage among its DAG's jobs (-jN caps stage_threads at N)."""
+    from . import dag
+
+    return min((j.threads for j in dag_jobs if getattr(dag.STAGES.get(j.rule.name), "parallel", False)), default=None)
+
+
+def record(cfg, jobs, threads: int | None = None) -> bool:
     """`dvc commit -f` the stages of the finished run's DAG; a note (never a failure) when it cannot be done:
     the outputs are good either way. True when dvc.lock was written."""
+    try:
+        return _record(cfg, jobs, threads)
+    except Exception as exc:  # noqa: BLE001 — the run succeeded; only its DVC record is missing
+        print(f"roadsense: warning: dvc.lock not updated ({' '.join(str(exc).split())[:300]}); the outputs are "
+              "kept: run `dvc commit -f` to record them", file=sys.stderr)
+        return False
+
+
+def _record(cfg, jobs, threads: int | None) -> bool:
     names = dvc_names(jobs)
-    reason = skip_reason(cfg)
+    reason = skip_reason(cfg, threads)
     if reason or not names:
         print(f"roadsense: dvc.lock not updated: {reason or 'no stage ran'}", file=sys.stderr)
         return False

@@ -1,4 +1,5 @@
-"""Pin every thread pool a stage uses (BLAS/OpenMP, numba, torch) to the stage's declared threads.
+"""Pin every thread pool a stage uses (BLAS/OpenMP, numba, torch) to the stage's threads: 1, or the param
+`stage_threads` for a parallel stage.
 
 The count comes from ROADSENSE_THREADS, which Snakemake sets to the threads it grants the job and dvc.yaml
 to 1 for a 1-thread stage; else (a parallel stage under DVC, or by hand) from the composed config's

@@ -1,7 +1,8 @@
 """The only module that talks to MLflow.
 
 Runs: experiment `roadsense`, one parent run per pipeline run, one child run per stage.
-- Snakemake: `onstart` creates the parent from the full composed config (`pipeline_start`), `onsuccess` /
+- Snakemake: `onstart` spools the parent from the full composed config (`pipeline_start`; the writer thread
+  writes it before any stage's run), `onsuccess` /
   `onerror` end it FINISHED (with the headline metrics read from the results files) or FAILED
   (`pipeline_end`). Its jobs find it by $ROADSENSE_PIPELINE_RUN, which the Snakefile sets.
 - DVC (no hooks): the parent is keyed by git commit + params hash; the first stage to write creates it from
@@ -275,10 +276,10 @@ def _dvc_marks(owner: str) -> Path:
 
 
 @contextlib.contextmanager
-def _running_mark(stage: str) -> Iterator[None]:
-    """A DVC stage's mark while it runs, removed when it ends by itself (succeeded, or failed: that ends the
-    pipeline run FAILED), kept when it is interrupted or killed: so once its `dvc` process is gone, a
-    pipeline run that no final stage ended (`dvc repro <stage>`) is told from one killed mid-stage."""
+def running_mark(stage: str) -> Iterator[None]:
+    """A DVC stage's mark from its first line (cli) to its end, removed only when it succeeded: so once its
+    `dvc` process is gone, a pipeline run that no final stage ended (`dvc repro <stage>`) is told from one
+    stopped mid-stage (killed, interrupted, or failed before its run could say FAILED)."""
     owner = _owner() if os.environ.get("DVC_STAGE") and not under_snakemake() else None
     if owner is None:
         yield
@@ -286,12 +287,16 @@ def _running_mark(stage: str) -> Iterator[None]:
     mark = _dvc_marks(owner) / f"{stage}-{os.getpid()}"
     mark.parent.mkdir(parents=True, exist_ok=True)
     mark.touch()
-    try:
-        yield
-    except Exception:
-        mark.unlink(missing_ok=True)
-        raise
+    yield
     mark.unlink(missing_ok=True)
+
+
+def _remove_dead_marks() -> None:
+    """Mark folders of `dvc` processes that are gone (a run ended by its last stage, or judged already)."""
+    for folder in (spool_dir() / "dvc").glob("*-*") if (spool_dir() / "dvc").is_dir() else ():
+        pid, _, start = folder.name.partition("-")
+        if not pid.isdigit() or _proc_start(int(pid)) != start:
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def _reap(client, exp: str) -> None:
@@ -314,14 +319,15 @@ def _reap(client, exp: str) -> None:
         running = sorted(m.name.rsplit("-", 1)[0] for m in marks.iterdir()) if marks.is_dir() else None
         if running == []:
             status, why = "FINISHED", (f"FINISHED: its dvc process {h}:{pid} exited with no stage running (a `dvc "
-                                       "repro` of part of the DAG, which no final stage ends)")
+                                       "repro` of part of the DAG, which no final stage ends, or one stopped "
+                                       "between stages)")
         else:
             status = "KILLED"
             why = f"KILLED: its process {h}:{pid} ended without ending it" + (
                 f", while {', '.join(running)} ran" if running else "")
         client.set_tag(run.info.run_id, "roadsense.ended", why)
         client.set_terminated(run.info.run_id, status, end_time=end)
-        shutil.rmtree(marks, ignore_errors=True)
+    _remove_dead_marks()
 
 
 # ------------------------------------------------------------------ headline metrics (the parent's)
@@ -524,7 +530,12 @@ def pipeline_end(cfg, status: str, outputs: list[str] | None = None) -> None:
     Snakemake's DAG), or FAILED (Snakemake onsuccess / onerror; under DVC the last stage, or a stage that failed)."""
     with tempfile.TemporaryDirectory(prefix="roadsense-track-") as staging:
         parent = _parent_info(cfg, not under_snakemake(), Path(staging))
-        metrics = headline_metrics(outputs=outputs) if status == "FINISHED" else {}
+        try:
+            metrics = headline_metrics(outputs=outputs) if status == "FINISHED" else {}
+        except Exception as exc:  # noqa: BLE001 — a results file we cannot read must not fail a finished run
+            print(f"roadsense: warning: the pipeline run's headline metrics were not read "
+                  f"({' '.join(str(exc).split())[:300]})", file=sys.stderr)
+            metrics = {}
         _deliver({"kind": "pipeline_end", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
                   "parent": parent, "status": status, "metrics": metrics, "start_ms": _now_ms(),
                   "end_ms": _now_ms()})
@@ -619,12 +630,8 @@ class StageRun:
                                   pip_requirements=str(lock) if lock.is_file() else None)
         self.models.append({"name": name, "dir": str(self.staging / name), "registered_name": registered_name})
 
-    @property
-    def name(self) -> str:
-        return f"{self.stage}@{self.road}" if self.road else self.stage
-
     def record(self) -> dict:
-        name = self.name
+        name = f"{self.stage}@{self.road}" if self.road else self.stage
         end = _now_ms()
         self.log_metrics({"duration_s": (end - self.started) / 1000})
         parent = _parent_info(self.cfg, not under_snakemake(), self.staging)
@@ -656,17 +663,16 @@ def stage_run(stage: str, cfg, road: str | None = None, params: dict[str, Any] |
     """A stage's child run, written when the block succeeds. `last`: the DAG's final stage, which ends the
     pipeline run under DVC (Snakemake's onsuccess does it there)."""
     run = StageRun(stage, cfg, road, params or {})
-    with _running_mark(run.name):
-        try:
-            yield run
-        except Exception:
-            run.discard()
-            if os.environ.get("DVC_STAGE") and not under_snakemake():
-                pipeline_end(cfg, "FAILED")
-            raise
-        except BaseException:
-            run.discard()
-            raise
-        run.flush()
+    try:
+        yield run
+    except Exception:
+        run.discard()
+        if os.environ.get("DVC_STAGE") and not under_snakemake():
+            pipeline_end(cfg, "FAILED")
+        raise
+    except BaseException:
+        run.discard()
+        raise
+    run.flush()
     if last and not under_snakemake():
         pipeline_end(cfg, "FINISHED")

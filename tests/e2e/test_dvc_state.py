@@ -3,8 +3,8 @@
 The session's Snakemake run (`make reproduce`, params.yaml with `preset: tiny`) is cloned; the tests then
 run in file order, each on the state the one before left: DVC takes Snakemake's outputs as current and the
 other way round, only the active preset is a dependency, a param edit reruns only what reads it under either
-tool, every stage runs on its declared threads, and the session's own `dvc repro` (another fresh copy)
-gives the same metrics.
+tool, every stage runs on its threads (1 on tiny; 2 for a parallel one at `stage_threads: 2`), and the
+session's own `dvc repro` (another fresh copy) gives the same metrics.
 """
 
 import json
@@ -166,14 +166,16 @@ def test_dvc_repro_gives_snakemakes_metrics_on_the_declared_threads_and_snakemak
 
 
 def test_a_parallel_stage_runs_on_stage_threads_under_both_tools(shared):
-    """The tiny preset runs every stage on 1 thread; `stage_threads=2` gives a parallel stage 2 under
-    Snakemake (the threads it grants) and under DVC's command, which leaves the count to the config."""
+    """The tiny preset runs every stage on 1 thread; at `stage_threads: 2` a parallel stage gets 2 under
+    Snakemake (the threads it grants) and under `dvc repro`, whose command leaves the count to the config.
+    Last in the module: it changes the shared project."""
     project, env, _, _, _ = shared
-    assert STAGES["evaluate"].threads > 1 and TINY.stage_threads == 1
+    assert STAGES["evaluate"].parallel and TINY.stage_threads == 1
     run(["snakemake", "-j2", "evaluate", "--forcerun", "evaluate", "--config", "preset=tiny",
          'overrides=["stage_threads=2"]'], project, env=env, timeout=LONG)
     assert thread_counts((project / "results/logs/evaluate.log").read_text()) == {2}
-    cmd = dag.dvc_yaml(TINY)["stages"]["evaluate"]["cmd"]
-    assert cmd == "roadsense evaluate"   # no ROADSENSE_THREADS: the stage reads stage_threads
-    by_dvc = run([*cmd.split(), "stage_threads=2"], project, env={**env, "ROADSENSE_THREADS": ""}, timeout=LONG)
-    assert thread_counts(by_dvc.stdout + by_dvc.stderr) == {2}
+    preset = project / "conf/preset/tiny.yaml"
+    preset.write_text(preset.read_text().replace("stage_threads: 1", "stage_threads: 2", 1))
+    out = run(["dvc", "repro", "--single-item", "evaluate"], project, env={**env, "ROADSENSE_THREADS": "1"},
+              timeout=LONG).stdout   # an exported count must not override the config's
+    assert ran_stages(out) == {"evaluate"} and thread_counts(out) == {2}

@@ -1,7 +1,7 @@
 # Cluster runs through the Snakemake SLURM executor plugin (snakemake-executor-plugin-slurm, pinned in
-# requirements.lock). Every rule already declares threads, mem_mb and runtime (src/roadsense/dag.py); the
-# stages that run the autoencoder or the CNN take their device from classifier.device (auto: CUDA when the
-# job sees one) and ask for one GPU here. Use:
+# requirements.lock). Every rule already declares threads (1, or the param stage_threads), mem_mb and
+# runtime (src/roadsense/dag.py); the stages that run the autoencoder or the CNN take their device from
+# classifier.device (auto: CUDA when the job sees one) and ask for one GPU here. Use:
 #
 #   snakemake --profile workflow/profiles/slurm --config preset=paper
 #
