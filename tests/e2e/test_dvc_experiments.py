@@ -50,11 +50,16 @@ def test_set_param_on_a_key_the_preset_sets_is_a_one_line_error(exp_project):
     assert "ga.population = 50" in line and "preset 'tiny' sets ga.population" in line and "conf/preset/tiny.yaml" in line
 
 
+# the Fig. 3 rig's amplitude: read by damper, then suspension_report and reproduction only (3 stages per
+# experiment; a road param reran ten, 4.7 min for the four experiments)
+KEY = "damper_test.amplitude_m"
+
+
 def test_workspace_temp_and_queued_grid_experiments_land_in_the_main_store(exp_project):
     project = exp_project
-    dvc(project, "exp", "run", "-n", "ws", "-S", "roads.gravel.seed=21")
-    dvc(project, "exp", "run", "--temp", "-n", "tmp", "-S", "roads.gravel.seed=22")
-    dvc(project, "exp", "run", "--queue", "-S", "roads.gravel.seed=23,24")  # a 2-point grid
+    dvc(project, "exp", "run", "-n", "ws", "-S", f"{KEY}=0.021")
+    dvc(project, "exp", "run", "--temp", "-n", "tmp", "-S", f"{KEY}=0.022")
+    dvc(project, "exp", "run", "--queue", "-S", f"{KEY}=0.023,0.024")  # a 2-point grid
     dvc(project, "queue", "start")
     t0 = time.time()
     while True:
@@ -67,18 +72,18 @@ def test_workspace_temp_and_queued_grid_experiments_land_in_the_main_store(exp_p
     client = MlflowClient(tracking_uri=f"sqlite:///{project / 'mlflow.db'}")
     exp = client.get_experiment_by_name(tracking.EXPERIMENT)
     runs = client.search_runs([exp.experiment_id], max_results=1000)
-    parents = {r.data.params["roads.gravel.seed"]: r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"}
-    assert set(parents) == {"13", "21", "22", "23", "24"}  # the baseline's dvc repro, then each experiment
-    for seed, parent in parents.items():
-        assert parent.info.status == "FINISHED", seed  # ended by the last stage
+    parents = {r.data.params[KEY]: r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"}
+    assert set(parents) == {"0.02", "0.021", "0.022", "0.023", "0.024"}  # the baseline's dvc repro, then each one
+    for value, parent in parents.items():
+        assert parent.info.status == "FINISHED", value  # ended by the last stage
         assert "control.recognition.objective" in parent.data.metrics and "table4.current_a.gravel" in parent.data.metrics
         stages = {r.info.run_name for r in runs if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id}
-        if seed != "13":
-            assert {"road@gravel", "ga@gravel", "control", "reproduction"} <= stages and "ga@asphalt" not in stages, seed
-    for seed, parent in parents.items():  # the stage ran with the experiment's value (its own config, logged)
-        road = next(r for r in runs if r.info.run_name == "road@gravel" and r.data.tags["mlflow.parentRunId"] == parent.info.run_id)
-        assert road.data.params["roads.gravel.seed"] == seed and road.data.params["roads.gravel.length_m"] == "30.0"
+        if value != "0.02":
+            assert stages == {"damper", "suspension_report", "reproduction"}, value   # only what reads it reran
+    for value, parent in parents.items():  # the stage ran with the experiment's value (its own config, logged)
+        damper = next(r for r in runs if r.info.run_name == "damper" and r.data.tags["mlflow.parentRunId"] == parent.info.run_id)
+        assert damper.data.params[KEY] == value and damper.data.params["damper_test.frequencies_hz"] == "[1.0]"  # tiny's
     assert not list((project / ".dvc/tmp/exps").rglob("mlflow.db"))
     shown = list(csv.DictReader(io.StringIO(dvc(project, "exp", "show", "--csv").stdout)))
-    column = next(c for c in shown[0] if c.endswith("roads.gravel.seed"))
-    assert {"21", "22", "23", "24"} <= {row[column] for row in shown}, shown
+    column = next(c for c in shown[0] if c.endswith(KEY))
+    assert {"0.021", "0.022", "0.023", "0.024"} <= {row[column] for row in shown}, shown
