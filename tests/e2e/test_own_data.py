@@ -125,6 +125,28 @@ def test_dvc_follows_the_readme_whole_dag_on_my_photos(dvc_own):
     assert "up to date" in run(["dvc", "status"], project, env=env).stdout
 
 
+def test_predict_stage_in_the_dag_reports_external_accuracy(dvc_own):
+    """Right after the whole DAG (nothing stale yet, so only predict and reproduction run); it leaves the
+    project up to date again for the tests after it."""
+    project, env, _ = dvc_own
+    write_photo_folder(project / "data/photos/holdout", per_class=2, seed=900)
+    params = project / "params.yaml"
+    text = params.read_text()
+    params.write_text(text.replace("  images: null", "  images: data/photos/holdout", 1))
+    run(["roadsense", "dvc-yaml"], project, env=env)
+    ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
+    assert {"predict", "reproduction"} <= ran and not ran & {"images", "classifier", "ga@gravel"}
+    m = json.loads((project / "results/predict/metrics.json").read_text())
+    assert m["n_images"] == 8 and "accuracy" in m
+    assert (project / "reports/figures/predict_confusion.png").stat().st_size > 5000
+    report = (project / "reports/reproduction.md").read_text()
+    assert "Photos it never saw" in report and f"{m['accuracy']:.4f}" in report
+    params.write_text(text)
+    run(["roadsense", "dvc-yaml"], project, env=env)
+    assert ran_stages(run(["dvc", "repro"], project, env=env).stdout) <= {"reproduction"}   # without the predict stage
+    assert "up to date" in run(["dvc", "status"], project, env=env).stdout
+
+
 def test_dvc_photo_change_reruns_images_and_dependents_only(dvc_own):
     project, env, _ = dvc_own
     folder = project / PHOTOS
@@ -191,25 +213,6 @@ def test_predict_on_a_class_folder_and_a_flat_folder(dvc_own):
     m = json.loads((project / "results/predict-flat/metrics.json").read_text())
     assert m["n_images"] == 2 and "accuracy" not in m
     assert set(pd.read_csv(project / "results/predict-flat/predictions.csv", keep_default_na=False)["true"]) == {""}
-
-
-def test_predict_stage_in_the_dag_reports_external_accuracy(dvc_own):
-    project, env, _ = dvc_own
-    run(["dvc", "repro"], project, env=env)       # whatever the tests before left stale
-    write_photo_folder(project / "data/photos/holdout", per_class=2, seed=900)
-    params = project / "params.yaml"
-    text = params.read_text()
-    params.write_text(text.replace("  images: null", "  images: data/photos/holdout", 1))
-    run(["roadsense", "dvc-yaml"], project, env=env)
-    ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
-    assert {"predict", "reproduction"} <= ran and not ran & {"images", "classifier", "ga@gravel"}
-    m = json.loads((project / "results/predict/metrics.json").read_text())
-    assert m["n_images"] == 8 and "accuracy" in m
-    assert (project / "reports/figures/predict_confusion.png").stat().st_size > 5000
-    report = (project / "reports/reproduction.md").read_text()
-    assert "Photos it never saw" in report and f"{m['accuracy']:.4f}" in report
-    params.write_text(text)
-    run(["roadsense", "dvc-yaml"], project, env=env)
 
 
 def test_dvc_push_pull_carries_the_photos_and_exp_run_temp_finds_them(dvc_own, tmp_path):
