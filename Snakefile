@@ -65,8 +65,8 @@ onstart:
 # `dvc status` is clean after it (dvc_state.py), and the MLflow parent run ends FINISHED with the headline metrics.
 onsuccess:
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        recorded = pool.submit(rs_dvc_state.record, CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs],
-                               rs_dvc_state.granted_threads(workflow.dag.jobs))
+        pool.submit(rs_dvc_state.record, CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs],
+                    rs_dvc_state.granted_threads(workflow.dag.jobs))
         rs_tracking.writer_stop()
         rs_tracking.pipeline_end(CFG, "FINISHED", [str(f) for j in workflow.dag.jobs for f in j.output])
 

@@ -388,6 +388,17 @@ def _deliver(record: dict) -> bool:
         return False
 
 
+def _hand_over(record: dict, deferred: bool) -> bool:
+    """Spool `record` for the writer thread when `deferred`, else (or with no spool to write to) write it now."""
+    if deferred:
+        try:
+            _spool(record)
+            return True
+        except OSError:
+            pass
+    return _deliver(record)
+
+
 def _spool(record: dict) -> Path:
     """The record as JSON in the spool, with copies of its files (the originals may change before replay)."""
     d = spool_dir()
@@ -513,16 +524,12 @@ def _register(client, name: str, source: str, run_id: str) -> None:
 def pipeline_start(cfg) -> None:
     """Snakemake onstart: the parent run, from the full composed config, before any job. With the writer
     thread running (`writer_start` first) it is spooled, and the thread writes it ahead of every stage's
-    run, so no job waits for MLflow's import and the store (~3 s on a new store)."""
+    run, so no job waits for MLflow's import and the store's opening."""
     with tempfile.TemporaryDirectory(prefix="roadsense-track-") as staging:
         parent = _parent_info(cfg, True, Path(staging))
         record = {"kind": "pipeline_start", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
                   "parent": parent, "start_ms": _now_ms()}
-        if _writer is not None:
-            with contextlib.suppress(OSError):  # no spool to write to: write it now
-                _spool(record)
-                return
-        _deliver(record)
+        _hand_over(record, _writer is not None)
 
 
 def pipeline_end(cfg, status: str, outputs: list[str] | None = None) -> None:
@@ -642,14 +649,7 @@ class StageRun:
 
     def flush(self) -> bool:
         try:
-            record = self.record()
-            if os.environ.get(DEFER_ENV) == "1":
-                try:
-                    _spool(record)   # the writer thread writes it
-                    return True
-                except OSError:
-                    pass             # no spool to write to: write it now
-            return _deliver(record)
+            return _hand_over(self.record(), os.environ.get(DEFER_ENV) == "1")
         finally:
             self.discard()
 
