@@ -287,6 +287,34 @@ def test_a_partial_dvc_repro_is_ended_finished_and_one_killed_mid_stage_killed(p
     assert not any((project / tracking.SPOOL / "dvc").iterdir())   # both dvc processes are gone: no marks kept
 
 
+def test_under_dvc_stages_spool_and_one_background_writer_writes_them_before_dvc_returns(project, monkeypatch):
+    """Under `dvc repro` a stage spools its record (no MLflow import, no store to open) and the first one
+    starts a writer process: one for the whole `dvc` run, which writes the records (then the pipeline's end,
+    after them) and exits once `dvc` has. It shares dvc's stderr, so a caller reading dvc's output to its end
+    (as a terminal or CI does) finds every run written when it returns."""
+    env = {**_env(project), "DVC_STAGE": "probe"}
+    env.pop("ROADSENSE_PIPELINE_RUN")
+    check = "\nassert 'mlflow' not in sys.modules, 'a stage under dvc imported mlflow'\n"
+    last = DVC_WORKER.replace('params={"i": sys.argv[1]})', 'params={"i": sys.argv[1]}, last=True)')
+    dvc = _fake_dvc(project, "".join(f'"{sys.executable}" -c "$WORKER" {i} "{project}" && ' for i in range(3))
+                    + f'"{sys.executable}" -c "$LAST" 3 "{project}"')
+    proc = subprocess.Popen([str(dvc)], env={**env, "WORKER": DVC_WORKER + check, "LAST": last + check},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0 and "warning" not in err, err
+    assert not _spooled(project)   # all written by the time dvc's stderr closed
+    client, exp, runs = _runs(env["MLFLOW_TRACKING_URI"])
+    (parent,) = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "pipeline"]
+    stages = [r for r in runs if r.data.tags.get(tracking.ROLE_TAG) == "stage"]
+    assert parent.info.status == "FINISHED"   # the last stage's end, written after the stages
+    assert sorted(r.data.tags["road"] for r in stages) == ["0", "1", "2", "3"]
+    assert all(r.info.end_time <= parent.info.end_time and r.info.status == "FINISHED" for r in stages)
+    assert parent.data.params["ga.population"] == "12"   # the whole config, from the first record
+    writers = subprocess.run(["pgrep", "-f", f"write_in_background.*:{proc.pid}:"], capture_output=True,
+                             text=True).stdout.split()
+    assert not writers, writers   # it exited with dvc
+
+
 def _spooled(root):
     return sorted((root / tracking.SPOOL).glob("*.json"))
 

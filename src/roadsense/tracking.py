@@ -12,9 +12,12 @@ A pipeline run left RUNNING by a process that died (kill -9, a lost node) is end
 pipeline run or `roadsense tracking sync` (its owner process is a tag: host, pid and start time); one of a
 `dvc repro <stage>` that exited with no stage running (marks in <spool>/dvc/) is ended FINISHED there.
 A stage records in memory and writes its child run once, when it succeeded, with its real start and end.
-Under Snakemake a stage only spools its record (no MLflow import, no store to open: ~3 s of a short
-stage's ~5 s) and one writer thread in the Snakemake process (`writer_start` in onstart) writes the spool
-every 2 s, so runs still appear while the pipeline runs; `writer_stop` (onsuccess / onerror) writes the rest.
+A stage only spools its record (no MLflow import, no store to open: 2 s of a short stage's 3.6 s) and a
+writer writes the spool while the pipeline runs: under Snakemake one thread in its process (`writer_start`
+in onstart, every 2 s; `writer_stop` in onsuccess / onerror writes the rest), under DVC one background
+process per `dvc` process (started by the first stage that spools, `write_in_background`), which inherits
+the stage's stderr (its warnings reach dvc's terminal) and exits once that `dvc` is gone and the spool is
+written. `roadsense tracking sync` writes what is left, so after it every finished stage is in the store.
 
 Tracking faults never cost work: every write is bounded (the store's file lock and SQLite's "database is
 locked" retries within $ROADSENSE_TRACKING_WINDOW_S, a server that is down found by a 2 s connect probe,
@@ -275,12 +278,17 @@ def _dvc_marks(owner: str) -> Path:
     return spool_dir() / "dvc" / f"{pid}-{start}"
 
 
+def _dvc_owner() -> str | None:
+    """Under `dvc repro` (a DVC stage, not a Snakemake job): the `dvc` process (host:pid:start), else None."""
+    return _owner() if os.environ.get("DVC_STAGE") and not under_snakemake() else None
+
+
 @contextlib.contextmanager
 def running_mark(stage: str) -> Iterator[None]:
     """A DVC stage's mark from its first line (cli) to its end, removed only when it succeeded: so once its
     `dvc` process is gone, a pipeline run that no final stage ended (`dvc repro <stage>`) is told from one
     stopped mid-stage (killed, interrupted, or failed before its run could say FAILED)."""
-    owner = _owner() if os.environ.get("DVC_STAGE") and not under_snakemake() else None
+    owner = _dvc_owner()
     if owner is None:
         yield
         return
@@ -327,7 +335,8 @@ def _reap(client, exp: str) -> None:
                 f", while {', '.join(running)} ran" if running else "")
         client.set_tag(run.info.run_id, "roadsense.ended", why)
         client.set_terminated(run.info.run_id, status, end_time=end)
-    _remove_dead_marks()
+    if not _pending():  # a spooled record may be the first of a dead dvc's run: its marks judge it later
+        _remove_dead_marks()
 
 
 # ------------------------------------------------------------------ headline metrics (the parent's)
@@ -388,15 +397,23 @@ def _deliver(record: dict) -> bool:
         return False
 
 
-def _hand_over(record: dict, deferred: bool) -> bool:
-    """Spool `record` for the writer thread when `deferred`, else (or with no spool to write to) write it now."""
-    if deferred:
+def _hand_over(record: dict) -> bool:
+    """Spool `record` for a writer when there is one (Snakemake's thread; under DVC the background process,
+    started here if none runs), else (or with no spool to write to) write it now. True if spooled or written."""
+    owner = None if os.environ.get(DEFER_ENV) == "1" else _dvc_owner()
+    if os.environ.get(DEFER_ENV) == "1" or owner:
         try:
             _spool(record)
-            return True
         except OSError:
-            pass
+            return _deliver(record)
+        if owner:
+            _start_background_writer(owner)
+        return True
     return _deliver(record)
+
+
+def _pending() -> bool:
+    return spool_dir().is_dir() and any(spool_dir().glob("*.json"))
 
 
 def _spool(record: dict) -> Path:
@@ -529,7 +546,7 @@ def pipeline_start(cfg) -> None:
         parent = _parent_info(cfg, True, Path(staging))
         record = {"kind": "pipeline_start", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
                   "parent": parent, "start_ms": _now_ms()}
-        _hand_over(record, _writer is not None)
+        (_hand_over if _writer is not None else _deliver)(record)  # spooled only for this process's writer
 
 
 def pipeline_end(cfg, status: str, outputs: list[str] | None = None) -> None:
@@ -543,9 +560,9 @@ def pipeline_end(cfg, status: str, outputs: list[str] | None = None) -> None:
             print(f"roadsense: warning: the pipeline run's headline metrics were not read "
                   f"({' '.join(str(exc).split())[:300]})", file=sys.stderr)
             metrics = {}
-        _deliver({"kind": "pipeline_end", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
-                  "parent": parent, "status": status, "metrics": metrics, "start_ms": _now_ms(),
-                  "end_ms": _now_ms()})
+        _hand_over({"kind": "pipeline_end", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
+                    "parent": parent, "status": status, "metrics": metrics, "start_ms": _now_ms(),
+                    "end_ms": _now_ms()})  # under DVC spooled after the stages' records: written after them
 
 
 class _Writer:
@@ -563,17 +580,20 @@ class _Writer:
         while not self.stopping.wait(self.every_s):
             self.drain()
 
-    def drain(self) -> None:
-        if not (spool_dir().is_dir() and any(spool_dir().glob("*.json"))):
-            return
+    def drain(self) -> bool:
+        """Write the spool; False if a write failed (the records stay spooled)."""
+        if not _pending():
+            return True
         try:
-            _with_store(lambda client: _replay(client, quiet=True))
+            _with_store(lambda client: _replay(client, quiet=False))
+            return True
         except Exception as exc:  # noqa: BLE001 — a tracking fault must never stop the pipeline
             reason = " ".join(str(exc).split())[:300]
             if reason != self.warned:
                 print(f"roadsense: warning: MLflow write failed ({reason}); the stage runs stay in {spool_dir()} "
                       "and are written by the next pipeline run or `roadsense tracking sync`", file=sys.stderr)
                 self.warned = reason
+            return False
 
 
 _writer: _Writer | None = None
@@ -597,6 +617,51 @@ def writer_stop() -> None:
         _writer.thread.join(timeout=max(60.0, _window_s() + 10))
         _writer = None
     os.environ.pop(DEFER_ENV, None)
+
+
+def _writer_lock() -> Path:
+    return spool_dir() / "writer.lock"
+
+
+def _try_lock(fh) -> bool:
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return True
+    except BlockingIOError:
+        return False
+
+
+def _start_background_writer(owner: str) -> None:
+    """Under DVC: start `write_in_background` unless one runs (it holds the writer lock, and looks at the
+    spool again after letting go of it, so a record spooled while it held the lock is never left behind).
+    Its own session: dvc's Ctrl-C or kill of the stage's process group does not stop it mid-write."""
+    with open(_writer_lock(), "a") as fh:
+        if not _try_lock(fh):
+            return
+        fcntl.flock(fh, fcntl.LOCK_UN)
+    env = {**os.environ, "MLFLOW_TRACKING_URI": tracking_uri(), "ROADSENSE_ROOT": str(project_root())}
+    code = "import sys; from roadsense import tracking; tracking.write_in_background(sys.argv[1])"
+    subprocess.Popen([sys.executable, "-c", code, owner], cwd=project_root(), env=env, stdin=subprocess.DEVNULL,
+                     stdout=subprocess.DEVNULL, start_new_session=True)
+
+
+def write_in_background(owner: str, every_s: float = 0.25) -> None:
+    """The DVC writer: writes the spool while the `dvc` process `owner` (host:pid:start) lives, then what is
+    left, and exits. A write that fails is warned about once; after dvc is gone it is left spooled (for the
+    next pipeline run or `roadsense tracking sync`)."""
+    _, pid, start = owner.split(":", 2)
+    writer = _Writer(every_s)
+    with open(_writer_lock(), "a") as fh:
+        while _try_lock(fh):
+            alive = True
+            while alive:
+                alive = _proc_start(int(pid)) == start
+                ok = writer.drain()
+                if alive:
+                    time.sleep(every_s)
+            fcntl.flock(fh, fcntl.LOCK_UN)
+            if not ok or not _pending():
+                return
 
 
 # ------------------------------------------------------------------ stage (child) runs
@@ -649,7 +714,7 @@ class StageRun:
 
     def flush(self) -> bool:
         try:
-            return _hand_over(self.record(), os.environ.get(DEFER_ENV) == "1")
+            return _hand_over(self.record())
         finally:
             self.discard()
 
