@@ -218,3 +218,17 @@ def test_saved_model_bytes_depend_on_the_weights_only(tmp_path):
     assert (tmp_path / "a/model.pt").read_bytes() == (tmp_path / "b/other.pt").read_bytes()
     loaded = torch.load(tmp_path / "b/other.pt", weights_only=True)
     assert torch.equal(loaded["state"]["W"], state["state"]["W"]) and not list(tmp_path.rglob(".*tmp*"))
+
+
+def test_setup_turns_deterministic_algorithms_on_without_loading_inductor():
+    """torch.use_deterministic_algorithms imports torch._inductor.config (0.86 s of every torch stage);
+    setup sets the same flag without it, in a fresh process."""
+    import subprocess
+    import sys
+
+    code = ("import sys, torch\nfrom roadsense.vision.torch_utils import setup\nsetup(0, 'cpu')\n"
+            "assert torch.are_deterministic_algorithms_enabled()\n"
+            "assert not torch.is_deterministic_algorithms_warn_only_enabled()\n"
+            "assert 'torch._inductor' not in sys.modules, 'inductor loaded'\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr

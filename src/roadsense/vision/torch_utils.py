@@ -22,7 +22,9 @@ def setup(seed: int, device: str = "auto") -> torch.device:
     torch.manual_seed(seed)
     dev = torch.device("cuda" if device == "cuda" or (device == "auto" and torch.cuda.is_available()) else "cpu")
     if dev.type == "cpu":
-        torch.use_deterministic_algorithms(True)
+        # what torch.use_deterministic_algorithms(True) does, less its import of torch._inductor.config (for
+        # inductor's own flag, read only by torch.compile, which this project never calls): 0.86 s per stage
+        torch._C._set_deterministic_algorithms(True)
     return dev
 
 
