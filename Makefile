@@ -25,8 +25,11 @@ reproduce: install
 	$(RUN) snakemake -j2 --workflow-profile workflow/profiles/default $(SMK_CONFIG)
 	$(RUN) snakemake --report reports/report.html $(SMK_CONFIG)
 
+# two pytest-xdist workers, a test module each at a time (its module fixtures built once): the DVC runs, the
+# installs and most unit tests keep one core busy, so the other takes the next module
+TEST_WORKERS ?= 2
 test: install
-	$(RUN) "$(BIN)/pytest" -q
+	$(RUN) "$(BIN)/pytest" -q -n $(TEST_WORKERS) --dist loadscope
 
 test-slow: install
 	$(RUN) "$(BIN)/pytest" -q -m slow

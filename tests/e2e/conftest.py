@@ -1,12 +1,15 @@
-"""One tiny DAG per front end for the whole e2e session: `make reproduce` (Snakemake) and `dvc repro`, each
-from a fresh copy with `preset: tiny` committed in params.yaml. They are never changed; a test module that
-changes files works on its own `clone` of one (outputs, .snakemake/, dvc.lock, the DVC cache and the MLflow
+"""One tiny DAG per front end for the whole e2e session (shared by the xdist workers): `make reproduce`
+(Snakemake) and `dvc repro`, each from a fresh copy with `preset: tiny` committed in params.yaml. They are
+never changed; a test module that changes files works on its own `clone` of one (outputs, .snakemake/, dvc.lock, the DVC cache and the MLflow
 store copied, mtimes kept, so both tools take the clone as up to date)."""
 
+import json
+import os
 import shutil
 from pathlib import Path
 
 import pytest
+from filelock import FileLock
 
 from tests.conftest import BIN, copy_project, run
 
@@ -38,20 +41,46 @@ def clone(src: Path, dest: Path) -> tuple[Path, dict[str, str]]:
     return dest, store_env(dest)
 
 
-@pytest.fixture(scope="session")
-def smk_tiny(tmp_path_factory):
-    """The tiny DAG and its report as `make reproduce PRESET=tiny` makes them, in a checkout path with spaces:
-    (project, `make`'s stderr, which holds Snakemake's)."""
-    project = copy_project(tmp_path_factory.mktemp("smk") / "a check out")
+def built_once(tmp_path_factory, name: str, build) -> tuple[Path, str]:
+    """A session project that no test changes, built once for the whole run: with pytest-xdist (`make test`
+    runs two workers) the first worker to need it builds it under a file lock in the run's shared temp
+    folder, and the others wait for it and take the same folder. build(folder) -> (project, output)."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return build(tmp_path_factory.mktemp(name))
+    shared = tmp_path_factory.getbasetemp().parent
+    done = shared / f"{name}.json"
+    with FileLock(str(shared / f"{name}.lock")):
+        if not done.is_file():
+            folder = shared / f"{name}-{os.environ['PYTEST_XDIST_WORKER']}"  # a failed build's folder is not reused
+            folder.mkdir()
+            project, output = build(folder)
+            done.write_text(json.dumps([str(project), output]))
+    project, output = json.loads(done.read_text())
+    return Path(project), output
+
+
+def _smk_tiny(folder: Path) -> tuple[Path, str]:
+    project = copy_project(folder / "a check out")
     commit_tiny_preset(project)
     proc = make("reproduce", project, store_env(project), "PRESET=tiny", timeout=LONG)
     return project, proc.stderr
 
 
-@pytest.fixture(scope="session")
-def dvc_tiny(tmp_path_factory):
-    """The tiny DAG as `dvc repro` makes it: (project, dvc's stdout)."""
-    project = copy_project(tmp_path_factory.mktemp("dvc") / "project")
+def _dvc_tiny(folder: Path) -> tuple[Path, str]:
+    project = copy_project(folder / "project")
     commit_tiny_preset(project)
     proc = run(["dvc", "repro"], project, env=store_env(project), timeout=LONG)
     return project, proc.stdout
+
+
+@pytest.fixture(scope="session")
+def smk_tiny(tmp_path_factory):
+    """The tiny DAG and its report as `make reproduce PRESET=tiny` makes them, in a checkout path with spaces:
+    (project, `make`'s stderr, which holds Snakemake's)."""
+    return built_once(tmp_path_factory, "smk", _smk_tiny)
+
+
+@pytest.fixture(scope="session")
+def dvc_tiny(tmp_path_factory):
+    """The tiny DAG as `dvc repro` makes it: (project, dvc's stdout)."""
+    return built_once(tmp_path_factory, "dvc", _dvc_tiny)
