@@ -8,7 +8,7 @@ import signal
 import sys
 import time
 
-from .io import InputError
+from .io import InputError, one_line
 
 
 def _stages():
@@ -84,7 +84,7 @@ def _run(args) -> int:
         try:
             written, left = tracking.sync()
         except Exception as exc:  # the store is still unavailable: say so in one line
-            print(f"roadsense tracking sync: error: {' '.join(str(exc).split())[:300]}", file=sys.stderr)
+            print(f"roadsense tracking sync: error: {one_line(exc, 300)}", file=sys.stderr)
             return 1
         print(f"roadsense tracking sync: {written} spooled record(s) written to {tracking.tracking_uri()}, {left} left")
         return 0

@@ -13,7 +13,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from . import repo_root
-from .io import InputError, sha256_of
+from .io import InputError, one_line, sha256_of
 
 Positive = Annotated[float, Field(gt=0)]
 Probability = Annotated[float, Field(ge=0, le=1)]
@@ -310,7 +310,7 @@ def load(overrides: list[str] | tuple[str, ...] = (), params_file: str | Path | 
         with initialize_config_dir(str(conf_dir), version_base=None):
             composed = compose("roadsense", overrides=[f"preset={preset}", *overrides])
     except (HydraException, OmegaConfBaseException) as exc:
-        raise InputError(f"override rejected: {' '.join(str(exc).split())}") from None
+        raise InputError(f"override rejected: {one_line(exc)}") from None
     data = OmegaConf.to_container(composed, resolve=True)
     data["preset"] = preset
     return validate(data, source=path.name)
@@ -360,7 +360,7 @@ def _read_params(path: Path) -> dict:
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise InputError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from None
+        raise InputError(f"{path}: not valid YAML ({one_line(exc)})") from None
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a mapping of sections at the top level")
     return data

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from . import repo_root
+from .io import one_line
 
 
 def dvc_names(jobs) -> list[str]:
@@ -60,7 +61,7 @@ def record(cfg, jobs, threads: int | None = None) -> bool:
     try:
         return _record(cfg, jobs, threads)
     except Exception as exc:  # noqa: BLE001 — the run succeeded; only its DVC record is missing
-        print(f"roadsense: warning: dvc.lock not updated ({' '.join(str(exc).split())[:300]}); the outputs are "
+        print(f"roadsense: warning: dvc.lock not updated ({one_line(exc, 300)}); the outputs are "
               "kept: run `dvc commit -f` to record them", file=sys.stderr)
         return False
 

@@ -20,6 +20,11 @@ class InputError(Exception):
 TEMP_TAG = ".tmp-"  # temp names are ".<target name>.tmp-<random><suffix>", next to the target
 
 
+def one_line(exc: BaseException, limit: int | None = None) -> str:
+    """An exception's message on one line (for one-line errors and warnings), cut to `limit` characters."""
+    return " ".join(str(exc).split())[:limit]
+
+
 def _temp_glob(path: Path) -> str:
     return f".{glob.escape(path.name)}{TEMP_TAG}*"
 

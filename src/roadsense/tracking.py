@@ -49,6 +49,7 @@ from typing import Any, Iterator
 from urllib.parse import urlparse
 
 from . import repo_root
+from .io import one_line
 
 EXPERIMENT = "roadsense"
 PIPELINE_TAG = "roadsense.pipeline_run"
@@ -387,7 +388,7 @@ def _deliver(record: dict) -> bool:
         if not isinstance(exc, Exception):  # Ctrl-C / SIGTERM: keep the record, then stop as asked
             _spool(record)
             raise
-        reason = " ".join(str(exc).split())[:300]
+        reason = one_line(exc, 300)
         try:
             kept = f"is kept in {_spool(record)} and is written by the next stage, the next pipeline run or " \
                    "`roadsense tracking sync`"
@@ -558,7 +559,7 @@ def pipeline_end(cfg, status: str, outputs: list[str] | None = None) -> None:
             metrics = headline_metrics(outputs=outputs) if status == "FINISHED" else {}
         except Exception as exc:  # noqa: BLE001 — a results file we cannot read must not fail a finished run
             print(f"roadsense: warning: the pipeline run's headline metrics were not read "
-                  f"({' '.join(str(exc).split())[:300]})", file=sys.stderr)
+                  f"({one_line(exc, 300)})", file=sys.stderr)
             metrics = {}
         _hand_over({"kind": "pipeline_end", "id": uuid.uuid4().hex, "name": f"pipeline {parent['key']}",
                     "parent": parent, "status": status, "metrics": metrics, "start_ms": _now_ms(),
@@ -588,7 +589,7 @@ class _Writer:
             _with_store(lambda client: _replay(client, quiet=False))
             return True
         except Exception as exc:  # noqa: BLE001 — a tracking fault must never stop the pipeline
-            reason = " ".join(str(exc).split())[:300]
+            reason = one_line(exc, 300)
             if reason != self.warned:
                 print(f"roadsense: warning: MLflow write failed ({reason}); the stage runs stay in {spool_dir()} "
                       "and are written by the next pipeline run or `roadsense tracking sync`", file=sys.stderr)

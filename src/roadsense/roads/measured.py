@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..io import InputError
+from ..io import InputError, one_line
 
 COLUMNS = ("distance_m", "elevation_m")
 
@@ -21,7 +21,7 @@ def read_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     try:
         frame = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a readable CSV ({' '.join(str(exc).split())})") from None
+        raise InputError(f"{path}: not a readable CSV ({one_line(exc)})") from None
     missing = [c for c in COLUMNS if c not in frame.columns]
     if missing:
         raise InputError(f"{path}: missing column(s) {', '.join(missing)}; expected columns {', '.join(COLUMNS)}, "

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 from PIL import Image, ImageFile, ImageOps, UnidentifiedImageError
 
-from roadsense.io import InputError
+from roadsense.io import InputError, one_line
 from roadsense.sources import IMAGE_EXTS, class_dirs, image_files
 
 ImageFile.LOAD_TRUNCATED_IMAGES = False  # a truncated file is an error, never a partial image
@@ -73,7 +73,7 @@ def read_rgb8(path: Path, limits: ReadLimits = ReadLimits()) -> np.ndarray:
     except UnidentifiedImageError:
         raise BadImage("not an image Pillow can decode (wrong extension or damaged header)") from None
     except (OSError, SyntaxError, ValueError) as exc:  # truncated / corrupt data streams
-        raise BadImage(f"damaged image data ({' '.join(str(exc).split())})") from None
+        raise BadImage(f"damaged image data ({one_line(exc)})") from None
 
 
 def _to_rgb8(im: Image.Image) -> np.ndarray:

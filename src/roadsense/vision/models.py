@@ -9,7 +9,7 @@ from pathlib import Path
 import torch
 
 from .. import paths
-from ..io import InputError
+from ..io import InputError, one_line
 from .autoencoder import TiedAutoencoder
 from .torch_utils import save
 from .train import build_classifier
@@ -22,7 +22,7 @@ def load_weights(path, device) -> dict:
         return torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as exc:
         raise InputError(f"{path}: not a roadsense model file (refused by the weights-only loader: "
-                         f"{' '.join(str(exc).split())[:200]})") from None
+                         f"{one_line(exc, 200)})") from None
 
 
 def save_autoencoder(model: TiedAutoencoder) -> None:
