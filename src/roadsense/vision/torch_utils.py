@@ -23,7 +23,8 @@ def setup(seed: int, device: str = "auto") -> torch.device:
     dev = torch.device("cuda" if device == "cuda" or (device == "auto" and torch.cuda.is_available()) else "cpu")
     if dev.type == "cpu":
         # what torch.use_deterministic_algorithms(True) does, less its import of torch._inductor.config (for
-        # inductor's own flag, read only by torch.compile, which this project never calls): 0.86 s per stage
+        # inductor's own flag, read only by torch.compile, which this project never calls): 0.86 s of the
+        # stages that only run models (decode, evaluate, control); a training pays it in torch.optim anyway
         torch._C._set_deterministic_algorithms(True)
     return dev
 
