@@ -315,8 +315,33 @@ def test_under_dvc_stages_spool_and_one_background_writer_writes_them_before_dvc
     assert not writers, writers   # it exited with dvc
 
 
+def test_under_dvc_a_writer_that_cannot_start_is_a_warning_and_the_run_stays_spooled(project):
+    env = {**_env(project), "DVC_STAGE": "probe"}
+    env.pop("ROADSENSE_PIPELINE_RUN")
+    (project / tracking.SPOOL).mkdir()
+    (project / tracking.SPOOL / "writers").write_text("not a folder")  # where the writer's lock goes
+    dvc = _fake_dvc(project, f'"{sys.executable}" -c "$WORKER" 0 "{project}"')
+    proc = subprocess.run([str(dvc)], env={**env, "WORKER": DVC_WORKER}, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and (project / "out0.txt").read_text() == "result", proc.stderr
+    assert "the MLflow writer did not start" in proc.stderr and "roadsense tracking sync" in proc.stderr
+    assert len(_spooled(project)) == 1
+    assert _sync({**env, "DVC_STAGE": ""}).returncode == 0 and not _spooled(project)
+
+
+def test_a_record_still_being_spooled_is_not_read_as_one(project, monkeypatch):
+    """atomic_path's temp (`.<name>.tmp-*.json`) lies in the spool while a record is written: the writers and
+    `sync` skip it (read half-written, it failed every replay; written and removed, its rename failed)."""
+    for k, v in _env(project).items():
+        monkeypatch.setenv(k, v)
+    spool = project / tracking.SPOOL
+    spool.mkdir()
+    (spool / ".1797000000000000000-abc.json.tmp-x1y2.json").write_text('{"kind": "sta')
+    assert tracking.sync() == (0, 0)
+    assert (spool / ".1797000000000000000-abc.json.tmp-x1y2.json").exists()
+
+
 def _spooled(root):
-    return sorted((root / tracking.SPOOL).glob("*.json"))
+    return sorted((root / tracking.SPOOL).glob("[0-9]*.json"))  # as tracking._spooled: not a record's temp
 
 
 def _assert_stage_kept_its_work(proc, err, root, i=0):

@@ -301,11 +301,26 @@ def running_mark(stage: str) -> Iterator[None]:
 
 
 def _remove_dead_marks() -> None:
-    """Mark folders of `dvc` processes that are gone (a run ended by its last stage, or judged already)."""
-    for folder in (spool_dir() / "dvc").glob("*-*") if (spool_dir() / "dvc").is_dir() else ():
-        pid, _, start = folder.name.partition("-")
-        if not pid.isdigit() or _proc_start(int(pid)) != start:
-            shutil.rmtree(folder, ignore_errors=True)
+    """Mark folders and writer locks of `dvc` processes that are gone (a run ended by its last stage, or
+    judged already), except those of a dvc whose records are still spooled: its run may not be in the store
+    yet, and its marks judge it once it is."""
+    waiting = set()
+    for path in _spooled():
+        try:
+            owner = json.loads(path.read_text())["parent"]["tags"].get(OWNER_TAG, "")
+        except (OSError, ValueError, KeyError):
+            continue
+        waiting.add("-".join(owner.split(":")[1:]))
+    for sub in ("dvc", "writers"):
+        for entry in (spool_dir() / sub).glob("*-*") if (spool_dir() / sub).is_dir() else ():
+            name = entry.name.removesuffix(".lock")
+            pid, _, start = name.partition("-")
+            if name in waiting or (pid.isdigit() and _proc_start(int(pid)) == start):
+                continue
+            if entry.is_dir():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                entry.unlink(missing_ok=True)
 
 
 def _reap(client, exp: str) -> None:
@@ -336,8 +351,7 @@ def _reap(client, exp: str) -> None:
                 f", while {', '.join(running)} ran" if running else "")
         client.set_tag(run.info.run_id, "roadsense.ended", why)
         client.set_terminated(run.info.run_id, status, end_time=end)
-    if not _pending():  # a spooled record may be the first of a dead dvc's run: its marks judge it later
-        _remove_dead_marks()
+    _remove_dead_marks()
 
 
 # ------------------------------------------------------------------ headline metrics (the parent's)
@@ -413,8 +427,13 @@ def _hand_over(record: dict) -> bool:
     return _deliver(record)
 
 
+def _spooled() -> list[Path]:
+    """The spooled records, oldest first: `<time_ns>-<id>.json` (not a record's temp while it is written)."""
+    return sorted(spool_dir().glob("[0-9]*.json")) if spool_dir().is_dir() else []
+
+
 def _pending() -> bool:
-    return spool_dir().is_dir() and any(spool_dir().glob("*.json"))
+    return bool(_spooled())
 
 
 def _spool(record: dict) -> Path:
@@ -443,7 +462,7 @@ def _spool(record: dict) -> Path:
 def _replay(client, quiet: bool) -> tuple[int, int]:
     """Write the spooled records oldest first, removing each once written; stop at the first that fails
     (raising it unless `quiet`). Returns (written, left)."""
-    pending = sorted(spool_dir().glob("*.json")) if spool_dir().is_dir() else []
+    pending = _spooled()
     for n, path in enumerate(pending):
         try:
             _write(client, json.loads(path.read_text()))
@@ -620,8 +639,13 @@ def writer_stop() -> None:
     os.environ.pop(DEFER_ENV, None)
 
 
-def _writer_lock() -> Path:
-    return spool_dir() / "writer.lock"
+def _writer_lock(owner: str) -> Path:
+    """One writer per `dvc` process (host:pid:start): each lives as long as its dvc and shares its stderr, so
+    two dvc runs in one project (`dvc queue start -j2`) each return with their own runs written."""
+    _, pid, start = owner.split(":", 2)
+    path = spool_dir() / "writers" / f"{pid}-{start}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def _try_lock(fh) -> bool:
@@ -635,15 +659,21 @@ def _try_lock(fh) -> bool:
 def _start_background_writer(owner: str) -> None:
     """Under DVC: start `write_in_background` unless one runs (it holds the writer lock, and looks at the
     spool again after letting go of it, so a record spooled while it held the lock is never left behind).
-    Its own session: dvc's Ctrl-C or kill of the stage's process group does not stop it mid-write."""
-    with open(_writer_lock(), "a") as fh:
-        if not _try_lock(fh):
-            return
-        fcntl.flock(fh, fcntl.LOCK_UN)
-    env = {**os.environ, "MLFLOW_TRACKING_URI": tracking_uri(), "ROADSENSE_ROOT": str(project_root())}
-    code = "import sys; from roadsense import tracking; tracking.write_in_background(sys.argv[1])"
-    subprocess.Popen([sys.executable, "-c", code, owner], cwd=project_root(), env=env, stdin=subprocess.DEVNULL,
-                     stdout=subprocess.DEVNULL, start_new_session=True)
+    Its own session: dvc's Ctrl-C or kill of the stage's process group does not stop it mid-write. A writer
+    that cannot start is a warning: the record stays spooled."""
+    try:
+        with open(_writer_lock(owner), "a") as fh:
+            if not _try_lock(fh):
+                return
+            fcntl.flock(fh, fcntl.LOCK_UN)
+        env = {**os.environ, "MLFLOW_TRACKING_URI": tracking_uri(), "ROADSENSE_ROOT": str(project_root())}
+        code = "import sys; from roadsense import tracking; tracking.write_in_background(sys.argv[1])"
+        subprocess.Popen([sys.executable, "-c", code, owner], cwd=project_root(), env=env, stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, start_new_session=True)
+    except OSError as exc:
+        print(f"roadsense: warning: the MLflow writer did not start ({one_line(exc, 300)}); the run stays in "
+              f"{spool_dir()} and is written by the next stage, the next pipeline run or `roadsense tracking sync`",
+              file=sys.stderr)
 
 
 def write_in_background(owner: str, every_s: float = 0.25) -> None:
@@ -652,7 +682,7 @@ def write_in_background(owner: str, every_s: float = 0.25) -> None:
     next pipeline run or `roadsense tracking sync`)."""
     _, pid, start = owner.split(":", 2)
     writer = _Writer(every_s)
-    with open(_writer_lock(), "a") as fh:
+    with open(_writer_lock(owner), "a") as fh:
         while _try_lock(fh):
             alive = True
             while alive:

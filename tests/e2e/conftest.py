@@ -4,7 +4,6 @@ never changed; a test module that changes files works on its own `clone` of one 
 store copied, mtimes kept, so both tools take the clone as up to date)."""
 
 import json
-import os
 import shutil
 from pathlib import Path
 
@@ -41,17 +40,18 @@ def clone(src: Path, dest: Path) -> tuple[Path, dict[str, str]]:
     return dest, store_env(dest)
 
 
-def built_once(tmp_path_factory, name: str, build) -> tuple[Path, str]:
+def built_once(tmp_path_factory, worker_id: str, name: str, build) -> tuple[Path, str]:
     """A session project that no test changes, built once for the whole run: with pytest-xdist (`make test`
     runs two workers) the first worker to need it builds it under a file lock in the run's shared temp
-    folder, and the others wait for it and take the same folder. build(folder) -> (project, output)."""
-    if not os.environ.get("PYTEST_XDIST_WORKER"):
+    folder (the parent of the workers' own), and the others wait for it and take the same folder.
+    `worker_id`: xdist's fixture, "master" in a run without workers. build(folder) -> (project, output)."""
+    if worker_id == "master":
         return build(tmp_path_factory.mktemp(name))
     shared = tmp_path_factory.getbasetemp().parent
     done = shared / f"{name}.json"
     with FileLock(str(shared / f"{name}.lock")):
         if not done.is_file():
-            folder = shared / f"{name}-{os.environ['PYTEST_XDIST_WORKER']}"  # a failed build's folder is not reused
+            folder = shared / f"{name}-{worker_id}"  # a failed build's folder is not reused
             folder.mkdir()
             project, output = build(folder)
             done.write_text(json.dumps([str(project), output]))
@@ -74,13 +74,13 @@ def _dvc_tiny(folder: Path) -> tuple[Path, str]:
 
 
 @pytest.fixture(scope="session")
-def smk_tiny(tmp_path_factory):
+def smk_tiny(tmp_path_factory, worker_id):
     """The tiny DAG and its report as `make reproduce PRESET=tiny` makes them, in a checkout path with spaces:
     (project, `make`'s stderr, which holds Snakemake's)."""
-    return built_once(tmp_path_factory, "smk", _smk_tiny)
+    return built_once(tmp_path_factory, worker_id, "smk", _smk_tiny)
 
 
 @pytest.fixture(scope="session")
-def dvc_tiny(tmp_path_factory):
+def dvc_tiny(tmp_path_factory, worker_id):
     """The tiny DAG as `dvc repro` makes it: (project, dvc's stdout)."""
-    return built_once(tmp_path_factory, "dvc", _dvc_tiny)
+    return built_once(tmp_path_factory, worker_id, "dvc", _dvc_tiny)
