@@ -273,10 +273,15 @@ def _owner() -> str | None:
     return f"{socket.gethostname()}:{pid}:{start}" if start else None
 
 
+def _owner_key(owner: str) -> str:
+    """host:pid:start -> "pid-start", the name of a `dvc` process's marks folder and writer lock."""
+    _, pid, start = owner.split(":", 2)
+    return f"{pid}-{start}"
+
+
 def _dvc_marks(owner: str) -> Path:
     """Under `dvc repro`: the folder of marks of the stages that `dvc` process (host:pid:start) is running."""
-    _, pid, start = owner.split(":", 2)
-    return spool_dir() / "dvc" / f"{pid}-{start}"
+    return spool_dir() / "dvc" / _owner_key(owner)
 
 
 def _dvc_owner() -> str | None:
@@ -307,10 +312,9 @@ def _remove_dead_marks() -> None:
     waiting = set()
     for path in _spooled():
         try:
-            owner = json.loads(path.read_text())["parent"]["tags"].get(OWNER_TAG, "")
-        except (OSError, ValueError, KeyError):
+            waiting.add(_owner_key(json.loads(path.read_text())["parent"]["tags"][OWNER_TAG]))
+        except (OSError, ValueError, KeyError):  # not under dvc (no owner), or unreadable: nothing to keep
             continue
-        waiting.add("-".join(owner.split(":")[1:]))
     for sub in ("dvc", "writers"):
         for entry in (spool_dir() / sub).glob("*-*") if (spool_dir() / sub).is_dir() else ():
             name = entry.name.removesuffix(".lock")
@@ -415,8 +419,9 @@ def _deliver(record: dict) -> bool:
 def _hand_over(record: dict) -> bool:
     """Spool `record` for a writer when there is one (Snakemake's thread; under DVC the background process,
     started here if none runs), else (or with no spool to write to) write it now. True if spooled or written."""
-    owner = None if os.environ.get(DEFER_ENV) == "1" else _dvc_owner()
-    if os.environ.get(DEFER_ENV) == "1" or owner:
+    thread = os.environ.get(DEFER_ENV) == "1"
+    owner = None if thread else _dvc_owner()
+    if thread or owner:
         try:
             _spool(record)
         except OSError:
@@ -642,8 +647,7 @@ def writer_stop() -> None:
 def _writer_lock(owner: str) -> Path:
     """One writer per `dvc` process (host:pid:start): each lives as long as its dvc and shares its stderr, so
     two dvc runs in one project (`dvc queue start -j2`) each return with their own runs written."""
-    _, pid, start = owner.split(":", 2)
-    path = spool_dir() / "writers" / f"{pid}-{start}.lock"
+    path = spool_dir() / "writers" / f"{_owner_key(owner)}.lock"
     path.parent.mkdir(parents=True, exist_ok=True)
     return path
 

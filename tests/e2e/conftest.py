@@ -1,7 +1,7 @@
 """One tiny DAG per front end for the whole e2e session (shared by the xdist workers): `make reproduce`
 (Snakemake) and `dvc repro`, each from a fresh copy with `preset: tiny` committed in params.yaml. They are
-never changed; a test module that changes files works on its own `clone` of one (outputs, .snakemake/, dvc.lock, the DVC cache and the MLflow
-store copied, mtimes kept, so both tools take the clone as up to date)."""
+never changed; a test module that changes files works on its own `clone` of one (outputs, .snakemake/,
+dvc.lock, the DVC cache and the MLflow store copied, mtimes kept, so both tools take the clone as up to date)."""
 
 import json
 import shutil

@@ -221,8 +221,8 @@ def test_saved_model_bytes_depend_on_the_weights_only(tmp_path):
 
 
 def test_setup_turns_deterministic_algorithms_on_without_loading_inductor():
-    """torch.use_deterministic_algorithms imports torch._inductor.config (0.86 s of every torch stage);
-    setup sets the same flag without it, in a fresh process."""
+    """torch.use_deterministic_algorithms imports torch._inductor.config (0.86 s of a stage that only runs
+    models: decode, evaluate, control); setup sets the same flag without it, in a fresh process."""
     import subprocess
     import sys
 
