@@ -69,14 +69,19 @@ stages:
       - src/roadsense/threads.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
+      - src/roadsense/suspension/actuator.py
       - src/roadsense/suspension/assumptions.py
       - src/roadsense/suspension/baseline_stages.py
+      - src/roadsense/suspension/claims.py
       - src/roadsense/suspension/ga.py
+      - src/roadsense/suspension/intervals.py
       - src/roadsense/suspension/metrics.py
       - src/roadsense/suspension/mr_damper.py
       - src/roadsense/suspension/quarter_car.py
       - src/roadsense/suspension/semi_active.py
       - src/roadsense/suspension/stages.py
+      - src/roadsense/suspension/verdict.py
+      - src/roadsense/suspension/verdict_stage.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
@@ -109,14 +114,19 @@ stages:
       - src/roadsense/threads.py
       - src/roadsense/suspension/stages.py
       - src/roadsense/suspension/__init__.py
+      - src/roadsense/suspension/actuator.py
       - src/roadsense/suspension/assumptions.py
       - src/roadsense/suspension/baseline_stages.py
+      - src/roadsense/suspension/claims.py
       - src/roadsense/suspension/ga.py
+      - src/roadsense/suspension/intervals.py
       - src/roadsense/suspension/metrics.py
       - src/roadsense/suspension/mr_damper.py
       - src/roadsense/suspension/quarter_car.py
       - src/roadsense/suspension/semi_active.py
       - src/roadsense/suspension/stages.py
+      - src/roadsense/suspension/verdict.py
+      - src/roadsense/suspension/verdict_stage.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
@@ -426,17 +436,23 @@ stages:
     - src/roadsense/tracking.py
     - src/roadsense/threads.py
     - src/roadsense/control/__init__.py
+    - src/roadsense/control/drive.py
     - src/roadsense/control/route.py
     - src/roadsense/control/stages.py
     - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/actuator.py
     - src/roadsense/suspension/assumptions.py
     - src/roadsense/suspension/baseline_stages.py
+    - src/roadsense/suspension/claims.py
     - src/roadsense/suspension/ga.py
+    - src/roadsense/suspension/intervals.py
     - src/roadsense/suspension/metrics.py
     - src/roadsense/suspension/mr_damper.py
     - src/roadsense/suspension/quarter_car.py
     - src/roadsense/suspension/semi_active.py
     - src/roadsense/suspension/stages.py
+    - src/roadsense/suspension/verdict.py
+    - src/roadsense/suspension/verdict_stage.py
     - src/roadsense/plots/control.py
     - src/roadsense/plots/style.py
     - src/roadsense/vision/augment.py
@@ -488,14 +504,19 @@ stages:
       - src/roadsense/tracking.py
       - src/roadsense/threads.py
       - src/roadsense/suspension/__init__.py
+      - src/roadsense/suspension/actuator.py
       - src/roadsense/suspension/assumptions.py
       - src/roadsense/suspension/baseline_stages.py
+      - src/roadsense/suspension/claims.py
       - src/roadsense/suspension/ga.py
+      - src/roadsense/suspension/intervals.py
       - src/roadsense/suspension/metrics.py
       - src/roadsense/suspension/mr_damper.py
       - src/roadsense/suspension/quarter_car.py
       - src/roadsense/suspension/semi_active.py
       - src/roadsense/suspension/stages.py
+      - src/roadsense/suspension/verdict.py
+      - src/roadsense/suspension/verdict_stage.py
       - src/roadsense/roads/profile.py
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
@@ -509,7 +530,8 @@ stages:
       - mr_damper
       - ga
       - semi_active
-      - control.response_delay_s
+      - control.actuator
+      - control.response_time_s
       outs:
       - results/suspension/baselines/${item}.csv
   baselines_report:
@@ -533,16 +555,22 @@ stages:
     - src/roadsense/tracking.py
     - src/roadsense/threads.py
     - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/actuator.py
     - src/roadsense/suspension/assumptions.py
     - src/roadsense/suspension/baseline_stages.py
+    - src/roadsense/suspension/claims.py
     - src/roadsense/suspension/ga.py
+    - src/roadsense/suspension/intervals.py
     - src/roadsense/suspension/metrics.py
     - src/roadsense/suspension/mr_damper.py
     - src/roadsense/suspension/quarter_car.py
     - src/roadsense/suspension/semi_active.py
     - src/roadsense/suspension/stages.py
+    - src/roadsense/suspension/verdict.py
+    - src/roadsense/suspension/verdict_stage.py
     - src/roadsense/control/stages.py
     - src/roadsense/control/route.py
+    - src/roadsense/control/drive.py
     - src/roadsense/plots/suspension.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
@@ -556,7 +584,8 @@ stages:
     - ga
     - semi_active
     - control.route
-    - control.response_delay_s
+    - control.actuator
+    - control.response_time_s
     outs:
     - results/suspension/baselines/table.csv
     - reports/figures/semi_active_pareto.png
@@ -572,20 +601,24 @@ stages:
     - src/roadsense/tracking.py
     - src/roadsense/threads.py
     - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/actuator.py
     - src/roadsense/suspension/assumptions.py
     - src/roadsense/suspension/baseline_stages.py
+    - src/roadsense/suspension/claims.py
     - src/roadsense/suspension/ga.py
+    - src/roadsense/suspension/intervals.py
     - src/roadsense/suspension/metrics.py
     - src/roadsense/suspension/mr_damper.py
     - src/roadsense/suspension/quarter_car.py
     - src/roadsense/suspension/semi_active.py
     - src/roadsense/suspension/stages.py
+    - src/roadsense/suspension/verdict.py
+    - src/roadsense/suspension/verdict_stage.py
     - src/roadsense/roads/__init__.py
     - src/roadsense/roads/iso8608.py
     - src/roadsense/roads/measured.py
     - src/roadsense/roads/profile.py
     - src/roadsense/report/assumptions.py
-    - src/roadsense/report/reproduction.py
     - src/roadsense/plots/suspension.py
     - src/roadsense/plots/style.py
     - conf/roadsense.yaml
@@ -599,14 +632,126 @@ stages:
     - mr_damper
     - iso8608
     - ga
+    - verdict.confidence
     - stage_threads
     outs:
     - results/assumptions/optimal.csv
     - results/assumptions/claims.csv
+    - results/assumptions/claim_verdicts.csv
     - reports/assumptions.md
     - reports/figures/assumptions_speed.png
     metrics:
     - results/assumptions/metrics.json
+  verdict:
+    cmd: ROADSENSE_THREADS= roadsense verdict
+    deps:
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/threads.py
+    - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/actuator.py
+    - src/roadsense/suspension/assumptions.py
+    - src/roadsense/suspension/baseline_stages.py
+    - src/roadsense/suspension/claims.py
+    - src/roadsense/suspension/ga.py
+    - src/roadsense/suspension/intervals.py
+    - src/roadsense/suspension/metrics.py
+    - src/roadsense/suspension/mr_damper.py
+    - src/roadsense/suspension/quarter_car.py
+    - src/roadsense/suspension/semi_active.py
+    - src/roadsense/suspension/stages.py
+    - src/roadsense/suspension/verdict.py
+    - src/roadsense/suspension/verdict_stage.py
+    - src/roadsense/roads/__init__.py
+    - src/roadsense/roads/iso8608.py
+    - src/roadsense/roads/measured.py
+    - src/roadsense/roads/profile.py
+    - src/roadsense/plots/suspension.py
+    - src/roadsense/plots/style.py
+    - conf/roadsense.yaml
+    - conf/preset/${preset}.yaml
+    params:
+    - preset
+    - verdict
+    - roads
+    - car
+    - simulation
+    - mr_damper
+    - iso8608
+    - ga
+    - semi_active
+    - control.actuator
+    - control.response_time_s
+    - assumptions.scan_coarse
+    - assumptions.scan_fine
+    - stage_threads
+    outs:
+    - results/verdict/tuned.csv
+    - results/verdict/judged.csv
+    - results/verdict/summary.csv
+    - results/verdict/best.csv
+    - results/verdict/optimal_currents.csv
+    - reports/figures/verdict_map.png
+    metrics:
+    - results/verdict/metrics.json
+  verdict_route:
+    cmd: ROADSENSE_THREADS=1 roadsense verdict_route
+    deps:
+    - results/verdict/tuned.csv
+    - results/verdict/summary.csv
+    - results/verdict/best.csv
+    - results/verdict/optimal_currents.csv
+    - results/classifier/confusion.csv
+    - src/roadsense/config.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/tracking.py
+    - src/roadsense/threads.py
+    - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/actuator.py
+    - src/roadsense/suspension/assumptions.py
+    - src/roadsense/suspension/baseline_stages.py
+    - src/roadsense/suspension/claims.py
+    - src/roadsense/suspension/ga.py
+    - src/roadsense/suspension/intervals.py
+    - src/roadsense/suspension/metrics.py
+    - src/roadsense/suspension/mr_damper.py
+    - src/roadsense/suspension/quarter_car.py
+    - src/roadsense/suspension/semi_active.py
+    - src/roadsense/suspension/stages.py
+    - src/roadsense/suspension/verdict.py
+    - src/roadsense/suspension/verdict_stage.py
+    - src/roadsense/roads/__init__.py
+    - src/roadsense/roads/iso8608.py
+    - src/roadsense/roads/measured.py
+    - src/roadsense/roads/profile.py
+    - src/roadsense/control/route.py
+    - src/roadsense/control/drive.py
+    - src/roadsense/report/verdict.py
+    - src/roadsense/plots/suspension.py
+    - src/roadsense/plots/style.py
+    - conf/roadsense.yaml
+    - conf/preset/${preset}.yaml
+    params:
+    - preset
+    - verdict
+    - roads
+    - car
+    - simulation
+    - mr_damper
+    - iso8608
+    - ga
+    - semi_active
+    - control
+    - assumptions.scan_coarse
+    - assumptions.scan_fine
+    - predict.images
+    outs:
+    - results/verdict/route.csv
+    - results/verdict/route_summary.csv
+    - reports/verdict.md
   reproduction:
     cmd: ROADSENSE_THREADS=1 roadsense reproduction
     deps:
@@ -623,6 +768,11 @@ stages:
     - results/control/segments.csv
     - results/suspension/baselines/table.csv
     - results/assumptions/metrics.json
+    - results/assumptions/claim_verdicts.csv
+    - results/verdict/summary.csv
+    - results/verdict/best.csv
+    - results/verdict/optimal_currents.csv
+    - results/verdict/route_summary.csv
     - reports/figures/fig3_mr_damper.png
     - reports/figures/fig4b_road_profiles.png
     - reports/figures/contact_sheet.png
@@ -637,6 +787,7 @@ stages:
     - reports/figures/route_control.png
     - reports/figures/semi_active_pareto.png
     - reports/figures/assumptions_speed.png
+    - reports/figures/verdict_map.png
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
@@ -645,6 +796,27 @@ stages:
     - src/roadsense/report/__init__.py
     - src/roadsense/report/assumptions.py
     - src/roadsense/report/reproduction.py
+    - src/roadsense/report/verdict.py
+    - src/roadsense/suspension/__init__.py
+    - src/roadsense/suspension/actuator.py
+    - src/roadsense/suspension/assumptions.py
+    - src/roadsense/suspension/baseline_stages.py
+    - src/roadsense/suspension/claims.py
+    - src/roadsense/suspension/ga.py
+    - src/roadsense/suspension/intervals.py
+    - src/roadsense/suspension/metrics.py
+    - src/roadsense/suspension/mr_damper.py
+    - src/roadsense/suspension/quarter_car.py
+    - src/roadsense/suspension/semi_active.py
+    - src/roadsense/suspension/stages.py
+    - src/roadsense/suspension/verdict.py
+    - src/roadsense/suspension/verdict_stage.py
+    - src/roadsense/roads/__init__.py
+    - src/roadsense/roads/iso8608.py
+    - src/roadsense/roads/measured.py
+    - src/roadsense/roads/profile.py
+    - src/roadsense/plots/suspension.py
+    - src/roadsense/plots/style.py
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -661,6 +833,7 @@ stages:
     - control
     - semi_active
     - assumptions
+    - verdict
     - predict
     outs:
     - reports/reproduction.md

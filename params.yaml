@@ -17,6 +17,9 @@ car:                              # Table 3
   spring_n_per_m: 20000.0
   tyre_n_per_m: 185000.0
   passive_damping_n_s_per_m: 1700.0
+  # The paper's tyre is linear: it pulls the wheel down when the wheel would leave the road. true makes it
+  # unilateral. Either way every study reports the share of time the linear tyre would be in tension.
+  tyre_lift_off: false
 
 simulation:
   dt_s: 0.001                     # RK4 step; halving it moves every RMS by < 0.5 % (tested)
@@ -185,18 +188,23 @@ control:                          # the loop of Fig. 8 on a route: camera -> AE 
   frame_rate_hz: 10.0             # camera frames per second; they show test originals (data.test_fraction):
   preview_m: 3.0                  # the camera sees the road this far ahead of the wheel
   vote_frames: 3                  # switching rule: majority of the last k predictions (ties: the newest wins)
-  response_delay_s: 0.02          # MR-damper current response (pure delay; RD-8041 ~ 10-30 ms to 90 %)
+  # How a commanded current reaches the damper (suspension/actuator.py), the same in the GA, the semi-active
+  # laws and the route: `delay` (pure delay) or `lag` (first-order, time constant response_time_s). Assumed:
+  # the paper models none; LORD's RD-8041 datasheet gives < 15 ms response, amplifier dependent.
+  actuator: delay
+  response_time_s: 0.02
   photo_every_m: 4.0              # one photo per 4 m of road; consecutive frames show it shifted as the car
   frame_shift_px: 40.0            # moves (this far over photo_every_m, at 228 px; scales with image size)
-  vote_grid: [1, 3, 5]            # the vote length x response delay table (reports/reproduction.md)
+  vote_grid: [1, 3, 5]            # the vote length x response time table (reports/reproduction.md)
   delay_grid_s: [0.0, 0.02, 0.05]
   fixed_grid: 201                 # currents scanned for the best single fixed current on the whole route
   seed: 15                        # which validation image each frame shows
 
 semi_active:                      # the field's semi-active controllers on the same MR damper (suspension/semi_active.py):
-  # the current limits are ga.current_bounds_a, the response delay control.response_delay_s; each law's gain is
-  # swept per road (the Pareto front), then ONE gain per law (the best mean objective over the roads, as one car
-  # is tuned once) is compared per road and on control.route
+  # the current limits are ga.current_bounds_a, the actuator control.actuator; each law's gain is swept per
+  # road (the Pareto front), then ONE gain per law (the best mean objective over the roads, as one car is tuned
+  # once) is compared per road and on control.route. The sweeps start from these grids and are extended and
+  # refined (verdict.refine_rounds) until each best gain is interior or at a physical bound.
   laws: [sky_onoff, skyhook, groundhook, hybrid, add]
   current_gains_a: [0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0]   # on-current of sky_onoff and add
   damping_gains_n_s_per_m: [100, 250, 500, 1000, 1500, 2000, 3000, 5000, 7500, 10000, 20000]  # skyhook, groundhook, hybrid
@@ -213,6 +221,27 @@ assumptions:                      # Table 4 under what the paper leaves unstated
   passive: [table3, mr_0a]                           # the reference: Table 3's 1 700 N s/m damper, or the MR damper at 0 A
   scan_coarse: 21                 # constant currents across ga.current_bounds_a, then a fine grid around the best:
   scan_fine: 21                   # (+- one coarse step): 0.01 A steps at 0-2 A (equals the GA within 0.01 A: tests/suspension/test_assumptions.py)
+
+verdict:                          # does semi-active control pay, and under which assumptions? (suspension/verdict.py,
+                                  # reports/verdict.md). Every law is tuned on tune_realisations road realisations
+                                  # and judged on `realisations` others (per-road seeds, none shared), as paired
+                                  # ratios to the reference car with their `confidence` intervals.
+  realisations: 20
+  tune_realisations: 3
+  seed0: 5000
+  response_times_s: [0.0, 0.005, 0.01, 0.02]   # actuator axis (control.actuator's model): x the references below
+  # the reference car of eq. 4.1's ratios: Table 3's passive car; the MR damper at 0 A; or Table 3's passive car
+  # against an MR car whose spring gives up k(0 A) = 5 100 N/m (same static stiffness at 0 A)
+  references: [table3, mr_0a, k0_out]
+  stiffness_term: [true, false]                # eq. 2.2's k x term (crossed with the two axes above)
+  travel_limits_m: [0.03, 0.05, 0.1]           # the GA's travel limit, varied at params.yaml's other assumptions
+  refine_rounds: 3                             # gain-sweep refinements (extend past an edge, or refine around the best)
+  confidence: 0.95
+  route_realisations: 10                       # control.route, each on fresh realisations of its roads
+  # frame accuracy of the route's "real photos" recogniser (errors spread evenly over the other roads) when
+  # predict.images is not set; with it, the predict stage's confusion matrix is used. 0.6: the synthetic-trained
+  # recogniser on real pavement photos (reports/reproduction.md, "Photos it never saw")
+  real_photo_accuracy: 0.6
 
 predict:                          # `roadsense predict` as a DAG stage: the trained recogniser on photos it never saw
   images: null                    # a folder (flat, or <class>/ folders mapped by data.class_roads); null = no stage

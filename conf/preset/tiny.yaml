@@ -50,3 +50,12 @@ semi_active:
   current_gains_a: [0.5, 2.0]
   damping_gains_n_s_per_m: [1000, 5000]
   constant_grid: 9
+verdict:
+  realisations: 3
+  tune_realisations: 1
+  response_times_s: [0.0, 0.02]
+  references: [table3, k0_out]
+  stiffness_term: [true]
+  travel_limits_m: [0.05, 0.1]
+  refine_rounds: 1
+  route_realisations: 2

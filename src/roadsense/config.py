@@ -31,6 +31,7 @@ class CarCfg(Strict):
     spring_n_per_m: Positive
     tyre_n_per_m: Positive
     passive_damping_n_s_per_m: Positive
+    tyre_lift_off: bool             # unilateral tyre (the wheel may leave the road); false: linear tyre
 
 
 class SimulationCfg(Strict):
@@ -149,6 +150,20 @@ class AssumptionsCfg(Strict):
     scan_fine: Annotated[int, Field(ge=3)]
 
 
+class VerdictCfg(Strict):
+    realisations: Annotated[int, Field(ge=2)]       # fresh road realisations per road: the intervals' samples
+    tune_realisations: Annotated[int, Field(ge=1)]  # other realisations the gains and currents are tuned on
+    seed0: Annotated[int, Field(ge=0)]
+    response_times_s: list[Annotated[float, Field(ge=0)]] = Field(min_length=1)
+    references: list[Literal["table3", "mr_0a", "k0_out"]] = Field(min_length=1)
+    stiffness_term: list[bool] = Field(min_length=1)
+    travel_limits_m: list[Positive] = Field(min_length=1)
+    refine_rounds: Annotated[int, Field(ge=0)]
+    confidence: Annotated[float, Field(gt=0.5, lt=1)]
+    route_realisations: Annotated[int, Field(ge=2)]
+    real_photo_accuracy: Probability                # frame accuracy of the route's "real photos" row without predict
+
+
 class PredictCfg(Strict):
     images: str | None            # a photo folder (flat or <class>/ folders): the DAG's predict stage runs on it
 
@@ -216,7 +231,8 @@ class ControlCfg(Strict):
     frame_rate_hz: Positive
     preview_m: Annotated[float, Field(ge=0)]
     vote_frames: Annotated[int, Field(ge=1)]
-    response_delay_s: Annotated[float, Field(ge=0)]
+    actuator: Literal["delay", "lag"]               # how a commanded current reaches the damper (actuator.py)
+    response_time_s: Annotated[float, Field(ge=0)]  # ... its delay or lag time constant
     photo_every_m: Positive          # the camera shows one test photo per this much road ...
     frame_shift_px: Annotated[float, Field(ge=0)]  # ... shifted this far across it (at 228 px) as the car moves
     vote_grid: list[Annotated[int, Field(ge=1)]] = Field(min_length=1)       # vote length x delay table
@@ -242,6 +258,7 @@ class Config(Strict):
     control: ControlCfg
     semi_active: SemiActiveCfg
     assumptions: AssumptionsCfg
+    verdict: VerdictCfg
     predict: PredictCfg
 
     @model_validator(mode="after")

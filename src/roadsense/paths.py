@@ -75,10 +75,23 @@ FIG_PARETO = "reports/figures/semi_active_pareto.png"
 
 # assumption study (suspension/assumptions.py)
 ASSUMPTIONS_OPTIMAL = "results/assumptions/optimal.csv"   # per set, road, seed (and speed): the optimal current
-ASSUMPTIONS_CLAIMS = "results/assumptions/claims.csv"     # per set and seed: does each claim of section 4.2 hold
+ASSUMPTIONS_CLAIMS = "results/assumptions/claims.csv"     # per set, seed, claim of section 4.2: its quantities
+ASSUMPTIONS_CLAIM_VERDICTS = "results/assumptions/claim_verdicts.csv"   # per set and claim: intervals, verdict
 ASSUMPTIONS_METRICS = "results/assumptions/metrics.json"
 ASSUMPTIONS_MD = "reports/assumptions.md"
 FIG_ASSUMPTIONS_SPEED = "reports/figures/assumptions_speed.png"
+
+# the semi-active verdict (suspension/verdict.py)
+VERDICT_TUNED = "results/verdict/tuned.csv"         # per set, strategy, tuning, road: the gain and its bracket
+VERDICT_JUDGED = "results/verdict/judged.csv"       # ... and per judging realisation: objective and ratios
+VERDICT_SUMMARY = "results/verdict/summary.csv"     # ... mean paired ratio, interval, verdict
+VERDICT_OPTIMA = "results/verdict/optimal_currents.csv"  # per set, road, judging realisation: the best constant current
+VERDICT_BEST = "results/verdict/best.csv"           # per set and road: the best law (chosen on tuning realisations)
+VERDICT_ROUTE = "results/verdict/route.csv"         # per route realisation and strategy: the route objective
+VERDICT_ROUTE_SUMMARY = "results/verdict/route_summary.csv"
+VERDICT_METRICS = "results/verdict/metrics.json"
+VERDICT_MD = "reports/verdict.md"
+FIG_VERDICT_MAP = "reports/figures/verdict_map.png"
 
 # every figure of the report, in reading order, with its title (reports/reproduction.md, snakemake --report)
 FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles",
@@ -88,6 +101,7 @@ FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles
            FIG11: "Fig. 11 — time responses", FIG12: "Fig. 12 — PSDs",
            FIG_ROUTE: "Fig. 8 run on a route — recognition in the loop",
            FIG_PARETO: "Semi-active controllers — body acceleration against tyre deflection",
-           FIG_ASSUMPTIONS_SPEED: "Assumption study — optimal current against speed"}
+           FIG_ASSUMPTIONS_SPEED: "Assumption study — optimal current against speed",
+           FIG_VERDICT_MAP: "Where semi-active control pays — best law against response time and reference"}
 
 

@@ -59,12 +59,16 @@ def test_majority_vote():
     assert rt.majority_vote(p, 3).tolist() == [0, 0, 0, 0, 1, 1, 1, 1, 1, 2, 2]
 
 
-def test_schedule_delays_and_holds():
+def test_schedule_holds_and_the_actuator_delays():
+    from roadsense.suspension import actuator as act
+
     events = np.array([0.0, 1.0, 2.0])
     vals = np.array([10.0, 20.0, 30.0])
     t = np.array([0.0, 0.5, 1.0, 1.01, 1.02, 2.05])
-    assert rt.schedule(t, events, vals, 0.0).tolist() == [10, 10, 20, 20, 20, 30]
-    assert rt.schedule(t, events, vals, 0.02).tolist() == [10, 10, 10, 10, 20, 30]
+    assert rt.schedule(t, events, vals).tolist() == [10, 10, 20, 20, 20, 30]
+    steps = np.arange(0, 2.1, 0.01)
+    delayed = act.apply(rt.schedule(steps, events, vals), 0.01, act.Actuator("delay", 0.02))
+    assert delayed[[100, 101, 102, 103]].tolist() == [10, 10, 20, 20]
 
 
 def test_scheduled_trace_equals_fixed_trace_for_a_constant_schedule():

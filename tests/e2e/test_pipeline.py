@@ -82,7 +82,18 @@ def test_snakemake_builds_every_output(smk_project):
                    "Ablation", "Recognition in the loop", "Semi-active baselines", "skyhook on-off", "assumption sets put all four",
                    "acceleration-driven (ADD)", "Decisions where the paper is silent"):
         assert needle in report, needle
-    assert "reproduced**" in report
+    claim_rows = [line for line in report.split("## Claims of section 4.2")[1].split("## ")[0].splitlines()
+                  if line.startswith("| ") and not line.startswith("| claim")]
+    assert len(claim_rows) == 8
+    assert all(line.rstrip(" |").rsplit("| ", 1)[1] in ("**holds**", "**fails**", "*undecided*") for line in claim_rows)
+    opening = report.split("## Does semi-active control pay?")[1].split("## ")[0]
+    assert "Under params.yaml's assumptions (20 ms, Table 3 passive" in opening and "of 4 roads" in opening
+    verdict = (project / "reports/verdict.md").read_text()
+    for needle in ("## The map", "## The route (Fig. 8) over 2 realisations", "real photos (60% accuracy)",
+                   "## Tyre lift-off", "## Where the paper's Table 4 currents fall"):
+        assert needle in verdict, needle
+    summary = pd.read_csv(project / "results/verdict/summary.csv")
+    assert set(summary["verdict"]) <= {"beats", "worse", "no difference"} and (summary["n"] == 3).all()
     for fig in dag.FIGURES:
         assert (project / fig).stat().st_size > 10_000, fig
 

@@ -110,11 +110,10 @@ def test_preload_static_deflection_by_hand_and_rest_stays_at_rest():
     from roadsense.suspension import quarter_car as qc
 
     # 0 A, spring 20 000 N/m, k x on: (20000 + 5100) x + 32 tanh(0.58 sgn(x)) - 257 = 0, x > 0, sgn = 1
-    x_eq, relay0 = qc.static_deflection(0.0, 20000.0, 1.0, 1e5)
+    x_eq = qc.static_deflection(0.0, 20000.0, 1.0, 1e5)
     assert x_eq == pytest.approx((257.0 - 32.0 * np.tanh(0.58)) / 25100.0, rel=1e-6)
-    assert relay0 == pytest.approx(32.0 * np.tanh(0.58), rel=1e-6)
     # 2 A: the relay (892 tanh(1.18) N) outweighs the preload: the car rests in the sgn(x) switch (|x| ~ smoothing)
-    assert abs(qc.static_deflection(2.0, 20000.0, 1.0, 1e5)[0]) < 1e-4
+    assert abs(qc.static_deflection(2.0, 20000.0, 1.0, 1e5)) < 1e-4
     car = qc.Car(410.0, 40.0, 20000.0, 185000.0)
     flat = np.zeros(2 * 2000 + 1)
     for i in (0.0, 0.5, 2.0):   # on a flat road the static equilibrium is a rest state
@@ -130,3 +129,66 @@ def test_preload_off_is_the_plain_law_and_on_moves_the_response():
     plain = qc.rms(road, 0.001, car, qc.Damper.mr([0.3], 1e-5, True), 1.0)
     kept = qc.rms(road, 0.001, car, qc.Damper.mr([0.3], 1e-5, True, 20000.0), 1.0)
     assert not np.allclose(plain, kept, rtol=0.01)
+
+
+def test_preload_kept_a_current_switch_moves_the_car_smoothly_to_the_new_rest_state():
+    """With f0, positions are in one fixed frame: switching 0 A -> 1 A at rest changes the force, not the position,
+    and the car then settles at 1 A's rest deflection (9.6 mm less extended: 1 A's relay outweighs its preload)."""
+    car = qc.Car(410.0, 40.0, 20000.0, 185000.0)
+    n = 6000
+    flat = np.zeros(2 * n + 1)
+    currents = np.where(np.arange(n) < 1000, 0.0, 1.0)
+    tr = qc.trace(flat, 0.001, car, qc.Damper.mr(currents, 1e-5, True, 20000.0))
+    x0 = qc.static_deflection(0.0, 20000.0, 1.0, 1e5)
+    x1 = qc.static_deflection(1.0, 20000.0, 1.0, 1e5)
+    assert x0 == pytest.approx(0.0096, abs=2e-4) and abs(x1) < 1e-4
+    defl, body = tr["suspension_deflection_m"], tr["body_displacement_m"]
+    assert np.abs(defl[:1001]).max() < 1e-9                       # at rest until the switch
+    assert np.abs(np.diff(body)).max() < 1e-4 and np.abs(np.diff(tr["wheel_displacement_m"])).max() < 1e-4
+    assert defl[-1] == pytest.approx(x1 - x0, abs=2e-4)           # ... then at 1 A's rest state
+    assert np.abs(defl[1001:1011]).max() < 1e-4                    # moving, not jumping
+
+
+def test_preload_constant_current_equals_the_deviation_frame_solution():
+    """A constant current with f0 is the old deviation-from-equilibrium model: y = x - x_eq, force
+    (ks + k) y + alpha tanh(beta v + delta sgn(y + x_eq)) - alpha tanh(delta sgn(x_eq)), solved by scipy."""
+    car = qc.Car(410.0, 40.0, 20000.0, 185000.0)
+    road_half, _ = periodic_road(20.0, 1, gd=2.56e-4)
+    t_half = np.arange(len(road_half)) * DT / 2
+    i = 0.3
+    p = mr_damper.coefficients(i)
+    x_eq = qc.static_deflection(i, 20000.0, 1.0, 1.0 / XS)
+    relay0 = p["alpha"] * np.tanh(p["delta"] * np.tanh(x_eq / XS))
+    tr = qc.trace(road_half, DT, car, qc.Damper.mr([i], XS, True, 20000.0))
+
+    def rhs(t, y):
+        xb, vb, xw, vw = y
+        r = np.interp(t, t_half, road_half)
+        yd, v = xb - xw, vb - vw
+        fd = ((car.spring_n_per_m + p["k"]) * yd + p["c"] * v
+              + p["alpha"] * np.tanh(p["beta"] * v + p["delta"] * np.tanh((yd + x_eq) / XS)) - relay0)
+        return [vb, -fd / car.body_mass_kg, vw, (fd - car.tyre_n_per_m * (xw - r)) / car.wheel_mass_kg]
+
+    ref = solve_ivp(rhs, (0, tr["time_s"][-1]), [road_half[0], 0, road_half[0], 0], t_eval=tr["time_s"],
+                    rtol=1e-9, atol=1e-12, max_step=DT / 4)
+    susp_ref = ref.y[0] - ref.y[2]
+    err = np.sqrt(np.mean((tr["suspension_deflection_m"] - susp_ref) ** 2)) / np.sqrt(np.mean(susp_ref**2))
+    assert err < 0.01
+
+
+def test_unilateral_tyre_never_pulls_and_the_tension_share_is_counted():
+    car = qc.Car(410.0, 40.0, 20000.0, 185000.0)
+    lifted = qc.Car(410.0, 40.0, 20000.0, 185000.0, lift_off=True)
+    t = np.arange(2 * 6000 + 1) * 0.0005
+    road = 0.03 * np.sin(2 * np.pi * 10.0 * t)    # wheel hop, 30 mm: more than the 23.9 mm static tyre deflection
+    lin = qc.ride(road, 0.001, car, qc.Damper.passive(1700.0), 1.0)
+    uni = qc.ride(road, 0.001, lifted, qc.Damper.passive(1700.0), 1.0)
+    tr = qc.trace(road, 0.001, car, qc.Damper.passive(1700.0))
+    keep = tr["time_s"] >= 1.0
+    static = car.static_tyre_load_n / car.tyre_n_per_m
+    assert static == pytest.approx(0.0239, abs=1e-4)
+    assert lin["tyre_tension_share"][0] == pytest.approx(np.mean(tr["tyre_deflection_m"][keep] > static), abs=1e-9)
+    assert lin["tyre_tension_share"][0] > 0.05
+    assert not np.allclose(lin["rms"], uni["rms"], rtol=0.01)   # capping the tyre force changes the ride
+    smooth = qc.ride(0.001 * np.sin(2 * np.pi * 1.0 * t), 0.001, car, qc.Damper.passive(1700.0), 1.0)
+    assert smooth["tyre_tension_share"][0] == 0.0

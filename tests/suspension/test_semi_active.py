@@ -4,6 +4,7 @@ the open-loop integrator, the response delay, and the textbook behaviour of skyh
 import numpy as np
 import pytest
 
+from roadsense.suspension import actuator as act
 from roadsense.suspension import mr_damper
 from roadsense.suspension import quarter_car as qc
 from roadsense.suspension import semi_active as sa
@@ -66,7 +67,7 @@ def test_constant_law_is_the_open_loop_integrator():
     road = _road(1.3) + 0.002 * np.sin(2 * np.pi * 9.0 * np.arange(40001) * 0.0005)
     currents = [0.0, 0.3, 2.0]
     ref = qc.rms(road, 0.001, CAR, qc.Damper.mr(currents, SMOOTH), 2.0)
-    got = sa.simulate(road, 0.001, CAR, sa.Settings.of("constant", currents), delay_s=0.02, sign_smoothing_m=SMOOTH,
+    got = sa.simulate(road, 0.001, CAR, sa.Settings.of("constant", currents), actuator=act.Actuator("delay", 0.02), sign_smoothing_m=SMOOTH,
                       skip_s=2.0)
     np.testing.assert_allclose(got["rms"], ref, rtol=1e-12)
     np.testing.assert_allclose(got["mean_current_a"], currents, rtol=1e-12)
@@ -74,7 +75,7 @@ def test_constant_law_is_the_open_loop_integrator():
 
 def test_applied_currents_replay_through_the_open_loop_integrator():
     road = _road(1.3)
-    res = sa.simulate(road, 0.001, CAR, sa.Settings.of("skyhook", [5000.0]), delay_s=0.02, sign_smoothing_m=SMOOTH,
+    res = sa.simulate(road, 0.001, CAR, sa.Settings.of("skyhook", [5000.0]), actuator=act.Actuator("delay", 0.02), sign_smoothing_m=SMOOTH,
                       keep_currents=True)
     tr = qc.trace(road, 0.001, CAR, qc.Damper.mr(res["currents_a"][0], SMOOTH))
     assert res["currents_a"][0].std() > 0.1    # it does switch
@@ -89,7 +90,7 @@ def test_the_current_reaches_the_damper_delay_steps_later():
     road = np.where(t > 0.5, 0.02 * np.sin(2 * np.pi * 2.0 * (t - 0.5)), 0.0)
     first_on = {}
     for delay in (0, 20):
-        cur = sa.simulate(road, dt, CAR, sa.Settings.of("sky_onoff", [2.0]), delay_s=delay * dt,
+        cur = sa.simulate(road, dt, CAR, sa.Settings.of("sky_onoff", [2.0]), actuator=act.Actuator("delay", delay * dt),
                           sign_smoothing_m=SMOOTH, keep_currents=True)["currents_a"][0]
         first_on[delay] = int(np.argmax(cur > 0))
     assert first_on[0] > 500
@@ -119,3 +120,52 @@ def test_numpy_coefficients_match_the_scalar_law():
     p = mr_damper.coefficients(i)
     for j, x in enumerate(i):
         assert (p["c"][j], p["k"][j], p["alpha"][j], p["beta"][j], p["delta"][j]) == mr_damper.coefficients_scalar(x)
+
+
+def test_force_to_current_is_within_a_newton_of_the_best_current():
+    """The inversion against a 200 001-point scan of the law, over deflections, rates and targets a car meets."""
+    rng = np.random.default_rng(0)
+    grid = np.linspace(0.0, 2.0, 200001)
+    worst = 0.0
+    for _ in range(300):
+        x, v = rng.uniform(-0.05, 0.05), rng.uniform(-1.0, 1.0) * 10 ** rng.uniform(-3, 0)
+        f = mr_damper.force(x, v, grid, include_f0=False, sign_smoothing_m=SMOOTH)
+        target = rng.uniform(f.min() - 50.0, f.max() + 50.0)
+        best = np.abs(f - target).min()
+        i = sa._nearest(target, x, v, 0.0, 2.0, 1.0, 1.0 / SMOOTH)
+        got = abs(float(mr_damper.force(x, v, i, include_f0=False, sign_smoothing_m=SMOOTH)) - target)
+        worst = max(worst, got - best)
+    assert worst <= 1.0, worst
+
+
+def test_lag_actuator_reaches_63_percent_after_one_time_constant():
+    dt, tau = 0.001, 0.02
+    cmd = np.where(np.arange(200) >= 50, 2.0, 0.0)
+    lag = act.apply(cmd, dt, act.Actuator("lag", tau))
+    delay = act.apply(cmd, dt, act.Actuator("delay", tau))
+    assert lag[49] == 0.0 and lag[50] == pytest.approx(2.0 * (1 - np.exp(-dt / tau)))
+    assert lag[49 + 20] == pytest.approx(2.0 * (1 - np.exp(-1.0)), rel=1e-9)
+    assert delay[69] == 0.0 and delay[70] == 2.0
+    np.testing.assert_array_equal(act.apply(cmd, dt, act.Actuator("lag", 0.0)), cmd)
+    with pytest.raises(ValueError, match="control.actuator 'ramp'"):
+        act.Actuator("ramp", 0.01)
+
+
+def test_closed_loop_lag_is_the_open_loop_lag_of_its_commands():
+    """In the closed loop the lag smooths the on-off law's switching: no step jumps by more than one lag step."""
+    road = _road(1.3)
+    res = sa.simulate(road, 0.001, CAR, sa.Settings.of("sky_onoff", [1.0]), actuator=act.Actuator("lag", 0.01),
+                      sign_smoothing_m=SMOOTH, keep_currents=True)
+    cur = res["currents_a"][0]
+    # a lag never jumps: every step moves the current by at most (1 - e^{-dt/tau}) of the 1 A swing
+    assert np.abs(np.diff(cur)).max() <= 1.0 * (1 - np.exp(-0.1)) + 1e-12
+    assert 0.05 < cur.mean() < 0.95
+
+
+def test_with_the_preload_the_closed_loop_and_the_open_loop_share_one_frame():
+    road = _road(1.3)
+    kw = dict(actuator=act.Actuator("delay", 0.02), sign_smoothing_m=SMOOTH, include_f0=True, keep_currents=True)
+    res = sa.simulate(road, 0.001, CAR, sa.Settings.of("sky_onoff", [1.5]), **kw)
+    tr = qc.trace(road, 0.001, CAR, qc.Damper.mr(res["currents_a"][0], SMOOTH, True, CAR.spring_n_per_m))
+    assert np.sqrt(np.mean(tr["body_accel_m_s2"] ** 2)) == pytest.approx(res["rms"][0, 0], rel=1e-9)
+    assert np.sqrt(np.mean(tr["suspension_deflection_m"] ** 2)) == pytest.approx(res["rms"][0, 1], rel=1e-9)

@@ -262,12 +262,16 @@ $defs:
         exclusiveMinimum: 0
         title: Passive Damping N S Per M
         type: number
+      tyre_lift_off:
+        title: Tyre Lift Off
+        type: boolean
     required:
     - body_mass_kg
     - wheel_mass_kg
     - spring_n_per_m
     - tyre_n_per_m
     - passive_damping_n_s_per_m
+    - tyre_lift_off
     title: CarCfg
     type: object
   ClassifierCfg:
@@ -362,9 +366,15 @@ $defs:
         minimum: 1
         title: Vote Frames
         type: integer
-      response_delay_s:
+      actuator:
+        enum:
+        - delay
+        - lag
+        title: Actuator
+        type: string
+      response_time_s:
         minimum: 0
-        title: Response Delay S
+        title: Response Time S
         type: number
       photo_every_m:
         exclusiveMinimum: 0
@@ -401,7 +411,8 @@ $defs:
     - frame_rate_hz
     - preview_m
     - vote_frames
-    - response_delay_s
+    - actuator
+    - response_time_s
     - photo_every_m
     - frame_shift_px
     - vote_grid
@@ -786,6 +797,83 @@ $defs:
     - welch_segment_s
     title: SimulationCfg
     type: object
+  VerdictCfg:
+    additionalProperties: false
+    properties:
+      realisations:
+        minimum: 2
+        title: Realisations
+        type: integer
+      tune_realisations:
+        minimum: 1
+        title: Tune Realisations
+        type: integer
+      seed0:
+        minimum: 0
+        title: Seed0
+        type: integer
+      response_times_s:
+        items:
+          minimum: 0
+          type: number
+        minItems: 1
+        title: Response Times S
+        type: array
+      references:
+        items:
+          enum:
+          - table3
+          - mr_0a
+          - k0_out
+          type: string
+        minItems: 1
+        title: References
+        type: array
+      stiffness_term:
+        items:
+          type: boolean
+        minItems: 1
+        title: Stiffness Term
+        type: array
+      travel_limits_m:
+        items:
+          exclusiveMinimum: 0
+          type: number
+        minItems: 1
+        title: Travel Limits M
+        type: array
+      refine_rounds:
+        minimum: 0
+        title: Refine Rounds
+        type: integer
+      confidence:
+        exclusiveMaximum: 1
+        exclusiveMinimum: 0.5
+        title: Confidence
+        type: number
+      route_realisations:
+        minimum: 2
+        title: Route Realisations
+        type: integer
+      real_photo_accuracy:
+        maximum: 1
+        minimum: 0
+        title: Real Photo Accuracy
+        type: number
+    required:
+    - realisations
+    - tune_realisations
+    - seed0
+    - response_times_s
+    - references
+    - stiffness_term
+    - travel_limits_m
+    - refine_rounds
+    - confidence
+    - route_realisations
+    - real_photo_accuracy
+    title: VerdictCfg
+    type: object
 additionalProperties: false
 properties:
   preset:
@@ -827,6 +915,8 @@ properties:
     $ref: '#/$defs/SemiActiveCfg'
   assumptions:
     $ref: '#/$defs/AssumptionsCfg'
+  verdict:
+    $ref: '#/$defs/VerdictCfg'
   predict:
     $ref: '#/$defs/PredictCfg'
   overrides:
@@ -851,6 +941,7 @@ required:
 - control
 - semi_active
 - assumptions
+- verdict
 - predict
 title: Config
 type: object

@@ -9,7 +9,7 @@ Pure functions (no files, no MLflow): control/stages.py wires them to the DAG.
 - The camera takes a frame every 1 / frame_rate_hz seconds of the road preview_m ahead of the
   wheel, one photo per photo_every_m of road shifted across as the car moves (consecutive frames are
   correlated, as a real camera's are); a switching rule (majority of the last k predictions) picks a road type, whose current
-  reaches the damper response_delay_s later (pure delay, zero-order hold between frames).
+  is commanded until the next frame and reaches the damper through the actuator (suspension/actuator.py).
 """
 
 from __future__ import annotations
@@ -114,9 +114,9 @@ def majority_vote(predicted: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-def schedule(step_times: np.ndarray, event_times: np.ndarray, values: np.ndarray, delay_s: float) -> np.ndarray:
-    """Value in force at each step: the latest event at or before t - delay (the first one before that)."""
-    idx = np.searchsorted(event_times, step_times - delay_s, side="right") - 1
+def schedule(step_times: np.ndarray, event_times: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Value commanded at each step: the latest event at or before t (the first one before that)."""
+    idx = np.searchsorted(event_times, step_times, side="right") - 1
     return values[np.clip(idx, 0, len(values) - 1)]
 
 

@@ -3,17 +3,17 @@ fixed current and an oracle that knows the true road type."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pandas as pd
 
 from .. import paths
 from ..io import InputError, read_json, write_csv, write_json
+from ..suspension import actuator as act
 from ..suspension import metrics
 from ..suspension import quarter_car as qc
 from ..tracking import stage_run
 from . import route as rt
+from .drive import RouteSetup, drive
 
 STRATEGIES = ("passive", "fixed", "recognition", "oracle")
 
@@ -26,48 +26,16 @@ def _profiles(cfg, roads) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-@dataclass(frozen=True)
-class RouteSetup:
-    """The route as driven: its road input, step times, segment under the wheel, kept steps, and the score."""
-
-    route: rt.Route
-    road_half: np.ndarray
-    t: np.ndarray
-    segment: np.ndarray
-    keep: np.ndarray
-    weights: np.ndarray
-    dur: np.ndarray
-    passive: dict       # the Table 3 passive car's trace on the route
-    passive_rms: np.ndarray
-
-    def score(self, cfg, tr) -> tuple[np.ndarray, float]:
-        """Per-segment RMS and the score the GA minimises, on the route: eq. 4.1 + the travel penalty."""
-        g = cfg.ga
-        n_seg = len(self.route.roads)
-        r = rt.segment_rms(tr, self.segment, self.keep, n_seg)
-        excess = rt.time_mean(rt.travel_excess(r, g.deflection_sigmas, g.travel_limit_m), self.dur)
-        return r, rt.route_objective(r, self.passive_rms, self.weights, self.dur)[1] + g.penalty * excess
-
-
 def route_setup(cfg) -> RouteSetup:
     """Stitch control.route from the road profiles and drive the passive car over it."""
-    c, dt = cfg.control, cfg.simulation.dt_s
+    c = cfg.control
     used = sorted({s.road for s in c.route})
     try:
         route = rt.build([(s.road, s.length_m) for s in c.route], _profiles(cfg, used),
                          {r: cfg.road(r).speed_m_s for r in used})
     except ValueError as exc:
         raise InputError(f"params.yaml: {exc}") from None
-    road_half = route.road_half(dt)
-    t = np.arange((len(road_half) - 1) // 2) * dt
-    segment = route.segment_at(route.position(t))
-    keep = t >= cfg.simulation.settle_s
-    n_seg = len(route.roads)
-    weights = np.array([cfg.road(r).weights for r in route.roads], dtype=float)
-    dur = np.array([np.sum(keep & (segment == j)) * dt for j in range(n_seg)])
-    passive = qc.trace(road_half, dt, metrics.car_from(cfg), qc.Damper.passive(cfg.car.passive_damping_n_s_per_m))
-    return RouteSetup(route, road_half, t, segment, keep, weights, dur, passive,
-                      rt.segment_rms(passive, segment, keep, n_seg))
+    return drive(cfg, route)
 
 
 def control(cfg) -> None:
@@ -119,8 +87,9 @@ def control(cfg) -> None:
                              f"({sorted(table4)}): no Table 4 current to apply")
         class_current = np.array([table4.get(name, np.nan) for name in cnn_classes])
         seg_current = np.array([table4[r] for r in route.roads])
-        current = {"recognition": rt.schedule(t, f_t, class_current[f_cmd], c.response_delay_s),
-                   "oracle": seg_current[segment]}
+        actuator = act.Actuator.of(cfg)
+        current = {"recognition": act.apply(rt.schedule(t, f_t, class_current[f_cmd]), dt, actuator),
+                   "oracle": act.apply(seg_current[segment], dt, actuator)}
 
         car = metrics.car_from(cfg)
         passive, n_seg, weights, dur = rs.passive, len(route.roads), rs.weights, rs.dur
@@ -134,13 +103,14 @@ def control(cfg) -> None:
             traces[s] = qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, current[s]))
             rms[s] = rs.score(cfg, traces[s])[0]
 
-        # vote length x response delay: the same frames and predictions, each switching rule and damper delay
+        # vote length x response time: the same frames and predictions, each switching rule and actuator time
         grid_rows = []
         for k in c.vote_grid:
             cmd = rt.majority_vote(f_pred, k)
             for d in c.delay_grid_s:
-                tr = qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, rt.schedule(t, f_t, class_current[cmd], d)))
-                grid_rows.append({"vote_frames": k, "response_delay_s": d, "objective": rs.score(cfg, tr)[1],
+                applied = act.apply(rt.schedule(t, f_t, class_current[cmd]), dt, act.Actuator.of(cfg, d))
+                tr = qc.trace(road_half, dt, car, metrics.mr_damper_from(cfg, applied))
+                grid_rows.append({"vote_frames": k, "response_time_s": d, "objective": rs.score(cfg, tr)[1],
                                   "command_accuracy": float(np.mean(cmd == f_true))})
         write_csv(paths.CONTROL_VOTE_DELAY, pd.DataFrame(grid_rows))
 

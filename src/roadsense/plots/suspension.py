@@ -137,3 +137,36 @@ def speed_study(optimal: pd.DataFrame, paper: dict, out) -> None:
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Optimal current against speed (params.yaml's assumptions)")
     save_figure(out, fig)
+
+
+def verdict_map(best: pd.DataFrame, paper: dict, out) -> None:
+    """Per road, a heatmap of the best semi-active law's judged mean ratio to the reference over response time
+    (columns) x reference and k x (rows), with its verdict; the paper's conditions outlined."""
+    import numpy as np
+    from matplotlib.patches import Rectangle
+
+    roads = list(dict.fromkeys(best["road"]))
+    times = sorted(best["response_time_s"].unique())
+    rows = list(dict.fromkeys(zip(best["reference"], best["stiffness_term"])))
+    fig, axes = plt.subplots(1, len(roads), figsize=(3.2 * len(roads) + 1.0, 0.55 * len(rows) + 1.6), squeeze=False)
+    mark = {"beats": "✓", "worse": "✗", "no difference": "≈"}
+    for ax, road in zip(axes[0], roads):
+        grid = np.full((len(rows), len(times)), np.nan)
+        g = best[best["road"] == road]
+        for r in g.itertuples():
+            i, j = rows.index((r.reference, r.stiffness_term)), times.index(r.response_time_s)
+            grid[i, j] = r.mean
+            ax.text(j, i, f"{r.mean:.3f}{mark[r.verdict]}", ha="center", va="center", fontsize=7)
+        span = max(0.02, float(np.nanmax(np.abs(grid - 1))))
+        im = ax.imshow(grid, cmap="RdBu_r", vmin=1 - span, vmax=1 + span, aspect="auto")
+        ax.set_xticks(range(len(times)), [f"{t * 1e3:g}" for t in times])
+        ax.set_yticks(range(len(rows)), [f"{ref}, k·x {'on' if kx else 'off'}" for ref, kx in rows])
+        ax.set(xlabel="actuator response time [ms]", title=road)
+        ax.grid(False)
+        if paper.get("key") in rows and paper.get("time") in times:
+            ax.add_patch(Rectangle((times.index(paper["time"]) - 0.5, rows.index(paper["key"]) - 0.5), 1, 1,
+                                   fill=False, lw=2.0, ec="k"))
+        fig.colorbar(im, ax=ax, shrink=0.8)
+    fig.suptitle("Best semi-active law / reference: eq. 4.1 + travel penalty, mean over judging realisations "
+                 "(✓ interval below 1, ✗ above, ≈ neither; box: the paper's conditions)")
+    save_figure(out, fig)

@@ -14,7 +14,7 @@ def _label(key) -> str:
     return AssumptionSet(*key).label
 
 
-def markdown(cfg, table: pd.DataFrame, claims: pd.DataFrame, result: dict) -> str:
+def markdown(cfg, table: pd.DataFrame, verdicts: pd.DataFrame, result: dict) -> str:
     a = cfg.assumptions
     roads = list(dict.fromkeys(table["road"]))
     lines = ["# Table 4 under the paper's unstated assumptions", "",
@@ -42,17 +42,25 @@ def markdown(cfg, table: pd.DataFrame, claims: pd.DataFrame, result: dict) -> st
     lines += ["", "✓: the paper's current lies inside that road's band.", "",
               ("Sets that put all four paper currents inside their bands: " + "; ".join(inside_sets) + ".")
               if inside_sets else "No set puts all four paper currents inside their bands.", ""]
-    texts = claims.drop_duplicates("claim").set_index("claim")["text"]
-    lines += ["## Claims of section 4.2: share of seeds where each holds", ""]
+    texts = verdicts.drop_duplicates("claim").set_index("claim")["text"]
+    conf = f"{cfg.verdict.confidence:.0%}"
+    lines += [f"## Claims of section 4.2 over {a.seeds} realisations", "",
+              f"A claim **holds** when each of its quantities' {conf} interval over the realisations lies on the "
+              "paper's side, **fails** when one lies on the other side, and is *undecided* otherwise.", ""]
     lines += [f"{j + 1}. {t}" for j, t in texts.items()]
     lines += ["", "| assumption set | " + " | ".join(str(j + 1) for j in texts.index) + " |",
               "|---|" + "---|" * len(texts)]
-    for key, g in claims.groupby(KEYS, sort=False):
-        share = g.groupby("claim")["holds"].apply(lambda h: h.astype(float).mean())
+    mark = {"holds": "**holds**", "fails": "**fails**", "undecided": "*undecided*"}
+    for key, g in verdicts.groupby(KEYS, sort=False):
+        v = g.set_index("claim")["verdict"]
         head = " **(params.yaml)**" if g["headline"].any() else ""
-        lines.append(f"| {_label(key)}{head} | " + " | ".join(f"{share[j]:.2f}" for j in texts.index) + " |")
-    lines += ["", f"Mean share of claims holding under params.yaml's set: {result['headline_claims_share']:.2f}. "
-              f"{result['n_sets_all_paper_inside']} of {result['n_sets']} sets put all four paper currents inside.", "",
+        lines.append(f"| {_label(key)}{head} | " + " | ".join(mark[v[j]] for j in texts.index) + " |")
+    lines += ["", "Under params.yaml's set, each quantity's mean [interval]:", ""]
+    for r in verdicts[verdicts["headline"]].itertuples():
+        lines.append(f"{r.claim + 1}. {mark[r.verdict]}: {r.intervals}")
+    lines += ["", f"Under params.yaml's set {result['headline_claims_holds']} claims hold, {result['headline_claims_fails']} "
+              f"fail and {result['headline_claims_undecided']} are undecided. {result['n_sets_all_paper_inside']} of "
+              f"{result['n_sets']} sets put all four paper currents inside.", "",
               "Optimal current against speed (params.yaml's set): figures/assumptions_speed.png; every row: "
-              f"`{paths.ASSUMPTIONS_OPTIMAL}`, `{paths.ASSUMPTIONS_CLAIMS}`."]
+              f"`{paths.ASSUMPTIONS_OPTIMAL}`, `{paths.ASSUMPTIONS_CLAIMS}`, `{paths.ASSUMPTIONS_CLAIM_VERDICTS}`."]
     return "\n".join(lines) + "\n"

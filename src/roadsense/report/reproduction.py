@@ -11,67 +11,41 @@ import pandas as pd
 
 from .. import paths
 from ..io import read_json, write_text
+from ..suspension import actuator as act
+from ..suspension import claims as claims_mod
+from ..suspension.metrics import band_ratio
+from . import verdict as verdict_report
 from ..tracking import git_commit, stage_run
 
 PAPER_ACCURACY = "close to 1 (Fig. 9; converged after ~300 iterations)"
-GOOD, POOR = ("asphalt", "cement"), ("gravel", "pebble")
-
-
-def _mark(ok: bool | None) -> str:
-    return "n/a" if ok is None else ("**reproduced**" if ok else "**not reproduced**")
+MARK = {"holds": "**holds**", "fails": "**fails**", "undecided": "*undecided*"}
 
 
 def _band_ratio(psd_csv: str, column: str, band: tuple[float, float]) -> float:
     """Mean semi-active PSD over mean passive PSD in a frequency band."""
-    from ..suspension.metrics import band_ratio
-
     p = pd.read_csv(psd_csv)
     return band_ratio(p["frequency_hz"], p[f"{column}_semi_active"], p[f"{column}_passive"], band)
 
 
-def claims(cfg, table4: pd.DataFrame, band_ratio=None) -> list[tuple[str, str, bool | None]]:
-    """(claim, our numbers, reproduced?) for the statements of section 4.2 (Figs. 11, 12, Table 4).
+def design_claims(table4: pd.DataFrame) -> list[claims_mod.Claim]:
+    """The claims of section 4.2 on the DAG's own road profiles (the simulate stage's PSDs)."""
+    return claims_mod.claims(table4, lambda r, col, band: _band_ratio(paths.fill(paths.SIM_PSD, road=r), col, band))
 
-    band_ratio(road, column, band): semi-active over passive mean PSD in a band; default: from the simulate
-    stage's PSD files (the assumption study passes its own)."""
-    if band_ratio is None:
-        band_ratio = lambda r, col, band: _band_ratio(paths.fill(paths.SIM_PSD, road=r), col, band)  # noqa: E731
-    t = table4.set_index("road")
-    have = lambda roads: all(r in t.index for r in roads)  # noqa: E731
-    out = []
 
-    def ratio_claim(text, roads, col, below):
-        if not have(roads):
-            out.append((text, "roads not configured", None))
-            return
-        vals = {r: float(t.loc[r, col]) for r in roads}
-        ok = all((v < 1) == below for v in vals.values())
-        out.append((text, ", ".join(f"{r} {v:.3f}" for r, v in vals.items()), ok))
-
-    ratio_claim("Comfort better on asphalt and cement (RMS body-accel ratio < 1, Fig. 11a)", GOOD, "ratio_body_accel", True)
-    ratio_claim("Body acceleration degraded on gravel and pebble (ratio > 1, Fig. 11a)", POOR, "ratio_body_accel", False)
-    ratio_claim("Tyre deflection reduced on gravel and pebble (RMS ratio < 1, Fig. 11c)", POOR, "ratio_tyre_deflection", True)
-    if have(GOOD):
-        vals = {r: (float(t.loc[r, "ratio_suspension_deflection"]), float(t.loc[r, "ratio_tyre_deflection"])) for r in GOOD}
-        ok = all(abs(a - 1) <= 0.1 and abs(b - 1) <= 0.1 for a, b in vals.values())
-        out.append(("Suspension and tyre deflection on asphalt/cement similar to passive (within 10 %, Fig. 11b/c)",
-                    ", ".join(f"{r} {a:.3f} / {b:.3f}" for r, (a, b) in vals.items()), ok))
-    for roads, col, band, below, text in [
-            (GOOD, "body_accel", (1.0, 2.0), True, "Body PSD lower in 1–2 Hz on asphalt/cement (Fig. 12a/b)"),
-            (GOOD, "tyre_deflection", (10.0, 15.0), False, "Tyre-deflection PSD higher in 10–15 Hz on asphalt/cement (Fig. 12a/b)"),
-            (POOR, "tyre_deflection", (5.0, 25.0), True, "Tyre-deflection PSD lower at high frequency (5–25 Hz) on gravel/pebble (Fig. 12c/d)")]:
-        if not have(roads):
-            out.append((text, "roads not configured", None))
-            continue
-        vals = {r: band_ratio(r, col, band) for r in roads}
-        out.append((text, ", ".join(f"{r} {v:.3f}" for r, v in vals.items()) + " (semi-active / passive band mean)",
-                    all((v < 1) == below for v in vals.values())))
-    order = [r for r in ("asphalt", "cement", "gravel", "pebble") if r in t.index]
-    cur = [float(t.loc[r, "current_a"]) for r in order]
-    out.append(("Optimal current rises from asphalt to pebble (Table 4)",
-                ", ".join(f"{r} {c:.4f} A" for r, c in zip(order, cur)),
-                bool(np.all(np.diff(cur) > 0)) if len(cur) > 1 else None))
-    return out
+def _claim_lines(cfg, table4: pd.DataFrame) -> list[str]:
+    """Each claim on the DAG's roads, and its verdict over the assumption study's realisations (params.yaml's set)."""
+    verdicts = pd.read_csv(paths.ASSUMPTIONS_CLAIM_VERDICTS)
+    head = verdicts[verdicts["headline"]].set_index("claim")
+    lines = ["## Claims of section 4.2", "",
+             f"On the DAG's road profiles, and over {cfg.assumptions.seeds} fresh realisations per road under "
+             f"params.yaml's assumptions (mean [{cfg.verdict.confidence:.0%} interval]; [assumptions.md](assumptions.md)). "
+             "A claim **holds** when every interval lies on the paper's side, **fails** when one lies on the other.", "",
+             "| claim | the DAG's roads | over the realisations | verdict |", "|---|---|---|---|"]
+    for j, c in enumerate(design_claims(table4)):
+        over = head.loc[j, "intervals"] if j in head.index else "—"
+        verdict = MARK[head.loc[j, "verdict"]] if j in head.index else "n/a"
+        lines.append(f"| {c.text} | {c.numbers} | {over} | {verdict} |")
+    return lines + [""]
 
 
 def decisions(cfg) -> list[str]:
@@ -115,7 +89,7 @@ def decisions(cfg) -> list[str]:
         f"one photo per {cfg.control.photo_every_m:g} m shifted up to {cfg.control.frame_shift_px:g} px (at 228 px) "
         "across it as the car moves, so consecutive frames are correlated as a real camera's are; "
         f"majority vote of {cfg.control.vote_frames} frames, {cfg.control.preview_m:g} m camera preview, "
-        f"{cfg.control.response_delay_s * 1e3:g} ms damper delay. The oracle knows the type under the wheel "
+        f"{act.Actuator.of(cfg).label} of the damper current (`control.actuator`, assumed). The oracle knows the type under the wheel "
         "at every step, without delay; the fixed strategy is the single current that minimises the route's "
         f"eq. 4.1 plus the GA's travel penalty ({cfg.control.fixed_grid}-point scan).",
     ]
@@ -151,8 +125,8 @@ def _baselines(cfg, ctl) -> list[str]:
     obj[("route", "recognition")] = ctl["recognition"]["objective"]
     gains = {r.strategy: r.gain for r in t.itertuples() if r.strategy in GAIN_UNIT}
     lines = ["## Semi-active baselines on the same MR damper", "",
-             f"Current limited to {list(cfg.ga.current_bounds_a)} A, {cfg.control.response_delay_s * 1e3:g} ms "
-             "response delay, measured signals only (body and wheel velocities, deflection and its rate, body "
+             f"Current limited to {list(cfg.ga.current_bounds_a)} A, {act.Actuator.of(cfg).label} "
+             "of the current, measured signals only (body and wheel velocities, deflection and its rate, body "
              "acceleration). One gain per controller, the best mean objective over the roads (tuned once, as a car "
              "is). Objective: eq. 4.1 with the road's Table 4 weights plus the GA's travel penalty (passive = 1; "
              "lower is better); the route row uses each segment's weights, as the control stage does.", "",
@@ -176,6 +150,11 @@ def markdown(cfg) -> str:
              f"Preset `{cfg.preset}` · data source `{source}` · git commit `{git_commit()}` · "
              f"params hash `{cfg.params_hash()}`. Regenerated by the DAG (`reproduction` stage); "
              "every number below is read from `results/`.", "",
+             "## Does semi-active control pay?", "",
+             verdict_report.paragraph(cfg, pd.read_csv(paths.VERDICT_BEST),
+                                      verdict_report.table4_reached(cfg, pd.read_csv(paths.VERDICT_OPTIMA))),
+             "", "The map, every law, the travel limit, tyre lift-off and the route with intervals: "
+             "[verdict.md](verdict.md).", "",
              "## Table 4 — optimised control current", "",
              "| road | w1 | w2 | ours [A] | paper [A] | BA ratio | SWS ratio | DTD ratio |", "|---|---|---|---|---|---|---|---|"]
     for r in table4.itertuples():
@@ -188,8 +167,9 @@ def markdown(cfg) -> str:
               f"Under the paper's unstated assumptions ([assumptions.md](assumptions.md): road realisations, speed, "
               f"roughness within the class, eq. 2.2's k·x, the spring, the passive reference), "
               f"{study['n_sets_all_paper_inside']} of {study['n_sets']} assumption sets put all four paper currents "
-              f"inside their 5–95 % bands over {cfg.assumptions.seeds} realisations; under params.yaml's set the "
-              f"claims below hold for {study['headline_claims_share']:.0%} of (claim, realisation) pairs.", "",
+              f"inside their 5–95 % bands over {cfg.assumptions.seeds} realisations; under params.yaml's set "
+              f"{study['headline_claims_holds']} claims of section 4.2 hold, {study['headline_claims_fails']} fail and "
+              f"{study['headline_claims_undecided']} are undecided.", "",
               "## Road recognition", "",
               "| | ours | paper |", "|---|---|---|",
               f"| validation accuracy ({cls['input']} input, {cls['n_val']} images) | {cls['accuracy']:.4f} | "
@@ -197,9 +177,8 @@ def markdown(cfg) -> str:
               f"| macro F1 | {cls['macro_f1']:.4f} | — |",
               f"| autoencoder validation PSNR | {ae['val_psnr_db']:.2f} dB | — |", "",
               *_external(cfg),
-              "## Claims of section 4.2", "", "| claim | ours | |", "|---|---|---|"]
-    lines += [f"| {text} | {nums} | {_mark(ok)} |" for text, nums, ok in claims(cfg, table4)]
-    lines += ["", "## Ablation — does the autoencoder make CNN training more efficient?", "",
+              *_claim_lines(cfg, table4)]
+    lines += ["## Ablation — does the autoencoder make CNN training more efficient?", "",
               "Same classifier params (epochs, batch, lr, seed) for both inputs.", "",
               "| CNN input | validation accuracy | CNN training [s] | iterations to 90 % val. accuracy | autoencoder training [s] |",
               "|---|---|---|---|---|"]
@@ -224,18 +203,21 @@ def markdown(cfg) -> str:
     seg = pd.read_csv(paths.CONTROL_SEGMENTS)
     seg = seg[seg["strategy"] == "recognition"]
     vd = pd.read_csv(paths.CONTROL_VOTE_DELAY)
-    delays = sorted(vd["response_delay_s"].unique())
+    delays = sorted(vd["response_time_s"].unique())
     lines += ["", "Per segment: `results/control/segments.csv`. The objective is each segment's eq. 4.1 against the "
               "passive car on that segment, time-weighted (passive = 1).", "",
               f"Frame accuracy per segment ({ctl.get('n_photos', '?')} test photos for {ctl['n_frames']} frames): "
               + ", ".join(f"{r.segment + 1} {r.road} {r.recognition_accuracy:.2f}" for r in seg.itertuples()) + ".", "",
-              "Route objective by vote length (frames) and damper response delay:", "",
+              "This one route is one realisation and one draw of test photos; the intervals over "
+              f"{cfg.verdict.route_realisations} realisations follow below.", "",
+              "Route objective by vote length (frames) and actuator response time:", "",
               "| vote frames | " + " | ".join(f"{d * 1e3:g} ms" for d in delays) + " | commanded type right |",
               "|---|" + "---|" * (len(delays) + 1)]
     for k, g in vd.groupby("vote_frames"):
-        obj = g.set_index("response_delay_s")["objective"]
+        obj = g.set_index("response_time_s")["objective"]
         lines.append(f"| {k} | " + " | ".join(f"{obj[d]:.4f}" for d in delays) + f" | {g['command_accuracy'].iloc[0]:.3f} |")
-    lines += ["",
+    lines += ["", "#" + verdict_report.route_lines(cfg, pd.read_csv(paths.VERDICT_ROUTE_SUMMARY))[0],
+              *verdict_report.route_lines(cfg, pd.read_csv(paths.VERDICT_ROUTE_SUMMARY))[1:], "",
               *_baselines(cfg, ctl),
               "## Decisions where the paper is silent", ""]
     lines += [f"- {d}" for d in decisions(cfg)]

@@ -8,7 +8,16 @@ integral of |H|^2 Gd on the same grid (the passive-car validation test relies on
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
+
+
+def realisation_seed(seed: int, road: str) -> int:
+    """The synthesis seed of realisation `seed` of a named road: seeded by (seed, the road's name), so two roads
+    of one study never share phases (same phases with the same length and spacing would make one road's
+    profile a multiple of the other's)."""
+    return int(np.random.SeedSequence([seed, zlib.crc32(road.encode())]).generate_state(1)[0])
 
 
 def psd(n, gd_n0: float, n0: float = 0.1, waviness: float = 2.0) -> np.ndarray:

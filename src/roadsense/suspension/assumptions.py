@@ -1,6 +1,7 @@
 """The assumption study: Table 4 and the claims of section 4.2 over what the paper leaves unstated.
 
-For every ISO 8608 road, `assumptions.seeds` fresh realisations of its class (seeds seed0, seed0 + 1, ...) are
+For every ISO 8608 road, `assumptions.seeds` fresh realisations of its class (seeds seed0, seed0 + 1, ..., each
+mixed with the road's name: iso8608.realisation_seed) are
 driven under every assumption set — roughness within the class (Gd(n0) at the class's lower bound, geometric
 mean or upper bound: geomean / 2, x 1, x 2), eq. 2.2's k x term on/off, the suspension spring, and the passive
 reference (Table 3's 1 700 N s/m damper, or the MR damper at 0 A) — at the road's own speed, and the
@@ -23,6 +24,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from ..roads import iso8608, profile
+from . import claims as claims_mod
 from . import metrics
 from . import quarter_car as qc
 
@@ -88,9 +90,7 @@ class Road:
 
     def rms(self, dampers: list[qc.Damper]) -> list[np.ndarray]:
         """RMS per damper group, from one kernel call."""
-        cat = qc.Damper(*(np.concatenate([getattr(d, f) for d in dampers])
-                          for f in ("c", "k", "alpha", "beta", "delta", "inv_xs", "x_eq", "relay0")))
-        r = qc.rms(self.road_half, self.dt, self.car, cat, self.skip)
+        r = qc.rms(self.road_half, self.dt, self.car, qc.Damper.concat(dampers), self.skip)
         return np.split(r, np.cumsum([len(d) for d in dampers])[:-1])
 
     def optimise(self, sets: list[AssumptionSet]) -> dict[AssumptionSet, dict]:
@@ -134,8 +134,8 @@ def band_ratio(psds: dict, column: str, band: tuple[float, float]) -> float:
 
 def realisation(cfg, name: str, seed: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
     r, iso = cfg.road(name), cfg.iso8608
-    d, z = iso8608.synthesize(r.length_m, dx, iso.gd_n0_m3[r.iso_class], iso.band_cycles_per_m, seed,
-                              iso.n0_cycles_per_m, iso.waviness)
+    d, z = iso8608.synthesize(r.length_m, dx, iso.gd_n0_m3[r.iso_class], iso.band_cycles_per_m,
+                              iso8608.realisation_seed(seed, name), iso.n0_cycles_per_m, iso.waviness)
     return d, z
 
 
@@ -146,9 +146,8 @@ def _row(s: AssumptionSet, head: AssumptionSet, name: str, seed: int, speed: flo
 
 
 def run(cfg, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(optimal currents, claims per seed) over every assumption set, road and seed; see the module docstring."""
-    from ..report.reproduction import claims
-
+    """(optimal currents, claim quantities per seed) over every assumption set, road and seed; see the module
+    docstring."""
     a, dt = cfg.assumptions, cfg.simulation.dt_s
     roads = [n for n, r in cfg.roads.items() if r.source == "iso8608"]
     sets, head = assumption_sets(cfg), headline_set(cfg)
@@ -177,10 +176,9 @@ def run(cfg, progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
             bar.update()
         for s in sets:
             ratio = lambda rd, col, band, s=s: band_ratio(psds[(s, rd)], col, band)  # noqa: E731
-            for j, (text, _, ok) in enumerate(claims(cfg, pd.DataFrame(own[s]), ratio)):
-                claim_rows.append({"roughness": s.roughness, "stiffness_term": s.stiffness_term,
-                                   "spring_n_per_m": s.spring_n_per_m, "passive": s.passive, "headline": s == head,
-                                   "seed": seed, "claim": j, "text": text, "holds": ok})
+            claim_rows += claims_mod.long_rows(
+                claims_mod.claims(pd.DataFrame(own[s]), ratio), roughness=s.roughness, stiffness_term=s.stiffness_term,
+                spring_n_per_m=s.spring_n_per_m, passive=s.passive, headline=s == head, seed=seed)
     bar.close()
     return pd.DataFrame(rows), pd.DataFrame(claim_rows)
 
@@ -204,6 +202,18 @@ def summary(cfg, optimal: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+SET_KEYS = ["roughness", "stiffness_term", "spring_n_per_m", "passive", "headline"]
+
+
+def claim_verdicts(cfg, claim_values: pd.DataFrame) -> pd.DataFrame:
+    """Per set and claim: each quantity's mean [interval] over the seeds and the verdict (claims.judge)."""
+    rows = []
+    for key, g in claim_values.groupby(SET_KEYS, sort=False):
+        for r in claims_mod.judge(g, cfg.verdict.confidence).to_dict("records"):
+            rows.append({**dict(zip(SET_KEYS, key)), **r})
+    return pd.DataFrame(rows)
+
+
 def stage(cfg) -> None:
     from .. import paths
     from ..io import write_csv, write_json, write_text
@@ -211,7 +221,7 @@ def stage(cfg) -> None:
     from ..report.assumptions import markdown
     from ..tracking import stage_run
 
-    params = cfg.subtree("assumptions", "roads", "car", "simulation", "mr_damper", "iso8608", "ga")
+    params = cfg.subtree("assumptions", "roads", "car", "simulation", "mr_damper", "iso8608", "ga", "verdict.confidence")
     with stage_run("assumptions", cfg, None, params) as run_:
         optimal, claims_ = run(cfg)
         table = summary(cfg, optimal)
@@ -219,12 +229,15 @@ def stage(cfg) -> None:
         write_csv(paths.ASSUMPTIONS_CLAIMS, claims_)
         head = table[table["headline"]]
         inside = table.groupby(["roughness", "stiffness_term", "spring_n_per_m", "passive"], sort=False)["paper_inside"].all()
+        verdicts = claim_verdicts(cfg, claims_)
+        write_csv(paths.ASSUMPTIONS_CLAIM_VERDICTS, verdicts)
+        counts = verdicts.loc[verdicts["headline"], "verdict"].value_counts()
         result = {**{f"headline.{r.road}.median_a": r.median_a for r in head.itertuples()},
                   "n_sets": int(len(inside)), "n_sets_all_paper_inside": int(inside.sum()),
-                  "headline_claims_share": float(claims_.loc[claims_["headline"], "holds"].astype(float).mean())}
+                  **{f"headline_claims_{v}": int(counts.get(v, 0)) for v in ("holds", "fails", "undecided")}}
         write_json(paths.ASSUMPTIONS_METRICS, result)
         plots.speed_study(optimal, {n: cfg.road(n).paper_current_a for n in cfg.roads}, paths.FIG_ASSUMPTIONS_SPEED)
-        write_text(paths.ASSUMPTIONS_MD, markdown(cfg, table, claims_, result))
+        write_text(paths.ASSUMPTIONS_MD, markdown(cfg, table, verdicts, result))
         run_.log_metrics(result)
         run_.log_artifact(paths.ASSUMPTIONS_MD, paths.FIG_ASSUMPTIONS_SPEED)
         print(f"assumptions: {result['n_sets_all_paper_inside']} of {result['n_sets']} sets put all paper currents "

@@ -13,6 +13,7 @@ import pandas as pd
 from .. import paths
 from ..io import read_json, write_csv, write_json
 from ..tracking import stage_run
+from . import actuator as act
 from . import metrics
 from . import quarter_car as qc
 from . import semi_active as sa
@@ -44,14 +45,14 @@ def _settings(cfg, name: str) -> tuple[list[str], sa.Settings]:
 def _closed_loop(cfg, road_half, settings: sa.Settings, **kw) -> dict[str, np.ndarray]:
     m = cfg.mr_damper
     return sa.simulate(road_half, cfg.simulation.dt_s, metrics.car_from(cfg), settings, mix=cfg.semi_active.hybrid_mix,
-                       current_bounds_a=cfg.ga.current_bounds_a, delay_s=cfg.control.response_delay_s,
+                       current_bounds_a=cfg.ga.current_bounds_a, actuator=act.Actuator.of(cfg),
                        sign_smoothing_m=m.sign_smoothing_m, stiffness=m.stiffness_term, include_f0=m.include_f0, **kw)
 
 
 def sweep(cfg, name: str) -> None:
     r = cfg.road(name)
     params = cfg.subtree(f"roads.{name}", "car", "simulation", "mr_damper", "ga", "semi_active",
-                         "control.response_delay_s")
+                         "control.actuator", "control.response_time_s")
     with stage_run("baselines", cfg, name, params) as run:
         obj = metrics.Objective(_road_signal(cfg, name), cfg, r.weights)
         kinds, settings = _settings(cfg, name)
@@ -84,7 +85,7 @@ def _route_rows(cfg, gains: dict[str, float]) -> list[dict]:
     rs = route_setup(cfg)
     car, dt = metrics.car_from(cfg), cfg.simulation.dt_s
     table4 = {r: float(read_json(paths.fill(paths.GA_RESULT, road=r))["best_current_a"]) for r in cfg.roads}
-    schedules = {"oracle": np.array([table4[r] for r in rs.route.roads])[rs.segment]}
+    schedules = {"oracle": act.apply(np.array([table4[r] for r in rs.route.roads])[rs.segment], dt, act.Actuator.of(cfg))}
     for law, gain in gains.items():   # the controller's applied current per step replays exactly through qc.trace
         schedules[law] = _closed_loop(cfg, rs.road_half, sa.Settings.of(law, [gain]), keep_currents=True)["currents_a"][0]
     rows = [{"road": "route", "strategy": "passive", "gain": cfg.car.passive_damping_n_s_per_m,
@@ -100,7 +101,7 @@ def report(cfg) -> None:
     from ..plots import suspension as plots
 
     params = cfg.subtree("roads", "car", "simulation", "mr_damper", "ga", "semi_active", "control.route",
-                         "control.response_delay_s")
+                         "control.actuator", "control.response_time_s")
     with stage_run("baselines_report", cfg, None, params) as run:
         sweeps = pd.concat([pd.read_csv(paths.fill(paths.BASELINE_SWEEP, road=r)) for r in cfg.roads], ignore_index=True)
         gains = tuned_gains(sweeps, cfg.semi_active.laws)

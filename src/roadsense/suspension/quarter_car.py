@@ -4,13 +4,20 @@ damper settings at once (the GA evaluates a whole population per call).
     m_b xb'' + f_d + k_s (xb - xw) = 0
     m_w xw'' - f_d - k_s (xb - xw) + k_t (xw - xr) = 0
 
-States are measured from static equilibrium, so gravity drops out. The damper force is
-c*v + k*x + alpha*tanh(beta*v + delta*sgn(x + x_eq)) - relay0  with x = xb - xw, v = xb' - xw';
-a passive damper is the same law with k = alpha = 0. Without the preload f0 (mr_damper.include_f0:
-false, the default) x_eq = relay0 = 0. With it, the car settles at the deflection x_eq where spring,
-k x, the relay and f0 balance (static_deflection); in deviations from that equilibrium f0 cancels, but
-sgn() switches at x = -x_eq instead of at the equilibrium, and relay0 = alpha*tanh(delta*sgn(x_eq))
-is the relay's static share.
+Gravity is balanced once, by the spring and tyre preloads at x = xb - xw = 0 (the damper's centre, where
+eq. 2.2 measures x) and xw = road: positions are in that one fixed frame, whatever the current. The
+suspension force is
+    ks x + c v + k x + alpha tanh(beta v + delta sgn(x)) + f0,     v = xb' - xw',
+with eq. 2.2's terms all explicit; a passive damper is the same law with k = alpha = f0 = 0. Without the
+preload f0 (mr_damper.include_f0: false, the default) the car rests at x = 0 at every current. With it the
+rest state is the deflection x_eq where spring, k x, the relay and f0 balance (static_deflection): a
+current switch changes the force, never the position, and the car then moves smoothly to the new
+current's rest state. Each run starts at rest at its first setting's x_eq, and deflections and body
+displacement are reported from that start, so a constant current's results do not depend on the frame.
+
+The tyre is linear, or unilateral (Car.lift_off): its force never pulls the wheel down, i.e. the deviation
+kt (xw - road) is capped at the static load (mb + mw) g. Either way the kernels count the steps where the
+linear tyre would be in tension (the wheel would leave the road).
 
 Speed: the kernel is compiled with numba; the inner loop runs over individuals with straight-line
 code (tanh is a rational approximation, no branches) so LLVM vectorises it, and blocks of
@@ -27,6 +34,7 @@ import numpy as np
 from . import mr_damper
 
 BLOCK = 32  # individuals per thread block: wide enough for SIMD, small enough to split 200 over cores
+GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
@@ -35,6 +43,11 @@ class Car:
     wheel_mass_kg: float
     spring_n_per_m: float
     tyre_n_per_m: float
+    lift_off: bool = False   # unilateral tyre: the wheel may leave the road
+
+    @property
+    def static_tyre_load_n(self) -> float:
+        return (self.body_mass_kg + self.wheel_mass_kg) * GRAVITY
 
 
 @dataclass(frozen=True)
@@ -47,8 +60,10 @@ class Damper:
     beta: np.ndarray
     delta: np.ndarray
     inv_xs: np.ndarray  # 1 / sign_smoothing_m
-    x_eq: np.ndarray    # static deflection with the preload f0 (0 without it)
-    relay0: np.ndarray  # the relay's static force alpha*tanh(delta*sgn(x_eq)) (0 without f0)
+    f0: np.ndarray      # eq. 2.2's preload (0 without it)
+    x_eq: np.ndarray    # rest deflection with the preload (0 without it): where a run at this setting starts
+
+    FIELDS = ("c", "k", "alpha", "beta", "delta", "inv_xs", "f0", "x_eq")
 
     @staticmethod
     def mr(currents_a, sign_smoothing_m: float = 0.0, stiffness: bool = True,
@@ -60,16 +75,21 @@ class Damper:
         p = mr_damper.coefficients(i)
         inv = np.full_like(p["c"], 1.0 / sign_smoothing_m if sign_smoothing_m > 0 else 1e12)
         k = p["k"] if stiffness else np.zeros_like(p["k"])
-        x_eq, relay0 = np.zeros_like(i), np.zeros_like(i)
+        f0, x_eq = np.zeros_like(i), np.zeros_like(i)
         if f0_spring_n_per_m is not None:
+            f0 = p["f0"]
             for j, cur in enumerate(i):
-                x_eq[j], relay0[j] = static_deflection(cur, float(f0_spring_n_per_m), 1.0 if stiffness else 0.0, inv[j])
-        return Damper(p["c"], k, p["alpha"], p["beta"], p["delta"], inv, x_eq, relay0)
+                x_eq[j] = static_deflection(cur, float(f0_spring_n_per_m), 1.0 if stiffness else 0.0, inv[j])
+        return Damper(p["c"], k, p["alpha"], p["beta"], p["delta"], inv, f0, x_eq)
 
     @staticmethod
     def passive(c_n_s_per_m: float, n: int = 1) -> "Damper":
         z = np.zeros(n)
         return Damper(np.full(n, float(c_n_s_per_m)), z, z, z, z, z, z, z)
+
+    @staticmethod
+    def concat(parts: list["Damper"]) -> "Damper":
+        return Damper(*(np.concatenate([getattr(d, f) for d in parts]) for f in Damper.FIELDS))
 
     def __len__(self) -> int:
         return len(self.c)
@@ -95,8 +115,8 @@ def _tanh(u):
 
 @nb.njit(fastmath=True)
 def static_deflection(i, ks, stiffness, inv_xs):
-    """(x_eq, relay0) with the preload: the root of (ks + k) x + alpha tanh(delta sgn(x)) + f0 = 0 (increasing
-    in x, so bisection), and the relay's static force there."""
+    """Rest deflection with the preload: the root of (ks + k) x + alpha tanh(delta sgn(x)) + f0 = 0 (increasing
+    in x, so bisection)."""
     c, k, a, beta, delta = mr_damper.coefficients_scalar(i)
     f0 = -18.0 * i - 257.0
     k = k * stiffness
@@ -107,32 +127,31 @@ def static_deflection(i, ks, stiffness, inv_xs):
             hi = mid
         else:
             lo = mid
-    x = 0.5 * (lo + hi)
-    return x, a * _tanh(delta * _tanh(x * inv_xs))
+    return 0.5 * (lo + hi)
 
 
 @nb.njit(inline="always", fastmath=True)
-def _accels(xb, vb, xw, vw, r, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0):
+def _accels(xb, vb, xw, vw, r, mb, mw, ks, kt, cap, c, k, a, beta, delta, inv_xs, f0):
     x = xb - xw
     v = vb - vw
-    sgn = _tanh((x + x_eq) * inv_xs)  # sgn(x), smoothed over |x| ~ 1/inv_xs (see Damper.sign_smoothing_m)
-    f = c * v + k * x + a * _tanh(beta * v + delta * sgn) - relay0 + ks * x
-    return -f / mb, (f - kt * (xw - r)) / mw
+    sgn = _tanh(x * inv_xs)  # sgn(x), smoothed over |x| ~ 1/inv_xs (see Damper.sign_smoothing_m)
+    f = c * v + k * x + a * _tanh(beta * v + delta * sgn) + f0 + ks * x
+    return -f / mb, (f - min(kt * (xw - r), cap)) / mw
 
 
 @nb.njit(inline="always", fastmath=True)
-def _rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0):
+def _rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, cap, c, k, a, beta, delta, inv_xs, f0):
     """One RK4 step; returns the new state and the body acceleration at the old state."""
-    a1b, a1w = _accels(xb, vb, xw, vw, r0, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0)
+    a1b, a1w = _accels(xb, vb, xw, vw, r0, mb, mw, ks, kt, cap, c, k, a, beta, delta, inv_xs, f0)
     h2 = 0.5 * h
     a2b, a2w = _accels(xb + h2 * vb, vb + h2 * a1b, xw + h2 * vw, vw + h2 * a1w, rh,
-                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0)
+                       mb, mw, ks, kt, cap, c, k, a, beta, delta, inv_xs, f0)
     v2b, v2w = vb + h2 * a1b, vw + h2 * a1w
     a3b, a3w = _accels(xb + h2 * v2b, vb + h2 * a2b, xw + h2 * v2w, vw + h2 * a2w, rh,
-                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0)
+                       mb, mw, ks, kt, cap, c, k, a, beta, delta, inv_xs, f0)
     v3b, v3w = vb + h2 * a2b, vw + h2 * a2w
     a4b, a4w = _accels(xb + h * v3b, vb + h * a3b, xw + h * v3w, vw + h * a3w, r1,
-                       mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0)
+                       mb, mw, ks, kt, cap, c, k, a, beta, delta, inv_xs, f0)
     v4b, v4w = vb + h * a3b, vw + h * a3w
     h6 = h / 6.0
     nxb = xb + h6 * (vb + 2.0 * v2b + 2.0 * v3b + v4b)
@@ -143,21 +162,23 @@ def _rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, c, k, a, beta, delta, in
 
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
-def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0, out):
-    """road: elevation at t = 0, h/2, h, ... (2N+1 samples). out[j] = sums of squares over steps
-    n >= n_skip of (body accel, suspension deflection, tyre deflection)."""
+def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, cap, c, k, a, beta, delta, inv_xs, f0, x_eq, out):
+    """road: elevation at t = 0, h/2, h, ... (2N+1 samples). out[j] = sums over steps n >= n_skip of the
+    squares of (body accel, suspension deflection from the start, tyre deflection) and the count of steps
+    with the linear tyre in tension (kt (xw - road) above the static load)."""
     n_ind = c.shape[0]
     n_steps = (road.shape[0] - 1) // 2
+    lift = (mb + mw) * GRAVITY / kt   # static tyre deflection: above it the linear tyre pulls
     n_blocks = (n_ind + BLOCK - 1) // BLOCK
     for blk in nb.prange(n_blocks):
         lo = blk * BLOCK
         hi = min(lo + BLOCK, n_ind)
         m = hi - lo
-        xb = np.full(m, road[0])
+        xb = road[0] + x_eq[lo:hi]
         xw = np.full(m, road[0])
         vb = np.zeros(m)
         vw = np.zeros(m)
-        s = np.zeros((3, m))
+        s = np.zeros((4, m))
         for n in range(n_steps):
             r0 = road[2 * n]
             rh = road[2 * n + 1]
@@ -166,37 +187,40 @@ def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x
             for j in range(m):
                 g = lo + j
                 x0b, x0w = xb[j], xw[j]
-                xb[j], vb[j], xw[j], vw[j], ab = _rk4(x0b, vb[j], x0w, vw[j], r0, rh, r1, h, mb, mw, ks, kt,
-                                                      c[g], k[g], a[g], beta[g], delta[g], inv_xs[g], x_eq[g], relay0[g])
+                xb[j], vb[j], xw[j], vw[j], ab = _rk4(x0b, vb[j], x0w, vw[j], r0, rh, r1, h, mb, mw, ks, kt, cap,
+                                                      c[g], k[g], a[g], beta[g], delta[g], inv_xs[g], f0[g])
+                xd = x0b - x0w - x_eq[g]
                 s[0, j] += w * ab * ab
-                s[1, j] += w * (x0b - x0w) * (x0b - x0w)
+                s[1, j] += w * xd * xd
                 s[2, j] += w * (x0w - r0) * (x0w - r0)
+                s[3, j] += w * (1.0 if x0w - r0 > lift else 0.0)
         for j in range(m):
-            out[lo + j, 0] = s[0, j]
-            out[lo + j, 1] = s[1, j]
-            out[lo + j, 2] = s[2, j]
+            for q in range(4):
+                out[lo + j, q] = s[q, j]
 
 
 @nb.njit(fastmath=True, cache=True)
-def _trace_kernel(road, h, mb, mw, ks, kt, c, k, a, beta, delta, inv_xs, x_eq, relay0, out):
-    """One car's time series: out[n] = (xb, vb, xw, vw, body accel) at t = n*h. The damper
-    coefficients are per step (arrays of length N, held over each step): a fixed current is a
-    constant schedule, the closed loop of control/route.py a switching one."""
+def _trace_kernel(road, h, mb, mw, ks, kt, cap, c, k, a, beta, delta, inv_xs, f0, x_eq, out):
+    """One car's time series: out[n] = (xb, vb, xw, vw, body accel) at t = n*h, positions in the fixed frame.
+    The damper coefficients are per step (arrays of length N, held over each step): a fixed current is a
+    constant schedule, the closed loop of control/route.py a switching one. Starts at rest at x_eq[0]."""
     n_steps = (road.shape[0] - 1) // 2
-    xb, vb, xw, vw = road[0], 0.0, road[0], 0.0
+    xb, vb, xw, vw = road[0] + x_eq[0], 0.0, road[0], 0.0
     for n in range(n_steps):
         out[n, 0], out[n, 1], out[n, 2], out[n, 3] = xb, vb, xw, vw
         xb, vb, xw, vw, ab = _rk4(xb, vb, xw, vw, road[2 * n], road[2 * n + 1], road[2 * n + 2], h,
-                                  mb, mw, ks, kt, c[n], k[n], a[n], beta[n], delta[n], inv_xs[n], x_eq[n], relay0[n])
+                                  mb, mw, ks, kt, cap, c[n], k[n], a[n], beta[n], delta[n], inv_xs[n], f0[n])
         out[n, 4] = ab
 
 
 def _car_args(car: Car):
-    return (float(car.body_mass_kg), float(car.wheel_mass_kg), float(car.spring_n_per_m), float(car.tyre_n_per_m))
+    """(mb, mw, ks, kt, cap): cap is the largest tyre-force deviation, the static load for a unilateral tyre."""
+    return (float(car.body_mass_kg), float(car.wheel_mass_kg), float(car.spring_n_per_m), float(car.tyre_n_per_m),
+            car.static_tyre_load_n if car.lift_off else 1e300)
 
 
 def _damper_args(d: Damper):
-    return tuple(np.ascontiguousarray(x, dtype=np.float64) for x in (d.c, d.k, d.alpha, d.beta, d.delta, d.inv_xs, d.x_eq, d.relay0))
+    return tuple(np.ascontiguousarray(getattr(d, f), dtype=np.float64) for f in Damper.FIELDS)
 
 
 def steps(road_half: np.ndarray, dt: float, skip_s: float) -> tuple[np.ndarray, int, int]:
@@ -209,16 +233,23 @@ def steps(road_half: np.ndarray, dt: float, skip_s: float) -> tuple[np.ndarray, 
     return road_half, n_steps, n_skip
 
 
-def rms(road_half: np.ndarray, dt: float, car: Car, damper: Damper, skip_s: float = 0.0) -> np.ndarray:
-    """RMS (body accel [m/s^2], suspension deflection [m], tyre deflection [m]) per individual, shape (P, 3).
+def ride(road_half: np.ndarray, dt: float, car: Car, damper: Damper, skip_s: float = 0.0) -> dict[str, np.ndarray]:
+    """Per individual: "rms" (body accel [m/s^2], suspension deflection [m], tyre deflection [m]), shape (P, 3),
+    and "tyre_tension_share", the share of steps in which the linear tyre would pull the wheel down (P,).
 
     road_half holds the road elevation at t = 0, dt/2, dt, ... (odd length, 2N+1 for N steps).
     The first skip_s seconds (start-up transient) are excluded.
     """
     road_half, n_steps, n_skip = steps(road_half, dt, skip_s)
-    out = np.zeros((len(damper), 3))
+    out = np.zeros((len(damper), 4))
     _rms_kernel(road_half, float(dt), n_skip, *_car_args(car), *_damper_args(damper), out)
-    return np.sqrt(out / (n_steps - n_skip))
+    kept = n_steps - n_skip
+    return {"rms": np.sqrt(out[:, :3] / kept), "tyre_tension_share": out[:, 3] / kept}
+
+
+def rms(road_half: np.ndarray, dt: float, car: Car, damper: Damper, skip_s: float = 0.0) -> np.ndarray:
+    """ride()'s RMS alone, shape (P, 3)."""
+    return ride(road_half, dt, car, damper, skip_s)["rms"]
 
 
 def trace(road_half: np.ndarray, dt: float, car: Car, damper: Damper) -> dict[str, np.ndarray]:
@@ -234,12 +265,13 @@ def trace(road_half: np.ndarray, dt: float, car: Car, damper: Damper) -> dict[st
     out = np.empty((n_steps, 5))
     _trace_kernel(road_half, float(dt), *_car_args(car), *coeffs, out)
     road = road_half[0:-1:2]
+    start = coeffs[-1][0]   # the first setting's rest deflection: deflections are reported from the start
     return {
         "time_s": np.arange(n_steps) * dt,
         "road_m": road,
         "body_accel_m_s2": out[:, 4],
-        "suspension_deflection_m": out[:, 0] - out[:, 2],
+        "suspension_deflection_m": out[:, 0] - out[:, 2] - start,
         "tyre_deflection_m": out[:, 2] - road,
-        "body_displacement_m": out[:, 0],
+        "body_displacement_m": out[:, 0] - start,
         "wheel_displacement_m": out[:, 2],
     }

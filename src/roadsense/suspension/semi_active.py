@@ -3,7 +3,7 @@
 Each controller sees only what a car can measure: body and wheel absolute velocities (integrated
 accelerometers), the suspension deflection x and its rate v = vb - vw, and the body acceleration of the
 previous step (an accelerometer reading). It commands a current in [i_lo, i_hi] (the RD-8041's 0-2 A),
-which reaches the damper `delay_steps` steps later (pure delay, as in control/route.py's schedule).
+which reaches the damper through the actuator (actuator.py: pure delay or first-order lag).
 
 Sign convention (quarter_car.py): the damper force f_d acts as -f_d on the body and +f_d on the wheel,
 and a passive damper gives f_d = c v. So a desired body force -F (skyhook: F = g vb) is a damper
@@ -18,12 +18,15 @@ force F, which a semi-active damper can only give when F has the sign of v.
                               s_gnd = -vw if -vw v > 0 else 0                         (Ahmadian 2004)
   add        on-current [A]   gain if ab v > 0 else i_lo        (acceleration-driven damping, Savaresi 2005)
 
-With the preload f0 kept (include_f0), each step's current sets its own static equilibrium (quarter_car.py).
-The continuous laws' force-to-current inversion still uses the f0-free law (an approximation only then).
+With the preload f0 kept (include_f0), positions stay in quarter_car's fixed frame and f0(i) is part of the
+force; the force-to-current inversion targets the damper's dynamic force (eq. 2.2 without f0, which the
+spring's offset balances).
 
-"Nearest force" scans FORCE_GRID currents across [i_lo, i_hi] with the damper law at the measured (x, v):
-the damper law is not monotone in the current everywhere (k falls, alpha peaks near 1.9 A), so no closed-form
-inverse is assumed.
+"Nearest force" is exact: the damper law is not monotone in the current everywhere (k falls, alpha peaks
+near 1.9 A), so FORCE_GRID currents across [i_lo, i_hi] bracket the roots of F(i) - target; the lowest
+bracketed root is found by bisection (the least current that gives the force), and where no node pair
+brackets one, a golden-section search around the nearest node finds the closest force (<= 1 N from the
+best of a 200 001-point scan: tests/suspension/test_semi_active.py).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from . import actuator as act
 from . import mr_damper
 from . import quarter_car as qc
 
@@ -78,13 +82,41 @@ def _force(i, x, v, stiffness, inv_xs):
 
 @nb.njit(inline="always", fastmath=True)
 def _nearest(target, x, v, i_lo, i_hi, stiffness, inv_xs):
-    best_i, best_e = i_lo, 1e300
-    for n in range(FORCE_GRID):
-        i = i_lo + (i_hi - i_lo) * n / (FORCE_GRID - 1)
-        e = abs(_force(i, x, v, stiffness, inv_xs) - target)
-        if e < best_e:
-            best_i, best_e = i, e
-    return best_i
+    step = (i_hi - i_lo) / (FORCE_GRID - 1)
+    e_prev = _force(i_lo, x, v, stiffness, inv_xs) - target
+    best_i, best_e = i_lo, abs(e_prev)
+    for n in range(1, FORCE_GRID):
+        i = i_lo + step * n
+        e = _force(i, x, v, stiffness, inv_xs) - target
+        if e_prev * e <= 0.0:        # a root in [i - step, i]: bisect it
+            lo, hi, e_lo = i - step, i, e_prev
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                e_mid = _force(mid, x, v, stiffness, inv_xs) - target
+                if e_lo * e_mid <= 0.0:
+                    hi = mid
+                else:
+                    lo, e_lo = mid, e_mid
+            return 0.5 * (lo + hi)
+        if abs(e) < best_e:
+            best_i, best_e = i, abs(e)
+        e_prev = e
+    # no root: the nearest force lies within a step of the nearest node (golden section on |F - target|)
+    lo, hi = max(i_lo, best_i - step), min(i_hi, best_i + step)
+    g = 0.6180339887498949
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    fa, fb = abs(_force(a, x, v, stiffness, inv_xs) - target), abs(_force(b, x, v, stiffness, inv_xs) - target)
+    for _ in range(40):
+        if fa < fb:
+            hi, b, fb = b, a, fa
+            a = hi - g * (hi - lo)
+            fa = abs(_force(a, x, v, stiffness, inv_xs) - target)
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + g * (hi - lo)
+            fb = abs(_force(b, x, v, stiffness, inv_xs) - target)
+    mid = 0.5 * (lo + hi)
+    return mid if abs(_force(mid, x, v, stiffness, inv_xs) - target) < best_e else best_i
 
 
 @nb.njit(fastmath=True)
@@ -110,56 +142,65 @@ def command(law, gain, mix, x, v, vb, vw, ab, i_lo, i_hi, stiffness, inv_xs):
 
 
 @nb.njit(parallel=True, fastmath=True, cache=True)
-def _closed_loop_kernel(road, h, n_skip, mb, mw, ks, kt, laws, gains, mix, i_lo, i_hi, delay, stiffness, inv_xs,
-                        f0, out, currents):
-    """out[j] = sums over steps n >= n_skip of (body accel^2, susp. deflection^2, tyre deflection^2, current);
-    currents[j, n] = current applied at step n when currents has a row per setting (else it is (0, 0))."""
+def _closed_loop_kernel(road, h, n_skip, mb, mw, ks, kt, cap, laws, gains, mix, i_lo, i_hi, delay, lag, stiffness,
+                        inv_xs, f0, out, currents):
+    """out[j] = sums over steps n >= n_skip of (body accel^2, susp. deflection^2, tyre deflection^2, current,
+    steps with the linear tyre in tension); currents[j, n] = current applied at step n when currents has a row
+    per setting (else it is (0, 0)). gains has one column (a fixed gain) or one per step (a gain schedule: the
+    road-scheduled tuning on a route). Each run starts at rest at its first current's rest state."""
     n_set = laws.shape[0]
     n_steps = (road.shape[0] - 1) // 2
     keep_trace = currents.shape[1] == n_steps
+    lift = (mb + mw) * qc.GRAVITY / kt
+    per_step = gains.shape[1] > 1
     for j in nb.prange(n_set):
-        xb, vb, xw, vw, ab = road[0], 0.0, road[0], 0.0, 0.0
         buf = np.empty(delay + 1)
-        s0 = s1 = s2 = s3 = 0.0
+        # at rest every law but `constant` asks for i_lo (no velocity yet), whatever the deflection
+        i = command(laws[j], gains[j, 0], mix, 0.0, 0.0, 0.0, 0.0, 0.0, i_lo, i_hi, stiffness, inv_xs)
+        x0 = qc.static_deflection(i, ks, stiffness, inv_xs) if f0 else 0.0
+        xb, vb, xw, vw, ab = road[0] + x0, 0.0, road[0], 0.0, 0.0
+        s0 = s1 = s2 = s3 = s4 = 0.0
         for n in range(n_steps):
             x, v = xb - xw, vb - vw
-            cmd = command(laws[j], gains[j], mix, x, v, vb, vw, ab, i_lo, i_hi, stiffness, inv_xs)
-            if n == 0:
-                buf[:] = cmd          # the damper starts at the first command (no 0 A transient)
-            buf[n % (delay + 1)] = cmd
-            i = buf[(n + 1) % (delay + 1)] if delay > 0 else cmd   # the command of `delay` steps ago
+            cmd = command(laws[j], gains[j, n] if per_step else gains[j, 0], mix, x, v, vb, vw, ab, i_lo, i_hi,
+                          stiffness, inv_xs)
+            i = act.respond(buf, n, cmd, delay, lag, i)
             c, k, a, beta, delta = _coeffs(i, stiffness)
-            x_eq, relay0 = qc.static_deflection(i, ks, stiffness, inv_xs) if f0 else (0.0, 0.0)
             r0, rh, r1 = road[2 * n], road[2 * n + 1], road[2 * n + 2]
-            nxb, nvb, nxw, nvw, ab = qc._rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, c, k, a, beta, delta,
-                                             inv_xs, x_eq, relay0)
+            nxb, nvb, nxw, nvw, ab = qc._rk4(xb, vb, xw, vw, r0, rh, r1, h, mb, mw, ks, kt, cap, c, k, a, beta, delta,
+                                             inv_xs, (-18.0 * i - 257.0) if f0 else 0.0)
             if n >= n_skip:
                 s0 += ab * ab
-                s1 += x * x
+                s1 += (x - x0) * (x - x0)
                 s2 += (xw - r0) * (xw - r0)
                 s3 += i
+                s4 += 1.0 if xw - r0 > lift else 0.0
             if keep_trace:
                 currents[j, n] = i
             xb, vb, xw, vw = nxb, nvb, nxw, nvw
-        out[j, 0], out[j, 1], out[j, 2], out[j, 3] = s0, s1, s2, s3
+        out[j, 0], out[j, 1], out[j, 2], out[j, 3], out[j, 4] = s0, s1, s2, s3, s4
 
 
 def simulate(road_half: np.ndarray, dt: float, car: qc.Car, settings: Settings, *, mix: float = 0.5,
-             current_bounds_a=(0.0, mr_damper.I_MAX_A), delay_s: float = 0.0, sign_smoothing_m: float = 0.0,
-             stiffness: bool = True, include_f0: bool = False, skip_s: float = 0.0,
-             keep_currents: bool = False) -> dict[str, np.ndarray]:
+             current_bounds_a=(0.0, mr_damper.I_MAX_A), actuator: act.Actuator = act.Actuator(),
+             sign_smoothing_m: float = 0.0, stiffness: bool = True, include_f0: bool = False, skip_s: float = 0.0,
+             keep_currents: bool = False, gain_schedule: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Closed-loop RMS (body accel, suspension deflection, tyre deflection) per setting, shape (P, 3), the mean
-    current (P,), and with keep_currents the applied current per step (P, N)."""
+    current (P,), the share of steps with the linear tyre in tension (P,), and with keep_currents the applied
+    current per step (P, N). gain_schedule (P, N): each setting's gain per step instead of settings.gain."""
     road_half, n_steps, n_skip = qc.steps(road_half, dt, skip_s)
-    out = np.zeros((len(settings), 4))
+    gains = settings.gain[:, None] if gain_schedule is None else np.asarray(gain_schedule, dtype=float)
+    if gains.shape not in ((len(settings), 1), (len(settings), n_steps)):
+        raise ValueError(f"gain_schedule has shape {gains.shape}, expected ({len(settings)}, {n_steps})")
+    out = np.zeros((len(settings), 5))
     currents = np.zeros((len(settings), n_steps) if keep_currents else (0, 0))
     inv_xs = 1.0 / sign_smoothing_m if sign_smoothing_m > 0 else 1e12   # as qc.Damper.mr
     _closed_loop_kernel(road_half, float(dt), n_skip, *qc._car_args(car), np.ascontiguousarray(settings.law),
-                        np.ascontiguousarray(settings.gain), float(mix), float(current_bounds_a[0]),
-                        float(current_bounds_a[1]), int(round(delay_s / dt)), 1.0 if stiffness else 0.0, inv_xs,
+                        np.ascontiguousarray(gains), float(mix), float(current_bounds_a[0]),
+                        float(current_bounds_a[1]), *actuator.kernel_args(dt), 1.0 if stiffness else 0.0, inv_xs,
                         bool(include_f0), out, currents)
     kept = n_steps - n_skip
-    res = {"rms": np.sqrt(out[:, :3] / kept), "mean_current_a": out[:, 3] / kept}
+    res = {"rms": np.sqrt(out[:, :3] / kept), "mean_current_a": out[:, 3] / kept, "tyre_tension_share": out[:, 4] / kept}
     if keep_currents:
         res["currents_a"] = currents
     return res

@@ -1,0 +1,121 @@
+"""The semi-active verdict: bracketed gain sweeps, per-road seeds, intervals and verdicts, the best law chosen
+before judging, the route's recognisers, and the claims' interval verdicts."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from roadsense import config
+from roadsense.roads import profile
+from roadsense.suspension import assumptions as A
+from roadsense.suspension import claims
+from roadsense.suspension import verdict as V
+from roadsense.suspension.intervals import call, interval
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return config.load(["preset=tiny"])
+
+
+def test_bracket_extends_past_an_edge_then_refines_around_the_best():
+    problems = {"lin": (np.array([1.0, 1.5, 2.0]), 0.0, 2.0, False), "log": (np.array([1000.0, 2000.0]), 0.0, 1e6, True)}
+    out = V.bracket(lambda grids: {"lin": np.array([(grids["lin"] - 0.3) ** 2, -grids["lin"]]),
+                                   "log": np.array([(np.log(grids["log"]) - np.log(150.0)) ** 2, -grids["log"]])},
+                    problems, rounds=3)
+    (g, _, state), (g_hi, _, state_hi) = out["lin"]
+    assert state == "interior" and abs(g - 0.3) < 0.1       # started at the low edge (1.0), extended down to 0.3
+    assert g_hi == 2.0 and state_hi == "upper bound"        # -g is best at the physical bound
+    (g, _, state), (g_hi, _, state_hi) = out["log"]
+    assert state == "interior" and 100 < g < 230
+    assert state_hi == "edge"                                # x 4 a round from 2000 does not reach the 1e6 cap in 3
+    few = V.bracket(lambda grids: {"lin": np.array([(grids["lin"] - 0.3) ** 2])},
+                    {"lin": (np.array([1.0, 1.5, 2.0]), 0.0, 2.0, False)}, rounds=0)
+    assert few["lin"][0] == (1.0, pytest.approx(0.49), "edge")   # no refinement: still at the edge, and said so
+
+
+def test_no_two_roads_share_a_realisation(cfg):
+    """Asphalt and cement share length, spacing and speed: with one seed for both, cement was 2 x asphalt."""
+    r = cfg.road("asphalt")
+    dx = profile.spacing_m(r.speed_m_s, cfg.simulation.dt_s)
+    _, za = A.realisation(cfg, "asphalt", 1000, dx)
+    _, zc = A.realisation(cfg, "cement", 1000, dx)
+    assert abs(np.corrcoef(za, zc)[0, 1]) < 0.5
+    study = V.Study(cfg)
+    seeds = [s for road in study.roads for s in (*study.tune_seeds[road], *study.eval_seeds[road])]
+    assert len(set(seeds)) == len(seeds)                     # tuning and judging realisations all distinct
+    a, c = V.realisation(cfg, "asphalt", study.eval_seeds["asphalt"][0]), V.realisation(cfg, "cement", study.eval_seeds["cement"][0])
+    n = min(len(a), len(c))
+    assert abs(np.corrcoef(a[:n], c[:n])[0, 1]) < 0.5
+
+
+def test_interval_and_verdict():
+    x = [0.9, 0.95, 1.05, 0.92, 0.99]
+    m, lo, hi = interval(x, 0.95)
+    # t(0.975, 4) = 2.7764
+    assert m == pytest.approx(0.962) and hi - m == pytest.approx(2.7764 * np.std(x, ddof=1) / np.sqrt(5), rel=1e-4)
+    assert m - lo == pytest.approx(hi - m)
+    assert call(lo, hi) == "no difference"
+    assert call(*interval([0.9, 0.91, 0.92], 0.95)[1:]) == "beats"
+    assert call(*interval([1.1, 1.12, 1.11], 0.95)[1:]) == "worse"
+
+
+def test_sets_cover_the_axes_and_put_params_yaml_first(cfg):
+    sets = V.verdict_sets(cfg)
+    assert sets[0] == V.headline_set(cfg)
+    v = cfg.verdict
+    assert {s.response_time_s for s in sets} == set(v.response_times_s)
+    assert {s.travel_limit_m for s in sets} == set(v.travel_limits_m)
+    assert not any(s.reference == "k0_out" and not s.stiffness_term for s in sets)
+    assert V.semi_car(cfg, True).spring_n_per_m == pytest.approx(cfg.car.spring_n_per_m - 5100.0)
+
+
+def test_the_best_law_is_chosen_on_the_tuning_realisations_not_the_judged_ones():
+    keys = dict(set=0, response_time_s=0.02, reference="table3", stiffness_term=True, travel_limit_m=0.1, road="pebble")
+    summary = pd.DataFrame([
+        {**keys, "strategy": "skyhook", "tuning": "one", "tune_objective": 0.95, "mean": 1.02, "lo": 1.0, "hi": 1.04,
+         "verdict": "worse", "gain": 1.0},
+        {**keys, "strategy": "add", "tuning": "one", "tune_objective": 0.99, "mean": 0.90, "lo": 0.88, "hi": 0.92,
+         "verdict": "beats", "gain": 1.0},
+        {**keys, "strategy": "constant", "tuning": "scheduled", "tune_objective": 1.0, "mean": 1.0, "lo": 1.0, "hi": 1.0,
+         "verdict": "no difference", "gain": 0.2}])
+    best = V.best_semi_active(summary)
+    assert best["strategy"].tolist() == ["skyhook"] and best["table4_gain"].tolist() == [0.2]
+
+
+def test_recogniser_rows_from_a_confusion_and_the_fallback():
+    rec = V.recogniser(["asphalt", "gravel", "other"], [[8, 2, 0], [0, 0, 0], [1, 1, 1]], ["asphalt", "gravel"], 0.6)
+    np.testing.assert_allclose(rec.sum(1), 1.0)
+    assert rec[0].tolist() == pytest.approx([0.8, 0.2])
+    assert rec[1].tolist() == pytest.approx([0.4, 0.6])      # no photos of gravel: the fallback row
+    flat = V.recogniser([], None, ["a", "b", "c"], 0.7)
+    assert flat.diagonal().tolist() == pytest.approx([0.7] * 3) and flat[0, 1] == pytest.approx(0.15)
+
+
+def test_claim_verdicts_need_every_interval_on_the_paper_side():
+    rows = []
+    for seed, (a, c) in enumerate([(0.90, 0.95), (0.92, 0.97), (0.91, 1.05)]):
+        rows += claims.long_rows([claims.Claim("better", {"asphalt": a, "cement": c}, 1.0, True)], seed=seed)
+        rows += claims.long_rows([claims.Claim("worse", {"asphalt": 1.2 + a / 10, "cement": 0.9 + a / 100}, 1.0, False)],
+                                 seed=seed)
+    frame = pd.DataFrame(rows)
+    frame.loc[frame["text"] == "worse", "claim"] = 1
+    got = claims.judge(frame, 0.95).set_index("text")["verdict"]
+    assert got["better"] == "undecided"     # asphalt holds, cement's interval straddles 1
+    assert got["worse"] == "fails"          # cement lies below 1, the paper says above
+
+
+def test_tiny_study_runs_tunes_every_law_and_judges_with_intervals(cfg):
+    study = V.Study(cfg)
+    tuned = study.tune()
+    assert set(tuned["strategy"]) == set(V.STRATEGIES) and set(tuned["tuning"]) == {"one", "scheduled"}
+    assert set(tuned["bracket"]) <= {"interior", "lower bound", "upper bound", "edge"}
+    judged = study.judge(tuned)
+    assert np.allclose(judged.loc[judged["strategy"] == "reference", "eq41"], 1.0)   # its own ratios are 1
+    summary = V.summarise(judged, tuned, 0.95)
+    assert (summary["n"] == cfg.verdict.realisations).all()
+    t4 = summary[(summary["strategy"] == "constant") & (summary["tuning"] == "scheduled")]
+    assert np.allclose(t4["vs_table4_mean"], 1.0)
+    # the one gain of a law is one gain on every road
+    one = tuned[tuned["tuning"] == "one"].groupby(["set", "strategy"])["gain"].nunique()
+    assert (one == 1).all()
