@@ -438,6 +438,7 @@ stages:
     - src/roadsense/control/__init__.py
     - src/roadsense/control/drive.py
     - src/roadsense/control/route.py
+    - src/roadsense/control/route_verdict.py
     - src/roadsense/control/stages.py
     - src/roadsense/suspension/__init__.py
     - src/roadsense/suspension/actuator.py
@@ -530,6 +531,7 @@ stages:
       - mr_damper
       - ga
       - semi_active
+      - verdict.refine_rounds
       - control.actuator
       - control.response_time_s
       outs:
@@ -549,6 +551,7 @@ stages:
     - results/suspension/ga/cement.json
     - results/suspension/ga/gravel.json
     - results/suspension/ga/pebble.json
+    - results/verdict/tuned.csv
     - src/roadsense/config.py
     - src/roadsense/io.py
     - src/roadsense/paths.py

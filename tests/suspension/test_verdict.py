@@ -6,6 +6,7 @@ import pandas as pd
 import pytest
 
 from roadsense import config
+from roadsense.control import route_verdict as rv
 from roadsense.roads import profile
 from roadsense.suspension import assumptions as A
 from roadsense.suspension import claims
@@ -84,11 +85,11 @@ def test_the_best_law_is_chosen_on_the_tuning_realisations_not_the_judged_ones()
 
 
 def test_recogniser_rows_from_a_confusion_and_the_fallback():
-    rec = V.recogniser(["asphalt", "gravel", "other"], [[8, 2, 0], [0, 0, 0], [1, 1, 1]], ["asphalt", "gravel"], 0.6)
+    rec = rv.recogniser(["asphalt", "gravel", "other"], [[8, 2, 0], [0, 0, 0], [1, 1, 1]], ["asphalt", "gravel"], 0.6)
     np.testing.assert_allclose(rec.sum(1), 1.0)
     assert rec[0].tolist() == pytest.approx([0.8, 0.2])
     assert rec[1].tolist() == pytest.approx([0.4, 0.6])      # no photos of gravel: the fallback row
-    flat = V.recogniser([], None, ["a", "b", "c"], 0.7)
+    flat = rv.recogniser([], None, ["a", "b", "c"], 0.7)
     assert flat.diagonal().tolist() == pytest.approx([0.7] * 3) and flat[0, 1] == pytest.approx(0.15)
 
 
@@ -119,3 +120,35 @@ def test_tiny_study_runs_tunes_every_law_and_judges_with_intervals(cfg):
     # the one gain of a law is one gain on every road
     one = tuned[tuned["tuning"] == "one"].groupby(["set", "strategy"])["gain"].nunique()
     assert (one == 1).all()
+
+
+def test_route_study_over_realisations_with_recognition_errors(cfg):
+    tuned = V.Study(cfg).tune()
+    used = list(dict.fromkeys(s.road for s in cfg.control.route))
+    recs = {"perfect": rv.recogniser([], None, used, 1.0), "coin": rv.recogniser([], None, used, 0.25)}
+    rows = rv.route_study(cfg, tuned, recs)
+    assert rows["route"].nunique() == cfg.verdict.route_realisations
+    assert (rows.loc[rows["by"] == "perfect", "frame_accuracy"] == 1.0).all()
+    assert rows.loc[rows["by"] == "coin", "frame_accuracy"].mean() < 0.6
+    summary = rv.route_summary(rows, 0.95).set_index(["strategy", "by"])
+    assert summary.loc[("constant", "true road"), "vs_oracle_mean"] == pytest.approx(1.0)
+    assert set(summary.loc["skyhook"].index) == {"one gain", "true road", "perfect", "coin"}
+    # the routes differ: each is a fresh realisation
+    assert rows[(rows["strategy"] == "constant") & (rows["by"] == "true road")]["objective"].nunique() == len(set(rows["route"]))
+
+
+def test_shared_optimal_current_scans_equal_one_scan_per_set(cfg):
+    study = V.Study(cfg)
+    got = study.optimal_currents().set_index(["set", "road", "seed"])
+    a, m = cfg.assumptions, cfg.mr_damper
+    for j, s in enumerate(study.sets):
+        name, seed = "pebble", study.eval_seeds["pebble"][0]
+        car, road = V.semi_car(cfg, s.setup[2]), study.road(name, seed)
+
+        def objective(currents):
+            d = V.qc.Damper.mr(currents, m.sign_smoothing_m, s.stiffness_term)
+            return study.score(s, name, seed, V.qc.rms(road, cfg.simulation.dt_s, car, d, cfg.simulation.settle_s))["objective"]
+
+        current, f = A.scan(objective, tuple(cfg.ga.current_bounds_a), a.scan_coarse, a.scan_fine)
+        assert got.loc[(j, name, seed), "current_a"] == pytest.approx(current, abs=1e-12)
+        assert got.loc[(j, name, seed), "objective"] == pytest.approx(f, rel=1e-12)

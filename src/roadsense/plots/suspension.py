@@ -79,9 +79,10 @@ LAW_LABEL = {"sky_onoff": "skyhook on-off", "skyhook": "skyhook", "groundhook": 
              "hybrid": "hybrid sky-ground", "add": "acceleration-driven (ADD)"}
 
 
-def pareto(sweeps: pd.DataFrame, tuned: dict[str, float], out) -> None:
+def pareto(sweeps: pd.DataFrame, tuned: pd.DataFrame, out) -> None:
     """Per road: RMS body acceleration against RMS tyre deflection (both / passive) for constant currents and
-    each law's gain sweep; passive, Table 4's GA current, the paper's current and each tuned gain marked."""
+    each law's gain sweep; passive, Table 4's GA current, the paper's current and each law at its one gain
+    (tuned: rows of road, kind, ratios) marked."""
     roads = list(dict.fromkeys(sweeps["road"]))
     cols = min(2, len(roads))
     rows = -(-len(roads) // cols)
@@ -97,7 +98,7 @@ def pareto(sweeps: pd.DataFrame, tuned: dict[str, float], out) -> None:
             if sub.empty:
                 continue
             line, = ax.plot(sub["ratio_tyre_deflection"], sub["ratio_body_accel"], ".-", lw=0.8, ms=4, label=label)
-            pick = sub[sub["gain"] == tuned.get(law)]
+            pick = tuned[(tuned["road"] == road) & (tuned["kind"] == law)]
             ax.plot(pick["ratio_tyre_deflection"], pick["ratio_body_accel"], "o", mfc="none", ms=8, color=line.get_color())
         for kind, style in {"passive": dict(marker="s", color="0.35", label="passive (Table 3)"),
                             "table4": dict(marker="*", color="tab:red", ms=12, label="Table 4 (our GA)"),
@@ -156,8 +157,11 @@ def verdict_map(best: pd.DataFrame, paper: dict, out) -> None:
         for r in g.itertuples():
             i, j = rows.index((r.reference, r.stiffness_term)), times.index(r.response_time_s)
             grid[i, j] = r.mean
-            ax.text(j, i, f"{r.mean:.3f}{mark[r.verdict]}", ha="center", va="center", fontsize=7)
         span = max(0.02, float(np.nanmax(np.abs(grid - 1))))
+        for r in g.itertuples():
+            i, j = rows.index((r.reference, r.stiffness_term)), times.index(r.response_time_s)
+            ax.text(j, i, f"{r.mean:.3f}{mark[r.verdict]}", ha="center", va="center", fontsize=7,
+                    color="w" if abs(r.mean - 1) > 0.6 * span else "k")
         im = ax.imshow(grid, cmap="RdBu_r", vmin=1 - span, vmax=1 + span, aspect="auto")
         ax.set_xticks(range(len(times)), [f"{t * 1e3:g}" for t in times])
         ax.set_yticks(range(len(rows)), [f"{ref}, k·x {'on' if kx else 'off'}" for ref, kx in rows])

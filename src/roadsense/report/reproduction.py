@@ -13,7 +13,9 @@ from .. import paths
 from ..io import read_json, write_text
 from ..suspension import actuator as act
 from ..suspension import claims as claims_mod
+from ..plots.suspension import LAW_LABEL
 from ..suspension.metrics import band_ratio
+from ..suspension.semi_active import GAIN_UNIT
 from . import verdict as verdict_report
 from ..tracking import git_commit, stage_run
 
@@ -112,9 +114,6 @@ def _external(cfg) -> list[str]:
 
 def _baselines(cfg, ctl) -> list[str]:
     """The field's semi-active controllers next to passive, Table 4's constant current and the oracle."""
-    from ..suspension.semi_active import GAIN_UNIT
-    from ..plots.suspension import LAW_LABEL
-
     t = pd.read_csv(paths.BASELINE_TABLE)
     names = {"passive": "passive (Table 3, 1 700 N·s/m)", "table4": "Table 4 current (our GA)",
              "paper": "paper's Table 4 current", "oracle": "Table 4 current of the true road (oracle)",
@@ -127,9 +126,10 @@ def _baselines(cfg, ctl) -> list[str]:
     lines = ["## Semi-active baselines on the same MR damper", "",
              f"Current limited to {list(cfg.ga.current_bounds_a)} A, {act.Actuator.of(cfg).label} "
              "of the current, measured signals only (body and wheel velocities, deflection and its rate, body "
-             "acceleration). One gain per controller, the best mean objective over the roads (tuned once, as a car "
-             "is). Objective: eq. 4.1 with the road's Table 4 weights plus the GA's travel penalty (passive = 1; "
-             "lower is better); the route row uses each segment's weights, as the control stage does.", "",
+             "acceleration). One gain per controller for every road, tuned by the verdict stage on other realisations "
+             "(tuned once, as a car is). Objective: eq. 4.1 with the road's Table 4 weights plus the GA's travel "
+             "penalty (passive = 1; lower is better); the route row uses each segment's weights, as the control stage "
+             "does. One realisation per road: which differences are beyond the noise is in [verdict.md](verdict.md).", "",
              "| strategy | gain | " + " | ".join(roads) + " |", "|---|---|" + "---|" * len(roads)]
     for s in strategies:
         if not any((r, s) in obj for r in roads):

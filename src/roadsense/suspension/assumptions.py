@@ -57,14 +57,14 @@ def headline_set(cfg) -> AssumptionSet:
     return AssumptionSet("geomean", cfg.mr_damper.stiffness_term, float(cfg.car.spring_n_per_m), "table3")
 
 
-def _grid_around(bounds, best: float, step: float, n: int) -> np.ndarray:
+def grid_around(bounds, best: float, step: float, n: int) -> np.ndarray:
     return np.linspace(max(bounds[0], best - step), min(bounds[1], best + step), n)
 
 
 def scan(objective, bounds: tuple[float, float], coarse: int, fine: int) -> tuple[float, float]:
     """The current minimising objective (batched over currents): a coarse grid, then a fine one around its best."""
     grid = np.linspace(*bounds, coarse)
-    fine_grid = _grid_around(bounds, float(grid[int(np.argmin(objective(grid)))]), grid[1] - grid[0], fine)
+    fine_grid = grid_around(bounds, float(grid[int(np.argmin(objective(grid)))]), grid[1] - grid[0], fine)
     f = objective(fine_grid)
     j = int(np.argmin(f))
     return float(fine_grid[j]), float(f[j])
@@ -99,7 +99,7 @@ class Road:
         grid = np.linspace(*g.current_bounds_a, a.scan_coarse)
         refs = self.rms([self.reference(s) for s in sets])
         coarse = self.rms([self.damper(grid, s.stiffness_term) for s in sets])
-        fines = [_grid_around(g.current_bounds_a, float(grid[np.argmin(metrics.score(r, ref[0], self.weights, g)["objective"])]),
+        fines = [grid_around(g.current_bounds_a, float(grid[np.argmin(metrics.score(r, ref[0], self.weights, g)["objective"])]),
                               grid[1] - grid[0], a.scan_fine) for r, ref in zip(coarse, refs)]
         fine = self.rms([self.damper(f, s.stiffness_term) for f, s in zip(fines, sets)])
         out = {}

@@ -31,6 +31,7 @@ import pandas as pd
 
 from ..roads import iso8608, profile
 from . import actuator as act
+from .assumptions import grid_around
 from . import metrics, mr_damper
 from .intervals import call, interval
 from . import quarter_car as qc
@@ -293,26 +294,38 @@ class Study:
 
     def optimal_currents(self) -> pd.DataFrame:
         """Per set, road and judging realisation: the constant current that minimises that realisation's objective
-        (assumptions.scan: the GA's optimum within 0.01 A): where Table 4's currents fall under each set."""
-        from .assumptions import scan
-
+        (assumptions.scan's coarse + fine grids: the GA's optimum within 0.01 A): where Table 4's currents fall
+        under each set. A constant current has no actuator dynamics, so the sets that differ only in response
+        time share one scan, and the sets on one car share the coarse grid's simulations."""
         a, m, rows = self.cfg.assumptions, self.cfg.mr_damper, []
+        bounds = tuple(float(b) for b in self.cfg.ga.current_bounds_a)
+        coarse = np.linspace(*bounds, a.scan_coarse)
+        cars: dict[tuple, dict[tuple, list[int]]] = {}
         for j, s in enumerate(self.sets):
-            car = semi_car(self.cfg, s.setup[2])
+            cars.setdefault((s.stiffness_term, s.setup[2]), {}).setdefault((s.reference, s.travel_limit_m), []).append(j)
+        for (kx, k0_out), scorings in cars.items():
+            car = semi_car(self.cfg, k0_out)
             f0 = car.spring_n_per_m if m.include_f0 else None
+
+            def rms(currents, road):
+                d = qc.Damper.mr(currents, m.sign_smoothing_m, kx, f0)
+                return qc.rms(road, self.cfg.simulation.dt_s, car, d, self.cfg.simulation.settle_s)
+
             for name in self.roads:
                 for seed in self.eval_seeds[name]:
                     road = self.road(name, seed)
-
-                    def objective(currents, s=s, name=name, seed=seed, road=road):
-                        d = qc.Damper.mr(currents, m.sign_smoothing_m, s.stiffness_term, f0)
-                        rms = qc.rms(road, self.cfg.simulation.dt_s, car, d, self.cfg.simulation.settle_s)
-                        return self.score(s, name, seed, rms)["objective"]
-
-                    current, obj = scan(objective, tuple(self.cfg.ga.current_bounds_a), a.scan_coarse, a.scan_fine)
-                    rows.append({"set": j, **s.row(), "road": name, "seed": seed, "current_a": current,
-                                 "objective": obj})
-        return pd.DataFrame(rows)
+                    r_coarse = rms(coarse, road)
+                    fines = {}
+                    for key, ids in scorings.items():
+                        best = coarse[int(np.argmin(self.score(self.sets[ids[0]], name, seed, r_coarse)["objective"]))]
+                        fines[key] = grid_around(bounds, float(best), coarse[1] - coarse[0], a.scan_fine)
+                    r_fine = np.split(rms(np.concatenate(list(fines.values())), road), len(fines))
+                    for (key, ids), grid, r in zip(scorings.items(), fines.values(), r_fine):
+                        f = self.score(self.sets[ids[0]], name, seed, r)["objective"]
+                        k = int(np.argmin(f))
+                        rows += [{"set": j, **self.sets[j].row(), "road": name, "seed": seed,
+                                  "current_a": float(grid[k]), "objective": float(f[k])} for j in ids]
+        return pd.DataFrame(rows).sort_values(["set", "road", "seed"], kind="stable").reset_index(drop=True)
 
     def _row(self, set_id, name, seed, law, tuning, gain, sc, j, tension, current) -> dict:
         return {"set": set_id, **self.sets[set_id].row(), "road": name, "seed": seed, "strategy": law,
@@ -352,104 +365,3 @@ def best_semi_active(summary: pd.DataFrame) -> pd.DataFrame:
     t4 = summary[(summary["strategy"] == "constant") & (summary["tuning"] == "scheduled")]
     t4 = t4.set_index(["set", "road"])[["gain", "mean", "lo", "hi", "verdict"]].add_prefix("table4_")
     return pick.join(t4, on=["set", "road"]).reset_index(drop=True)
-
-
-# ------------------------------------------------------------------ the route (Fig. 8) with intervals
-
-def recogniser(labels: list[str], matrix, roads: list[str], fallback_accuracy: float) -> np.ndarray:
-    """Row-stochastic confusion over `roads` (rows: true road, columns: recognised road) from a measured
-    confusion matrix (counts, classes named like roads); a road with no measured row gets fallback_accuracy on
-    the diagonal and its errors spread evenly."""
-    k = len(roads)
-    even = np.full((k, k), (1.0 - fallback_accuracy) / max(k - 1, 1))
-    np.fill_diagonal(even, fallback_accuracy if k > 1 else 1.0)
-    if matrix is None:
-        return even
-    m = np.asarray(matrix, dtype=float)
-    idx = [labels.index(r) if r in labels else -1 for r in roads]
-    out = even.copy()
-    for a, ia in enumerate(idx):
-        if ia < 0 or m[ia].sum() == 0:
-            continue
-        row = np.array([m[ia, ib] if ib >= 0 else 0.0 for ib in idx])
-        other = m[ia].sum() - row.sum()   # recognised as a class that is no road of the route: spread evenly
-        row = row + other / k
-        out[a] = row / row.sum()
-    return out
-
-
-def route_study(cfg, tuned: pd.DataFrame, recognisers: dict[str, np.ndarray], progress=None) -> pd.DataFrame:
-    """control.route on `route_realisations` fresh realisations of its roads, under params.yaml's assumptions:
-    per realisation and strategy the route objective (eq. 4.1 per segment against the passive car, plus the
-    travel penalty; passive = 1). Strategies: the best fixed current ("constant one"), Table 4 by the true road
-    and by each recogniser (frames drawn from its confusion matrix, then the control stage's vote), and each
-    law at its one gain and road-scheduled by the true road and by each recogniser."""
-    from ..control import drive, route as rt
-
-    c, v, dt = cfg.control, cfg.verdict, cfg.simulation.dt_s
-    head = headline_set(cfg)
-    mine = tuned[tuned.apply(lambda r: VerdictSet(*(r[k] for k in KEYS)) == head, axis=1)]
-    gain = {(r.strategy, r.tuning, r.road): r.gain for r in mine.itertuples()}
-    used = list(dict.fromkeys(s.road for s in c.route))
-    car = metrics.car_from(cfg)
-    actuator = act.Actuator.of(cfg)
-    rows = []
-    for n in range(v.route_realisations):
-        seed = v.seed0 + 100_000 + n          # apart from the tuning and judging seeds
-        profiles = {}
-        for r in used:
-            rc, iso = cfg.road(r), cfg.iso8608
-            profiles[r] = iso8608.synthesize(rc.length_m, profile.spacing_m(rc.speed_m_s, dt),
-                                             iso.gd_n0_m3[rc.iso_class], iso.band_cycles_per_m,
-                                             iso8608.realisation_seed(seed, r), iso.n0_cycles_per_m, iso.waviness)
-        route = rt.build([(s.road, s.length_m) for s in c.route], profiles, {r: cfg.road(r).speed_m_s for r in used})
-        rs = drive.drive(cfg, route)
-        true_road = np.array(route.roads)[rs.segment]
-        f_t = rt.frame_times(route, c.frame_rate_hz)
-        f_true = np.array([used.index(route.roads[j]) for j in rt.seen_segments(route, f_t, c.preview_m)])
-        rng = np.random.default_rng(seed)
-        seen, accuracy = {"true road": true_road}, {"true road": 1.0}
-        for name, conf in recognisers.items():   # frames recognised from the confusion, then voted
-            pred = np.array([rng.choice(len(used), p=conf[k]) for k in f_true])
-            cmd = rt.majority_vote(pred, c.vote_frames)
-            seen[name] = np.array(used)[rt.schedule(rs.t, f_t, cmd)]
-            accuracy[name] = float(np.mean(pred == f_true))
-
-        def score(current, label, by):
-            tr = qc.trace(rs.road_half, dt, car, metrics.mr_damper_from(cfg, current))
-            rows.append({"route": n, "strategy": label, "by": by, "objective": rs.score(cfg, tr)[1],
-                         "mean_current_a": float(np.mean(current[rs.keep])), "frame_accuracy": accuracy.get(by, np.nan)})
-
-        score(np.full(len(rs.t), gain[("constant", "one", used[0])]), "constant", "one gain")
-        for by, roads_now in seen.items():
-            table4 = np.array([gain[("constant", "scheduled", r)] for r in roads_now])
-            score(act.apply(table4, dt, actuator), "constant", by)
-        m = cfg.mr_damper
-        for law in STRATEGIES[1:]:
-            schedules = {"one gain": np.full(len(rs.t), gain[(law, "one", used[0])])}
-            schedules |= {by: np.array([gain[(law, "scheduled", r)] for r in roads_now]) for by, roads_now in seen.items()}
-            settings = sa.Settings.of(law, np.zeros(len(schedules)))
-            res = sa.simulate(rs.road_half, dt, car, settings, mix=cfg.semi_active.hybrid_mix,
-                              current_bounds_a=cfg.ga.current_bounds_a, actuator=actuator,
-                              sign_smoothing_m=m.sign_smoothing_m, stiffness=m.stiffness_term, include_f0=m.include_f0,
-                              keep_currents=True, gain_schedule=np.stack(list(schedules.values())))
-            for j, by in enumerate(schedules):   # the applied currents replay exactly through qc.trace (tested)
-                score(res["currents_a"][j], law, by)
-        if progress:
-            progress()
-    return pd.DataFrame(rows)
-
-
-def route_summary(route: pd.DataFrame, confidence: float) -> pd.DataFrame:
-    """Per strategy: mean route objective [interval] and verdict against passive, and the paired ratio to
-    Table 4 by the true road (the oracle) on the same routes."""
-    obj = route
-    oracle = obj[(obj["strategy"] == "constant") & (obj["by"] == "true road")].set_index("route")["objective"]
-    rows = []
-    for (strategy, by), g in obj.groupby(["strategy", "by"], sort=False):
-        m, lo, hi = interval(g["objective"], confidence)
-        om, olo, ohi = interval(g["objective"].to_numpy() / oracle.reindex(g["route"]).to_numpy(), confidence)
-        rows.append({"strategy": strategy, "by": by, "n": len(g), "mean": m, "lo": lo, "hi": hi, "verdict": call(lo, hi),
-                     "vs_oracle_mean": om, "vs_oracle_lo": olo, "vs_oracle_hi": ohi, "vs_oracle": call(olo, ohi),
-                     "frame_accuracy": float(g["frame_accuracy"].mean())})
-    return pd.DataFrame(rows)

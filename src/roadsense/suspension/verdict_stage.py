@@ -7,6 +7,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from .. import paths
+from ..control import route_verdict as rv
 from ..io import read_json, write_csv, write_json, write_text
 from ..tracking import stage_run
 from . import verdict as vd
@@ -52,14 +53,14 @@ def recognisers(cfg, roads: list[str]) -> dict:
     """The route's recognisers: the CNN's confusion on its validation images, and the real-photo one (the predict
     stage's confusion when predict.images is set and labelled, else verdict.real_photo_accuracy)."""
     cm = pd.read_csv(paths.CONFUSION).set_index("true")
-    out = {"CNN (validation images)": vd.recogniser(list(cm.columns), cm.to_numpy(), roads, cfg.verdict.real_photo_accuracy)}
+    out = {"CNN (validation images)": rv.recogniser(list(cm.columns), cm.to_numpy(), roads, cfg.verdict.real_photo_accuracy)}
     labels, matrix = None, None
     if cfg.predict.images is not None:
         conf = read_json(paths.PREDICT_METRICS).get("confusion")
         if conf:
             labels, matrix = conf["labels"], conf["matrix"]
     name = "real photos (predict)" if matrix is not None else f"real photos ({cfg.verdict.real_photo_accuracy:.0%} accuracy)"
-    out[name] = vd.recogniser(labels or [], matrix, roads, cfg.verdict.real_photo_accuracy)
+    out[name] = rv.recogniser(labels or [], matrix, roads, cfg.verdict.real_photo_accuracy)
     return out
 
 
@@ -72,8 +73,8 @@ def route(cfg) -> None:
         used = list(dict.fromkeys(s.road for s in cfg.control.route))
         recs = recognisers(cfg, used)
         with tqdm(total=cfg.verdict.route_realisations, desc="verdict route", unit="route", mininterval=2.0) as bar:
-            rows = vd.route_study(cfg, tuned, recs, bar.update)
-        summary = vd.route_summary(rows, cfg.verdict.confidence)
+            rows = rv.route_study(cfg, tuned, recs, bar.update)
+        summary = rv.route_summary(rows, cfg.verdict.confidence)
         write_csv(paths.VERDICT_ROUTE, rows)
         write_csv(paths.VERDICT_ROUTE_SUMMARY, summary)
         best, optima = pd.read_csv(paths.VERDICT_BEST), pd.read_csv(paths.VERDICT_OPTIMA)
