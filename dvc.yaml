@@ -683,7 +683,10 @@ stages:
     - simulation
     - mr_damper
     - iso8608
-    - ga
+    - ga.current_bounds_a
+    - ga.travel_limit_m
+    - ga.deflection_sigmas
+    - ga.penalty
     - semi_active
     - control.actuator
     - control.response_time_s
@@ -745,7 +748,10 @@ stages:
     - simulation
     - mr_damper
     - iso8608
-    - ga
+    - ga.current_bounds_a
+    - ga.travel_limit_m
+    - ga.deflection_sigmas
+    - ga.penalty
     - semi_active
     - control
     - assumptions.scan_coarse
@@ -799,6 +805,7 @@ stages:
     - src/roadsense/report/__init__.py
     - src/roadsense/report/assumptions.py
     - src/roadsense/report/reproduction.py
+    - src/roadsense/report/results_doc.py
     - src/roadsense/report/verdict.py
     - src/roadsense/suspension/__init__.py
     - src/roadsense/suspension/actuator.py

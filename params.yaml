@@ -91,7 +91,7 @@ ga:                               # section 4.2: one GA per road over the MR-dam
 data:
   # `synthetic` = the built-in procedural road photos (vision/synth.py), one class per road above;
   # or a folder <root>/<class>/*.{png,jpg,jpeg,bmp} of your own photos (relative paths: from the repo
-  # root; put it under data/ and `dvc add` it, README "Your own photos"); or a list of both,
+  # root; put it under data/ and `dvc add` it, README "Your own photos and road profiles"); or a list of both,
   # e.g. [synthetic, data/photos/mine], to add your photos to the generator's.
   source: synthetic
   # folder class name -> road (a key of `roads`); a name not listed maps to itself. These two are
@@ -100,7 +100,7 @@ data:
   image_size: 64                  # square side in px (paper: 228)
   originals_per_class: 1200       # synthetic only: how many distinct photos per class (more originals,
                                   # not more augmented copies, is what lifts validation accuracy:
-                                  # benchmarks/recognition_sweep.py, README "Recognition")
+                                  # benchmarks/recognition_sweep.py, docs/benchmarks.md)
   val_fraction: 0.25              # originals held out BEFORE augmenting (paper: 10 000 of 40 000 after)
   test_fraction: 0.05             # originals held out of training AND validation: the closed loop's camera
                                   # sees only these (never trained on, never used to choose a param)
@@ -122,7 +122,7 @@ augment:                          # Table 2 (ranges at 228 px; shift scales with
   # random transform, every op on every variant (more variety per copy); `one` gives each variant one op, chosen
   # uniformly. The Table 2 values drawn are the same in both modes.
   mode: all
-  # Camera realism, TRAINING split only (not in the paper; issue 9 sim2real): with probability
+  # Camera realism, TRAINING split only (not in the paper; for real photos): with probability
   # camera_p a Table 2 variant is also shrunk to U(camera_min_scale, 1) of the frame and back
   # (real patches are often 50-150 px), blurred by U(0, camera_blur_px) px at 64 px, given a
   # per-channel gain U(1 -/+ camera_colour), noise of std U(0, camera_noise) and a JPEG at a
@@ -156,7 +156,7 @@ autoencoder:                      # section 3.1: dense, tied weights, sigmoid en
   lr: 1.0e-05
   seed: 9
   precision: fp32                 # auto | fp32 | bf16 for training, decode and recognition (see classifier.precision;
-                                  # bf16 gave no speed-up for this dense model at 64 px: README Benchmarks)
+                                  # bf16 gave no speed-up for this dense model at 64 px: docs/benchmarks.md)
 
 classifier:                       # section 3.2, Table 1 (VGG16-BN topology at any width)
   input: decoded                  # decoded (paper: CNN on the autoencoder's output) | raw
@@ -171,8 +171,8 @@ classifier:                       # section 3.2, Table 1 (VGG16-BN topology at a
   device: auto                    # auto (CUDA if present) | cpu | cuda; the autoencoder runs here too
   # auto | fp32 | bf16 autocast for training, evaluation and recognition; weights and optimiser state stay
   # fp32. auto = bf16 on CUDA and on CPUs with AMX-BF16 / AVX512-BF16 (/proc/cpuinfo flags), else fp32.
-  # CPU runs are identical run to run at a fixed thread count either way. fp32 by default: the README's numbers
-  # are fp32. Measured (`recognition_sweep.py`, README Benchmarks): bf16 0.9513 vs fp32 0.9550 decoded, 129 -> 99 s
+  # CPU runs are identical run to run at a fixed thread count either way. fp32 by default: the docs' numbers
+  # are fp32. Measured (`recognition_sweep.py`, docs/benchmarks.md): bf16 0.9513 vs fp32 0.9550 decoded, 129 -> 99 s
   precision: fp32
 
 control:                          # the loop of Fig. 8 on a route: camera -> AE -> CNN -> road type -> Table 4 current

@@ -3,7 +3,7 @@
     python benchmarks/assumption_study.py                 # default preset: 25 sets x 4 roads x 20 seeds + speeds
     python benchmarks/assumption_study.py --preset tiny
 
-Prints wall time, how many optimisations it ran, and the headline medians. Target (issue 11): <= 5 min on 2 cores.
+Prints wall time, how many optimisations it ran, and the headline medians. Target: <= 5 min on 2 cores.
 """
 
 import argparse

@@ -462,3 +462,14 @@ def test_headline_metrics_of_a_partial_run_are_only_those_of_its_dag(tmp_path):
                      "ablation.raw.accuracy": 0.5}
     dag = ["results/control/metrics.json", "./results/control/route.csv"]
     assert tracking.headline_metrics(tmp_path, dag) == {k: v for k, v in every.items() if k.startswith("control.")}
+
+
+def test_a_metric_name_mlflow_refuses_fails_in_the_stage_not_in_the_writer():
+    from roadsense import config
+
+    run = tracking.StageRun("verdict_route", config.load(["preset=tiny"]), None, {})
+    run.log_metrics({"route.constant.real_photos_60_accuracy": 1.0, "a-b c:d/e": 2.0})
+    with pytest.raises(ValueError, match=r"metric name 'route.constant.CNN \(validation images\)'"):
+        run.log_metrics({"route.constant.CNN (validation images)": 1.0})
+    with pytest.raises(ValueError, match="metric name 'x%'"):
+        run.log_series("x%", [1.0])

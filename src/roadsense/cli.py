@@ -32,6 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
     p = sub.add_parser("config-schema", help="write workflow/schemas/config.schema.yaml from the config model")
     p.add_argument("--check", action="store_true", help="exit 1 if the schema is not current")
+    sub.add_parser("docs-results", help="write docs/results.md from the reports of a default-preset run")
     sub.add_parser("init-tracking", help="create the MLflow store and experiment (before parallel jobs)")
     p = sub.add_parser("tracking", help="sync: write the MLflow runs spooled while the store was unavailable; "
                                         "url: the MLflow UI's page of the runs")
@@ -70,6 +71,10 @@ def _run(args) -> int:
         from . import config
 
         return config.write_schema(check=args.check)
+    if args.command == "docs-results":
+        from .report import results_doc
+
+        return results_doc.write()
     if args.command == "init-tracking":
         from . import tracking
 

@@ -140,6 +140,8 @@ STAGES.update({s.name: s for s in [
 ]})
 
 
+# the GA keys the verdict study scores with (it never runs the GA: not its seed, population, operators)
+GA_SCORING = ("ga.current_bounds_a", "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty")
 VISION_MODEL_CODE = (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py",
                      "src/roadsense/vision/autoencoder.py", *TORCH_CODE)
 FIGURES = tuple(paths.FIGURES)
@@ -197,8 +199,8 @@ STAGES.update({s.name: s for s in [
            "src/roadsense/plots/style.py"), (),
           (paths.VERDICT_TUNED, paths.VERDICT_JUDGED, paths.VERDICT_SUMMARY, paths.VERDICT_BEST, paths.VERDICT_OPTIMA,
            paths.FIG_VERDICT_MAP),
-          ("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", "ga", "semi_active", "control.actuator",
-           "control.response_time_s", "assumptions.scan_coarse", "assumptions.scan_fine"),
+          ("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING, "semi_active",
+           "control.actuator", "control.response_time_s", "assumptions.scan_coarse", "assumptions.scan_fine"),
           metrics=(paths.VERDICT_METRICS,), parallel=True, runtime_min=30),
     Stage("verdict_route", "the route (Fig. 8) over fresh realisations with intervals, recognition at the CNN's and "
           "at real photos' error rates; reports/verdict.md", "roadsense.suspension.verdict_stage:route", False,
@@ -208,7 +210,7 @@ STAGES.update({s.name: s for s in [
           (paths.VERDICT_TUNED, paths.VERDICT_SUMMARY, paths.VERDICT_BEST, paths.VERDICT_OPTIMA, paths.CONFUSION,
            paths.PREDICT_METRICS),
           (paths.VERDICT_ROUTE, paths.VERDICT_ROUTE_SUMMARY, paths.VERDICT_MD),
-          ("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", "ga", "semi_active", "control",
+          ("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING, "semi_active", "control",
            "assumptions.scan_coarse", "assumptions.scan_fine", "predict.images"), runtime_min=20),
     Stage("reproduction", "reports/reproduction.md: our numbers next to the paper's, claims, decisions",
           "roadsense.report.reproduction:report", False,

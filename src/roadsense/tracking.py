@@ -37,6 +37,7 @@ import contextlib
 import fcntl
 import json
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -486,6 +487,17 @@ def sync() -> tuple[int, int]:
     return _with_store(lambda client: (_replay(client, quiet=False), _reap(client, _experiment_id(client)))[0])
 
 
+_METRIC_NAME = re.compile(r"[A-Za-z0-9_\-. :/]+")
+
+
+def _metric_name(name: str) -> str:
+    """The name, if MLflow accepts it: refused here, in the stage, rather than by the store when the spooled run
+    is written (where it would hold up the records behind it)."""
+    if not _METRIC_NAME.fullmatch(name):
+        raise ValueError(f"metric name {name!r}: MLflow allows only letters, digits and _ - . space : /")
+    return name
+
+
 def ui_url(base: str = "http://127.0.0.1:5000") -> str:
     """The experiment's runs page (MLflow 3.18's UI takes its GenAI/model-training switch from the URL or from
     browser storage, GenAI by default, before the experiment's kind tag: workflowType picks runs)."""
@@ -716,11 +728,11 @@ class StageRun:
         self.started = _now_ms()
 
     def log_metrics(self, metrics: dict[str, float], step: int = 0) -> None:
-        self.metrics += [(k, float(v), step) for k, v in metrics.items()]
+        self.metrics += [(_metric_name(k), float(v), step) for k, v in metrics.items()]
 
     def log_series(self, name: str, values, steps=None) -> None:
         steps = range(len(values)) if steps is None else steps
-        self.metrics += [(name, float(v), int(s)) for s, v in zip(steps, values)]
+        self.metrics += [(_metric_name(name), float(v), int(s)) for s, v in zip(steps, values)]
 
     def log_artifact(self, *paths: str | os.PathLike) -> None:
         self.artifacts += [Path(p) for p in paths]

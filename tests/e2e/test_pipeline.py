@@ -144,7 +144,9 @@ def test_snakemake_one_road_param_reruns_only_that_road(smk_project):
     proc = run(["snakemake", "-n", *TINY, 'overrides=["roads.gravel.weights=[0.4,0.6]"]'], project, env=env)
     downstream = {"suspension_report": 1, "baselines_report": 1, "assumptions": 1, "control": 1, "reproduction": 1,
                   "all": 1}
-    assert job_counts(proc.stdout) == {"ga": 1, "simulate": 1, "baselines": 1, **downstream}
+    # the verdict study judges with each road's weights (but never reads the GA's seed)
+    assert job_counts(proc.stdout) == {"ga": 1, "simulate": 1, "baselines": 1, "verdict": 1, "verdict_route": 1,
+                                       **downstream}
     assert "wildcards: road=gravel" in proc.stdout and "road=asphalt" not in proc.stdout
     proc = run(["snakemake", "-n", *TINY, 'overrides=["ga.seed=5"]'], project, env=env)
     assert job_counts(proc.stdout) == {"ga": 4, "simulate": 4, "baselines": 4, **downstream}
@@ -190,7 +192,8 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
         children = {p["info"]["run_id"]: [r for r in runs if tags(r).get("mlflow.parentRunId") == p["info"]["run_id"]]
                     for p in parents}
         sizes = sorted(len(c) for c in children.values())
-        assert sizes == [2, sum(4 if s.per_road else 1 for s in STAGES.values())]  # rerun: control + reproduction
+        # rerun: control, verdict_route (it votes with control.vote_frames too) and reproduction
+        assert sizes == [3, sum(4 if s.per_road else 1 for s in STAGES.values())]
         second = next(c for c in children.values() if len(c) == 2)
         control = next(r for r in second if r["info"]["run_name"] == "control")
         params = {p["key"]: p["value"] for p in control["data"]["params"]}
@@ -308,7 +311,7 @@ def test_dvc_nothing_changed_nothing_runs_and_one_road_param_reruns_only_that_ro
     ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
     assert {"ga@gravel", "suspension_report"} <= ran <= {"ga@gravel", "simulate@gravel", "suspension_report", "control",
                                                          "baselines@gravel", "baselines_report", "assumptions",
-                                                         "reproduction"}
+                                                         "verdict", "verdict_route", "reproduction"}
 
 
 def test_dvc_push_then_pull_into_a_fresh_clone(dvc_project, tmp_path):

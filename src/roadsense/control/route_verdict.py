@@ -40,6 +40,14 @@ def recogniser(labels: list[str], matrix, roads: list[str], fallback_accuracy: f
     return out
 
 
+ROUTE_COLUMNS = ["route", "strategy", "by", "objective", "mean_current_a", "frame_accuracy"]
+
+
+def measured_roads(cfg) -> list[str]:
+    """The route's roads that are measured profiles (source: csv): the route study needs fresh realisations."""
+    return sorted({s.road for s in cfg.control.route if cfg.road(s.road).source != "iso8608"})
+
+
 def route_study(cfg, tuned: pd.DataFrame, recognisers: dict[str, np.ndarray], progress=None) -> pd.DataFrame:
     """control.route on `route_realisations` fresh realisations of its roads, under params.yaml's assumptions:
     per realisation and strategy the route objective (eq. 4.1 per segment against the passive car, plus the
@@ -47,6 +55,8 @@ def route_study(cfg, tuned: pd.DataFrame, recognisers: dict[str, np.ndarray], pr
     and by each recogniser (frames drawn from its confusion matrix, then the control stage's vote), and each
     law at its one gain and road-scheduled by the true road and by each recogniser."""
     c, v, dt = cfg.control, cfg.verdict, cfg.simulation.dt_s
+    if measured_roads(cfg):   # a measured profile has no fresh realisations to draw: no route study
+        return pd.DataFrame(columns=ROUTE_COLUMNS)
     mine = tuned[tuned["set"] == 0]    # params.yaml's own assumptions (verdict.verdict_sets puts them first)
     gain = {(r.strategy, r.tuning, r.road): r.gain for r in mine.itertuples()}
     used = list(dict.fromkeys(s.road for s in c.route))
@@ -102,6 +112,10 @@ def route_study(cfg, tuned: pd.DataFrame, recognisers: dict[str, np.ndarray], pr
 def route_summary(route: pd.DataFrame, confidence: float) -> pd.DataFrame:
     """Per strategy: mean route objective [interval] and verdict against passive, and the paired ratio to
     Table 4 by the true road (the oracle) on the same routes."""
+    cols = ["strategy", "by", "n", "mean", "lo", "hi", "verdict", "vs_oracle_mean", "vs_oracle_lo", "vs_oracle_hi",
+            "vs_oracle", "frame_accuracy"]
+    if route.empty:
+        return pd.DataFrame(columns=cols)
     obj = route
     oracle = obj[(obj["strategy"] == "constant") & (obj["by"] == "true road")].set_index("route")["objective"]
     rows = []

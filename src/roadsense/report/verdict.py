@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 
 from .. import paths
+from ..control.route_verdict import measured_roads
 from ..plots.suspension import LAW_LABEL
 from ..suspension.verdict import VerdictSet, headline_set, paper_set
 
@@ -169,6 +170,10 @@ def route_lines(cfg, route: pd.DataFrame) -> list[str]:
              "(passive = 1).", "",
              "| strategy | current chosen by | frame accuracy | route objective | vs passive | vs Table 4 by the true road |",
              "|---|---|---|---|---|---|"]
+    measured = measured_roads(cfg)
+    if measured:
+        return lines[:2] + [f"Not run: control.route uses the measured road profile(s) {', '.join(measured)} "
+                            "(`source: csv`), which have no fresh realisations to draw."]
     for r in route.itertuples():
         acc = "—" if np.isnan(r.frame_accuracy) else f"{r.frame_accuracy:.3f}"
         lines.append(f"| {_law(r.strategy, 'one' if r.by == 'one gain' else 'scheduled')} | {r.by} | {acc} | "

@@ -29,6 +29,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
+from ..io import InputError
 from ..roads import iso8608, profile
 from . import actuator as act
 from .assumptions import grid_around
@@ -164,6 +165,9 @@ class Study:
         self.cfg = cfg
         self.sets = verdict_sets(cfg)
         self.roads = [n for n, r in cfg.roads.items() if r.source == "iso8608"]
+        if not self.roads:
+            raise InputError("roads: the verdict study draws fresh ISO 8608 realisations, and every road is a measured "
+                             "profile (source: csv); give at least one road source: iso8608")
         v = cfg.verdict
         self.tune_seeds = {r: [iso8608.realisation_seed(v.seed0 + j, r) for j in range(v.tune_realisations)] for r in self.roads}
         self.eval_seeds = {r: [iso8608.realisation_seed(v.seed0 + j, r) for j in range(v.tune_realisations,

@@ -3,21 +3,22 @@ reports/verdict.md."""
 
 from __future__ import annotations
 
+import re
+
 import pandas as pd
 from tqdm import tqdm
 
 from .. import paths
 from ..control import route_verdict as rv
+from ..dag import STAGES
 from ..io import read_json, write_csv, write_json, write_text
 from ..tracking import stage_run
 from . import verdict as vd
 
-PARAMS = ("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", "ga", "semi_active", "control.actuator",
-          "control.response_time_s", "assumptions.scan_coarse", "assumptions.scan_fine")
 
 
 def verdict(cfg) -> None:
-    with stage_run("verdict", cfg, None, cfg.subtree(*PARAMS)) as run:
+    with stage_run("verdict", cfg, None, cfg.subtree(*STAGES["verdict"].params)) as run:
         study = vd.Study(cfg)
         n_setups = len({s.setup for s in study.sets})
         with tqdm(total=2 * n_setups + 1, desc="verdict", unit="step", mininterval=2.0) as bar:
@@ -67,8 +68,7 @@ def recognisers(cfg, roads: list[str]) -> dict:
 def route(cfg) -> None:
     from ..report import verdict as report
 
-    params = cfg.subtree(*PARAMS, "control", "predict.images")
-    with stage_run("verdict_route", cfg, None, params) as run:
+    with stage_run("verdict_route", cfg, None, cfg.subtree(*STAGES["verdict_route"].params)) as run:
         tuned = pd.read_csv(paths.VERDICT_TUNED)
         used = list(dict.fromkeys(s.road for s in cfg.control.route))
         recs = recognisers(cfg, used)
@@ -80,6 +80,7 @@ def route(cfg) -> None:
         best, optima = pd.read_csv(paths.VERDICT_BEST), pd.read_csv(paths.VERDICT_OPTIMA)
         reached = report.table4_reached(cfg, optima)
         write_text(paths.VERDICT_MD, report.markdown(cfg, pd.read_csv(paths.VERDICT_SUMMARY), best, reached, summary))
-        run.log_metrics({f"route.{r.strategy}.{r.by}": r.mean for r in summary.itertuples()})
+        slug = lambda text: re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")  # noqa: E731  (MLflow metric names)
+        run.log_metrics({f"route.{r.strategy}.{slug(r.by)}": r.mean for r in summary.itertuples()})
         run.log_artifact(paths.VERDICT_MD, paths.VERDICT_ROUTE_SUMMARY)
         print(f"verdict route: {len(summary)} strategies over {cfg.verdict.route_realisations} routes; {paths.VERDICT_MD}")

@@ -1,0 +1,35 @@
+"""docs/results.md is gathered from a default-preset run's reports, never typed: the header names the run, the
+headings move down a level, links point back into reports/, and a tiny-preset run is refused."""
+
+import pytest
+
+from roadsense import paths
+from roadsense.io import InputError
+from roadsense.report import results_doc
+
+
+def _reports(root, preset):
+    (root / "reports").mkdir()
+    (root / paths.REPRODUCTION_MD).write_text(
+        f"# Reproduction\n\nPreset `{preset}` · data source `synthetic` · git commit `abc123` · params hash `ff00`.\n\n"
+        "## Table 4\n\n| a |\n\nSee [verdict.md](verdict.md) and ![map](figures/verdict_map.png).\n")
+    (root / paths.VERDICT_MD).write_text("# Verdict\n\n## The map\n\n![map](figures/verdict_map.png)\n")
+    (root / paths.ASSUMPTIONS_MD).write_text("# Assumptions\n\nbody\n")
+
+
+def test_results_doc_quotes_the_reports_of_a_default_run(tmp_path):
+    _reports(tmp_path, "default")
+    text = results_doc.render(tmp_path, "a test CPU, 2 cores")
+    assert text.startswith("# Results on the default preset\n")
+    assert "git commit `abc123`, params hash `ff00`, on a test CPU, 2 cores" in text
+    assert "\n## Reproduction\n" in text and "\n### Table 4\n" in text and "\n### The map\n" in text
+    assert "](../reports/figures/verdict_map.png)" in text and "[verdict.md](#verdict.md)" in text
+    assert text.index("## Reproduction") < text.index("## Verdict") < text.index("## Assumptions")
+
+
+def test_results_doc_refuses_other_presets_and_missing_reports(tmp_path):
+    with pytest.raises(InputError, match="missing: run `make reproduce` first"):
+        results_doc.render(tmp_path, "cpu")
+    _reports(tmp_path, "tiny")
+    with pytest.raises(InputError, match="not from a default-preset run"):
+        results_doc.render(tmp_path, "cpu")
