@@ -10,15 +10,13 @@ stages:
       cmd: ROADSENSE_THREADS=1 roadsense road --road ${item}
       deps:
       - src/roadsense/config.py
+      - src/roadsense/threads.py
       - src/roadsense/io.py
       - src/roadsense/paths.py
-      - src/roadsense/tracking.py
-      - src/roadsense/threads.py
-      - src/roadsense/suspension/stages.py
-      - src/roadsense/roads/__init__.py
-      - src/roadsense/roads/iso8608.py
-      - src/roadsense/roads/measured.py
-      - src/roadsense/roads/profile.py
+      - src/roadsense/plots
+      - src/roadsense/roads
+      - src/roadsense/stages/suspension.py
+      - src/roadsense/suspension
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
       params:
@@ -38,12 +36,13 @@ stages:
     cmd: ROADSENSE_THREADS=1 roadsense damper
     deps:
     - src/roadsense/config.py
+    - src/roadsense/threads.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/suspension/stages.py
-    - src/roadsense/suspension/mr_damper.py
+    - src/roadsense/plots
+    - src/roadsense/roads
+    - src/roadsense/stages/suspension.py
+    - src/roadsense/suspension
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -63,26 +62,13 @@ stages:
       deps:
       - results/roads/${item}.csv
       - src/roadsense/config.py
+      - src/roadsense/threads.py
       - src/roadsense/io.py
       - src/roadsense/paths.py
-      - src/roadsense/tracking.py
-      - src/roadsense/threads.py
-      - src/roadsense/suspension/stages.py
-      - src/roadsense/suspension/__init__.py
-      - src/roadsense/suspension/actuator.py
-      - src/roadsense/suspension/assumptions.py
-      - src/roadsense/suspension/baseline_stages.py
-      - src/roadsense/suspension/claims.py
-      - src/roadsense/suspension/ga.py
-      - src/roadsense/suspension/intervals.py
-      - src/roadsense/suspension/metrics.py
-      - src/roadsense/suspension/mr_damper.py
-      - src/roadsense/suspension/quarter_car.py
-      - src/roadsense/suspension/semi_active.py
-      - src/roadsense/suspension/stages.py
-      - src/roadsense/suspension/verdict.py
-      - src/roadsense/suspension/verdict_stage.py
-      - src/roadsense/roads/profile.py
+      - src/roadsense/plots
+      - src/roadsense/roads
+      - src/roadsense/stages/suspension.py
+      - src/roadsense/suspension
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
       params:
@@ -108,26 +94,13 @@ stages:
       - results/roads/${item}.csv
       - results/suspension/ga/${item}.json
       - src/roadsense/config.py
+      - src/roadsense/threads.py
       - src/roadsense/io.py
       - src/roadsense/paths.py
-      - src/roadsense/tracking.py
-      - src/roadsense/threads.py
-      - src/roadsense/suspension/stages.py
-      - src/roadsense/suspension/__init__.py
-      - src/roadsense/suspension/actuator.py
-      - src/roadsense/suspension/assumptions.py
-      - src/roadsense/suspension/baseline_stages.py
-      - src/roadsense/suspension/claims.py
-      - src/roadsense/suspension/ga.py
-      - src/roadsense/suspension/intervals.py
-      - src/roadsense/suspension/metrics.py
-      - src/roadsense/suspension/mr_damper.py
-      - src/roadsense/suspension/quarter_car.py
-      - src/roadsense/suspension/semi_active.py
-      - src/roadsense/suspension/stages.py
-      - src/roadsense/suspension/verdict.py
-      - src/roadsense/suspension/verdict_stage.py
-      - src/roadsense/roads/profile.py
+      - src/roadsense/plots
+      - src/roadsense/roads
+      - src/roadsense/stages/suspension.py
+      - src/roadsense/suspension
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
       params:
@@ -165,13 +138,13 @@ stages:
     - results/suspension/sim/gravel_rms.json
     - results/suspension/sim/pebble_rms.json
     - src/roadsense/config.py
+    - src/roadsense/threads.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/suspension/stages.py
-    - src/roadsense/plots/suspension.py
-    - src/roadsense/plots/style.py
+    - src/roadsense/plots
+    - src/roadsense/roads
+    - src/roadsense/stages/suspension.py
+    - src/roadsense/suspension
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -192,16 +165,14 @@ stages:
     cmd: ROADSENSE_THREADS=1 roadsense images
     deps:
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/vision/stages.py
-    - src/roadsense/vision/data.py
-    - src/roadsense/vision/synth.py
-    - src/roadsense/vision/folder.py
-    - src/roadsense/vision/split.py
+    - src/roadsense/plots
     - src/roadsense/sources.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/vision
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -214,13 +185,14 @@ stages:
     deps:
     - data/originals
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/vision/stages.py
-    - src/roadsense/vision/augment.py
-    - src/roadsense/vision/shards.py
+    - src/roadsense/plots
+    - src/roadsense/sources.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/vision
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -236,16 +208,14 @@ stages:
     - results/vision/augmented/train
     - results/vision/augmented/val
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/vision/stages.py
-    - src/roadsense/vision/train.py
-    - src/roadsense/vision/autoencoder.py
-    - src/roadsense/vision/torch_utils.py
-    - src/roadsense/vision/shards.py
-    - src/roadsense/vision/models.py
+    - src/roadsense/plots
+    - src/roadsense/sources.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/vision
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -266,16 +236,14 @@ stages:
     - results/vision/augmented/train
     - results/vision/augmented/val
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/vision/stages.py
-    - src/roadsense/vision/train.py
-    - src/roadsense/vision/autoencoder.py
-    - src/roadsense/vision/torch_utils.py
-    - src/roadsense/vision/shards.py
-    - src/roadsense/vision/models.py
+    - src/roadsense/plots
+    - src/roadsense/sources.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/vision
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -296,16 +264,14 @@ stages:
     - results/vision/decoded/train
     - results/vision/decoded/val
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/vision/stages.py
-    - src/roadsense/vision/train.py
-    - src/roadsense/vision/vgg.py
-    - src/roadsense/vision/torch_utils.py
-    - src/roadsense/vision/shards.py
-    - src/roadsense/vision/models.py
+    - src/roadsense/plots
+    - src/roadsense/sources.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/vision
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -322,17 +288,14 @@ stages:
     - results/vision/augmented/val
     - results/vision/decoded/val
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/vision/stages.py
-    - src/roadsense/vision/evaluate.py
-    - src/roadsense/vision/train.py
-    - src/roadsense/vision/vgg.py
-    - src/roadsense/vision/torch_utils.py
-    - src/roadsense/vision/shards.py
-    - src/roadsense/vision/models.py
+    - src/roadsense/plots
+    - src/roadsense/sources.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/vision
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -358,13 +321,14 @@ stages:
     - results/classifier/per_class.csv
     - results/classifier/metrics.json
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/vision/stages.py
-    - src/roadsense/plots/vision.py
-    - src/roadsense/plots/style.py
+    - src/roadsense/plots
+    - src/roadsense/sources.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/vision
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -392,19 +356,14 @@ stages:
     - results/classifier/metrics.json
     - results/vision/autoencoder/metrics.json
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/vision/stages.py
-    - src/roadsense/vision/train.py
-    - src/roadsense/vision/vgg.py
-    - src/roadsense/vision/autoencoder.py
-    - src/roadsense/vision/torch_utils.py
-    - src/roadsense/vision/shards.py
-    - src/roadsense/vision/models.py
-    - src/roadsense/plots/vision.py
-    - src/roadsense/plots/style.py
+    - src/roadsense/plots
+    - src/roadsense/sources.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/vision
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -431,39 +390,18 @@ stages:
     - results/classifier/model.pt
     - data/originals
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
+    - src/roadsense/control
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/control/__init__.py
-    - src/roadsense/control/drive.py
-    - src/roadsense/control/route.py
-    - src/roadsense/control/route_verdict.py
-    - src/roadsense/control/stages.py
-    - src/roadsense/suspension/__init__.py
-    - src/roadsense/suspension/actuator.py
-    - src/roadsense/suspension/assumptions.py
-    - src/roadsense/suspension/baseline_stages.py
-    - src/roadsense/suspension/claims.py
-    - src/roadsense/suspension/ga.py
-    - src/roadsense/suspension/intervals.py
-    - src/roadsense/suspension/metrics.py
-    - src/roadsense/suspension/mr_damper.py
-    - src/roadsense/suspension/quarter_car.py
-    - src/roadsense/suspension/semi_active.py
-    - src/roadsense/suspension/stages.py
-    - src/roadsense/suspension/verdict.py
-    - src/roadsense/suspension/verdict_stage.py
-    - src/roadsense/plots/control.py
-    - src/roadsense/plots/style.py
-    - src/roadsense/vision/augment.py
-    - src/roadsense/vision/stages.py
-    - src/roadsense/vision/train.py
-    - src/roadsense/vision/vgg.py
-    - src/roadsense/vision/autoencoder.py
-    - src/roadsense/vision/torch_utils.py
-    - src/roadsense/vision/shards.py
-    - src/roadsense/vision/models.py
+    - src/roadsense/plots
+    - src/roadsense/sources.py
+    - src/roadsense/stages/control.py
+    - src/roadsense/stages/routes.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/suspension
+    - src/roadsense/vision
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -500,25 +438,16 @@ stages:
       - results/roads/${item}.csv
       - results/suspension/ga/${item}.json
       - src/roadsense/config.py
+      - src/roadsense/threads.py
+      - src/roadsense/control
       - src/roadsense/io.py
       - src/roadsense/paths.py
-      - src/roadsense/tracking.py
-      - src/roadsense/threads.py
-      - src/roadsense/suspension/__init__.py
-      - src/roadsense/suspension/actuator.py
-      - src/roadsense/suspension/assumptions.py
-      - src/roadsense/suspension/baseline_stages.py
-      - src/roadsense/suspension/claims.py
-      - src/roadsense/suspension/ga.py
-      - src/roadsense/suspension/intervals.py
-      - src/roadsense/suspension/metrics.py
-      - src/roadsense/suspension/mr_damper.py
-      - src/roadsense/suspension/quarter_car.py
-      - src/roadsense/suspension/semi_active.py
-      - src/roadsense/suspension/stages.py
-      - src/roadsense/suspension/verdict.py
-      - src/roadsense/suspension/verdict_stage.py
-      - src/roadsense/roads/profile.py
+      - src/roadsense/plots
+      - src/roadsense/roads
+      - src/roadsense/stages/baselines.py
+      - src/roadsense/stages/routes.py
+      - src/roadsense/stages/suspension.py
+      - src/roadsense/suspension
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
       params:
@@ -553,29 +482,16 @@ stages:
     - results/suspension/ga/pebble.json
     - results/verdict/tuned.csv
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/control
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/suspension/__init__.py
-    - src/roadsense/suspension/actuator.py
-    - src/roadsense/suspension/assumptions.py
-    - src/roadsense/suspension/baseline_stages.py
-    - src/roadsense/suspension/claims.py
-    - src/roadsense/suspension/ga.py
-    - src/roadsense/suspension/intervals.py
-    - src/roadsense/suspension/metrics.py
-    - src/roadsense/suspension/mr_damper.py
-    - src/roadsense/suspension/quarter_car.py
-    - src/roadsense/suspension/semi_active.py
-    - src/roadsense/suspension/stages.py
-    - src/roadsense/suspension/verdict.py
-    - src/roadsense/suspension/verdict_stage.py
-    - src/roadsense/control/stages.py
-    - src/roadsense/control/route.py
-    - src/roadsense/control/drive.py
-    - src/roadsense/plots/suspension.py
-    - src/roadsense/plots/style.py
+    - src/roadsense/plots
+    - src/roadsense/roads
+    - src/roadsense/stages/baselines.py
+    - src/roadsense/stages/routes.py
+    - src/roadsense/stages/suspension.py
+    - src/roadsense/suspension
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -599,31 +515,14 @@ stages:
     deps:
     - results/suspension/table4.csv
     - src/roadsense/config.py
+    - src/roadsense/threads.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/suspension/__init__.py
-    - src/roadsense/suspension/actuator.py
-    - src/roadsense/suspension/assumptions.py
-    - src/roadsense/suspension/baseline_stages.py
-    - src/roadsense/suspension/claims.py
-    - src/roadsense/suspension/ga.py
-    - src/roadsense/suspension/intervals.py
-    - src/roadsense/suspension/metrics.py
-    - src/roadsense/suspension/mr_damper.py
-    - src/roadsense/suspension/quarter_car.py
-    - src/roadsense/suspension/semi_active.py
-    - src/roadsense/suspension/stages.py
-    - src/roadsense/suspension/verdict.py
-    - src/roadsense/suspension/verdict_stage.py
-    - src/roadsense/roads/__init__.py
-    - src/roadsense/roads/iso8608.py
-    - src/roadsense/roads/measured.py
-    - src/roadsense/roads/profile.py
-    - src/roadsense/report/assumptions.py
-    - src/roadsense/plots/suspension.py
-    - src/roadsense/plots/style.py
+    - src/roadsense/plots
+    - src/roadsense/report
+    - src/roadsense/roads
+    - src/roadsense/stages/assumptions.py
+    - src/roadsense/suspension
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -649,30 +548,15 @@ stages:
     cmd: ROADSENSE_THREADS= roadsense verdict
     deps:
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/control
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/suspension/__init__.py
-    - src/roadsense/suspension/actuator.py
-    - src/roadsense/suspension/assumptions.py
-    - src/roadsense/suspension/baseline_stages.py
-    - src/roadsense/suspension/claims.py
-    - src/roadsense/suspension/ga.py
-    - src/roadsense/suspension/intervals.py
-    - src/roadsense/suspension/metrics.py
-    - src/roadsense/suspension/mr_damper.py
-    - src/roadsense/suspension/quarter_car.py
-    - src/roadsense/suspension/semi_active.py
-    - src/roadsense/suspension/stages.py
-    - src/roadsense/suspension/verdict.py
-    - src/roadsense/suspension/verdict_stage.py
-    - src/roadsense/roads/__init__.py
-    - src/roadsense/roads/iso8608.py
-    - src/roadsense/roads/measured.py
-    - src/roadsense/roads/profile.py
-    - src/roadsense/plots/suspension.py
-    - src/roadsense/plots/style.py
+    - src/roadsense/plots
+    - src/roadsense/report
+    - src/roadsense/roads
+    - src/roadsense/stages/verdict.py
+    - src/roadsense/suspension
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -711,33 +595,15 @@ stages:
     - results/verdict/optimal_currents.csv
     - results/classifier/confusion.csv
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/control
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/suspension/__init__.py
-    - src/roadsense/suspension/actuator.py
-    - src/roadsense/suspension/assumptions.py
-    - src/roadsense/suspension/baseline_stages.py
-    - src/roadsense/suspension/claims.py
-    - src/roadsense/suspension/ga.py
-    - src/roadsense/suspension/intervals.py
-    - src/roadsense/suspension/metrics.py
-    - src/roadsense/suspension/mr_damper.py
-    - src/roadsense/suspension/quarter_car.py
-    - src/roadsense/suspension/semi_active.py
-    - src/roadsense/suspension/stages.py
-    - src/roadsense/suspension/verdict.py
-    - src/roadsense/suspension/verdict_stage.py
-    - src/roadsense/roads/__init__.py
-    - src/roadsense/roads/iso8608.py
-    - src/roadsense/roads/measured.py
-    - src/roadsense/roads/profile.py
-    - src/roadsense/control/route.py
-    - src/roadsense/control/drive.py
-    - src/roadsense/report/verdict.py
-    - src/roadsense/plots/suspension.py
-    - src/roadsense/plots/style.py
+    - src/roadsense/plots
+    - src/roadsense/report
+    - src/roadsense/roads
+    - src/roadsense/stages/verdict.py
+    - src/roadsense/suspension
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -798,35 +664,15 @@ stages:
     - reports/figures/assumptions_speed.png
     - reports/figures/verdict_map.png
     - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/control
     - src/roadsense/io.py
     - src/roadsense/paths.py
-    - src/roadsense/tracking.py
-    - src/roadsense/threads.py
-    - src/roadsense/report/__init__.py
-    - src/roadsense/report/assumptions.py
-    - src/roadsense/report/reproduction.py
-    - src/roadsense/report/results_doc.py
-    - src/roadsense/report/verdict.py
-    - src/roadsense/suspension/__init__.py
-    - src/roadsense/suspension/actuator.py
-    - src/roadsense/suspension/assumptions.py
-    - src/roadsense/suspension/baseline_stages.py
-    - src/roadsense/suspension/claims.py
-    - src/roadsense/suspension/ga.py
-    - src/roadsense/suspension/intervals.py
-    - src/roadsense/suspension/metrics.py
-    - src/roadsense/suspension/mr_damper.py
-    - src/roadsense/suspension/quarter_car.py
-    - src/roadsense/suspension/semi_active.py
-    - src/roadsense/suspension/stages.py
-    - src/roadsense/suspension/verdict.py
-    - src/roadsense/suspension/verdict_stage.py
-    - src/roadsense/roads/__init__.py
-    - src/roadsense/roads/iso8608.py
-    - src/roadsense/roads/measured.py
-    - src/roadsense/roads/profile.py
-    - src/roadsense/plots/suspension.py
-    - src/roadsense/plots/style.py
+    - src/roadsense/plots
+    - src/roadsense/report
+    - src/roadsense/roads
+    - src/roadsense/stages/reproduction.py
+    - src/roadsense/suspension
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:

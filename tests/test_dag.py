@@ -46,7 +46,14 @@ def dvc_stages():
     stages = {}
     with Repo(str(REPO)) as repo:
         for st in repo.index.stages:
-            deps = {str(d.def_path) for d in st.deps if not isinstance(d, ParamsDependency)}
+            deps = set()
+            for d in st.deps:   # DVC takes a package folder whole; Snakemake its .py files
+                if isinstance(d, ParamsDependency):
+                    continue
+                path = str(d.def_path)
+                folder = REPO / path
+                deps |= ({str(p.relative_to(REPO)) for p in folder.rglob("*.py")} if folder.is_dir() and
+                         path.startswith("src/") else {path})
             outs = {str(o.def_path) for o in st.outs}
             stages[st.name] = (re.sub(r"^ROADSENSE_THREADS=1? ", "", st.cmd), deps, outs)
     return stages
@@ -79,7 +86,7 @@ def test_a_measured_road_csv_is_a_dep_of_that_road_only(tmp_path):
     road = dag.dvc_yaml(config.load(["roads.gravel.source=csv", f"roads.gravel.csv={csv}"]))["stages"]["road"]
     assert road["foreach"]["gravel"] == {"profile": str(csv)}
     # a synthesised road's item names its generator, already one of its deps
-    assert road["foreach"]["asphalt"]["profile"] == "src/roadsense/roads/iso8608.py" in road["do"]["deps"]
+    assert road["foreach"]["asphalt"]["profile"] == "src/roadsense/roads" in road["do"]["deps"]
     assert "${item.profile}" in road["do"]["deps"] and road["do"]["cmd"] == "ROADSENSE_THREADS=1 roadsense road --road ${key}"
     view = dag.SnakemakeView(config.load(["roads.gravel.source=csv", f"roads.gravel.csv={csv}"]), [])
     inputs = view.inputs("road")

@@ -19,8 +19,9 @@ from . import paths, repo_root
 
 # only the active preset is a dep (dvc.yaml interpolates params.yaml's `preset`): editing another reruns nothing
 CONF_FILES = ["conf/roadsense.yaml", "conf/preset/${preset}.yaml"]
-CORE_CODE = ["src/roadsense/config.py", "src/roadsense/io.py", "src/roadsense/paths.py", "src/roadsense/tracking.py",
-             "src/roadsense/threads.py"]
+# what the CLI runs around every stage: the config it composes, the threads it pins (the rest of a stage's code is
+# derived from its imports: imports.code_deps)
+CORE_CODE = ["src/roadsense/config.py", "src/roadsense/threads.py"]
 
 
 @dataclass(frozen=True)
@@ -29,12 +30,12 @@ class Stage:
     help: str
     func: str                      # "module:function", called as func(cfg) or func(cfg, road)
     per_road: bool
-    code: tuple[str, ...]          # source files/folders the stage runs (so code edits rerun it)
-    deps: tuple[str, ...]          # data inputs
+    deps: tuple[str, ...]          # data inputs (code deps are derived from the stage module's imports)
     outs: tuple[str, ...]
     params: tuple[str, ...]        # param keys the stage reads (the subtree Snakemake tracks)
     metrics: tuple[str, ...] = ()  # outputs that are DVC metrics
     parallel: bool = False         # runs on the `stage_threads` param's count of threads (else on 1)
+    torch: bool = False            # runs torch on classifier.device (the SLURM profile gives it a GPU)
     mem_mb: int = 1000
     runtime_min: int = 10
     photos: str = ""               # "data": data.source's photo folders are inputs; "predict": predict.images is
@@ -63,11 +64,19 @@ class Stage:
         """Outputs and metrics files, for one road of a per-road stage (else over every road)."""
         return _expand((*self.outs, *self.metrics), roads, road)
 
+    def code_entries(self) -> list[str]:
+        """The code deps, relative to the repo root: CORE_CODE and what the stage's module imports (imports.code_deps:
+        package folders and single files). DVC takes them as they are (folders hashed whole, .dvcignore leaves out
+        __pycache__)."""
+        from .imports import code_deps
+
+        return list(dict.fromkeys((*CORE_CODE, *code_deps(self.func.split(":")[0]))))
+
     def code_files(self) -> list[str]:
-        """The code deps as files (folders expanded), relative to the repo root."""
+        """code_entries with folders expanded to their .py files (Snakemake's inputs are files)."""
         root = repo_root()
         out = []
-        for entry in (*CORE_CODE, *self.code):
+        for entry in self.code_entries():
             if (root / entry).is_dir():
                 out += sorted(str(Path(p).relative_to(root)) for p in glob.glob(str(root / entry / "**/*.py"), recursive=True))
             else:
@@ -75,153 +84,231 @@ class Stage:
         return out
 
 
-SUSP = "src/roadsense/suspension/stages.py"
 # leaf keys, so that editing a road's GA weights does not rerun its profile synthesis
 ROAD_PROFILE_KEYS = tuple(f"roads.{{road}}.{k}" for k in ("source", "iso_class", "speed_m_s", "length_m", "seed", "csv"))
 STAGES: dict[str, Stage] = {s.name: s for s in [
-    Stage("road", "synthesise (ISO 8608) or import (CSV) one road profile", "roadsense.suspension.stages:road", True,
-          (SUSP, "src/roadsense/roads"), (), (paths.ROAD_CSV, paths.ROAD_META),
-          (*ROAD_PROFILE_KEYS, "iso8608", "simulation.dt_s")),
-    Stage("damper", "MR-damper test-rig loops (Fig. 3 data)", "roadsense.suspension.stages:damper", False,
-          (SUSP, "src/roadsense/suspension/mr_damper.py"), (), (paths.DAMPER_LOOPS,), ("damper_test", "mr_damper")),
-    Stage("ga", "GA-optimise the MR-damper current for one road (eq. 4.1)", "roadsense.suspension.stages:optimise",
-          True, (SUSP, "src/roadsense/suspension", "src/roadsense/roads/profile.py"), (paths.ROAD_CSV,),
-          (paths.GA_RESULT, paths.GA_HISTORY),
-          ("roads.{road}.speed_m_s", "roads.{road}.weights", "car", "simulation", "mr_damper", "ga"),
-          mem_mb=1000, runtime_min=20),
-    Stage("simulate", "passive vs semi-active time series, PSDs and RMS on one road",
-          "roadsense.suspension.stages:simulate", True, (SUSP, "src/roadsense/suspension", "src/roadsense/roads/profile.py"),
-          (paths.ROAD_CSV, paths.GA_RESULT), (paths.SIM_TIMESERIES, paths.SIM_PSD, paths.SIM_RMS),
-          ("roads.{road}.speed_m_s", "car", "simulation", "mr_damper")),
-    Stage("suspension_report", "Table 4 next to the paper's, RMS table, Figs. 3/4b/11/12",
-          "roadsense.suspension.stages:report", False, (SUSP, "src/roadsense/plots/suspension.py", "src/roadsense/plots/style.py"),
-          (paths.DAMPER_LOOPS, paths.ROAD_CSV, paths.GA_RESULT, paths.SIM_TIMESERIES, paths.SIM_PSD, paths.SIM_RMS),
-          (paths.TABLE4_CSV, paths.RMS_CSV, paths.TABLE4_MD, paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12),
-          ("roads", "ga"), metrics=(paths.SUSPENSION_METRICS,)),
+    Stage("road",
+          help="synthesise (ISO 8608) or import (CSV) one road profile",
+          func="roadsense.stages.suspension:road",
+          per_road=True,
+          deps=(),
+          outs=(paths.ROAD_CSV, paths.ROAD_META),
+          params=(*ROAD_PROFILE_KEYS, "iso8608", "simulation.dt_s")),
+    Stage("damper",
+          help="MR-damper test-rig loops (Fig. 3 data)",
+          func="roadsense.stages.suspension:damper",
+          per_road=False,
+          deps=(),
+          outs=(paths.DAMPER_LOOPS,),
+          params=("damper_test", "mr_damper")),
+    Stage("ga",
+          help="GA-optimise the MR-damper current for one road (eq. 4.1)",
+          func="roadsense.stages.suspension:optimise",
+          per_road=True,
+          deps=(paths.ROAD_CSV,),
+          outs=(paths.GA_RESULT, paths.GA_HISTORY),
+          params=("roads.{road}.speed_m_s", "roads.{road}.weights", "car", "simulation", "mr_damper", "ga"),
+          mem_mb=1000,
+          runtime_min=20),
+    Stage("simulate",
+          help="passive vs semi-active time series, PSDs and RMS on one road",
+          func="roadsense.stages.suspension:simulate",
+          per_road=True,
+          deps=(paths.ROAD_CSV, paths.GA_RESULT),
+          outs=(paths.SIM_TIMESERIES, paths.SIM_PSD, paths.SIM_RMS),
+          params=("roads.{road}.speed_m_s", "car", "simulation", "mr_damper")),
+    Stage("suspension_report",
+          help="Table 4 next to the paper's, RMS table, Figs. 3/4b/11/12",
+          func="roadsense.stages.suspension:report",
+          per_road=False,
+          deps=(paths.DAMPER_LOOPS, paths.ROAD_CSV, paths.GA_RESULT, paths.SIM_TIMESERIES, paths.SIM_PSD, paths.SIM_RMS),
+          outs=(paths.TABLE4_CSV, paths.RMS_CSV, paths.TABLE4_MD, paths.FIG3, paths.FIG4B, paths.FIG11, paths.FIG12),
+          params=("roads", "ga"),
+          metrics=(paths.SUSPENSION_METRICS,)),
 ]}
-VIS = "src/roadsense/vision/stages.py"
-TORCH_CODE = ("src/roadsense/vision/torch_utils.py", "src/roadsense/vision/shards.py", "src/roadsense/vision/models.py")
 STAGES.update({s.name: s for s in [
-    Stage("images", "make (synthetic) or read (folder) the road images; split originals train/val",
-          "roadsense.vision.stages:images", False,
-          (VIS, "src/roadsense/vision/data.py", "src/roadsense/vision/synth.py", "src/roadsense/vision/folder.py",
-           "src/roadsense/vision/split.py", "src/roadsense/sources.py"), (), (paths.ORIGINALS,), ("data",), photos="data",
+    Stage("images",
+          help="make (synthetic) or read (folder) the road images; split originals train/val",
+          func="roadsense.stages.vision:images",
+          per_road=False,
+          deps=(),
+          outs=(paths.ORIGINALS,),
+          params=("data",),
+          photos="data",
           mem_mb=2000),
-    Stage("augment", "Table 2 augmentation of each split into memory-mapped shards", "roadsense.vision.stages:augment",
-          False, (VIS, "src/roadsense/vision/augment.py", "src/roadsense/vision/shards.py"), (paths.ORIGINALS,),
-          (paths.AUG_TRAIN, paths.AUG_VAL, paths.FIG7_SAMPLES), ("augment",), mem_mb=2000, runtime_min=30),
-    Stage("autoencoder", "train the tied-weight sigmoid autoencoder (section 3.1)", "roadsense.vision.stages:autoencoder",
-          False, (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/autoencoder.py", *TORCH_CODE),
-          (paths.AUG_TRAIN, paths.AUG_VAL), (paths.AE_MODEL, paths.AE_HISTORY, paths.AE_SAMPLES),
-          ("autoencoder", "classifier.device"), metrics=(paths.AE_METRICS,), parallel=True, mem_mb=4000, runtime_min=60),
-    Stage("decode", "pass every augmented image through the autoencoder (the CNN's decoded input)",
-          "roadsense.vision.stages:decode", False,
-          (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/autoencoder.py", *TORCH_CODE),
-          (paths.AE_MODEL, paths.AUG_TRAIN, paths.AUG_VAL), (paths.DEC_TRAIN, paths.DEC_VAL),
-          ("autoencoder.seed", "autoencoder.precision", "augment.shard_size", "classifier.device"), parallel=True,
-          mem_mb=4000, runtime_min=30),
-    Stage("classifier", "train the VGG16-BN of Table 1 (checkpoint per epoch, resumes)",
-          "roadsense.vision.stages:classifier", False,
-          (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py", *TORCH_CODE),
-          (paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL), (paths.CNN_MODEL, paths.CNN_HISTORY),
-          ("classifier",), parallel=True, mem_mb=4000, runtime_min=120),
-    Stage("evaluate", "accuracy, per-class scores, confusion matrix, 12 random validation predictions",
-          "roadsense.vision.stages:evaluate", False,
-          (VIS, "src/roadsense/vision/evaluate.py", "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py",
-           *TORCH_CODE), (paths.CNN_MODEL, paths.AUG_VAL, paths.DEC_VAL),
-          (paths.CONFUSION, paths.PER_CLASS, paths.PREDICTION_SAMPLES), ("classifier",),
-          metrics=(paths.CLASSIFIER_METRICS,), parallel=True, mem_mb=4000, runtime_min=20),
-    Stage("vision_report", "contact sheet, Figs. 7/9/10, reconstructions, confusion matrix, classifier report",
-          "roadsense.vision.stages:report", False, (VIS, "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py"),
-          (paths.ORIGINALS, paths.FIG7_SAMPLES, paths.AE_SAMPLES, paths.AE_METRICS, paths.CNN_HISTORY,
+    Stage("augment",
+          help="Table 2 augmentation of each split into memory-mapped shards",
+          func="roadsense.stages.vision:augment",
+          per_road=False,
+          deps=(paths.ORIGINALS,),
+          outs=(paths.AUG_TRAIN, paths.AUG_VAL, paths.FIG7_SAMPLES),
+          params=("augment",),
+          mem_mb=2000,
+          runtime_min=30),
+    Stage("autoencoder",
+          help="train the tied-weight sigmoid autoencoder (section 3.1)",
+          func="roadsense.stages.vision:autoencoder",
+          per_road=False,
+          deps=(paths.AUG_TRAIN, paths.AUG_VAL),
+          outs=(paths.AE_MODEL, paths.AE_HISTORY, paths.AE_SAMPLES),
+          params=("autoencoder", "classifier.device"),
+          metrics=(paths.AE_METRICS,),
+          parallel=True,
+          torch=True,
+          mem_mb=4000,
+          runtime_min=60),
+    Stage("decode",
+          help="pass every augmented image through the autoencoder (the CNN's decoded input)",
+          func="roadsense.stages.vision:decode",
+          per_road=False,
+          deps=(paths.AE_MODEL, paths.AUG_TRAIN, paths.AUG_VAL),
+          outs=(paths.DEC_TRAIN, paths.DEC_VAL),
+          params=("autoencoder.seed", "autoencoder.precision", "augment.shard_size", "classifier.device"),
+          parallel=True,
+          torch=True,
+          mem_mb=4000,
+          runtime_min=30),
+    Stage("classifier",
+          help="train the VGG16-BN of Table 1 (checkpoint per epoch, resumes)",
+          func="roadsense.stages.vision:classifier",
+          per_road=False,
+          deps=(paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL),
+          outs=(paths.CNN_MODEL, paths.CNN_HISTORY),
+          params=("classifier",),
+          parallel=True,
+          torch=True,
+          mem_mb=4000,
+          runtime_min=120),
+    Stage("evaluate",
+          help="accuracy, per-class scores, confusion matrix, 12 random validation predictions",
+          func="roadsense.stages.vision:evaluate",
+          per_road=False,
+          deps=(paths.CNN_MODEL, paths.AUG_VAL, paths.DEC_VAL),
+          outs=(paths.CONFUSION, paths.PER_CLASS, paths.PREDICTION_SAMPLES),
+          params=("classifier",),
+          metrics=(paths.CLASSIFIER_METRICS,),
+          parallel=True,
+          torch=True,
+          mem_mb=4000,
+          runtime_min=20),
+    Stage("vision_report",
+          help="contact sheet, Figs. 7/9/10, reconstructions, confusion matrix, classifier report",
+          func="roadsense.stages.vision:report",
+          per_road=False,
+          deps=(paths.ORIGINALS, paths.FIG7_SAMPLES, paths.AE_SAMPLES, paths.AE_METRICS, paths.CNN_HISTORY,
            paths.PREDICTION_SAMPLES, paths.CONFUSION, paths.PER_CLASS, paths.CLASSIFIER_METRICS),
-          (paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9, paths.FIG10, paths.FIG_CONFUSION, paths.CLASSIFIER_MD),
-          ("data", "augment", "autoencoder.hidden", "classifier")),
+          outs=(paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9, paths.FIG10, paths.FIG_CONFUSION, paths.CLASSIFIER_MD),
+          params=("data", "augment", "autoencoder.hidden", "classifier")),
 ]})
 
 
 # the GA keys the verdict study scores with (it never runs the GA: not its seed, population, operators)
 GA_SCORING = ("ga.current_bounds_a", "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty")
-VISION_MODEL_CODE = (VIS, "src/roadsense/vision/train.py", "src/roadsense/vision/vgg.py",
-                     "src/roadsense/vision/autoencoder.py", *TORCH_CODE)
 FIGURES = tuple(paths.FIGURES)
 STAGES.update({s.name: s for s in [
-    Stage("ablation", "the CNN on the other input (raw vs decoded), same budget: accuracy and time",
-          "roadsense.vision.stages:ablation", False,
-          (*VISION_MODEL_CODE, "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py"),
-          (paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL, paths.CNN_HISTORY,
-           paths.CLASSIFIER_METRICS, paths.AE_METRICS), (paths.ABLATION_HISTORY, paths.FIG_ABLATION), ("classifier",),
-          metrics=(paths.ABLATION_METRICS,), parallel=True, mem_mb=4000, runtime_min=120),
-    Stage("control", "recognition in the loop (Fig. 8) on a route vs passive, best fixed current and oracle",
-          "roadsense.control.stages:control", False,
-          ("src/roadsense/control", "src/roadsense/suspension", "src/roadsense/plots/control.py",
-           "src/roadsense/plots/style.py", "src/roadsense/vision/augment.py", *VISION_MODEL_CODE),
-          (paths.ROAD_CSV, paths.GA_RESULT, paths.AE_MODEL, paths.CNN_MODEL, paths.ORIGINALS),
-          (paths.CONTROL_TIMESERIES, paths.CONTROL_FRAMES, paths.CONTROL_SEGMENTS, paths.CONTROL_VOTE_DELAY,
+    Stage("ablation",
+          help="the CNN on the other input (raw vs decoded), same budget: accuracy and time",
+          func="roadsense.stages.vision:ablation",
+          per_road=False,
+          deps=(paths.AUG_TRAIN, paths.AUG_VAL, paths.DEC_TRAIN, paths.DEC_VAL, paths.CNN_HISTORY,
+           paths.CLASSIFIER_METRICS, paths.AE_METRICS),
+          outs=(paths.ABLATION_HISTORY, paths.FIG_ABLATION),
+          params=("classifier",),
+          metrics=(paths.ABLATION_METRICS,),
+          parallel=True,
+          torch=True,
+          mem_mb=4000,
+          runtime_min=120),
+    Stage("control",
+          help="recognition in the loop (Fig. 8) on a route vs passive, best fixed current and oracle",
+          func="roadsense.stages.control:control",
+          per_road=False,
+          deps=(paths.ROAD_CSV, paths.GA_RESULT, paths.AE_MODEL, paths.CNN_MODEL, paths.ORIGINALS),
+          outs=(paths.CONTROL_TIMESERIES, paths.CONTROL_FRAMES, paths.CONTROL_SEGMENTS, paths.CONTROL_VOTE_DELAY,
            paths.FIG_ROUTE),
-          ("control", "roads", "car", "simulation", "mr_damper", "classifier", "autoencoder.precision",
+          params=("control", "roads", "car", "simulation", "mr_damper", "classifier", "autoencoder.precision",
            "ga.current_bounds_a", "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty"),
-          metrics=(paths.CONTROL_METRICS,), parallel=True, mem_mb=2000, runtime_min=20),
-    Stage("predict", "the trained recogniser on photos it never saw (predict.images): predictions, accuracy, confusion",
-          "roadsense.vision.predict:cli", False,
-          ("src/roadsense/vision/predict.py", "src/roadsense/vision/folder.py", "src/roadsense/vision/data.py",
-           "src/roadsense/vision/evaluate.py", "src/roadsense/sources.py", "src/roadsense/manifest.py",
-           "src/roadsense/plots/vision.py", "src/roadsense/plots/style.py", *VISION_MODEL_CODE),
-          (paths.AE_MODEL, paths.CNN_MODEL, paths.GA_RESULT), (paths.PREDICTIONS, paths.FIG_PREDICT_CONFUSION),
-          ("predict", "data.class_roads", "data.skip_bad_files", "data.min_side_px", "data.max_megapixels",
-           "classifier", "autoencoder.precision"), metrics=(paths.PREDICT_METRICS,), parallel=True, mem_mb=2000, photos="predict",
+          metrics=(paths.CONTROL_METRICS,),
+          parallel=True,
+          torch=True,
+          mem_mb=2000,
+          runtime_min=20),
+    Stage("predict",
+          help="the trained recogniser on photos it never saw (predict.images): predictions, accuracy, confusion",
+          func="roadsense.stages.predict:cli",
+          per_road=False,
+          deps=(paths.AE_MODEL, paths.CNN_MODEL, paths.GA_RESULT),
+          outs=(paths.PREDICTIONS, paths.FIG_PREDICT_CONFUSION),
+          params=("predict", "data.class_roads", "data.skip_bad_files", "data.min_side_px", "data.max_megapixels",
+           "classifier", "autoencoder.precision"),
+          metrics=(paths.PREDICT_METRICS,),
+          parallel=True,
+          torch=True,
+          mem_mb=2000,
+          photos="predict",
           enabled=lambda cfg: cfg.predict.images is not None),
-    Stage("baselines", "semi-active controllers (skyhook, groundhook, hybrid, ADD) and constant currents on one road",
-          "roadsense.suspension.baseline_stages:sweep", True,
-          ("src/roadsense/suspension", "src/roadsense/roads/profile.py"), (paths.ROAD_CSV, paths.GA_RESULT),
-          (paths.BASELINE_SWEEP,),
-          ("roads.{road}.speed_m_s", "roads.{road}.weights", "roads.{road}.paper_current_a", "car", "simulation",
+    Stage("baselines",
+          help="semi-active controllers (skyhook, groundhook, hybrid, ADD) and constant currents on one road",
+          func="roadsense.stages.baselines:sweep",
+          per_road=True,
+          deps=(paths.ROAD_CSV, paths.GA_RESULT),
+          outs=(paths.BASELINE_SWEEP,),
+          params=("roads.{road}.speed_m_s", "roads.{road}.weights", "roads.{road}.paper_current_a", "car", "simulation",
            "mr_damper", "ga", "semi_active", "verdict.refine_rounds", "control.actuator", "control.response_time_s")),
-    Stage("baselines_report", "one tuned gain per controller, per road and on the route; Pareto fronts",
-          "roadsense.suspension.baseline_stages:report", False,
-          ("src/roadsense/suspension", "src/roadsense/control/stages.py", "src/roadsense/control/route.py",
-           "src/roadsense/control/drive.py",
-           "src/roadsense/plots/suspension.py", "src/roadsense/plots/style.py"),
-          (paths.BASELINE_SWEEP, paths.ROAD_CSV, paths.GA_RESULT, paths.VERDICT_TUNED), (paths.BASELINE_TABLE, paths.FIG_PARETO),
-          ("roads", "car", "simulation", "mr_damper", "ga", "semi_active", "control.route", "control.actuator", "control.response_time_s"),
+    Stage("baselines_report",
+          help="one tuned gain per controller, per road and on the route; Pareto fronts",
+          func="roadsense.stages.baselines:report",
+          per_road=False,
+          deps=(paths.BASELINE_SWEEP, paths.ROAD_CSV, paths.GA_RESULT, paths.VERDICT_TUNED),
+          outs=(paths.BASELINE_TABLE, paths.FIG_PARETO),
+          params=("roads", "car", "simulation", "mr_damper", "ga", "semi_active", "control.route", "control.actuator", "control.response_time_s"),
           metrics=(paths.BASELINE_METRICS,)),
-    Stage("assumptions", "Table 4 and the section 4.2 claims over road realisations, speed, roughness, k x, spring, "
-          "passive reference", "roadsense.suspension.assumptions:stage", False,
-          ("src/roadsense/suspension", "src/roadsense/roads", "src/roadsense/report/assumptions.py",
-           "src/roadsense/plots/suspension.py", "src/roadsense/plots/style.py"),
-          (paths.TABLE4_CSV,), (paths.ASSUMPTIONS_OPTIMAL, paths.ASSUMPTIONS_CLAIMS, paths.ASSUMPTIONS_CLAIM_VERDICTS,
+    Stage("assumptions",
+          help="Table 4 and the section 4.2 claims over road realisations, speed, roughness, k x, spring, "
+          "passive reference",
+          func="roadsense.stages.assumptions:stage",
+          per_road=False,
+          deps=(paths.TABLE4_CSV,),
+          outs=(paths.ASSUMPTIONS_OPTIMAL, paths.ASSUMPTIONS_CLAIMS, paths.ASSUMPTIONS_CLAIM_VERDICTS,
                                 paths.ASSUMPTIONS_MD, paths.FIG_ASSUMPTIONS_SPEED),
-          ("assumptions", "roads", "car", "simulation", "mr_damper", "iso8608", "ga", "verdict.confidence"),
-          metrics=(paths.ASSUMPTIONS_METRICS,), parallel=True, runtime_min=30),
-    Stage("verdict", "does semi-active control pay? every law tuned and judged with intervals over response time, "
-          "reference car, k x and travel limit", "roadsense.suspension.verdict_stage:verdict", False,
-          ("src/roadsense/suspension", "src/roadsense/roads", "src/roadsense/plots/suspension.py",
-           "src/roadsense/plots/style.py"), (),
-          (paths.VERDICT_TUNED, paths.VERDICT_JUDGED, paths.VERDICT_SUMMARY, paths.VERDICT_BEST, paths.VERDICT_OPTIMA,
+          params=("assumptions", "roads", "car", "simulation", "mr_damper", "iso8608", "ga", "verdict.confidence"),
+          metrics=(paths.ASSUMPTIONS_METRICS,),
+          parallel=True,
+          runtime_min=30),
+    Stage("verdict",
+          help="does semi-active control pay? every law tuned and judged with intervals over response time, "
+          "reference car, k x and travel limit",
+          func="roadsense.stages.verdict:verdict",
+          per_road=False,
+          deps=(),
+          outs=(paths.VERDICT_TUNED, paths.VERDICT_JUDGED, paths.VERDICT_SUMMARY, paths.VERDICT_BEST, paths.VERDICT_OPTIMA,
            paths.FIG_VERDICT_MAP),
-          ("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING, "semi_active",
+          params=("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING, "semi_active",
            "control.actuator", "control.response_time_s", "assumptions.scan_coarse", "assumptions.scan_fine"),
-          metrics=(paths.VERDICT_METRICS,), parallel=True, runtime_min=30),
-    Stage("verdict_route", "the route (Fig. 8) over fresh realisations with intervals, recognition at the CNN's and "
-          "at real photos' error rates; reports/verdict.md", "roadsense.suspension.verdict_stage:route", False,
-          ("src/roadsense/suspension", "src/roadsense/roads", "src/roadsense/control/route.py",
-           "src/roadsense/control/drive.py", "src/roadsense/report/verdict.py", "src/roadsense/plots/suspension.py",
-           "src/roadsense/plots/style.py"),
-          (paths.VERDICT_TUNED, paths.VERDICT_SUMMARY, paths.VERDICT_BEST, paths.VERDICT_OPTIMA, paths.CONFUSION,
+          metrics=(paths.VERDICT_METRICS,),
+          parallel=True,
+          runtime_min=30),
+    Stage("verdict_route",
+          help="the route (Fig. 8) over fresh realisations with intervals, recognition at the CNN's and "
+          "at real photos' error rates; reports/verdict.md",
+          func="roadsense.stages.verdict:route",
+          per_road=False,
+          deps=(paths.VERDICT_TUNED, paths.VERDICT_SUMMARY, paths.VERDICT_BEST, paths.VERDICT_OPTIMA, paths.CONFUSION,
            paths.PREDICT_METRICS),
-          (paths.VERDICT_ROUTE, paths.VERDICT_ROUTE_SUMMARY, paths.VERDICT_MD),
-          ("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING, "semi_active", "control",
-           "assumptions.scan_coarse", "assumptions.scan_fine", "predict.images"), runtime_min=20),
-    Stage("reproduction", "reports/reproduction.md: our numbers next to the paper's, claims, decisions",
-          "roadsense.report.reproduction:report", False,
-          ("src/roadsense/report", "src/roadsense/suspension", "src/roadsense/roads", "src/roadsense/plots/suspension.py",
-           "src/roadsense/plots/style.py"),
-          (paths.TABLE4_CSV, paths.SIM_PSD, paths.AE_METRICS, paths.CLASSIFIER_METRICS, paths.ABLATION_METRICS,
+          outs=(paths.VERDICT_ROUTE, paths.VERDICT_ROUTE_SUMMARY, paths.VERDICT_MD),
+          params=("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING, "semi_active", "control",
+           "assumptions.scan_coarse", "assumptions.scan_fine", "predict.images"),
+          runtime_min=20),
+    Stage("reproduction",
+          help="reports/reproduction.md: our numbers next to the paper's, claims, decisions",
+          func="roadsense.stages.reproduction:report",
+          per_road=False,
+          deps=(paths.TABLE4_CSV, paths.SIM_PSD, paths.AE_METRICS, paths.CLASSIFIER_METRICS, paths.ABLATION_METRICS,
            paths.CONTROL_METRICS, paths.CONTROL_VOTE_DELAY, paths.CONTROL_SEGMENTS, paths.PREDICT_METRICS,
            paths.BASELINE_TABLE, paths.ASSUMPTIONS_METRICS, paths.ASSUMPTIONS_CLAIM_VERDICTS, paths.VERDICT_SUMMARY,
            paths.VERDICT_BEST, paths.VERDICT_OPTIMA, paths.VERDICT_ROUTE_SUMMARY, *FIGURES),
-          (paths.REPRODUCTION_MD,),
-          ("car", "simulation", "mr_damper", "iso8608", "roads", "ga", "data", "autoencoder", "classifier", "control",
+          outs=(paths.REPRODUCTION_MD,),
+          params=("car", "simulation", "mr_damper", "iso8608", "roads", "ga", "data", "autoencoder", "classifier", "control",
            "semi_active", "assumptions", "verdict", "predict")),
 ]})
 
@@ -446,7 +533,7 @@ def dvc_yaml(cfg) -> dict:
             # may set it, and dvc.yaml sees only params.yaml), as under Snakemake (threads.py); the empty
             # value keeps a ROADSENSE_THREADS exported in the caller's shell from overriding it
             "cmd": f"ROADSENSE_THREADS={'' if s.parallel else 1} " + s.cmd.replace("{road}", item or ""),
-            "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_files() + CONF_FILES,
+            "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_entries() + CONF_FILES,
             "params": ["preset", *(k.replace("{road}", item or "") for k in s.params)],
             "outs": _expand(s.outs, roads, item),
         }
@@ -454,7 +541,7 @@ def dvc_yaml(cfg) -> dict:
             body["metrics"] = _expand(s.metrics, roads, item)
         foreach = list(roads)
         if by_dict:
-            foreach = {r: {"profile": (_profile_dep(cfg, r) or ["src/roadsense/roads/iso8608.py"])[0]} for r in roads}
+            foreach = {r: {"profile": (_profile_dep(cfg, r) or ["src/roadsense/roads"])[0]} for r in roads}
             body["deps"].append("${item.profile}")
         stages[s.name] = {"foreach": foreach, "do": body} if s.per_road else body
     ga_plots = {paths.GA_HISTORY.format(road=r): "best_f" for r in roads}

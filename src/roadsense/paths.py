@@ -67,7 +67,7 @@ PREDICTIONS = "results/predict/predictions.csv"         # the predict stage (pre
 PREDICT_METRICS = "results/predict/metrics.json"
 FIG_PREDICT_CONFUSION = "reports/figures/predict_confusion.png"
 
-# semi-active baselines (suspension/baseline_stages.py)
+# semi-active baselines (stages/baselines.py)
 BASELINE_SWEEP = "results/suspension/baselines/{road}.csv"     # every law x gain, constant currents, passive
 BASELINE_TABLE = "results/suspension/baselines/table.csv"      # per road and the route: each law at its tuned gain
 BASELINE_METRICS = "results/suspension/baselines/metrics.json"

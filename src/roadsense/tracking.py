@@ -772,9 +772,14 @@ class StageRun:
 @contextlib.contextmanager
 def stage_run(stage: str, cfg, road: str | None = None, params: dict[str, Any] | None = None,
               last: bool = False) -> Iterator[StageRun]:
-    """A stage's child run, written when the block succeeds. `last`: the DAG's final stage, which ends the
-    pipeline run under DVC (Snakemake's onsuccess does it there)."""
-    run = StageRun(stage, cfg, road, params or {})
+    """A stage's child run, written when the block succeeds. params: what it logs (default: the config subtree of
+    the keys the registry says the stage reads). `last`: the DAG's final stage, which ends the pipeline run under
+    DVC (Snakemake's onsuccess does it there)."""
+    if params is None:
+        from . import dag
+
+        params = cfg.subtree(*dag.stage_keys(dag.STAGES[stage], road)) if stage in dag.STAGES else {}
+    run = StageRun(stage, cfg, road, params)
     try:
         yield run
     except Exception:

@@ -47,8 +47,8 @@ def _job(profile: dict, name: str):
 
 
 def test_slurm_profile_asks_for_a_gpu_exactly_for_the_torch_stages_and_passes_the_plugins_validation():
-    # derived from the registry: the stages whose code picks the torch device
-    assert {n for n, s in dag.STAGES.items() if "src/roadsense/vision/torch_utils.py" in s.code} == GPU_STAGES
+    # the registry's torch stages, each of which picks the torch device
+    assert {n for n, s in dag.STAGES.items() if s.torch} == GPU_STAGES
     profile = yaml.safe_load(PROFILE.read_text())
     assert set(profile["set-resources"]) <= set(dag.STAGES), "set-resources names a stage the registry lacks"
     assert "slurm_account" not in profile["default-resources"]   # guessed by the plugin, or none (no accounting)

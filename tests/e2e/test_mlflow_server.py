@@ -198,7 +198,7 @@ def test_checkpoint_survives_an_interrupt_during_the_mlflow_write(server, pipeli
     next run resumes instead of training again; once the write is done the checkpoint goes."""
     project, env = pipeline
     from roadsense import paths
-    from roadsense.vision import stages
+    from roadsense.stages import vision as stages
 
     monkeypatch.chdir(project)
     monkeypatch.setenv("ROADSENSE_ROOT", str(project))

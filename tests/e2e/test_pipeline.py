@@ -72,7 +72,9 @@ def test_snakemake_builds_every_output(smk_project):
     assert route["passive"] == pytest.approx(1.0)
     assert route["oracle"] == pytest.approx(ctl["oracle"]["objective"], rel=1e-9)   # the control stage's, computed apart
     study = (project / "reports/assumptions.md").read_text()
-    assert "No set puts" in study or "Sets that put all four" in study
+    inside = json.loads((project / "results/assumptions/metrics.json").read_text())["n_sets_all_paper_inside"]
+    assert ("Sets that put all four paper currents inside" in study) == (inside > 0)
+    assert ("No set puts all four paper currents inside" in study) == (inside == 0)
     assert "| geomean Gd, k·x on, spring 20000, passive Table 3 **(params.yaml)** |" in study
     abl = json.loads((project / "results/ablation/metrics.json").read_text())
     assert set(abl["decoded"]) >= {"accuracy", "train_s", "iterations", "autoencoder_s"} and "raw" in abl
@@ -194,7 +196,7 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
         sizes = sorted(len(c) for c in children.values())
         # rerun: control, verdict_route (it votes with control.vote_frames too) and reproduction
         assert sizes == [3, sum(4 if s.per_road else 1 for s in STAGES.values())]
-        second = next(c for c in children.values() if len(c) == 2)
+        second = next(c for c in children.values() if len(c) == 3)
         control = next(r for r in second if r["info"]["run_name"] == "control")
         params = {p["key"]: p["value"] for p in control["data"]["params"]}
         assert params["control.vote_frames"] == "1"

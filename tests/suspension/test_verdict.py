@@ -22,7 +22,8 @@ def cfg():
 def test_bracket_extends_past_an_edge_then_refines_around_the_best():
     problems = {"lin": (np.array([1.0, 1.5, 2.0]), 0.0, 2.0, False), "log": (np.array([1000.0, 2000.0]), 0.0, 1e6, True)}
     out = V.bracket(lambda grids: {"lin": np.array([(grids["lin"] - 0.3) ** 2, -grids["lin"]]),
-                                   "log": np.array([(np.log(grids["log"]) - np.log(150.0)) ** 2, -grids["log"]])},
+                                   "log": np.array([(np.log(np.maximum(grids["log"], 1e-9)) - np.log(150.0)) ** 2,
+                                                    -grids["log"]])},
                     problems, rounds=3)
     (g, _, state), (g_hi, _, state_hi) = out["lin"]
     assert state == "interior" and abs(g - 0.3) < 0.1       # started at the low edge (1.0), extended down to 0.3
@@ -30,6 +31,9 @@ def test_bracket_extends_past_an_edge_then_refines_around_the_best():
     (g, _, state), (g_hi, _, state_hi) = out["log"]
     assert state == "interior" and 100 < g < 230
     assert state_hi == "edge"                                # x 4 a round from 2000 does not reach the 1e6 cap in 3
+    at_zero = V.bracket(lambda grids: {"log": np.array([grids["log"]])}, {"log": (np.array([100.0, 500.0]), 0.0, 1e6, True)},
+                        rounds=2)
+    assert at_zero["log"][0][0] == 0.0 and at_zero["log"][0][2] == "lower bound"   # reaches the bound 0, says so
     few = V.bracket(lambda grids: {"lin": np.array([(grids["lin"] - 0.3) ** 2])},
                     {"lin": (np.array([1.0, 1.5, 2.0]), 0.0, 2.0, False)}, rounds=0)
     assert few["lin"][0] == (1.0, pytest.approx(0.49), "edge")   # no refinement: still at the edge, and said so

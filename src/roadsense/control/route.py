@@ -1,6 +1,6 @@
 """The loop of Fig. 8 on a route: road segments -> camera frames -> predicted type -> damper current.
 
-Pure functions (no files, no MLflow): control/stages.py wires them to the DAG.
+Pure functions (no files, no MLflow): stages/control.py wires them to the DAG.
 
 - A route is segments of the configured roads, each cut from that road's profile (consecutive
   cuts for repeated types) and driven at that road's speed, so the Table 4 currents are used at

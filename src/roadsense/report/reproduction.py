@@ -6,18 +6,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from .. import paths
-from ..io import read_json, write_text
+from ..io import read_json
 from ..suspension import actuator as act
 from ..suspension import claims as claims_mod
 from ..plots.suspension import LAW_LABEL
 from ..suspension.metrics import band_ratio
 from ..suspension.semi_active import GAIN_UNIT
 from . import verdict as verdict_report
-from ..tracking import git_commit, stage_run
+from ..tracking import git_commit
 
 PAPER_ACCURACY = "close to 1 (Fig. 9; converged after ~300 iterations)"
 MARK = {"holds": "**holds**", "fails": "**fails**", "undecided": "*undecided*"}
@@ -225,10 +224,3 @@ def markdown(cfg) -> str:
     reports = Path(paths.REPRODUCTION_MD).parent
     lines += [f"- [{title}]({Path(p).relative_to(reports).as_posix()})" for p, title in paths.FIGURES.items()]
     return "\n".join(lines) + "\n"
-
-
-def report(cfg) -> None:
-    with stage_run("reproduction", cfg, None, cfg.subtree("roads", "control"), last=True) as run:
-        write_text(paths.REPRODUCTION_MD, markdown(cfg))
-        run.log_artifact(paths.REPRODUCTION_MD)
-        print(f"reproduction report: {paths.REPRODUCTION_MD}")

@@ -112,7 +112,7 @@ def markdown(cfg, summary: pd.DataFrame, best: pd.DataFrame, reached: pd.DataFra
                  for r in roads]
         lines.append(f"| {key[0] * 1e3:g} ms {cfg.control.actuator} | {key[1]} | {'on' if key[2] else 'off'} | "
                      + " | ".join(cells) + " |")
-    lines += ["", f"## Travel limit (at params.yaml's other assumptions)", "",
+    lines += ["", "## Travel limit (at params.yaml's other assumptions)", "",
               "| travel limit | " + " | ".join(roads) + " |", "|---|" + "---|" * len(roads)]
     travel = best[(best["response_time_s"] == head.response_time_s) & (best["reference"] == head.reference)
                   & (best["stiffness_term"] == head.stiffness_term)]

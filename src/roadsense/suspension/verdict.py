@@ -16,7 +16,7 @@ the GA's travel limit. For each set and ISO 8608 road:
    "beats" when the interval lies below 1, "worse" above 1, else "no difference".
 The best semi-active law of a set and road is picked on the tuning realisations, then judged on the others.
 
-Pure functions of the config; suspension/verdict_stage.py writes the files.
+Pure functions of the config; stages/verdict.py writes the files.
 """
 
 from __future__ import annotations
@@ -123,8 +123,8 @@ def start_grid(cfg, law: str) -> np.ndarray:
 def _proposals(g: np.ndarray, j: int, lo: float, hi: float, log: bool) -> tuple[list[float], str]:
     """Gains to add around the best point g[j] of a sorted grid, and the bracket's state now."""
     tol = 1e-9 * max(1.0, abs(hi))
-    if j == 0 and g[0] > lo + tol:          # best at the low edge: extend down
-        new = [g[0] / 4, g[0] / 2] if log else [lo, 0.5 * (lo + g[0])]
+    if j == 0 and g[0] > lo + tol:          # best at the low edge: extend down, the bound itself included (a
+        new = [lo, g[0] / 4, g[0] / 2] if log else [lo, 0.5 * (lo + g[0])]   # geometric step never reaches 0)
         return new, "edge"
     if j == len(g) - 1 and g[-1] < hi - tol:
         new = [min(hi, g[-1] * 2), min(hi, g[-1] * 4)] if log else [0.5 * (g[-1] + hi), hi]

@@ -12,7 +12,7 @@ import pandas as pd
 from .. import paths
 from ..io import atomic_path, read_json, sha256_of, write_csv, write_json, write_text
 from ..tracking import stage_run
-from .shards import ShardDataset, write_shards
+from ..vision.shards import ShardDataset, write_shards
 
 AUGMENTED = {"train": paths.AUG_TRAIN, "val": paths.AUG_VAL}
 DECODED = {"train": paths.DEC_TRAIN, "val": paths.DEC_VAL}
@@ -20,8 +20,8 @@ DECODED = {"train": paths.DEC_TRAIN, "val": paths.DEC_VAL}
 
 def images(cfg) -> None:
     """Make (synthetic) or read (folder) the originals and split them BEFORE augmenting."""
-    from .data import load_originals
-    from .split import hold_out, stratified_split
+    from ..vision.data import load_originals
+    from ..vision.split import hold_out, stratified_split
 
     with stage_run("images", cfg, None, cfg.subtree("data")) as run:
         imgs, labels, classes, meta = load_originals(cfg)
@@ -48,7 +48,7 @@ def read_originals() -> tuple[np.ndarray, np.ndarray, dict]:
 
 
 def _ranges(cfg):
-    from .augment import AugmentRanges
+    from ..vision.augment import AugmentRanges
 
     a = cfg.augment
     return AugmentRanges(rotation_deg=a.rotation_deg, crop_angle_deg=a.crop_angle_deg, shift_px=a.shift_px,
@@ -56,7 +56,7 @@ def _ranges(cfg):
 
 
 def _camera(cfg):
-    from .augment import CameraRanges
+    from ..vision.augment import CameraRanges
 
     a = cfg.augment
     return CameraRanges(p=a.camera_p, min_scale=a.camera_min_scale, blur_px=a.camera_blur_px, colour=a.camera_colour,
@@ -65,7 +65,7 @@ def _camera(cfg):
 
 def augment(cfg) -> None:
     """Table 2 augmentation of each side of the split separately, streamed into shards."""
-    from .augment import augment_to_count, fig7_variants
+    from ..vision.augment import augment_to_count, fig7_variants
 
     a = cfg.augment
     with stage_run("augment", cfg, None, cfg.subtree("augment")) as run:
@@ -92,15 +92,15 @@ def autoencoder(cfg) -> None:
 
     import torch
 
-    from .autoencoder import psnr
-    from .models import save_autoencoder
-    from .torch_utils import autocast, describe, setup, to_tensor, to_uint8
+    from ..vision.autoencoder import psnr
+    from ..vision.models import save_autoencoder
+    from ..vision.torch_utils import autocast, describe, setup, to_tensor, to_uint8
 
     ae = cfg.autoencoder
     with stage_run("autoencoder", cfg, None, cfg.subtree("autoencoder")) as run:
         device = setup(ae.seed, cfg.classifier.device)
         print(f"autoencoder precision: {describe(ae.precision, device)}")
-        from .train import train_autoencoder
+        from ..vision.train import train_autoencoder
 
         train, val = ShardDataset(paths.AUG_TRAIN), ShardDataset(paths.AUG_VAL)
         t0 = time.time()
@@ -130,9 +130,9 @@ def autoencoder(cfg) -> None:
 
 def decode(cfg) -> None:
     """Every augmented image through the trained autoencoder: the CNN's 'decoded' input (Fig. 8)."""
-    from .models import load_autoencoder
-    from .torch_utils import describe, setup
-    from .train import decode_stream
+    from ..vision.models import load_autoencoder
+    from ..vision.torch_utils import describe, setup
+    from ..vision.train import decode_stream
 
     with stage_run("decode", cfg, None, cfg.subtree("autoencoder")) as run:
         device = setup(cfg.autoencoder.seed, cfg.classifier.device)
@@ -160,7 +160,7 @@ def train_cnn(cfg, cnn_input: str, device, tag: str = ""):
     checkpoint only once everything else, the MLflow write included, is done."""
     from pathlib import Path
 
-    from .train import train_classifier
+    from ..vision.train import train_classifier
 
     cc = cfg.classifier.model_copy(update={"input": cnn_input})
     train_dir, val_dir = input_dirs(cnn_input)
@@ -183,8 +183,8 @@ def _log_history(run, frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def classifier(cfg) -> None:
-    from .models import save_classifier
-    from .torch_utils import describe, setup
+    from ..vision.models import save_classifier
+    from ..vision.torch_utils import describe, setup
 
     cc = cfg.classifier
     with stage_run("classifier", cfg, None, cfg.subtree("classifier")) as run:
@@ -211,8 +211,8 @@ def _iterations_to(frame: pd.DataFrame, level: float) -> int | None:
 def ablation(cfg) -> None:
     """The CNN on the other input (raw vs decoded), same params: accuracy and training time side by side."""
     from ..plots import vision as plots
-    from .torch_utils import setup
-    from .train import predict
+    from ..vision.torch_utils import setup
+    from ..vision.train import predict
 
     cc = cfg.classifier
     other = "raw" if cc.input == "decoded" else "decoded"
@@ -251,10 +251,10 @@ def ablation(cfg) -> None:
 
 def evaluate(cfg) -> None:
     """Accuracy, per-class precision/recall/F1, confusion matrix, and 12 random validation samples."""
-    from .evaluate import confusion, per_class_scores
-    from .models import load_classifier
-    from .torch_utils import setup, uses_bf16
-    from .train import predict
+    from ..vision.evaluate import confusion, per_class_scores
+    from ..vision.models import load_classifier
+    from ..vision.torch_utils import setup, uses_bf16
+    from ..vision.train import predict
 
     cc = cfg.classifier
     with stage_run("evaluate", cfg, None, cfg.subtree("classifier")) as run:

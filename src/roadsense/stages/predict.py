@@ -54,10 +54,10 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png);
     returns the metrics written."""
     from ..plots import vision as plots
-    from .data import limits
-    from .evaluate import confusion, per_class_scores
-    from .folder import read_images
-    from .models import Recogniser
+    from ..vision.data import limits
+    from ..vision.evaluate import confusion, per_class_scores
+    from ..vision.folder import read_images
+    from ..vision.models import Recogniser
 
     root, out = resolve(images_dir), Path(out_dir)
     if not root.is_dir():

@@ -15,13 +15,14 @@ import pandas as pd
 
 from .. import paths
 from ..io import read_json, write_csv, write_json
+from ..suspension import actuator as act
+from ..suspension import metrics
+from ..suspension import quarter_car as qc
+from ..suspension import semi_active as sa
+from ..suspension import verdict as vd
 from ..tracking import stage_run
-from . import actuator as act
-from . import metrics
-from . import quarter_car as qc
-from . import semi_active as sa
-from . import verdict as vd
-from .stages import _road_signal
+from .routes import route_setup
+from .suspension import _road_signal
 
 COLUMNS = ("objective", "eq41", "constraint_excess", "ratio_body_accel", "ratio_suspension_deflection",
            "ratio_tyre_deflection")
@@ -96,8 +97,6 @@ def tuned_gains(cfg) -> dict[str, float]:
 
 def _route_rows(cfg, gains: dict[str, float]) -> list[dict]:
     """Each law at its tuned gain on control.route, scored like the control stage (same route, same penalty)."""
-    from ..control.stages import route_setup
-
     rs = route_setup(cfg)
     car, dt = metrics.car_from(cfg), cfg.simulation.dt_s
     table4 = {r: float(read_json(paths.fill(paths.GA_RESULT, road=r))["best_current_a"]) for r in cfg.roads}

@@ -10,15 +10,14 @@ from tqdm import tqdm
 
 from .. import paths
 from ..control import route_verdict as rv
-from ..dag import STAGES
 from ..io import read_json, write_csv, write_json, write_text
+from ..suspension import verdict as vd
 from ..tracking import stage_run
-from . import verdict as vd
 
 
 
 def verdict(cfg) -> None:
-    with stage_run("verdict", cfg, None, cfg.subtree(*STAGES["verdict"].params)) as run:
+    with stage_run("verdict", cfg) as run:
         study = vd.Study(cfg)
         n_setups = len({s.setup for s in study.sets})
         with tqdm(total=2 * n_setups + 1, desc="verdict", unit="step", mininterval=2.0) as bar:
@@ -68,7 +67,7 @@ def recognisers(cfg, roads: list[str]) -> dict:
 def route(cfg) -> None:
     from ..report import verdict as report
 
-    with stage_run("verdict_route", cfg, None, cfg.subtree(*STAGES["verdict_route"].params)) as run:
+    with stage_run("verdict_route", cfg) as run:
         tuned = pd.read_csv(paths.VERDICT_TUNED)
         used = list(dict.fromkeys(s.road for s in cfg.control.route))
         recs = recognisers(cfg, used)

@@ -10,9 +10,9 @@ from tqdm import tqdm
 from .. import paths
 from ..io import InputError, read_json, write_csv, write_json, write_text
 from ..roads import profile
+from ..suspension import ga, metrics, mr_damper
+from ..suspension import quarter_car as qc
 from ..tracking import stage_run
-from . import ga, metrics, mr_damper
-from . import quarter_car as qc
 
 
 def road(cfg, name: str) -> None:

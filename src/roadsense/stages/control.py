@@ -11,31 +11,12 @@ from ..io import InputError, read_json, write_csv, write_json
 from ..suspension import actuator as act
 from ..suspension import metrics
 from ..suspension import quarter_car as qc
+from ..control import route as rt
 from ..tracking import stage_run
-from . import route as rt
-from .drive import RouteSetup, drive
+from .routes import route_setup
+from .vision import read_originals
 
 STRATEGIES = ("passive", "fixed", "recognition", "oracle")
-
-
-def _profiles(cfg, roads) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    out = {}
-    for r in roads:
-        frame = pd.read_csv(paths.fill(paths.ROAD_CSV, road=r))
-        out[r] = frame["distance_m"].to_numpy(), frame["elevation_m"].to_numpy()
-    return out
-
-
-def route_setup(cfg) -> RouteSetup:
-    """Stitch control.route from the road profiles and drive the passive car over it."""
-    c = cfg.control
-    used = sorted({s.road for s in c.route})
-    try:
-        route = rt.build([(s.road, s.length_m) for s in c.route], _profiles(cfg, used),
-                         {r: cfg.road(r).speed_m_s for r in used})
-    except ValueError as exc:
-        raise InputError(f"params.yaml: {exc}") from None
-    return drive(cfg, route)
 
 
 def control(cfg) -> None:
@@ -53,7 +34,6 @@ def control(cfg) -> None:
         # to choose a param), one photo per photo_every_m shifted across as the car moves
         from ..vision.augment import NEUTRAL, apply_params
         from ..vision.models import Recogniser
-        from ..vision.stages import read_originals
 
         imgs, labels, meta = read_originals()
         classes, test = meta["classes"], np.asarray(meta.get("test", []), dtype=int)

@@ -1,0 +1,62 @@
+"""Layers one way: domain code (roads, suspension, control, vision) imports no stage glue, report, plots or
+tracking code; no import circle among the package's modules, counting imports inside functions, so that no
+import is moved into a function to dodge one."""
+
+import networkx as nx
+
+from roadsense import imports
+DOMAIN = ("roadsense.roads", "roadsense.suspension", "roadsense.control", "roadsense.vision")
+ABOVE_DOMAIN = ("roadsense.stages", "roadsense.report", "roadsense.plots", "roadsense.tracking", "roadsense.dag",
+                "roadsense.cli", "roadsense.dvc_state", "roadsense.testing")
+
+
+def graph() -> nx.DiGraph:
+    g = nx.DiGraph()
+    for name, targets in imports.graph().items():
+        g.add_node(name)
+        g.add_edges_from((name, t) for t in targets)
+    return g
+
+
+def test_no_import_circle_even_through_imports_inside_functions():
+    g = graph()
+    g.remove_nodes_from([n for n in list(g) if n == "roadsense"])   # the package root: repo_root only
+    cycles = list(nx.simple_cycles(g))
+    assert not cycles, cycles[:5]
+
+
+def test_domain_code_imports_no_stage_report_plot_or_tracking_code():
+    g = graph()
+    bad = [(a, b) for a, b in g.edges if a.startswith(DOMAIN) and b.startswith(ABOVE_DOMAIN)]
+    assert not bad, bad
+
+
+def test_control_sits_above_suspension_and_roads_and_vision_beside_them():
+    g = graph()
+    pkg = lambda m: ".".join(m.split(".")[:2])  # noqa: E731
+    edges = {(pkg(a), pkg(b)) for a, b in g.edges if pkg(a) != pkg(b) and pkg(a) in DOMAIN and pkg(b) in DOMAIN}
+    assert edges <= {("roadsense.control", "roadsense.suspension"), ("roadsense.control", "roadsense.roads"),
+                     ("roadsense.suspension", "roadsense.roads"), ("roadsense.control", "roadsense.vision")}, edges
+
+
+def test_each_stage_depends_on_every_module_python_loads_for_it():
+    """The code deps are derived from the source; check them against what Python itself loads when it imports a
+    stage's module (an import the ast reading missed would show here), tracking aside (it records, never computes)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from roadsense import dag, repo_root
+
+    root = repo_root()
+    for module in sorted({s.func.split(":")[0] for s in dag.STAGES.values()}):
+        code = ("import json, sys, " + module + "; print(json.dumps(sorted(m.__file__ for n, m in sys.modules.items() "
+                "if n.startswith('roadsense') and getattr(m, '__file__', None))))")
+        loaded = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                                           cwd=root).stdout)
+        stage = next(s for s in dag.STAGES.values() if s.func.startswith(module + ":"))
+        deps = set(stage.code_files())
+        missing = [f for f in (str(Path(p).resolve().relative_to(root)) for p in loaded)
+                   if f not in deps and not f.endswith(("tracking.py", "roadsense/__init__.py", "stages/__init__.py"))]
+        assert not missing, (module, missing)
