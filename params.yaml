@@ -240,7 +240,7 @@ verdict:                          # does semi-active control pay, and under whic
   route_realisations: 10                       # control.route, each on fresh realisations of its roads
   # frame accuracy of the route's "real photos" recogniser (errors spread evenly over the other roads) when
   # predict.images is not set; with it, the predict stage's confusion matrix is used. 0.6: the synthetic-trained
-  # recogniser on real pavement photos (reports/reproduction.md, "Photos it never saw")
+  # recogniser on real pavement photos, 0.6025 on 400 (`python benchmarks/sim_to_real.py --parts sim`, docs/benchmarks.md)
   real_photo_accuracy: 0.6
 
 predict:                          # `roadsense predict` as a DAG stage: the trained recogniser on photos it never saw

@@ -65,12 +65,7 @@ def route_study(cfg, tuned: pd.DataFrame, recognisers: dict[str, np.ndarray], pr
     rows = []
     for n in range(v.route_realisations):
         seed = v.seed0 + 100_000 + n          # apart from the tuning and judging seeds
-        profiles = {}
-        for r in used:
-            rc, iso = cfg.road(r), cfg.iso8608
-            profiles[r] = iso8608.synthesize(rc.length_m, profile.spacing_m(rc.speed_m_s, dt),
-                                             iso.gd_n0_m3[rc.iso_class], iso.band_cycles_per_m,
-                                             iso8608.realisation_seed(seed, r), iso.n0_cycles_per_m, iso.waviness)
+        profiles = {r: profile.synthesise(cfg, r, iso8608.realisation_seed(seed, r)) for r in used}
         route = rt.build([(s.road, s.length_m) for s in c.route], profiles, {r: cfg.road(r).speed_m_s for r in used})
         rs = drive(cfg, route)
         true_road = np.array(route.roads)[rs.segment]
@@ -93,15 +88,12 @@ def route_study(cfg, tuned: pd.DataFrame, recognisers: dict[str, np.ndarray], pr
         for by, roads_now in seen.items():
             table4 = np.array([gain[("constant", "scheduled", r)] for r in roads_now])
             score(act.apply(table4, dt, actuator), "constant", by)
-        m = cfg.mr_damper
         for law in vd.STRATEGIES[1:]:
             schedules = {"one gain": np.full(len(rs.t), gain[(law, "one", used[0])])}
             schedules |= {by: np.array([gain[(law, "scheduled", r)] for r in roads_now]) for by, roads_now in seen.items()}
             settings = sa.Settings.of(law, np.zeros(len(schedules)))
-            res = sa.simulate(rs.road_half, dt, car, settings, mix=cfg.semi_active.hybrid_mix,
-                              current_bounds_a=cfg.ga.current_bounds_a, actuator=actuator,
-                              sign_smoothing_m=m.sign_smoothing_m, stiffness=m.stiffness_term, include_f0=m.include_f0,
-                              keep_currents=True, gain_schedule=np.stack(list(schedules.values())))
+            res = sa.configured(cfg, rs.road_half, settings, keep_currents=True,
+                                gain_schedule=np.stack(list(schedules.values())))
             for j, by in enumerate(schedules):   # the applied currents replay exactly through qc.trace (tested)
                 score(res["currents_a"][j], law, by)
         if progress:
@@ -116,10 +108,9 @@ def route_summary(route: pd.DataFrame, confidence: float) -> pd.DataFrame:
             "vs_oracle", "frame_accuracy"]
     if route.empty:
         return pd.DataFrame(columns=cols)
-    obj = route
-    oracle = obj[(obj["strategy"] == "constant") & (obj["by"] == "true road")].set_index("route")["objective"]
+    oracle = route[(route["strategy"] == "constant") & (route["by"] == "true road")].set_index("route")["objective"]
     rows = []
-    for (strategy, by), g in obj.groupby(["strategy", "by"], sort=False):
+    for (strategy, by), g in route.groupby(["strategy", "by"], sort=False):
         m, lo, hi = interval(g["objective"], confidence)
         om, olo, ohi = interval(g["objective"].to_numpy() / oracle.reindex(g["route"]).to_numpy(), confidence)
         rows.append({"strategy": strategy, "by": by, "n": len(g), "mean": m, "lo": lo, "hi": hi, "verdict": call(lo, hi),

@@ -91,7 +91,7 @@ def decisions(cfg) -> list[str]:
         "across it as the car moves, so consecutive frames are correlated as a real camera's are; "
         f"majority vote of {cfg.control.vote_frames} frames, {cfg.control.preview_m:g} m camera preview, "
         f"{act.Actuator.of(cfg).label} of the damper current (`control.actuator`, assumed). The oracle knows the type under the wheel "
-        "at every step, without delay; the fixed strategy is the single current that minimises the route's "
+        "at every step (its current through the same actuator); the fixed strategy is the single current that minimises the route's "
         f"eq. 4.1 plus the GA's travel penalty ({cfg.control.fixed_grid}-point scan).",
     ]
 

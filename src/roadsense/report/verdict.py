@@ -10,6 +10,7 @@ import pandas as pd
 from .. import paths
 from ..control.route_verdict import measured_roads
 from ..plots.suspension import LAW_LABEL
+from ..suspension.assumptions import band
 from ..suspension.verdict import VerdictSet, headline_set, paper_set
 
 TUNING = {"one": "one gain", "scheduled": "road-scheduled"}
@@ -36,11 +37,11 @@ def table4_reached(cfg, optima: pd.DataFrame) -> pd.DataFrame:
     for set_id, g in optima.groupby("set", sort=False):
         inside, cells = [], {}
         for road, gr in g.groupby("road", sort=False):
-            lo, hi = np.percentile(gr["current_a"], [5, 95])
+            med, lo, hi = band(gr["current_a"])
             paper = cfg.road(road).paper_current_a
             ok = paper is not None and lo <= paper <= hi
             inside.append(ok)
-            cells[road] = f"{np.median(gr['current_a']):.3f} [{lo:.3f}, {hi:.3f}]" + (" ✓" if ok else "")
+            cells[road] = f"{med:.3f} [{lo:.3f}, {hi:.3f}]" + (" ✓" if ok else "")
         rows.append({"set": set_id, **{k: g[k].iloc[0] for k in ("response_time_s", "reference", "stiffness_term",
                                                                    "travel_limit_m")},
                      **cells, "all_inside": all(inside)})

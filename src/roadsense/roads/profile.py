@@ -12,6 +12,15 @@ def spacing_m(speed_m_s: float, dt_s: float) -> float:
     return speed_m_s * dt_s / 2.0
 
 
+def synthesise(cfg, name: str, seed: int, dx: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Distance and elevation of one ISO 8608 realisation of road `name`'s class at its length (synthesis seed
+    `seed`; spacing dx, default: one sample per RK4 half step at the road's speed)."""
+    road, iso = cfg.road(name), cfg.iso8608
+    dx = spacing_m(road.speed_m_s, cfg.simulation.dt_s) if dx is None else dx
+    return iso8608.synthesize(road.length_m, dx, iso.gd_n0_m3[road.iso_class], iso.band_cycles_per_m, seed,
+                              iso.n0_cycles_per_m, iso.waviness)
+
+
 def build(cfg, name: str) -> tuple[np.ndarray, np.ndarray, dict]:
     """Distance, elevation and metadata of road `name` (cfg: roadsense.config.Config)."""
     road = cfg.road(name)
@@ -24,10 +33,8 @@ def build(cfg, name: str) -> tuple[np.ndarray, np.ndarray, dict]:
         elevation = measured.resample(dist, elev, dx, road.length_m, road.csv)
         meta["csv"] = str(road.csv)
     else:
-        gd = iso.gd_n0_m3[road.iso_class]
-        _, elevation = iso8608.synthesize(road.length_m, dx, gd, iso.band_cycles_per_m, road.seed,
-                                          iso.n0_cycles_per_m, iso.waviness)
-        meta["gd_n0_target_m3"] = gd
+        _, elevation = synthesise(cfg, name, road.seed, dx)
+        meta["gd_n0_target_m3"] = iso.gd_n0_m3[road.iso_class]
     distance = np.arange(len(elevation)) * dx
     meta["gd_n0_fitted_m3"] = iso8608.fitted_gd_n0(elevation, dx, iso.band_cycles_per_m, iso.n0_cycles_per_m,
                                                     iso.waviness)

@@ -13,8 +13,7 @@ from ..tracking import stage_run
 def stage(cfg) -> None:
     from ..plots import suspension as plots  # lazy: matplotlib
 
-    params = cfg.subtree("assumptions", "roads", "car", "simulation", "mr_damper", "iso8608", "ga", "verdict.confidence")
-    with stage_run("assumptions", cfg, None, params) as run_:
+    with stage_run("assumptions", cfg) as run_:
         optimal, claims_ = A.run(cfg)
         table = A.summary(cfg, optimal)
         write_csv(paths.ASSUMPTIONS_OPTIMAL, optimal)

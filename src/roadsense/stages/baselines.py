@@ -28,13 +28,6 @@ COLUMNS = ("objective", "eq41", "constraint_excess", "ratio_body_accel", "ratio_
            "ratio_tyre_deflection")
 
 
-def _closed_loop(cfg, road_half, settings: sa.Settings, **kw) -> dict[str, np.ndarray]:
-    m = cfg.mr_damper
-    return sa.simulate(road_half, cfg.simulation.dt_s, metrics.car_from(cfg), settings, mix=cfg.semi_active.hybrid_mix,
-                       current_bounds_a=cfg.ga.current_bounds_a, actuator=act.Actuator.of(cfg),
-                       sign_smoothing_m=m.sign_smoothing_m, stiffness=m.stiffness_term, include_f0=m.include_f0, **kw)
-
-
 def _frame(name: str, kinds: list[str], gains, res: dict, score: dict) -> pd.DataFrame:
     return pd.DataFrame({"road": name, "kind": kinds, "gain": gains, "mean_current_a": res["mean_current_a"],
                          **{f"rms_{m}": res["rms"][:, i] for i, m in enumerate(metrics.METRICS)},
@@ -43,9 +36,7 @@ def _frame(name: str, kinds: list[str], gains, res: dict, score: dict) -> pd.Dat
 
 def sweep(cfg, name: str) -> None:
     r, s = cfg.road(name), cfg.semi_active
-    params = cfg.subtree(f"roads.{name}", "car", "simulation", "mr_damper", "ga", "semi_active", "verdict.refine_rounds",
-                         "control.actuator", "control.response_time_s")
-    with stage_run("baselines", cfg, name, params) as run:
+    with stage_run("baselines", cfg, name) as run:
         obj = metrics.Objective(_road_signal(cfg, name), cfg, r.weights)
         fixed = {"constant": list(np.linspace(*cfg.ga.current_bounds_a, s.constant_grid)),
                  "table4": [read_json(paths.fill(paths.GA_RESULT, road=name))["best_current_a"]]}
@@ -53,7 +44,7 @@ def sweep(cfg, name: str) -> None:
             fixed["paper"] = [r.paper_current_a]
         parts = []
         for kind, gains in fixed.items():
-            res = _closed_loop(cfg, obj.road_half, sa.Settings.of("constant", gains), skip_s=cfg.simulation.settle_s)
+            res = sa.configured(cfg, obj.road_half, sa.Settings.of("constant", gains), skip_s=cfg.simulation.settle_s)
             parts.append(_frame(name, [kind] * len(gains), gains, res, obj.score(res["rms"])))
         seen: dict[str, dict[float, tuple]] = {law: {} for law in s.laws}
 
@@ -62,7 +53,7 @@ def sweep(cfg, name: str) -> None:
             for law, g in grids.items():
                 todo = [x for x in g if x not in seen[law]]
                 if todo:
-                    res = _closed_loop(cfg, obj.road_half, sa.Settings.of(law, todo), skip_s=cfg.simulation.settle_s)
+                    res = sa.configured(cfg, obj.road_half, sa.Settings.of(law, todo), skip_s=cfg.simulation.settle_s)
                     for j, x in enumerate(todo):
                         seen[law][x] = {k: v[j] for k, v in res.items()}
                 out[law] = np.array([[float(obj.score(seen[law][x]["rms"][None])["objective"][0]) for x in g]])
@@ -102,7 +93,7 @@ def _route_rows(cfg, gains: dict[str, float]) -> list[dict]:
     table4 = {r: float(read_json(paths.fill(paths.GA_RESULT, road=r))["best_current_a"]) for r in cfg.roads}
     schedules = {"oracle": act.apply(np.array([table4[r] for r in rs.route.roads])[rs.segment], dt, act.Actuator.of(cfg))}
     for law, gain in gains.items():   # the controller's applied current per step replays exactly through qc.trace
-        schedules[law] = _closed_loop(cfg, rs.road_half, sa.Settings.of(law, [gain]), keep_currents=True)["currents_a"][0]
+        schedules[law] = sa.configured(cfg, rs.road_half, sa.Settings.of(law, [gain]), keep_currents=True)["currents_a"][0]
     rows = [{"road": "route", "strategy": "passive", "gain": cfg.car.passive_damping_n_s_per_m,
              "objective": rs.score(cfg, rs.passive)[1], "mean_current_a": np.nan}]
     for s, current in schedules.items():
@@ -115,9 +106,7 @@ def _route_rows(cfg, gains: dict[str, float]) -> list[dict]:
 def report(cfg) -> None:
     from ..plots import suspension as plots
 
-    params = cfg.subtree("roads", "car", "simulation", "mr_damper", "ga", "semi_active", "control.route",
-                         "control.actuator", "control.response_time_s")
-    with stage_run("baselines_report", cfg, None, params) as run:
+    with stage_run("baselines_report", cfg) as run:
         sweeps = pd.concat([pd.read_csv(paths.fill(paths.BASELINE_SWEEP, road=r)) for r in cfg.roads], ignore_index=True)
         gains = tuned_gains(cfg)
         rows, tuned_rows = [], []
@@ -129,7 +118,7 @@ def report(cfg) -> None:
         for road in cfg.roads:   # each law at its one gain on the DAG's road
             obj = metrics.Objective(_road_signal(cfg, road), cfg, cfg.road(road).weights)
             for law, gain in gains.items():
-                res = _closed_loop(cfg, obj.road_half, sa.Settings.of(law, [gain]), skip_s=cfg.simulation.settle_s)
+                res = sa.configured(cfg, obj.road_half, sa.Settings.of(law, [gain]), skip_s=cfg.simulation.settle_s)
                 sc = obj.score(res["rms"])
                 row = {"road": road, "strategy": law, "gain": gain, **{c: float(sc[c][0]) for c in COLUMNS},
                        "mean_current_a": float(res["mean_current_a"][0])}

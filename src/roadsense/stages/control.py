@@ -23,9 +23,7 @@ def control(cfg) -> None:
     from ..plots import control as plots
 
     c, dt = cfg.control, cfg.simulation.dt_s
-    params = cfg.subtree("control", "roads", "car", "simulation", "mr_damper", "classifier", "ga.current_bounds_a",
-                         "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty")
-    with stage_run("control", cfg, None, params) as run:
+    with stage_run("control", cfg) as run:
         used = sorted({s.road for s in c.route})
         rs = route_setup(cfg)
         route, road_half, t, segment, keep = rs.route, rs.road_half, rs.t, rs.segment, rs.keep

@@ -9,7 +9,7 @@ from ..tracking import stage_run
 
 
 def report(cfg) -> None:
-    with stage_run("reproduction", cfg, None, cfg.subtree("roads", "control"), last=True) as run:
+    with stage_run("reproduction", cfg, last=True) as run:
         write_text(paths.REPRODUCTION_MD, markdown(cfg))
         run.log_artifact(paths.REPRODUCTION_MD)
         print(f"reproduction report: {paths.REPRODUCTION_MD}")

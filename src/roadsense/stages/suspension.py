@@ -17,7 +17,7 @@ from ..tracking import stage_run
 
 def road(cfg, name: str) -> None:
     r = cfg.road(name)
-    with stage_run("road", cfg, name, cfg.subtree(f"roads.{name}", "iso8608", "simulation")) as run:
+    with stage_run("road", cfg, name) as run:
         distance, elevation, meta = profile.build(cfg, name)
         out = paths.fill(paths.ROAD_CSV, road=name)
         write_csv(out, pd.DataFrame({"distance_m": distance, "elevation_m": elevation}))
@@ -28,7 +28,7 @@ def road(cfg, name: str) -> None:
 
 def damper(cfg) -> None:
     t = cfg.damper_test
-    with stage_run("damper", cfg, None, cfg.subtree("damper_test", "mr_damper")) as run:
+    with stage_run("damper", cfg) as run:
         loops = mr_damper.sinusoid_loops(t.currents_a, t.frequencies_hz, t.amplitude_m,
                                          cfg.mr_damper.sign_smoothing_m)
         write_csv(paths.DAMPER_LOOPS, loops)
@@ -44,7 +44,7 @@ def _road_signal(cfg, name: str) -> np.ndarray:
 
 def optimise(cfg, name: str) -> None:
     r, g = cfg.road(name), cfg.ga
-    with stage_run("ga", cfg, name, cfg.subtree(f"roads.{name}", "car", "simulation", "mr_damper", "ga")) as run:
+    with stage_run("ga", cfg, name) as run:
         obj = metrics.Objective(_road_signal(cfg, name), cfg, r.weights)
         bar = tqdm(total=g.generations, desc=f"GA {name}", unit="gen", mininterval=1.0)
         res = ga.minimize(obj, tuple(g.current_bounds_a), g.population, g.generations, g.elites, g.crossover_p,
@@ -70,7 +70,7 @@ def optimise(cfg, name: str) -> None:
 def simulate(cfg, name: str) -> None:
     """Passive vs semi-active (GA current) on this road: time series, PSDs, RMS."""
     sim = cfg.simulation
-    with stage_run("simulate", cfg, name, cfg.subtree(f"roads.{name}", "car", "simulation", "mr_damper")) as run:
+    with stage_run("simulate", cfg, name) as run:
         current = read_json(paths.fill(paths.GA_RESULT, road=name))["best_current_a"]
         signal = _road_signal(cfg, name)
         car = metrics.car_from(cfg)
@@ -107,7 +107,7 @@ def report(cfg) -> None:
     from ..plots import suspension as plots
 
     names = list(cfg.roads)
-    with stage_run("suspension_report", cfg, None, cfg.subtree("roads", "ga")) as run:
+    with stage_run("suspension_report", cfg) as run:
         rows, rms_rows = [], []
         for name in names:
             r = cfg.road(name)

@@ -15,7 +15,6 @@ from ..suspension import verdict as vd
 from ..tracking import stage_run
 
 
-
 def verdict(cfg) -> None:
     with stage_run("verdict", cfg) as run:
         study = vd.Study(cfg)

@@ -23,7 +23,7 @@ def images(cfg) -> None:
     from ..vision.data import load_originals
     from ..vision.split import hold_out, stratified_split
 
-    with stage_run("images", cfg, None, cfg.subtree("data")) as run:
+    with stage_run("images", cfg) as run:
         imgs, labels, classes, meta = load_originals(cfg)
         train_idx, val_idx = stratified_split(labels, cfg.data.val_fraction, cfg.data.seed)
         train_idx, test_idx = hold_out(labels, train_idx, cfg.data.test_fraction, cfg.data.seed)
@@ -68,7 +68,7 @@ def augment(cfg) -> None:
     from ..vision.augment import augment_to_count, fig7_variants
 
     a = cfg.augment
-    with stage_run("augment", cfg, None, cfg.subtree("augment")) as run:
+    with stage_run("augment", cfg) as run:
         imgs, labels, meta = read_originals()
         classes, size = meta["classes"], meta["image_size"]
         ranges = _ranges(cfg)
@@ -97,7 +97,7 @@ def autoencoder(cfg) -> None:
     from ..vision.torch_utils import autocast, describe, setup, to_tensor, to_uint8
 
     ae = cfg.autoencoder
-    with stage_run("autoencoder", cfg, None, cfg.subtree("autoencoder")) as run:
+    with stage_run("autoencoder", cfg) as run:
         device = setup(ae.seed, cfg.classifier.device)
         print(f"autoencoder precision: {describe(ae.precision, device)}")
         from ..vision.train import train_autoencoder
@@ -134,7 +134,7 @@ def decode(cfg) -> None:
     from ..vision.torch_utils import describe, setup
     from ..vision.train import decode_stream
 
-    with stage_run("decode", cfg, None, cfg.subtree("autoencoder")) as run:
+    with stage_run("decode", cfg) as run:
         device = setup(cfg.autoencoder.seed, cfg.classifier.device)
         print(f"decode precision: {describe(cfg.autoencoder.precision, device)}")
         model = load_autoencoder(device)
@@ -187,7 +187,7 @@ def classifier(cfg) -> None:
     from ..vision.torch_utils import describe, setup
 
     cc = cfg.classifier
-    with stage_run("classifier", cfg, None, cfg.subtree("classifier")) as run:
+    with stage_run("classifier", cfg) as run:
         device = setup(cc.seed, cc.device)
         print(f"classifier precision: {describe(cc.precision, device)}")
         model, history, train, wall, ckpt = train_cnn(cfg, cc.input, device)
@@ -216,7 +216,7 @@ def ablation(cfg) -> None:
 
     cc = cfg.classifier
     other = "raw" if cc.input == "decoded" else "decoded"
-    with stage_run("ablation", cfg, None, cfg.subtree("classifier")) as run:
+    with stage_run("ablation", cfg) as run:
         device = setup(cc.seed, cc.device)
         model, history, _, wall, ckpt = train_cnn(cfg, other, device, tag="ablation-")
         val = ShardDataset(input_dirs(other)[1])
@@ -257,7 +257,7 @@ def evaluate(cfg) -> None:
     from ..vision.train import predict
 
     cc = cfg.classifier
-    with stage_run("evaluate", cfg, None, cfg.subtree("classifier")) as run:
+    with stage_run("evaluate", cfg) as run:
         device = setup(cc.seed, cc.device)
         model, classes, _ = load_classifier(cfg, device)
         _, val_dir = input_dirs(cc.input)
@@ -286,7 +286,7 @@ def evaluate(cfg) -> None:
 def report(cfg) -> None:
     from ..plots import vision as plots
 
-    with stage_run("vision_report", cfg, None, cfg.subtree("data", "classifier")) as run:
+    with stage_run("vision_report", cfg) as run:
         imgs, labels, meta = read_originals()
         plots.contact_sheet(imgs, labels, meta["classes"], paths.FIG_CONTACT)
         plots.fig7(paths.FIG7_SAMPLES, paths.FIG7)

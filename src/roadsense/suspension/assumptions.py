@@ -81,8 +81,7 @@ class Road:
         self._traces: dict = {}
 
     def damper(self, currents, stiffness: bool) -> qc.Damper:
-        m = self.cfg.mr_damper
-        return qc.Damper.mr(currents, m.sign_smoothing_m, stiffness, self.car.spring_n_per_m if m.include_f0 else None)
+        return metrics.mr_damper_from(self.cfg, currents, stiffness, self.car.spring_n_per_m)
 
     def reference(self, s: AssumptionSet) -> qc.Damper:
         return (qc.Damper.passive(self.cfg.car.passive_damping_n_s_per_m) if s.passive == "table3"
@@ -133,10 +132,7 @@ def band_ratio(psds: dict, column: str, band: tuple[float, float]) -> float:
 
 
 def realisation(cfg, name: str, seed: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
-    r, iso = cfg.road(name), cfg.iso8608
-    d, z = iso8608.synthesize(r.length_m, dx, iso.gd_n0_m3[r.iso_class], iso.band_cycles_per_m,
-                              iso8608.realisation_seed(seed, name), iso.n0_cycles_per_m, iso.waviness)
-    return d, z
+    return profile.synthesise(cfg, name, iso8608.realisation_seed(seed, name), dx)
 
 
 def _row(s: AssumptionSet, head: AssumptionSet, name: str, seed: int, speed: float, own: bool, res: dict) -> dict:

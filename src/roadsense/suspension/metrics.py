@@ -15,10 +15,13 @@ def car_from(cfg) -> qc.Car:
     return qc.Car(c.body_mass_kg, c.wheel_mass_kg, c.spring_n_per_m, c.tyre_n_per_m)
 
 
-def mr_damper_from(cfg, currents) -> qc.Damper:
-    """The MR damper as params.yaml configures it, at each current."""
+def mr_damper_from(cfg, currents, stiffness: bool | None = None, spring_n_per_m: float | None = None) -> qc.Damper:
+    """The MR damper as params.yaml configures it, at each current; a study may set eq. 2.2's k x term and the
+    car's spring (which places the rest state when the preload is kept) other than params.yaml's."""
     m = cfg.mr_damper
-    return qc.Damper.mr(currents, m.sign_smoothing_m, m.stiffness_term, cfg.car.spring_n_per_m if m.include_f0 else None)
+    stiffness = m.stiffness_term if stiffness is None else stiffness
+    spring = cfg.car.spring_n_per_m if spring_n_per_m is None else spring_n_per_m
+    return qc.Damper.mr(currents, m.sign_smoothing_m, stiffness, spring if m.include_f0 else None)
 
 
 class Objective:
@@ -47,10 +50,12 @@ class Objective:
         return self.terms(currents)["objective"]
 
 
-def score(r: np.ndarray, passive: np.ndarray, weights, ga) -> dict[str, np.ndarray]:
-    """eq. 4.1 against `passive` (RMS of the reference car) plus the travel penalty, per row of r (P, 3)."""
+def score(r: np.ndarray, passive: np.ndarray, weights, ga, travel_limit_m: float | None = None) -> dict[str, np.ndarray]:
+    """eq. 4.1 against `passive` (RMS of the reference car) plus the travel penalty, per row of r (P, 3); the
+    travel limit is ga's unless given."""
     ratio = r / passive
-    over = np.maximum(0.0, ga.deflection_sigmas * r[:, 1] / ga.travel_limit_m - 1.0)
+    limit = ga.travel_limit_m if travel_limit_m is None else travel_limit_m
+    over = np.maximum(0.0, ga.deflection_sigmas * r[:, 1] / limit - 1.0)
     base = weights[0] * ratio[:, 0] + weights[1] * ratio[:, 2]
     return {"objective": base + ga.penalty * over, "eq41": base, "constraint_excess": over,
             "ratio_body_accel": ratio[:, 0], "ratio_suspension_deflection": ratio[:, 1],

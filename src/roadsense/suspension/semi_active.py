@@ -37,7 +37,7 @@ import numba as nb
 import numpy as np
 
 from . import actuator as act
-from . import mr_damper
+from . import metrics, mr_damper
 from . import quarter_car as qc
 
 LAWS = ("constant", "sky_onoff", "skyhook", "groundhook", "hybrid", "add")
@@ -179,6 +179,17 @@ def _closed_loop_kernel(road, h, n_skip, mb, mw, ks, kt, cap, laws, gains, mix, 
                 currents[j, n] = i
             xb, vb, xw, vw = nxb, nvb, nxw, nvw
         out[j, 0], out[j, 1], out[j, 2], out[j, 3], out[j, 4] = s0, s1, s2, s3, s4
+
+
+def configured(cfg, road_half: np.ndarray, settings: Settings, *, car: qc.Car | None = None,
+               actuator: act.Actuator | None = None, stiffness: bool | None = None, **kw) -> dict[str, np.ndarray]:
+    """simulate() with params.yaml's car, damper, current bounds, hybrid mix and actuator; a study may set the car,
+    the actuator and eq. 2.2's k x term other than params.yaml's."""
+    m = cfg.mr_damper
+    return simulate(road_half, cfg.simulation.dt_s, car or metrics.car_from(cfg), settings, mix=cfg.semi_active.hybrid_mix,
+                    current_bounds_a=cfg.ga.current_bounds_a, actuator=actuator or act.Actuator.of(cfg),
+                    sign_smoothing_m=m.sign_smoothing_m, stiffness=m.stiffness_term if stiffness is None else stiffness,
+                    include_f0=m.include_f0, **kw)
 
 
 def simulate(road_half: np.ndarray, dt: float, car: qc.Car, settings: Settings, *, mix: float = 0.5,

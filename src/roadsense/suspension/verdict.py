@@ -24,7 +24,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -91,11 +90,8 @@ def verdict_sets(cfg) -> list[VerdictSet]:
 
 def realisation(cfg, road: str, seed: int) -> np.ndarray:
     """One fresh ISO 8608 realisation of a road's class at its length and speed: the kernels' road input."""
-    r, iso = cfg.road(road), cfg.iso8608
-    dx = profile.spacing_m(r.speed_m_s, cfg.simulation.dt_s)
-    d, z = iso8608.synthesize(r.length_m, dx, iso.gd_n0_m3[r.iso_class], iso.band_cycles_per_m, seed,
-                              iso.n0_cycles_per_m, iso.waviness)
-    return profile.time_signal(d, z, r.speed_m_s, cfg.simulation.dt_s)
+    d, z = profile.synthesise(cfg, road, seed)
+    return profile.time_signal(d, z, cfg.road(road).speed_m_s, cfg.simulation.dt_s)
 
 
 def semi_car(cfg, k0_out: bool) -> qc.Car:
@@ -106,7 +102,7 @@ def semi_car(cfg, k0_out: bool) -> qc.Car:
 
 
 def gain_bounds(cfg, law: str) -> tuple[float, float, bool]:
-    """(lowest, highest, log-spaced) gain of a law: currents within ga.current_bounds_a, dampings in (0, cap]."""
+    """(lowest, highest, log-spaced) gain of a law: currents within ga.current_bounds_a, dampings in [0, cap]."""
     if sa.GAIN_UNIT[law] == "A":
         lo, hi = cfg.ga.current_bounds_a
         return float(lo), float(hi), False
@@ -185,17 +181,14 @@ class Study:
     def simulate(self, setup, road_half, gains: dict[str, list[float]]) -> dict[str, dict[str, np.ndarray]]:
         """Each law at its gains on one road, in one kernel call: per law the closed-loop results."""
         t, kx, k0_out = setup
-        m = self.cfg.mr_damper
         laws = [law for law in gains if len(gains[law])]
         settings = sa.Settings.concat([sa.Settings.of(law, gains[law]) for law in laws])
         # the kernel splits its settings into one contiguous block per thread: interleave the cheap on-off laws
         # and the costly force-inverting ones so that each thread gets its share of both
         order = np.concatenate([np.arange(0, len(settings), 2), np.arange(1, len(settings), 2)])
         settings = sa.Settings(settings.law[order], settings.gain[order])
-        res = sa.simulate(road_half, self.cfg.simulation.dt_s, semi_car(self.cfg, k0_out), settings,
-                          mix=self.cfg.semi_active.hybrid_mix, current_bounds_a=self.cfg.ga.current_bounds_a,
-                          actuator=act.Actuator(self.cfg.control.actuator, t), sign_smoothing_m=m.sign_smoothing_m,
-                          stiffness=kx, include_f0=m.include_f0, skip_s=self.cfg.simulation.settle_s)
+        res = sa.configured(self.cfg, road_half, settings, car=semi_car(self.cfg, k0_out),
+                            actuator=act.Actuator.of(self.cfg, t), stiffness=kx, skip_s=self.cfg.simulation.settle_s)
         back = np.argsort(order)
         res = {k: v[back] for k, v in res.items()}
         cuts = np.cumsum([len(gains[law]) for law in laws])[:-1]
@@ -207,19 +200,16 @@ class Study:
         key = ("mr0", s.stiffness_term) if s.reference == "mr_0a" else ("table3",)
         key = (*key, name, seed)
         if key not in self._refs:
-            cfg, road = self.cfg, self.road(name, seed)
-            car = metrics.car_from(cfg)
-            m = cfg.mr_damper
-            damper = (qc.Damper.mr([0.0], m.sign_smoothing_m, s.stiffness_term,
-                                   car.spring_n_per_m if m.include_f0 else None) if s.reference == "mr_0a"
+            cfg = self.cfg
+            damper = (metrics.mr_damper_from(cfg, [0.0], s.stiffness_term) if s.reference == "mr_0a"
                       else qc.Damper.passive(cfg.car.passive_damping_n_s_per_m))
-            self._refs[key] = qc.ride(road, cfg.simulation.dt_s, car, damper, cfg.simulation.settle_s)
+            self._refs[key] = qc.ride(self.road(name, seed), cfg.simulation.dt_s, metrics.car_from(cfg), damper,
+                                      cfg.simulation.settle_s)
         return self._refs[key]
 
     def score(self, s: VerdictSet, name: str, seed: int, rms: np.ndarray) -> dict[str, np.ndarray]:
-        g = self.cfg.ga
-        rules = SimpleNamespace(deflection_sigmas=g.deflection_sigmas, travel_limit_m=s.travel_limit_m, penalty=g.penalty)
-        return metrics.score(rms, self.reference(s, name, seed)["rms"][0], self.cfg.road(name).weights, rules)
+        return metrics.score(rms, self.reference(s, name, seed)["rms"][0], self.cfg.road(name).weights, self.cfg.ga,
+                             travel_limit_m=s.travel_limit_m)
 
     def tune(self, progress=None) -> pd.DataFrame:
         """Per set, law, tuning ("one" for every road, "scheduled" per road) and road: the tuned gain and the
@@ -301,7 +291,7 @@ class Study:
         (assumptions.scan's coarse + fine grids: the GA's optimum within 0.01 A): where Table 4's currents fall
         under each set. A constant current has no actuator dynamics, so the sets that differ only in response
         time share one scan, and the sets on one car share the coarse grid's simulations."""
-        a, m, rows = self.cfg.assumptions, self.cfg.mr_damper, []
+        a, rows = self.cfg.assumptions, []
         bounds = tuple(float(b) for b in self.cfg.ga.current_bounds_a)
         coarse = np.linspace(*bounds, a.scan_coarse)
         cars: dict[tuple, dict[tuple, list[int]]] = {}
@@ -309,10 +299,9 @@ class Study:
             cars.setdefault((s.stiffness_term, s.setup[2]), {}).setdefault((s.reference, s.travel_limit_m), []).append(j)
         for (kx, k0_out), scorings in cars.items():
             car = semi_car(self.cfg, k0_out)
-            f0 = car.spring_n_per_m if m.include_f0 else None
 
             def rms(currents, road):
-                d = qc.Damper.mr(currents, m.sign_smoothing_m, kx, f0)
+                d = metrics.mr_damper_from(self.cfg, currents, kx, car.spring_n_per_m)
                 return qc.rms(road, self.cfg.simulation.dt_s, car, d, self.cfg.simulation.settle_s)
 
             for name in self.roads:
