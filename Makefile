@@ -1,6 +1,8 @@
 # Two commands do all the set-up on a fresh machine (Python 3.11):
 #   make reproduce   -> venv + pinned install + `snakemake -j2` on the default preset + reports/report.html
-#   make test        -> venv + pinned install + the test suite (tiny preset, CPU)
+#   make test        -> venv + pinned install + the test suite (tiny preset, CPU; no root, no system package)
+#   make test-all    -> the full tier (CI: .ci/run): adds the install from scratch, the MLflow server and its UI in
+#                       headless Chromium (installed with apt-get when missing: root), own data, the DVC experiment grid
 #   make test-cluster -> the tiny DAG through workflow/profiles/slurm on a local single-node SLURM (root; apt)
 # `make reproduce PRESET=paper` picks a preset (default: params.yaml's). Paths are quoted: a checkout
 # path with spaces works (tested: tests/e2e/test_pipeline.py runs these recipes from such a path).
@@ -18,7 +20,7 @@ $(BIN)/.installed: requirements.lock pyproject.toml
 	"$(BIN)/pip" install -q --no-deps -e .
 	touch "$@"
 
-.PHONY: install reproduce test test-slow test-cluster
+.PHONY: install reproduce test test-all test-slow test-cluster
 install: $(BIN)/.installed
 
 reproduce: install
@@ -30,6 +32,9 @@ reproduce: install
 TEST_WORKERS ?= 2
 test: install
 	$(RUN) "$(BIN)/pytest" -q -n $(TEST_WORKERS) --dist loadscope
+
+test-all: install
+	$(RUN) "$(BIN)/pytest" -q -n $(TEST_WORKERS) --dist loadscope -m 'not slow and not cluster'
 
 test-slow: install
 	$(RUN) "$(BIN)/pytest" -q -m slow

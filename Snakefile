@@ -1,9 +1,8 @@
 # roadsense: the whole study as one DAG. `snakemake -j2` runs the default preset;
 # `snakemake -j2 --config preset=tiny` (or paper) picks a preset;
 # `snakemake -j2 --config 'overrides=["ga.population=100"]'` overrides any param (Hydra syntax).
-# Rules take inputs/outputs/params/commands from the stage registry (src/roadsense/dag.py),
-# the same registry dvc.yaml is generated from.
-import concurrent.futures
+# The rules (workflow/rules/stages.smk) are generated from the stage registry (src/roadsense/dag.py,
+# `roadsense smk-rules`), the same registry dvc.yaml is generated from.
 import os
 import sys
 import time
@@ -45,35 +44,25 @@ config.update(CFG.model_dump(mode="json"))
 for _folder in rs_dag.photo_folders(CFG):
     rs_manifest.refresh(_folder)
 R = rs_dag.SnakemakeView(CFG, OVERRIDES)
-# one MLflow parent run per snakemake invocation
+# one MLflow parent run per snakemake invocation (a group of its jobs' runs, started now)
 os.environ.setdefault("ROADSENSE_PIPELINE_RUN", f"smk-{time.strftime('%Y%m%d-%H%M%S')}-{uuid.uuid4().hex[:6]}")
+os.environ.setdefault("ROADSENSE_PIPELINE_START_MS", str(int(time.time() * 1000)))
 
 
 wildcard_constraints:
     road="|".join(CFG.roads),
 
 
-# the MLflow parent run: made from the full config before any job (spooled, then written by the writer
-# thread ahead of every stage's run), ended with the pipeline
-onstart:
-    rs_tracking.writer_start()   # jobs spool their MLflow runs, this process writes them
-    rs_tracking.pipeline_start(CFG)   # spooled too: the writer writes it before any stage's run
-
-
-# Snakemake keeps only the last onsuccess block: one block does both, side by side (neither writes what
-# the other reads; each warns instead of failing): the run's outputs go into dvc.lock and the DVC cache, so
-# `dvc status` is clean after it (dvc_state.py), and the MLflow parent run ends FINISHED with the headline metrics.
+# the run's outputs go into dvc.lock and the DVC cache, so `dvc status` is clean after it (dvc_state.py), and
+# every job's MLflow run is written before snakemake returns (each a warning, never a failure)
 onsuccess:
-    with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        pool.submit(rs_dvc_state.record, CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs],
-                    rs_dvc_state.granted_threads(workflow.dag.jobs))
-        rs_tracking.writer_stop()
-        rs_tracking.pipeline_end(CFG, "FINISHED", [str(f) for j in workflow.dag.jobs for f in j.output])
+    rs_dvc_state.record(CFG, [(j.rule.name, dict(j.wildcards)) for j in workflow.dag.jobs],
+                        rs_dvc_state.granted_threads(workflow.dag.jobs))
+    rs_tracking.flush()
 
 
 onerror:
-    rs_tracking.writer_stop()
-    rs_tracking.pipeline_end(CFG, "FAILED")
+    rs_tracking.flush()
 
 
 rule all:

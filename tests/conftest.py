@@ -1,13 +1,35 @@
+from pathlib import Path
+
 import pytest
 
-from roadsense.testing import BIN, REPO, copy_project, run  # noqa: F401  (the tests import them from here)
+from roadsense import testing
+from roadsense.testing import BIN, REPO, run  # noqa: F401  (the tests import them from here)
+
+# The tests' own params file: params.yaml as the tests expect it. Every test reads it (as the root's params.yaml,
+# and in each project copy), so editing the project's params.yaml changes no test's outcome.
+PARAMS = Path(__file__).with_name("params.yaml")
+
+
+def copy_project(dest: Path) -> Path:
+    return testing.copy_project(dest, params=PARAMS)
+
+
+@pytest.fixture(scope="session")
+def test_root(tmp_path_factory) -> Path:
+    """The project as the unit tests see it: the checkout's files (linked, .git aside) with the tests' params.yaml."""
+    root = tmp_path_factory.mktemp("root")
+    for entry in REPO.iterdir():
+        if entry.name not in ("params.yaml", ".git"):
+            (root / entry.name).symlink_to(entry)
+    (root / "params.yaml").write_text(PARAMS.read_text())
+    return root
 
 
 @pytest.fixture(autouse=True)
-def _isolated_tracking(tmp_path_factory, monkeypatch):
-    """Tests never write to the project's mlflow.db; stages resolve paths from the repo root."""
+def _isolated_tracking(tmp_path_factory, monkeypatch, test_root):
+    """Tests never write to the project's mlflow.db; stages resolve paths from the test root."""
     store = tmp_path_factory.mktemp("mlflow") / "mlflow.db"
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{store}")
-    monkeypatch.setenv("ROADSENSE_ROOT", str(REPO))
+    monkeypatch.setenv("ROADSENSE_ROOT", str(test_root))
     monkeypatch.delenv("ROADSENSE_PIPELINE_RUN", raising=False)
-    monkeypatch.delenv("ROADSENSE_TRACKING_DEFER", raising=False)
+    monkeypatch.delenv("ROADSENSE_PIPELINE_START_MS", raising=False)

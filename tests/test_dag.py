@@ -1,7 +1,6 @@
 """Snakefile and dvc.yaml describe one DAG: both come from the registry, and the real tools agree."""
 
 import re
-from pathlib import Path
 
 import pytest
 
@@ -9,8 +8,25 @@ from roadsense import dag
 from tests.conftest import REPO, run
 
 
-def test_dvc_yaml_is_current():
+def test_dvc_yaml_and_the_rules_file_are_current():
+    from roadsense import smk_rules
+
     assert dag.write_dvc_yaml(check=True) == 0, "run `roadsense dvc-yaml`"
+    assert smk_rules.write(check=True) == 0, "run `roadsense smk-rules`"
+
+
+def test_the_rules_file_has_one_named_rule_per_stage_with_its_files_written_out():
+    from roadsense import paths, smk_rules
+
+    text = smk_rules.render()
+    assert re.findall(r"^\s*rule (\w+):", text, re.M) == list(dag.STAGES)
+    ga = text[text.index("rule ga:"):text.index("rule simulate:")]
+    assert '"results/roads/{road}.csv",' in ga and '"results/suspension/ga/{road}.json",' in ga
+    assert '"results/logs/ga/{road}.log",' in ga and '"results/benchmarks/ga/{road}.tsv",' in ga
+    assert "roadsense ga --road {wildcards.road} {params.overrides} > {log} 2>&1" in ga and "threads: 1" in ga
+    assert 'expand("results/roads/{road}.csv", road=R.roads)' in text[text.index("rule suspension_report:"):]
+    assert "threads: R.threads(\"classifier\")" in text and 'if "predict" in R.active:' in text
+    assert f'directory("{paths.ORIGINALS}")' in text
 
 
 def test_snakemake_lint_is_clean():
@@ -89,7 +105,7 @@ def test_a_measured_road_csv_is_a_dep_of_that_road_only(tmp_path):
     assert road["foreach"]["asphalt"]["profile"] == "src/roadsense/roads" in road["do"]["deps"]
     assert "${item.profile}" in road["do"]["deps"] and road["do"]["cmd"] == "ROADSENSE_THREADS=1 roadsense road --road ${key}"
     view = dag.SnakemakeView(config.load(["roads.gravel.source=csv", f"roads.gravel.csv={csv}"]), [])
-    inputs = view.inputs("road")
+    inputs = view.extras("road")
     assert str(csv) in inputs(type("W", (), {"road": "gravel"})) and str(csv) not in inputs(type("W", (), {"road": "cement"}))
 
 
@@ -146,19 +162,14 @@ def test_config_schema_is_current_and_matches_the_model():
 
 
 def test_every_report_figure_and_table_has_a_caption():
-    from snakemake.io import get_flag_value, is_flagged
+    from roadsense import paths, smk_rules
 
-    from roadsense import config, paths
-
-    cfg = config.load(["preset=tiny", f"predict.images={REPO / 'conf'}"])   # any folder: predict's figure too
-    view = dag.SnakemakeView(cfg, [])
-    flagged = {str(o): get_flag_value(o, "report") for n in dag.active_stages(cfg) for o in view.outputs(n)
-               if is_flagged(o, "report")}
-    assert set(flagged) == {*paths.FIGURES, paths.FIG_PREDICT_CONFUSION, *dag.REPORT_TABLES}
-    for path, rep in flagged.items():
-        text = Path(rep.caption).read_text()
+    flagged = re.findall(r'report\("([^"]+)", caption="([^"]+)", category="([^"]+)", labels=\{"(?:figure|table)": "[^"]+"\}\)',
+                         smk_rules.render())
+    assert {p for p, _, _ in flagged} == {*paths.FIGURES, paths.FIG_PREDICT_CONFUSION, *dag.REPORT_TABLES}
+    for path, caption, category in flagged:
+        text = (REPO / "workflow/rules" / caption).resolve().read_text()   # captions are relative to the rules file
         assert "Params:" in text and "snakemake.params.overrides" in text, path
-        assert rep.category and rep.labels, path
 
 
 def test_parallel_stages_run_on_stage_threads_and_depend_on_it():

@@ -6,7 +6,7 @@ import networkx as nx
 
 from roadsense import imports
 DOMAIN = ("roadsense.roads", "roadsense.suspension", "roadsense.control", "roadsense.vision")
-ABOVE_DOMAIN = ("roadsense.stages", "roadsense.report", "roadsense.plots", "roadsense.tracking", "roadsense.dag",
+ABOVE_DOMAIN = ("roadsense.stages", "roadsense.report", "roadsense.plots", "roadsense.tracking", "roadsense.headline", "roadsense.dag",
                 "roadsense.cli", "roadsense.dvc_state", "roadsense.testing")
 
 
@@ -47,9 +47,9 @@ def test_each_stage_depends_on_every_module_python_loads_for_it():
     import sys
     from pathlib import Path
 
-    from roadsense import dag, repo_root
+    from roadsense import dag
+    from roadsense.testing import REPO as root
 
-    root = repo_root()
     for module in sorted({s.func.split(":")[0] for s in dag.STAGES.values()}):
         code = ("import json, sys, " + module + "; print(json.dumps(sorted(m.__file__ for n, m in sys.modules.items() "
                 "if n.startswith('roadsense') and getattr(m, '__file__', None))))")
@@ -58,5 +58,5 @@ def test_each_stage_depends_on_every_module_python_loads_for_it():
         stage = next(s for s in dag.STAGES.values() if s.func.startswith(module + ":"))
         deps = set(stage.code_files())
         missing = [f for f in (str(Path(p).resolve().relative_to(root)) for p in loaded)
-                   if f not in deps and not f.endswith(("tracking.py", "roadsense/__init__.py", "stages/__init__.py"))]
+                   if f not in deps and not f.endswith(("tracking.py", "headline.py", "roadsense/__init__.py", "stages/__init__.py"))]
         assert not missing, (module, missing)

@@ -30,6 +30,8 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. preset=tiny ga.population=50")
     p = sub.add_parser("dvc-yaml", help="write dvc.yaml from the stage registry")
     p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
+    p = sub.add_parser("smk-rules", help="write workflow/rules/stages.smk (the Snakemake rules) from the stage registry")
+    p.add_argument("--check", action="store_true", help="exit 1 if the rules file is not current")
     p = sub.add_parser("config-schema", help="write workflow/schemas/config.schema.yaml from the config model")
     p.add_argument("--check", action="store_true", help="exit 1 if the schema is not current")
     sub.add_parser("docs-results", help="write docs/results.md from the reports of a default-preset run")
@@ -67,6 +69,10 @@ def _run(args) -> int:
         from . import dag
 
         return dag.write_dvc_yaml(check=args.check)
+    if args.command == "smk-rules":
+        from . import smk_rules
+
+        return smk_rules.write(check=args.check)
     if args.command == "config-schema":
         from . import config
 
@@ -93,12 +99,6 @@ def _run(args) -> int:
             return 1
         print(f"roadsense tracking sync: {written} spooled record(s) written to {tracking.tracking_uri()}, {left} left")
         return 0
-    if args.command != "config" and os.environ.get("DVC_STAGE"):
-        from . import tracking
-
-        road = getattr(args, "road", None)
-        with tracking.running_mark(f"{args.command}@{road}" if road else args.command):
-            return _run_stage(args)
     return _run_stage(args)
 
 

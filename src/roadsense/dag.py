@@ -399,16 +399,22 @@ class SnakemakeView:
         self.cfg, self.roads = cfg, list(cfg.roads)
         self.overrides = list(overrides)   # quoted for the shell only once picked: _touches reads the raw key
 
-    def inputs(self, name: str):
-        """Declared deps, the photo folders' manifests (see manifest.py: Snakemake cannot see a photo
-        replaced inside a folder), a measured road's CSV, code and conf files, and the stage's params file
-        (refreshed here, see refresh_params)."""
+    @property
+    def active(self) -> set[str]:
+        return set(active_stages(self.cfg))
+
+    def live(self, path: str) -> list[str]:
+        """[path], or [] when only a stage outside this config's DAG makes it (predict's metrics)."""
+        return _live(self.cfg, [path])
+
+    def extras(self, name: str):
+        """The inputs beside the declared data deps: the photo folders' manifests (see manifest.py: Snakemake
+        cannot see a photo replaced inside a folder), a measured road's CSV, the code and conf files, and the
+        stage's params file (refreshed here, see refresh_params)."""
         from .manifest import manifest_path
 
         s = STAGES[name]
-        fixed = (_live(self.cfg, _expand(s.deps, self.roads, "{road}" if s.per_road else None))
-                 + [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files()
-                 + _conf_files(self.cfg))
+        fixed = [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files() + _conf_files(self.cfg)
         if not s.per_road:
             return fixed + [refresh_params(self.cfg, s)]
 
@@ -418,26 +424,8 @@ class SnakemakeView:
 
         return per_road
 
-    def outputs(self, name: str) -> list:
-        """Declared outputs; folders as directory(); figures and REPORT_TABLES marked report() for
-        `snakemake --report`, each with its caption from workflow/report/."""
-        from snakemake.io import directory
-
-        s = STAGES[name]
-        outs = _expand((*s.outs, *s.metrics), self.roads, "{road}" if s.per_road else None)
-        return [directory(p) if p in paths.DIRECTORIES else self._report(name, p) for p in outs]
-
-    @staticmethod
-    def _report(name: str, path: str):
-        from snakemake.io import report
-
-        if path.endswith(".png"):
-            return report(path, caption=str(report_caption(path)), category=REPORT_CATEGORY.get(name, "Figures"),
-                          labels={"figure": paths.FIGURES.get(path, Path(path).stem)})
-        if path in REPORT_TABLES:
-            return report(path, caption=str(report_caption(path)), category="Tables",
-                          labels={"table": REPORT_TABLES[path]})
-        return path
+    def threads(self, name: str) -> int:
+        return STAGES[name].thread_count(self.cfg)
 
     def _keys(self, name: str, road: str | None) -> list[str]:
         return stage_keys(STAGES[name], road)
@@ -453,19 +441,6 @@ class SnakemakeView:
         if STAGES[name].per_road:
             return lambda wildcards: pick(wildcards.road)
         return pick(None)
-
-    def command(self, name: str):
-        """The stage's command line (a function of the wildcards for a per-road stage)."""
-        cmd = STAGES[name].cmd
-        if STAGES[name].per_road:
-            return lambda wildcards: cmd.replace("{road}", wildcards.road)
-        return cmd
-
-    def log(self, name: str) -> str:
-        return paths.LOG.format(stage=name + ("/{road}" if STAGES[name].per_road else ""))
-
-    def benchmark(self, name: str) -> str:
-        return paths.BENCHMARK.format(stage=name + ("/{road}" if STAGES[name].per_road else ""))
 
     def targets(self) -> list[str]:
         return [p for s in active_stages(self.cfg).values() for p in _expand((*s.outs, *s.metrics), self.roads, None)]

@@ -17,8 +17,9 @@ REPO = Path(__file__).resolve().parents[2]
 BIN = Path(os.environ.get("VIRTUAL_ENV", REPO / ".venv")) / "bin"
 
 
-def copy_project(dest: Path) -> Path:
-    """A clean copy of the project (tracked + untracked-but-not-ignored files) as its own git repo."""
+def copy_project(dest: Path, params: Path | None = None) -> Path:
+    """A clean copy of the project (tracked + untracked-but-not-ignored files) as its own git repo; `params`:
+    the params.yaml it gets instead of the checkout's (the tests' own, so a user's edit changes no test)."""
     files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=REPO, check=True,
                            capture_output=True, text=True).stdout.split("\0")
     for rel in filter(None, files):
@@ -26,6 +27,8 @@ def copy_project(dest: Path) -> Path:
         if src.is_file():
             (dest / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dest / rel)
+    if params is not None:
+        shutil.copy2(params, dest / "params.yaml")
     git = ["git", "-c", "user.email=t@t", "-c", "user.name=t"]
     subprocess.run(git + ["init", "-q"], cwd=dest, check=True)
     subprocess.run(git + ["add", "-A"], cwd=dest, check=True)

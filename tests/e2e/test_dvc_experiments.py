@@ -13,6 +13,8 @@ from roadsense import tracking
 from roadsense.testing import project_env
 from tests.e2e.conftest import clone
 
+pytestmark = pytest.mark.full   # the full tier (make test-all)
+
 
 def _env(project):
     env = project_env(project)
@@ -69,6 +71,8 @@ def test_workspace_temp_and_queued_grid_experiments_land_in_the_main_store(exp_p
         assert time.time() - t0 < 1800, status
         time.sleep(5)
     assert status.count("Success") == 2, status
+    # a queue worker's last writer may outlive it (its output goes to a log file): sync waits for it (docs/experiments.md)
+    subprocess.run(["roadsense", "tracking", "sync"], cwd=project, env=_env(project), check=True, timeout=300)
     client = MlflowClient(tracking_uri=f"sqlite:///{project / 'mlflow.db'}")
     exp = client.get_experiment_by_name(tracking.EXPERIMENT)
     runs = client.search_runs([exp.experiment_id], max_results=1000)

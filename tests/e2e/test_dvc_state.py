@@ -18,6 +18,8 @@ from tests.conftest import run
 from tests.e2e.conftest import LONG, clone
 from tests.e2e.test_pipeline import expected_targets, job_counts, ran_stages
 
+pytestmark = pytest.mark.full   # the full tier (make test-all)
+
 TINY = config.load(["preset=tiny"])
 STAGES = dag.active_stages(TINY)
 N_STAGES = sum(4 if s.per_road else 1 for s in STAGES.values())

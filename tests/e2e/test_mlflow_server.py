@@ -17,6 +17,8 @@ import pytest
 from roadsense import config, dag, tracking
 from tests.conftest import BIN, copy_project, run
 
+pytestmark = pytest.mark.full   # the full tier (make test-all)
+
 TINY = ["--config", "preset=tiny"]
 
 
@@ -181,7 +183,7 @@ def test_snakemake_with_server_down_succeeds_in_seconds_and_replays_later(server
     jobs = len(re.findall(r"Finished jobid", proc.stdout + proc.stderr))
     spooled = len(list((project / tracking.SPOOL).glob("*.json")))
     print(f"snakemake, {jobs} jobs, MLflow server down: {wall:.1f} s, {spooled} records spooled")
-    assert spooled == 1 + jobs - 1 + 1  # onstart, every job but `all`, onsuccess
+    assert spooled == jobs - 1  # every job but `all`
     run(["roadsense", "tracking", "sync"], project, env=env)
     api = f"{server}/api/2.0/mlflow"
     exp = _get(f"{api}/experiments/get-by-name?experiment_name=roadsense")["experiment"]["experiment_id"]
@@ -208,7 +210,7 @@ def test_checkpoint_survives_an_interrupt_during_the_mlflow_write(server, pipeli
     def interrupted(record):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(tracking, "_deliver", interrupted)
+    monkeypatch.setattr(tracking, "_hand_over", interrupted)
     with pytest.raises(KeyboardInterrupt):
         stages.classifier(cfg)
     checkpoints = list((project / paths.CNN_CHECKPOINTS).glob("*.pt"))

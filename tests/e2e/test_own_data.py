@@ -15,6 +15,8 @@ from roadsense.testing import write_photo_folder
 from tests.conftest import copy_project, run
 from tests.e2e.test_pipeline import job_counts, ran_stages
 
+pytestmark = pytest.mark.full   # the full tier (make test-all)
+
 PHOTOS = "data/photos/mine"
 
 

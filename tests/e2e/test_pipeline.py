@@ -119,6 +119,7 @@ def test_make_reproduce_report_has_every_figure_and_table_with_its_caption(smk_p
         assert esc(label) in html and f"<tr><td>{first_cell}</td>" in html, path
 
 
+@pytest.mark.full
 def test_make_test_runs_in_a_path_with_spaces(smk_project):
     project, env = smk_project   # params.yaml says preset: tiny here, so not a test of params.yaml's default
     env = {**env, "PYTEST_ADDOPTS": "-p no:cacheprovider tests/test_config.py::test_unknown_key_in_params_file"}
@@ -126,6 +127,7 @@ def test_make_test_runs_in_a_path_with_spaces(smk_project):
     assert "1 passed" in out
 
 
+@pytest.mark.full
 def test_make_test_installs_and_runs_in_a_path_with_spaces(tmp_path):
     """The README's set-up from a fresh copy in a path with spaces, the install step included (venv + pinned
     install, ~80 s), then one test through it."""
@@ -179,6 +181,7 @@ def _get(url: str, body: dict | None = None) -> dict:
         return json.loads(resp.read())
 
 
+@pytest.mark.full
 def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project):
     """A second pipeline run with one param changed; both, with their stage runs, read back over REST."""
     project, env = smk_project
@@ -245,6 +248,7 @@ def _temps(project):
     return [p for p in (project / "results").rglob(".*.tmp-*")]
 
 
+@pytest.mark.full
 def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_project):
     project, env = smk_project
     # the target goes before --config, which takes every word after it; an epoch is ~0.1 s at tiny size
@@ -262,6 +266,7 @@ def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_
     assert model.exists() and rows == 40 * 4 and not _checkpoints(project)
 
 
+@pytest.mark.full
 def test_snakemake_sigterm_in_training_keeps_the_checkpoint(smk_project):
     """SIGTERM is what scancel and a SLURM time limit send to every process of the job: the stage unwinds
     like Ctrl-C (the test above resumes from such a checkpoint)."""
@@ -274,6 +279,7 @@ def test_snakemake_sigterm_in_training_keeps_the_checkpoint(smk_project):
     assert "roadsense classifier: stopped by SIGTERM" in (project / "results/logs/classifier.log").read_text()
 
 
+@pytest.mark.full
 def test_snakemake_sigterm_mid_write_leaves_no_temp(smk_project):
     """SIGTERM to the whole job (as scancel sends it) while augment writes its shards: the stage's temp
     folder goes too, not only the outputs snakemake knows of. (Last of the snakemake tests: augment's
@@ -316,6 +322,7 @@ def test_dvc_nothing_changed_nothing_runs_and_one_road_param_reruns_only_that_ro
                                                          "verdict", "verdict_route", "reproduction"}
 
 
+@pytest.mark.full
 def test_dvc_push_then_pull_into_a_fresh_clone(dvc_project, tmp_path):
     project, env, _ = dvc_project
     remote = tmp_path / "remote"
@@ -331,6 +338,7 @@ def test_dvc_push_then_pull_into_a_fresh_clone(dvc_project, tmp_path):
     assert "up to date" in run(["dvc", "status"], clone, env=env).stdout
 
 
+@pytest.mark.full
 def test_dvc_exp_run_set_param_then_metrics_and_plots_diff(dvc_project, tmp_path):
     project, env, _ = dvc_project   # HEAD holds dvc.lock and the metrics (committed by the push/pull test)
     out = run(["dvc", "exp", "run", "-n", "comfort-gravel", "-S", "roads.gravel.weights=[0.9,0.1]"], project, env=env).stdout
@@ -345,6 +353,7 @@ def test_dvc_exp_run_set_param_then_metrics_and_plots_diff(dvc_project, tmp_path
         assert plots["data"][title][0]["revisions"] == ["workspace", "HEAD"]
 
 
+@pytest.mark.full
 def test_dvc_interrupted_training_is_redone_on_the_next_repro(dvc_project):
     project, env, _ = dvc_project
     tiny = project / "conf/preset/tiny.yaml"
