@@ -49,6 +49,11 @@ os.environ.setdefault("ROADSENSE_PIPELINE_RUN", f"smk-{time.strftime('%Y%m%d-%H%
 os.environ.setdefault("ROADSENSE_PIPELINE_START_MS", str(int(time.time() * 1000)))
 
 
+# the MLflow parent run is made from this invocation's composed config (its jobs each load only their overrides)
+onstart:
+    rs_tracking.pipeline_config(CFG)
+
+
 wildcard_constraints:
     road="|".join(CFG.roads),
 

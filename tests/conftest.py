@@ -33,3 +33,4 @@ def _isolated_tracking(tmp_path_factory, monkeypatch, test_root):
     monkeypatch.setenv("ROADSENSE_ROOT", str(test_root))
     monkeypatch.delenv("ROADSENSE_PIPELINE_RUN", raising=False)
     monkeypatch.delenv("ROADSENSE_PIPELINE_START_MS", raising=False)
+    monkeypatch.delenv("ROADSENSE_PIPELINE_CONFIG", raising=False)

@@ -9,6 +9,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from mlflow.tracking import MlflowClient
@@ -343,3 +344,22 @@ def test_a_metric_name_mlflow_refuses_fails_in_the_stage_not_in_the_writer():
         run.log_metrics({"route.constant.CNN (validation images)": 1.0})
     with pytest.raises(ValueError, match="metric name 'x%'"):
         run.log_series("x%", [1.0])
+
+
+def test_under_snakemake_the_pipeline_run_has_the_invocations_config_not_a_jobs(project, monkeypatch):
+    """A Snakemake job loads only the overrides that touch its own keys: its parent run is made from the config
+    the invocation composed (onstart writes it), and snakemake's end (flush) writes every run and removes it."""
+    from roadsense import config
+
+    for k, v in _env(project).items():
+        monkeypatch.setenv(k, v)
+    invocation = config.load(["preset=tiny", "control.vote_frames=1"])
+    tracking.pipeline_config(invocation)
+    with tracking.stage_run("damper", config.load(["preset=tiny"])):
+        pass
+    tracking.flush()
+    assert not Path(os.environ["ROADSENSE_PIPELINE_CONFIG"]).exists() and not _spooled(project)
+    client, exp, runs = _runs(os.environ["MLFLOW_TRACKING_URI"])
+    (parent,), (stage,) = _parents_and_stages(runs)
+    assert parent.data.params["control.vote_frames"] == "1" and parent.data.tags["params_hash"] == invocation.params_hash()
+    assert stage.data.tags["params_hash"] == config.load(["preset=tiny"]).params_hash() != invocation.params_hash()

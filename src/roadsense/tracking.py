@@ -247,9 +247,21 @@ def sync() -> tuple[int, int]:
     return _with_store(lambda client: _replay(client, quiet=False))
 
 
+def pipeline_config(cfg) -> None:
+    """Snakemake onstart: the invocation's composed config, which its parent run is made from (a job loads only
+    the overrides that touch its own keys); its jobs inherit $ROADSENSE_PIPELINE_CONFIG."""
+    path = spool_dir() / "pipelines" / f"{os.environ['ROADSENSE_PIPELINE_RUN']}.json"
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(json.dumps({"config": cfg.model_dump(mode="json"), "preset": cfg.preset,
+                                         "params_hash": cfg.params_hash()}))
+    os.environ["ROADSENSE_PIPELINE_CONFIG"] = str(path)
+
+
 def flush() -> None:
     """Snakemake onsuccess / onerror: every run of the pipeline written when snakemake returns (the jobs' writers
     write to the jobs' logs, not to snakemake's output); a fault is a warning, the records stay spooled."""
+    with contextlib.suppress(KeyError, OSError):  # the jobs' records carry what they read of it
+        Path(os.environ["ROADSENSE_PIPELINE_CONFIG"]).unlink()
     if _spooled():
         try:
             sync()
@@ -409,18 +421,22 @@ class StageRun:
         end, commit, cfg = int(time.time() * 1000), git_commit(), self.cfg
         self.log_metrics({"duration_s": (end - self.started) / 1000})
         key = os.environ.get("ROADSENSE_PIPELINE_RUN") or f"{commit[:12]}-{cfg.params_hash()}"
-        tags = {"preset": cfg.preset, "params_hash": cfg.params_hash(), "git_commit": commit,
-                "mlflow.source.git.commit": commit.removesuffix("-dirty"), PIPELINE_TAG: key}
-        full = cfg.model_dump(mode="json")
-        (self.staging / "config.yaml").write_text(yaml.safe_dump(full, sort_keys=False))
+        tags = {"git_commit": commit, "mlflow.source.git.commit": commit.removesuffix("-dirty"), PIPELINE_TAG: key}
+        try:   # under Snakemake the invocation's config; else this stage's, which is the whole params.yaml + preset
+            pipe = json.loads(Path(os.environ["ROADSENSE_PIPELINE_CONFIG"]).read_text())
+        except (KeyError, OSError, ValueError):
+            pipe = {"config": cfg.model_dump(mode="json"), "preset": cfg.preset, "params_hash": cfg.params_hash()}
+        (self.staging / "config.yaml").write_text(yaml.safe_dump(pipe["config"], sort_keys=False))
         lock = repo_root() / "requirements.lock"
-        parent = {"key": key, "tags": {**tags, ROLE_TAG: "pipeline"}, "params": _flatten(full),
+        parent = {"key": key, "params": _flatten(pipe["config"]),
+                  "tags": {**tags, "preset": pipe["preset"], "params_hash": pipe["params_hash"], ROLE_TAG: "pipeline"},
                   "start_ms": int(os.environ.get("ROADSENSE_PIPELINE_START_MS", self.started)),
                   "artifacts": [str(self.staging / "config.yaml")] + ([str(lock)] if lock.is_file() else [])}
         done = status == "FINISHED"
         return {"id": uuid.uuid4().hex, "name": f"{self.stage}@{self.road}" if self.road else self.stage,
                 "status": status, "parent": parent, "params": self.params, "metrics": self.metrics,
-                "tags": {**tags, "stage": self.stage, "road": self.road or "", ROLE_TAG: "stage"},
+                "tags": {**tags, "preset": cfg.preset, "params_hash": cfg.params_hash(), "stage": self.stage,
+                         "road": self.road or "", ROLE_TAG: "stage"},
                 "artifacts": [str(p) for p in self.artifacts] if done else [], "models": self.models if done else [],
                 "headline": self.headline if done else {}, "start_ms": self.started, "end_ms": end}
 
