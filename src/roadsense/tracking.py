@@ -262,12 +262,20 @@ def flush() -> None:
     write to the jobs' logs, not to snakemake's output); a fault is a warning, the records stay spooled."""
     with contextlib.suppress(KeyError, OSError):  # the jobs' records carry what they read of it
         Path(os.environ["ROADSENSE_PIPELINE_CONFIG"]).unlink()
-    if _spooled():
-        try:
-            sync()
-        except Exception as exc:  # noqa: BLE001 — a tracking fault must never fail the pipeline
-            print(f"roadsense: warning: MLflow write failed ({one_line(exc, 300)}); the runs stay in {spool_dir()} "
-                  "and are written by the next stage or `roadsense tracking sync`", file=sys.stderr)
+    _write_spooled()
+
+
+def _write_spooled() -> bool:
+    """Write the spool (if any); a fault is a warning, never an error: False, the records stay spooled."""
+    if not _spooled():
+        return True
+    try:
+        sync()
+        return True
+    except Exception as exc:  # noqa: BLE001 — a tracking fault must never fail a stage or the pipeline
+        print(f"roadsense: warning: MLflow write failed ({one_line(exc, 300)}); the runs stay in {spool_dir()} "
+              "and are written by the next stage or `roadsense tracking sync`", file=sys.stderr)
+        return False
 
 
 def _batches(client, rid: str, params=(), metrics=()) -> None:
@@ -365,12 +373,7 @@ def write_spool(grace_s: float = 3.0) -> None:
             idle = time.time()
             while time.time() - idle < grace_s:
                 if _spooled():
-                    try:
-                        _with_store(lambda client: _replay(client, quiet=False))
-                    except Exception as exc:  # noqa: BLE001 — a tracking fault must never stop the pipeline
-                        print(f"roadsense: warning: MLflow write failed ({one_line(exc, 300)}); the runs stay in "
-                              f"{spool_dir()} and are written by the next stage or `roadsense tracking sync`",
-                              file=sys.stderr)
+                    if not _write_spooled():
                         return
                     idle = time.time()
                 time.sleep(0.2)
@@ -468,7 +471,7 @@ def stage_run(stage: str, cfg, road: str | None = None, params: dict[str, Any] |
     except BaseException:
         run.hand_over("KILLED")
         raise
-    outs = None if last or known is None else dag._expand((*known.outs, *known.metrics), list(cfg.roads), road)
+    outs = None if last or known is None else known.out_paths(list(cfg.roads), road)
     try:
         run.headline = headline_metrics(outputs=outs) if known else {}
     except Exception as exc:  # noqa: BLE001 — a results file we cannot read must not fail a finished stage
