@@ -17,6 +17,7 @@ stages:
       - src/roadsense/roads
       - src/roadsense/stages/suspension.py
       - src/roadsense/suspension
+      - src/roadsense/welch.py
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
       params:
@@ -43,6 +44,7 @@ stages:
     - src/roadsense/roads
     - src/roadsense/stages/suspension.py
     - src/roadsense/suspension
+    - src/roadsense/welch.py
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -69,6 +71,7 @@ stages:
       - src/roadsense/roads
       - src/roadsense/stages/suspension.py
       - src/roadsense/suspension
+      - src/roadsense/welch.py
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
       params:
@@ -101,6 +104,7 @@ stages:
       - src/roadsense/roads
       - src/roadsense/stages/suspension.py
       - src/roadsense/suspension
+      - src/roadsense/welch.py
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
       params:
@@ -145,6 +149,7 @@ stages:
     - src/roadsense/roads
     - src/roadsense/stages/suspension.py
     - src/roadsense/suspension
+    - src/roadsense/welch.py
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -402,6 +407,7 @@ stages:
     - src/roadsense/stages/vision.py
     - src/roadsense/suspension
     - src/roadsense/vision
+    - src/roadsense/welch.py
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -448,6 +454,7 @@ stages:
       - src/roadsense/stages/routes.py
       - src/roadsense/stages/suspension.py
       - src/roadsense/suspension
+      - src/roadsense/welch.py
       - conf/roadsense.yaml
       - conf/preset/${preset}.yaml
       params:
@@ -492,6 +499,7 @@ stages:
     - src/roadsense/stages/routes.py
     - src/roadsense/stages/suspension.py
     - src/roadsense/suspension
+    - src/roadsense/welch.py
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -523,6 +531,7 @@ stages:
     - src/roadsense/roads
     - src/roadsense/stages/assumptions.py
     - src/roadsense/suspension
+    - src/roadsense/welch.py
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -557,6 +566,7 @@ stages:
     - src/roadsense/roads
     - src/roadsense/stages/verdict.py
     - src/roadsense/suspension
+    - src/roadsense/welch.py
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -604,6 +614,7 @@ stages:
     - src/roadsense/roads
     - src/roadsense/stages/verdict.py
     - src/roadsense/suspension
+    - src/roadsense/welch.py
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:
@@ -673,6 +684,7 @@ stages:
     - src/roadsense/roads
     - src/roadsense/stages/reproduction.py
     - src/roadsense/suspension
+    - src/roadsense/welch.py
     - conf/roadsense.yaml
     - conf/preset/${preset}.yaml
     params:

@@ -36,3 +36,34 @@ def test_the_threads_granted_are_the_fewest_any_parallel_job_got():
     assert dvc_state.granted_threads(jobs) == 1           # `snakemake -j1`, or an evaluate capped at 1
     assert dvc_state.granted_threads(jobs[:2]) == 2
     assert dvc_state.granted_threads(jobs[:1]) is None    # no parallel stage in the run
+
+
+def test_commit_records_only_the_named_stages_in_one_write(tmp_path, monkeypatch):
+    """dvc_state.commit (what onsuccess runs) against a real two-stage DVC project: the named stage's outputs
+    go into dvc.lock and the cache, the other stays unrecorded, an unknown name is refused with its name."""
+    import subprocess
+
+    import pytest
+    import yaml
+
+    def dvc(*args):
+        return subprocess.run(["dvc", *args], cwd=tmp_path, capture_output=True, text=True, check=True).stdout
+
+    subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
+    dvc("init", "-q")
+    (tmp_path / "params.yaml").write_text("n: 3\n")
+    (tmp_path / "dvc.yaml").write_text(yaml.safe_dump({"stages": {
+        "a": {"cmd": "echo a > a.txt", "params": ["n"], "outs": ["a.txt"]},
+        "b": {"cmd": "cp a.txt b.txt", "deps": ["a.txt"], "outs": ["b.txt"]}}}))
+    (tmp_path / "a.txt").write_text("a\n")
+    (tmp_path / "b.txt").write_text("a\n")
+    monkeypatch.setattr(dvc_state, "repo_root", lambda: tmp_path)
+    monkeypatch.chdir(tmp_path)  # as record() runs it
+    dvc_state.commit(["a"])
+    lock = yaml.safe_load((tmp_path / "dvc.lock").read_text())["stages"]
+    assert list(lock) == ["a"] and lock["a"]["params"] == {"params.yaml": {"n": 3}}
+    assert lock["a"]["outs"][0]["md5"] == "60b725f10c9c85c70d97880dfe8191b3"  # md5 of "a\n"
+    status = dvc("status")
+    assert "a:" not in status.split("b:")[0] and "b:" in status  # a up to date, b never recorded
+    with pytest.raises(SystemExit, match="no stage"):
+        dvc_state.commit(["c"])

@@ -81,3 +81,22 @@ def test_fitted_gd_n0_is_unbiased_over_realisations():
         logs.append(np.exp(np.mean(np.log(g[sel] * (n[sel] / 0.1) ** 2))) / gd)
     assert np.mean(fits) == pytest.approx(1.0, abs=0.005)      # standard error over 200 seeds ~0.0014
     assert np.mean(logs) < 0.99                                  # the mean-of-logs estimator it replaced: biased low
+
+
+@pytest.mark.parametrize("n, nperseg", [(4000, 400), (4001, 333), (1000, 1000), (300, 500), (1024, 256)])
+def test_numpy_welch_equals_scipy_welch_and_the_t_quantile_equals_scipy_stats(n, nperseg):
+    """roadsense.welch stands in for scipy.signal.welch (its import alone costs a stage 2.5 s): equal to it on
+    odd and even segments, a segment longer than the signal, a ragged tail. Same for stdtrit and stats.t.ppf."""
+    from scipy import signal, stats
+
+    from roadsense.suspension.intervals import interval
+    from roadsense.welch import welch
+
+    x = np.random.default_rng(n).normal(size=n).cumsum() + 3.0
+    f, p = welch(x, fs=50.0, nperseg=nperseg)
+    f_ref, p_ref = signal.welch(x, fs=50.0, nperseg=min(n, nperseg))
+    np.testing.assert_allclose(f, f_ref, rtol=1e-12)
+    np.testing.assert_allclose(p, p_ref, rtol=1e-10, atol=1e-14 * p_ref.max())
+    v = x[:7]
+    h = stats.t.ppf(0.975, 6) * v.std(ddof=1) / np.sqrt(7)
+    assert interval(v, 0.95) == pytest.approx((v.mean(), v.mean() - h, v.mean() + h), rel=1e-12)

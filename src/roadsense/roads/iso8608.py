@@ -12,6 +12,8 @@ import zlib
 
 import numpy as np
 
+from ..welch import welch
+
 
 def realisation_seed(seed: int, road: str) -> int:
     """The synthesis seed of realisation `seed` of a named road: seeded by (seed, the road's name), so two roads
@@ -46,10 +48,7 @@ def synthesize(length_m: float, dx_m: float, gd_n0: float, band: tuple[float, fl
 
 def welch_psd(elevation: np.ndarray, dx_m: float, segment_m: float) -> tuple[np.ndarray, np.ndarray]:
     """One-sided spatial PSD estimate (n [cycles/m], Gd [m^3])."""
-    from scipy import signal  # lazy: scipy.signal costs ~1 s to import, most stages never need it
-
-    nperseg = min(len(elevation), int(round(segment_m / dx_m)))
-    return signal.welch(elevation, fs=1.0 / dx_m, nperseg=nperseg)
+    return welch(elevation, fs=1.0 / dx_m, nperseg=int(round(segment_m / dx_m)))
 
 
 def fitted_gd_n0(elevation: np.ndarray, dx_m: float, band: tuple[float, float], n0: float = 0.1,

@@ -7,13 +7,13 @@ import numpy as np
 
 def interval(values, confidence: float) -> tuple[float, float, float]:
     """(mean, low, high): the mean and its two-sided t-interval over independent samples."""
-    from scipy import stats  # lazy: scipy.stats costs ~0.5 s to import
+    from scipy.special import stdtrit  # scipy.stats.t.ppf's own kernel: importing scipy.stats costs 2 s, this 0.6 s
 
     v = np.asarray(values, dtype=float)
     m = float(v.mean())
     if len(v) < 2 or np.all(v == v[0]):
         return m, m, m
-    h = float(stats.t.ppf(0.5 + confidence / 2, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v)))
+    h = float(stdtrit(len(v) - 1, 0.5 + confidence / 2) * v.std(ddof=1) / np.sqrt(len(v)))
     return m, m - h, m + h
 
 

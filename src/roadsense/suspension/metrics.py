@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..welch import welch
 from . import quarter_car as qc
 
 METRICS = ("body_accel", "suspension_deflection", "tyre_deflection")
@@ -70,9 +71,7 @@ def band_ratio(freq_hz, semi, passive, band: tuple[float, float]) -> float:
 
 def psd(x: np.ndarray, dt: float, segment_s: float) -> tuple[np.ndarray, np.ndarray]:
     """One-sided Welch PSD (Hz, unit^2/Hz)."""
-    from scipy import signal  # lazy, see roads.iso8608.welch_psd
-
-    return signal.welch(x, fs=1.0 / dt, nperseg=min(len(x), int(round(segment_s / dt))))
+    return welch(x, fs=1.0 / dt, nperseg=int(round(segment_s / dt)))
 
 
 def passive_response(freq_hz, car: qc.Car, c_passive: float) -> dict[str, np.ndarray]:
