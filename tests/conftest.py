@@ -1,3 +1,4 @@
+import shutil
 from pathlib import Path
 
 import pytest
@@ -25,10 +26,23 @@ def test_root(tmp_path_factory) -> Path:
     return root
 
 
+@pytest.fixture(scope="session")
+def _empty_store(tmp_path_factory) -> Path:
+    """An MLflow store with its schema made, once: a new store migrates its schema on first use, which would
+    add seconds to every test that runs a stage (tests/test_tracking.py makes its new stores itself)."""
+    from mlflow.tracking import MlflowClient
+
+    path = tmp_path_factory.mktemp("mlflow-empty") / "mlflow.db"
+    MlflowClient(tracking_uri=f"sqlite:///{path}").search_experiments()
+    return path
+
+
 @pytest.fixture(autouse=True)
-def _isolated_tracking(tmp_path_factory, monkeypatch, test_root):
-    """Tests never write to the project's mlflow.db; stages resolve paths from the test root."""
+def _isolated_tracking(tmp_path_factory, monkeypatch, test_root, _empty_store):
+    """Tests never write to the project's mlflow.db (each has a store of its own); stages resolve paths from the
+    test root."""
     store = tmp_path_factory.mktemp("mlflow") / "mlflow.db"
+    shutil.copy2(_empty_store, store)
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{store}")
     monkeypatch.setenv("ROADSENSE_ROOT", str(test_root))
     monkeypatch.delenv("ROADSENSE_PIPELINE_RUN", raising=False)

@@ -93,11 +93,11 @@ def _run(args) -> int:
             print(tracking.ui_url(args.base))
             return 0
         try:
-            written, left = tracking.sync()
+            written = tracking.sync()
         except Exception as exc:  # the store is still unavailable: say so in one line
             print(f"roadsense tracking sync: error: {one_line(exc, 300)}", file=sys.stderr)
             return 1
-        print(f"roadsense tracking sync: {written} spooled record(s) written to {tracking.tracking_uri()}, {left} left")
+        print(f"roadsense tracking sync: {written} spooled record(s) written to {tracking.tracking_uri()}")
         return 0
     return _run_stage(args)
 

@@ -1,18 +1,14 @@
 """The only module that talks to MLflow: experiment `roadsense`, one parent run per pipeline run, one child per stage.
 
-A stage records in memory and hands its record over when it ends (FINISHED, FAILED, or KILLED on Ctrl-C), with
-its real start and end. The parent is a group that nobody ends: the first child written creates it from the full
-config (params, config.yaml, requirements.lock), and every child written sets its status and end time from its
-children (FAILED while a stage's latest run failed or was killed) and adds the stage's headline numbers. Its key:
-$ROADSENSE_PIPELINE_RUN (one per snakemake invocation), else git commit + params hash (`dvc repro`).
-A stage spools its record (<project>/.mlflow-spool/, with copies of its files) and starts the writer process
-unless one runs: importing MLflow and opening the store is 3.7 s, which would lengthen every stage of a `dvc
-repro` chain. The writer (`write_spool`: `_write` under the store's file lock) writes the spool oldest first
-and exits once it stays empty; `roadsense tracking sync` does the same by hand. A fault never costs work:
-writes are bounded ($ROADSENSE_TRACKING_WINDOW_S for locks, a 2 s probe for a server, MLflow's HTTP retries
-capped); a failed write stays spooled with a warning, for the next writer (a record id: never written twice).
-Store: $MLFLOW_TRACKING_URI, else sqlite:///<project>/mlflow.db, <project> being the main checkout also for
-`dvc exp run --temp` / `--queue` workspaces (under <project>/.dvc/tmp/exps/).
+A stage records in memory; when it ends (FINISHED, FAILED, or KILLED on Ctrl-C) it spools its record to
+<project>/.mlflow-spool/ (with copies of its files) and starts the writer process unless one runs (importing MLflow
+is 3.7 s, which would lengthen every stage of a `dvc repro` chain). The writer writes the spool oldest first under
+the store's file lock and exits once it stays empty; `roadsense tracking sync` does it by hand. A fault never costs
+work: writes are bounded (locks, a 2 s server probe, MLflow's HTTP retries capped) and a failed record stays spooled.
+The parent is a group nobody ends: the first child written creates it from the full config, each child written sets
+its status (FAILED while a stage's latest run failed) and end time and adds the stage's headline numbers. Its key:
+$ROADSENSE_PIPELINE_RUN (one per snakemake invocation), else git commit + params hash. Store: $MLFLOW_TRACKING_URI,
+else sqlite:///<project>/mlflow.db (<project>: the main checkout, also for `dvc exp run --temp` workspaces).
 """
 
 from __future__ import annotations
@@ -33,7 +29,7 @@ from pathlib import Path
 from typing import Any, Iterator
 from urllib.parse import urlparse
 
-from . import repo_root
+from . import git_commit, repo_root
 from .io import atomic_path, one_line
 
 EXPERIMENT = "roadsense"
@@ -65,13 +61,13 @@ def spool_dir() -> Path:
     return project_root() / SPOOL
 
 
-def _window_s() -> float:
-    return float(os.environ.get("ROADSENSE_TRACKING_WINDOW_S", "120"))
-
-
 def _lock_path() -> Path:
     uri = tracking_uri()
     return Path(uri.removeprefix("sqlite:///") + ".lock") if uri.startswith("sqlite:///") else project_root() / ".mlflow.lock"
+
+
+def _window_s() -> float:
+    return float(os.environ.get("ROADSENSE_TRACKING_WINDOW_S", "120"))
 
 
 class TrackingUnavailable(RuntimeError):
@@ -81,8 +77,8 @@ class TrackingUnavailable(RuntimeError):
 def _with_store(fn):
     """fn(client) with the store's file lock held (parallel stages never race on SQLite, its first-use migration
     or a parent's creation), retried on SQLite lock errors; all within the retry window."""
-    deadline = time.time() + _window_s()
-    uri = urlparse(tracking_uri())
+    window = _window_s()
+    deadline, uri = time.time() + window, urlparse(tracking_uri())
     if uri.scheme in ("http", "https"):  # a server that is down is known in 2 s, not after MLflow's retries
         port = uri.port or (443 if uri.scheme == "https" else 80)
         try:
@@ -93,7 +89,7 @@ def _with_store(fn):
     with open(_lock_path(), "a") as fh:
         while not _try_lock(fh):
             if time.time() > deadline:
-                raise TrackingUnavailable(f"{_lock_path()} held by another process for {_window_s():g} s")
+                raise TrackingUnavailable(f"{_lock_path()} held by another process for {window:g} s")
             time.sleep(0.1)
         for i in range(1000):
             try:
@@ -110,16 +106,6 @@ def _try_lock(fh) -> bool:
         return True
     except BlockingIOError:
         return False
-
-
-def git_commit() -> str:
-    def git(*args):
-        return subprocess.run(["git", *args], cwd=repo_root(), capture_output=True, text=True, timeout=10)
-    try:
-        out, dirty = git("rev-parse", "HEAD"), git("status", "--porcelain", "--untracked-files=no").stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return out.stdout.strip() + ("-dirty" if dirty else "") if out.returncode == 0 else "unknown"
 
 
 def _client():
@@ -170,36 +156,14 @@ def _flatten(d: dict, prefix: str = "") -> dict[str, str]:
     return out
 
 
-_METRIC_NAME = re.compile(r"[A-Za-z0-9_\-. :/]+")
-
-
 def _metric_name(name: str) -> str:
-    """The name, if MLflow accepts it: refused in the stage rather than by the store when a spooled run is
-    written (where it would hold up the records behind it)."""
-    if not _METRIC_NAME.fullmatch(name):
+    """The name, if MLflow accepts it: refused in the stage, not when the spool is written (it would hold up the rest)."""
+    if not re.fullmatch(r"[A-Za-z0-9_\-. :/]+", name):
         raise ValueError(f"metric name {name!r}: MLflow allows only letters, digits and _ - . space : /")
     return name
 
 
 # ------------------------------------------------------------------ records: written, or spooled and replayed
-
-def _deliver(record: dict) -> bool:
-    """Write the spooled records, then `record`; on failure spool `record` and warn. True if written."""
-    try:
-        _with_store(lambda client: (_replay(client, quiet=True), _write(client, record)))
-        return True
-    except BaseException as exc:  # noqa: BLE001 — a tracking fault must never fail the stage
-        if not isinstance(exc, Exception):  # Ctrl-C / SIGTERM: keep the record, then stop as asked
-            _spool(record)
-            raise
-        try:
-            kept = f"is kept in {_spool(record)} and is written by the next stage or `roadsense tracking sync`"
-        except OSError as spool_exc:
-            kept = f"is LOST: it could not be spooled either ({spool_exc})"
-        print(f"roadsense: warning: MLflow write failed ({one_line(exc, 300)}); the {record['name']} run {kept}",
-              file=sys.stderr)
-        return False
-
 
 def _spooled() -> list[Path]:
     """The spooled records, oldest first: `<time_ns>-<id>.json` (not a record's temp while it is written)."""
@@ -225,26 +189,19 @@ def _spool(record: dict) -> Path:
     return spool_dir() / f"{stem}.json"
 
 
-def _replay(client, quiet: bool) -> tuple[int, int]:
-    """Write the spooled records oldest first, removing each once written; stop at the first that fails
-    (raising it unless `quiet`). Returns (written, left)."""
+def _replay(client) -> int:
+    """Write the spooled records oldest first, removing each once written; the first that fails raises."""
     pending = _spooled()
-    for n, path in enumerate(pending):
-        try:
-            _write(client, json.loads(path.read_text()))
-        except Exception:
-            if quiet:
-                return n, len(pending) - n
-            raise
+    for path in pending:
+        _write(client, json.loads(path.read_text()))
         path.unlink()
         shutil.rmtree(path.with_suffix(""), ignore_errors=True)
-    return len(pending), 0
+    return len(pending)
 
 
-def sync() -> tuple[int, int]:
-    """`roadsense tracking sync`: write every spooled record now (after the one a running writer is writing).
-    Returns (written, left)."""
-    return _with_store(lambda client: _replay(client, quiet=False))
+def sync() -> int:
+    """`roadsense tracking sync`: write every spooled record now (after the one a running writer writes); how many."""
+    return _with_store(_replay)
 
 
 def pipeline_config(cfg) -> None:
@@ -343,15 +300,23 @@ def _register(client, name: str, source: str, run_id: str) -> None:
 # ------------------------------------------------------------------ the writer process
 
 def _hand_over(record: dict) -> bool:
-    """Spool `record` and make sure a writer runs (written now where there is no spool to write to)."""
+    """Spool `record`; then wait while a running writer writes it (so the stage's output closes with its run
+    written, as when its own writer holds it), or start the writer. False (a warning) if it cannot be spooled."""
     try:
-        _spool(record)
-    except OSError:
-        return _deliver(record)
+        path = _spool(record)
+    except OSError as exc:
+        print(f"roadsense: warning: the {record['name']} run is LOST: it could not be spooled ({one_line(exc, 300)})",
+              file=sys.stderr)
+        return False
+    deadline = time.time() + _window_s()
     try:
-        with open(spool_dir() / "writer.lock", "a") as fh:
-            if not _try_lock(fh):
-                return True   # a writer runs, and it looks at the spool again before it exits
+        while True:
+            with open(spool_dir() / "writer.lock", "a") as fh:
+                if _try_lock(fh):
+                    break  # no writer runs: start one
+            if not path.exists() or time.time() > deadline:
+                return True  # written; or still queued, and the running writer looks at the spool before it exits
+            time.sleep(0.1)
         env = {**os.environ, "MLFLOW_TRACKING_URI": tracking_uri(), "ROADSENSE_ROOT": str(project_root())}
         subprocess.Popen([sys.executable, "-c", "from roadsense import tracking; tracking.write_spool()"],
                          cwd=project_root(), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -362,20 +327,29 @@ def _hand_over(record: dict) -> bool:
     return True
 
 
-def write_spool(grace_s: float = 3.0) -> None:
-    """The writer: one at a time (a file lock), started by a stage that spooled; writes the spool until it has
-    stayed empty for `grace_s`, and exits. It holds the stage's stderr, so a caller that reads a pipeline's
-    output to its end (a pipe, CI) returns with every run written. A fault is a warning: the records stay spooled."""
+def write_spool(grace_s: float = 3.0, linger_s: float = 30.0) -> None:
+    """The writer: one at a time (a file lock), started by a stage that spooled. It writes the spool until it has
+    stayed empty for `grace_s`, then lets go of the stage's stderr (a caller that reads a pipeline's output to its
+    end, a pipe or CI, returns with every run written) and waits `linger_s` more for the next stage's record: in a
+    chain the next stage then starts no writer of its own (3.7 s of imports each). Detached, it warns to
+    .mlflow-spool/writer.log. A fault is a warning: the records stay spooled."""
     while True:
         with open(spool_dir() / "writer.lock", "a") as fh:
             if not _try_lock(fh):
                 return
-            idle = time.time()
-            while time.time() - idle < grace_s:
+            idle, detached = time.time(), False
+            while not detached or time.time() - idle < linger_s:
                 if _spooled():
                     if not _write_spooled():
                         return
                     idle = time.time()
+                elif not detached and time.time() - idle >= grace_s:  # let go of the stage's stderr, then linger
+                    try:
+                        log = os.open(spool_dir() / "writer.log", os.O_WRONLY | os.O_CREAT | os.O_APPEND)
+                    except OSError:  # the project is gone
+                        return
+                    os.dup2(log, 1), os.dup2(log, 2)
+                    idle, detached = time.time(), True
                 time.sleep(0.2)
         if not _spooled():  # a record spooled while this held the lock is never left behind
             return

@@ -16,7 +16,9 @@ def cfg():
     return config.load([])
 
 
-@pytest.mark.parametrize("road", ["cement", "gravel", "pebble"])
+# the full default GA per road (~20 s each): one road in `make test`, the others in the full tier
+@pytest.mark.parametrize("road", ["gravel", pytest.param("cement", marks=pytest.mark.full),
+                                  pytest.param("pebble", marks=pytest.mark.full)])
 def test_scan_finds_the_ga_optimum_within_0_01_a(cfg, road):
     r, g = cfg.road(road), cfg.ga
     d, z, _ = profile.build(cfg, road)

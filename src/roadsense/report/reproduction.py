@@ -16,7 +16,7 @@ from ..plots.suspension import LAW_LABEL
 from ..suspension.metrics import band_ratio
 from ..suspension.semi_active import GAIN_UNIT
 from . import verdict as verdict_report
-from ..tracking import git_commit
+from .. import git_commit
 
 PAPER_ACCURACY = "close to 1 (Fig. 9; converged after ~300 iterations)"
 MARK = {"holds": "**holds**", "fails": "**fails**", "undecided": "*undecided*"}
