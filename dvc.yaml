@@ -676,6 +676,7 @@ stages:
     - reports/figures/verdict_map.png
     - src/roadsense/config.py
     - src/roadsense/threads.py
+    - src/roadsense/__init__.py
     - src/roadsense/control
     - src/roadsense/io.py
     - src/roadsense/paths.py
