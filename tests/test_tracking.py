@@ -104,7 +104,6 @@ def test_a_stage_spools_without_importing_mlflow_and_the_writer_it_starts_writes
         assert proc.returncode == 0 and "warning" not in proc.stderr, proc.stderr
         assert not _spooled(project)   # written by the time the stage's stderr closed
     print(f"two stages in a row, each with its run written: {time.time() - t0:.1f} s")
-    assert (project / tracking.SPOOL / "writer.log").is_file()  # the first writer let go of stage 7's stderr and stayed
     client, exp, runs = _runs(env["MLFLOW_TRACKING_URI"])
     (parent,), stages = _parents_and_stages(runs)
     assert sorted(r.data.tags["road"] for r in stages) == ["7", "8"] and parent.info.status == "FINISHED"

@@ -66,10 +66,6 @@ def _lock_path() -> Path:
     return Path(uri.removeprefix("sqlite:///") + ".lock") if uri.startswith("sqlite:///") else project_root() / ".mlflow.lock"
 
 
-def _window_s() -> float:
-    return float(os.environ.get("ROADSENSE_TRACKING_WINDOW_S", "120"))
-
-
 class TrackingUnavailable(RuntimeError):
     pass
 
@@ -77,7 +73,7 @@ class TrackingUnavailable(RuntimeError):
 def _with_store(fn):
     """fn(client) with the store's file lock held (parallel stages never race on SQLite, its first-use migration
     or a parent's creation), retried on SQLite lock errors; all within the retry window."""
-    window = _window_s()
+    window = float(os.environ.get("ROADSENSE_TRACKING_WINDOW_S", "120"))
     deadline, uri = time.time() + window, urlparse(tracking_uri())
     if uri.scheme in ("http", "https"):  # a server that is down is known in 2 s, not after MLflow's retries
         port = uri.port or (443 if uri.scheme == "https" else 80)
@@ -300,23 +296,17 @@ def _register(client, name: str, source: str, run_id: str) -> None:
 # ------------------------------------------------------------------ the writer process
 
 def _hand_over(record: dict) -> bool:
-    """Spool `record`; then wait while a running writer writes it (so the stage's output closes with its run
-    written, as when its own writer holds it), or start the writer. False (a warning) if it cannot be spooled."""
+    """Spool `record` and make sure a writer runs. False (with a warning) when it cannot be spooled."""
     try:
-        path = _spool(record)
+        _spool(record)
     except OSError as exc:
         print(f"roadsense: warning: the {record['name']} run is LOST: it could not be spooled ({one_line(exc, 300)})",
               file=sys.stderr)
         return False
-    deadline = time.time() + _window_s()
     try:
-        while True:
-            with open(spool_dir() / "writer.lock", "a") as fh:
-                if _try_lock(fh):
-                    break  # no writer runs: start one
-            if not path.exists() or time.time() > deadline:
-                return True  # written; or still queued, and the running writer looks at the spool before it exits
-            time.sleep(0.1)
+        with open(spool_dir() / "writer.lock", "a") as fh:
+            if not _try_lock(fh):
+                return True   # a writer runs, and it looks at the spool again before it exits
         env = {**os.environ, "MLFLOW_TRACKING_URI": tracking_uri(), "ROADSENSE_ROOT": str(project_root())}
         subprocess.Popen([sys.executable, "-c", "from roadsense import tracking; tracking.write_spool()"],
                          cwd=project_root(), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -327,29 +317,20 @@ def _hand_over(record: dict) -> bool:
     return True
 
 
-def write_spool(grace_s: float = 3.0, linger_s: float = 30.0) -> None:
-    """The writer: one at a time (a file lock), started by a stage that spooled. It writes the spool until it has
-    stayed empty for `grace_s`, then lets go of the stage's stderr (a caller that reads a pipeline's output to its
-    end, a pipe or CI, returns with every run written) and waits `linger_s` more for the next stage's record: in a
-    chain the next stage then starts no writer of its own (3.7 s of imports each). Detached, it warns to
-    .mlflow-spool/writer.log. A fault is a warning: the records stay spooled."""
+def write_spool(grace_s: float = 3.0) -> None:
+    """The writer: one at a time (a file lock), started by a stage that spooled; writes the spool until it has
+    stayed empty for `grace_s`, and exits. It holds the stage's stderr, so a caller that reads a pipeline's
+    output to its end (a pipe, CI) returns with every run written. A fault is a warning: the records stay spooled."""
     while True:
         with open(spool_dir() / "writer.lock", "a") as fh:
             if not _try_lock(fh):
                 return
-            idle, detached = time.time(), False
-            while not detached or time.time() - idle < linger_s:
+            idle = time.time()
+            while time.time() - idle < grace_s:
                 if _spooled():
                     if not _write_spooled():
                         return
                     idle = time.time()
-                elif not detached and time.time() - idle >= grace_s:  # let go of the stage's stderr, then linger
-                    try:
-                        log = os.open(spool_dir() / "writer.log", os.O_WRONLY | os.O_CREAT | os.O_APPEND)
-                    except OSError:  # the project is gone
-                        return
-                    os.dup2(log, 1), os.dup2(log, 2)
-                    idle, detached = time.time(), True
                 time.sleep(0.2)
         if not _spooled():  # a record spooled while this held the lock is never left behind
             return
