@@ -27,14 +27,15 @@ reproduce: install
 	$(RUN) snakemake -j2 --workflow-profile workflow/profiles/default $(SMK_CONFIG)
 	$(RUN) snakemake --report reports/report.html $(SMK_CONFIG)
 
-# two pytest-xdist workers, a test module each at a time (its module fixtures built once): the DVC runs, the
-# installs and most unit tests keep one core busy, so the other takes the next module
+# two pytest-xdist workers, a test module each at a time (its module fixtures built once), in collection order:
+# tests/conftest.py puts the two tiny-DAG modules first, so each worker starts one and the unit tests fill in
 TEST_WORKERS ?= 2
+XDIST := -n $(TEST_WORKERS) --dist loadscope --no-loadscope-reorder
 test: install
-	$(RUN) "$(BIN)/pytest" -q -n $(TEST_WORKERS) --dist loadscope
+	$(RUN) "$(BIN)/pytest" -q $(XDIST)
 
 test-all: install
-	$(RUN) "$(BIN)/pytest" -q -n $(TEST_WORKERS) --dist loadscope -m 'not slow and not cluster'
+	$(RUN) "$(BIN)/pytest" -q $(XDIST) -m 'not slow and not cluster'
 
 test-slow: install
 	$(RUN) "$(BIN)/pytest" -q -m slow

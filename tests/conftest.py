@@ -9,10 +9,22 @@ from roadsense.testing import BIN, REPO, run  # noqa: F401  (the tests import th
 # The tests' own params file: params.yaml as the tests expect it. Every test reads it (as the root's params.yaml,
 # and in each project copy), so editing the project's params.yaml changes no test's outcome.
 PARAMS = Path(__file__).with_name("params.yaml")
+# The longest modules, longest first: the DVC tiny DAG (~4 min, one stage after another) and the Snakemake one. Run
+# first, with `--dist loadscope --no-loadscope-reorder` (make test), each xdist worker starts one and the unit tests
+# fill in around them; in pytest-xdist's default order (modules with more tests first) they started last.
+FIRST = ("tests/e2e/test_dvc_pipeline.py", "tests/e2e/test_pipeline.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {module: i for i, module in enumerate(FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(FIRST)))   # stable: the rest as collected
 
 
 def copy_project(dest: Path) -> Path:
-    return testing.copy_project(dest, params=PARAMS)
+    """A clean copy with the tests' params.yaml, starting with the checkout's compiled numba kernels."""
+    project = testing.copy_project(dest, params=PARAMS)
+    testing.copy_kernel_cache(REPO, project)
+    return project
 
 
 @pytest.fixture(scope="session")

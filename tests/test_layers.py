@@ -41,14 +41,17 @@ def test_control_sits_above_suspension_and_roads_and_vision_beside_them():
 
 def test_each_stage_depends_on_every_module_python_loads_for_it():
     """The code deps are derived from the source; check them against what Python itself loads when it imports a
-    stage's module (an import the ast reading missed would show here), tracking aside (it records, never computes)."""
+    stage's module (an import the ast reading missed would show here), the
+    recording modules aside (imports.NOT_RESULTS: they record, never compute)."""
     import json
     import subprocess
     import sys
     from pathlib import Path
 
-    from roadsense import dag
+    from roadsense import dag, imports
     from roadsense.testing import REPO as root
+
+    recorders = tuple(f"{m.split('.')[-1]}.py" for m in imports.NOT_RESULTS)
 
     for module in sorted({s.func.split(":")[0] for s in dag.STAGES.values()}):
         code = ("import json, sys, " + module + "; print(json.dumps(sorted(m.__file__ for n, m in sys.modules.items() "
@@ -58,5 +61,5 @@ def test_each_stage_depends_on_every_module_python_loads_for_it():
         stage = next(s for s in dag.STAGES.values() if s.func.startswith(module + ":"))
         deps = set(stage.code_files())
         missing = [f for f in (str(Path(p).resolve().relative_to(root)) for p in loaded)
-                   if f not in deps and not f.endswith(("tracking.py", "headline.py", "roadsense/__init__.py", "stages/__init__.py"))]
+                   if f not in deps and not f.endswith((*recorders, "roadsense/__init__.py", "stages/__init__.py"))]
         assert not missing, (module, missing)

@@ -14,16 +14,16 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
-from roadsense import tracking
+from roadsense import run_record, tracking
 from roadsense.headline import headline_metrics
 
 # a stage through the real API, in its own process: writes an output, then its run (with an artifact)
 WORKER = """
 import sys, time
 from pathlib import Path
-from roadsense import config, tracking
+from roadsense import config, run_record
 cfg = config.load(["preset=tiny"])
-with tracking.stage_run("probe", cfg, road=sys.argv[1], params={"i": sys.argv[1]}) as run:
+with run_record.stage_run("probe", cfg, road=sys.argv[1], params={"i": sys.argv[1]}) as run:
     time.sleep(0.3)
     out = Path(sys.argv[2]) / f"out{sys.argv[1]}.txt"
     out.write_text("result")
@@ -134,7 +134,7 @@ def test_a_failed_or_interrupted_stage_fails_its_pipeline_run_until_it_succeeds(
 
     cfg = config.load(["preset=tiny"])
     with pytest.raises(RuntimeError):
-        with tracking.stage_run("boom", cfg, params={"x": 1}) as run:
+        with run_record.stage_run("boom", cfg, params={"x": 1}) as run:
             run.log_metrics({"x": 1})
             raise RuntimeError("stage failed")
     tracking.sync()   # the writer the stage started may still be writing: sync waits for it, then writes the rest
@@ -142,10 +142,10 @@ def test_a_failed_or_interrupted_stage_fails_its_pipeline_run_until_it_succeeds(
     (parent,), (failed,) = _parents_and_stages(runs)
     assert failed.info.status == "FAILED" and failed.data.params == {"x": "1"} and parent.info.status == "FAILED"
     with pytest.raises(KeyboardInterrupt):
-        with tracking.stage_run("other", cfg, params={}):
+        with run_record.stage_run("other", cfg, params={}):
             raise KeyboardInterrupt
     for name in ("boom", "other"):
-        with tracking.stage_run(name, cfg, params={}):
+        with run_record.stage_run(name, cfg, params={}):
             pass
         tracking.sync()
         parent = client.get_run(parent.info.run_id)
@@ -168,7 +168,7 @@ def test_models_are_logged_registered_and_load_back(tmp_path, monkeypatch):
     model = TiedAutoencoder(3 * 32 * 32, 32).eval()
     for attempt in (1, 2):  # a second training registers version 2
         t0 = time.time()
-        with tracking.stage_run("autoencoder", config.load(["preset=tiny"])) as run:
+        with run_record.stage_run("autoencoder", config.load(["preset=tiny"])) as run:
             run.log_model(model, "autoencoder", "roadsense-autoencoder")
         tracking.sync()
         print(f"log_model + write, attempt {attempt}: {time.time() - t0:.2f} s")
@@ -323,13 +323,13 @@ def test_a_stage_gives_its_pipeline_run_the_headline_numbers_of_its_own_outputs(
                      "ablation.raw.accuracy": 0.5}
     monkeypatch.chdir(project)
     cfg = config.load(["preset=tiny"])
-    with tracking.stage_run("control", cfg):
+    with run_record.stage_run("control", cfg):
         pass
     tracking.sync()
     client, exp, runs = _runs(os.environ["MLFLOW_TRACKING_URI"])
     (parent,), _ = _parents_and_stages(runs)
     assert parent.data.metrics == {k: v for k, v in every.items() if k.startswith("control.")}
-    with tracking.stage_run("reproduction", cfg, last=True):
+    with run_record.stage_run("reproduction", cfg, last=True):
         pass
     tracking.sync()
     assert client.get_run(parent.info.run_id).data.metrics == every
@@ -338,7 +338,7 @@ def test_a_stage_gives_its_pipeline_run_the_headline_numbers_of_its_own_outputs(
 def test_a_metric_name_mlflow_refuses_fails_in_the_stage_not_in_the_writer():
     from roadsense import config
 
-    run = tracking.StageRun("verdict_route", config.load(["preset=tiny"]), None, {})
+    run = run_record.StageRun("verdict_route", config.load(["preset=tiny"]), None, {})
     run.log_metrics({"route.constant.real_photos_60_accuracy": 1.0, "a-b c:d/e": 2.0})
     with pytest.raises(ValueError, match=r"metric name 'route.constant.CNN \(validation images\)'"):
         run.log_metrics({"route.constant.CNN (validation images)": 1.0})
@@ -355,7 +355,7 @@ def test_under_snakemake_the_pipeline_run_has_the_invocations_config_not_a_jobs(
         monkeypatch.setenv(k, v)
     invocation = config.load(["preset=tiny", "control.vote_frames=1"])
     tracking.pipeline_config(invocation)
-    with tracking.stage_run("damper", config.load(["preset=tiny"])):
+    with run_record.stage_run("damper", config.load(["preset=tiny"])):
         pass
     tracking.flush()
     assert not Path(os.environ["ROADSENSE_PIPELINE_CONFIG"]).exists() and not _spooled(project)

@@ -10,7 +10,7 @@ from pathlib import Path
 from . import repo_root
 
 SRC = "src"
-NOT_RESULTS = {"roadsense.tracking", "roadsense.headline"}   # record a run; never change what a stage computes
+NOT_RESULTS = {"roadsense.run_record", "roadsense.tracking", "roadsense.headline"}   # record a run; never change what a stage computes
 
 
 @lru_cache(maxsize=1)

@@ -36,6 +36,23 @@ def copy_project(dest: Path, params: Path | None = None) -> Path:
     return dest
 
 
+def copy_kernel_cache(src_root: Path, dest_root: Path) -> int:
+    """Copy the numba cache files (`src/**/__pycache__/*.nbi|*.nbc`, git-ignored) of one project copy into another's
+    src/, each by temp file and rename (a running stage may be reading them); how many. numba keys a cache on its
+    source file's mtime and size, which copy_project keeps, so a copy made from an unchanged checkout loads the
+    kernels instead of compiling them (~50 s of a tiny DAG); a stale file is recompiled as numba would anyway."""
+    n = 0
+    for src in sorted((Path(src_root) / "src").glob("**/__pycache__/*.nb[ic]")):
+        dest = Path(dest_root) / src.relative_to(src_root)
+        if dest.parent.parent.is_dir():  # the package exists in the copy
+            dest.parent.mkdir(exist_ok=True)
+            tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
+            shutil.copy2(src, tmp)
+            os.replace(tmp, dest)
+            n += 1
+    return n
+
+
 def project_env(cwd, env=None) -> dict[str, str]:
     """The environment for the venv's binaries run in project copy `cwd`: root pointed there, venv first
     on PATH, and the copy's own src/ first on PYTHONPATH. (The venv's editable install points at this

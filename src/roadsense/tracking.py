@@ -1,14 +1,13 @@
-"""The only module that talks to MLflow: experiment `roadsense`, one parent run per pipeline run, one child per stage.
+"""The only module that writes to MLflow: experiment `roadsense`, one parent run per pipeline run, one child per stage.
 
-A stage records in memory; when it ends (FINISHED, FAILED, or KILLED on Ctrl-C) it spools its record to
-<project>/.mlflow-spool/ (with copies of its files) and starts the writer process unless one runs (importing MLflow
-is 3.7 s, which would lengthen every stage of a `dvc repro` chain). The writer writes the spool oldest first under
-the store's file lock and exits once it stays empty; `roadsense tracking sync` does it by hand. A fault never costs
-work: writes are bounded (locks, a 2 s server probe, MLflow's HTTP retries capped) and a failed record stays spooled.
-The parent is a group nobody ends: the first child written creates it from the full config, each child written sets
-its status (FAILED while a stage's latest run failed) and end time and adds the stage's headline numbers. Its key:
-$ROADSENSE_PIPELINE_RUN (one per snakemake invocation), else git commit + params hash. Store: $MLFLOW_TRACKING_URI,
-else sqlite:///<project>/mlflow.db (<project>: the main checkout, also for `dvc exp run --temp` workspaces).
+A stage's record (run_record.py) waits in <project>/.mlflow-spool/ with copies of its files; the writer process
+(`write_spool`, started by the stage that spooled, unless one runs: importing MLflow is 3.7 s, which would lengthen
+every stage of a `dvc repro` chain) writes the spool oldest first under the store's file lock and exits once it
+stays empty; `roadsense tracking sync` does it by hand. A fault never costs work: writes are bounded (locks, a 2 s
+server probe, MLflow's HTTP retries capped) and a failed record stays spooled. The parent is a group nobody ends:
+the first child written creates it from the full config, each child written sets its status (FAILED while a
+stage's latest run failed) and end time and adds the stage's headline numbers. Store: $MLFLOW_TRACKING_URI, else
+sqlite:///<project>/mlflow.db (<project>: the main checkout, also for `dvc exp run --temp` workspaces).
 """
 
 from __future__ import annotations
@@ -17,19 +16,14 @@ import contextlib
 import fcntl
 import json
 import os
-import re
 import shutil
 import socket
-import subprocess
 import sys
-import tempfile
 import time
-import uuid
 from pathlib import Path
-from typing import Any, Iterator
 from urllib.parse import urlparse
 
-from . import git_commit, repo_root
+from . import repo_root
 from .io import atomic_path, one_line
 
 EXPERIMENT = "roadsense"
@@ -83,7 +77,7 @@ def _with_store(fn):
             raise TrackingUnavailable(f"MLflow server {uri.hostname}:{port} unreachable ({exc})") from None
     _lock_path().parent.mkdir(parents=True, exist_ok=True)
     with open(_lock_path(), "a") as fh:
-        while not _try_lock(fh):
+        while not try_lock(fh):
             if time.time() > deadline:
                 raise TrackingUnavailable(f"{_lock_path()} held by another process for {window:g} s")
             time.sleep(0.1)
@@ -96,7 +90,7 @@ def _with_store(fn):
                 time.sleep(min(0.2 * 2**i, max(0.0, deadline - time.time())))
 
 
-def _try_lock(fh) -> bool:
+def try_lock(fh) -> bool:
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)  # released when the file closes
         return True
@@ -145,44 +139,11 @@ def ui_url(base: str = "http://127.0.0.1:5000") -> str:
     return f"{base}/#/experiments/{_with_store(_experiment_id)}?workflowType=machine_learning"
 
 
-def _flatten(d: dict, prefix: str = "") -> dict[str, str]:
-    out = {}
-    for k, v in d.items():
-        out.update(_flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": str(v)})
-    return out
-
-
-def _metric_name(name: str) -> str:
-    """The name, if MLflow accepts it: refused in the stage, not when the spool is written (it would hold up the rest)."""
-    if not re.fullmatch(r"[A-Za-z0-9_\-. :/]+", name):
-        raise ValueError(f"metric name {name!r}: MLflow allows only letters, digits and _ - . space : /")
-    return name
-
-
-# ------------------------------------------------------------------ records: written, or spooled and replayed
+# ------------------------------------------------------------------ the spool, replayed
 
 def _spooled() -> list[Path]:
     """The spooled records, oldest first: `<time_ns>-<id>.json` (not a record's temp while it is written)."""
     return sorted(spool_dir().glob("[0-9]*.json")) if spool_dir().is_dir() else []
-
-
-def _spool(record: dict) -> Path:
-    """The record as JSON in the spool, with copies of its files (the originals may change before replay)."""
-    stem = f"{time.time_ns()}-{record['id']}"
-    files = spool_dir() / stem
-    rec = json.loads(json.dumps(record))
-    for section in (rec, rec["parent"]):
-        for i, src in enumerate(section["artifacts"]):
-            dest = files / f"a{len(list(files.glob('a*')))}" / Path(src).name
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            (shutil.copytree if Path(src).is_dir() else shutil.copy2)(src, dest)
-            section["artifacts"][i] = str(dest)
-    for model in rec["models"]:
-        shutil.copytree(model["dir"], files / "models" / model["name"])
-        model["dir"] = str(files / "models" / model["name"])
-    with atomic_path(spool_dir() / f"{stem}.json") as tmp:
-        Path(tmp).write_text(json.dumps(rec))
-    return spool_dir() / f"{stem}.json"
 
 
 def _replay(client) -> int:
@@ -295,35 +256,13 @@ def _register(client, name: str, source: str, run_id: str) -> None:
 
 # ------------------------------------------------------------------ the writer process
 
-def _hand_over(record: dict) -> bool:
-    """Spool `record` and make sure a writer runs. False (with a warning) when it cannot be spooled."""
-    try:
-        _spool(record)
-    except OSError as exc:
-        print(f"roadsense: warning: the {record['name']} run is LOST: it could not be spooled ({one_line(exc, 300)})",
-              file=sys.stderr)
-        return False
-    try:
-        with open(spool_dir() / "writer.lock", "a") as fh:
-            if not _try_lock(fh):
-                return True   # a writer runs, and it looks at the spool again before it exits
-        env = {**os.environ, "MLFLOW_TRACKING_URI": tracking_uri(), "ROADSENSE_ROOT": str(project_root())}
-        subprocess.Popen([sys.executable, "-c", "from roadsense import tracking; tracking.write_spool()"],
-                         cwd=project_root(), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                         start_new_session=True)  # not stopped mid-write by the stage's Ctrl-C
-    except OSError as exc:
-        print(f"roadsense: warning: the MLflow writer did not start ({one_line(exc, 300)}); the {record['name']} run "
-              f"stays in {spool_dir()} and is written by the next stage or `roadsense tracking sync`", file=sys.stderr)
-    return True
-
-
 def write_spool(grace_s: float = 3.0) -> None:
     """The writer: one at a time (a file lock), started by a stage that spooled; writes the spool until it has
     stayed empty for `grace_s`, and exits. It holds the stage's stderr, so a caller that reads a pipeline's
     output to its end (a pipe, CI) returns with every run written. A fault is a warning: the records stay spooled."""
     while True:
         with open(spool_dir() / "writer.lock", "a") as fh:
-            if not _try_lock(fh):
+            if not try_lock(fh):
                 return
             idle = time.time()
             while time.time() - idle < grace_s:
@@ -334,101 +273,3 @@ def write_spool(grace_s: float = 3.0) -> None:
                 time.sleep(0.2)
         if not _spooled():  # a record spooled while this held the lock is never left behind
             return
-
-
-# ------------------------------------------------------------------ the stage side
-
-class StageRun:
-    """What one stage records; handed over when the stage ends."""
-
-    def __init__(self, stage: str, cfg, road: str | None, params: dict[str, Any]):
-        self.stage, self.road, self.cfg = stage, road, cfg
-        self.params = _flatten(params)
-        self.metrics: list[tuple[str, float, int]] = []
-        self.artifacts: list[Path] = []
-        self.models: list[dict] = []
-        self.headline: dict[str, float] = {}
-        self.staging = Path(tempfile.mkdtemp(prefix="roadsense-track-"))
-        self.started = int(time.time() * 1000)
-
-    def log_metrics(self, metrics: dict[str, float], step: int = 0) -> None:
-        self.metrics += [(_metric_name(k), float(v), step) for k, v in metrics.items()]
-
-    def log_series(self, name: str, values, steps=None) -> None:
-        steps = range(len(values)) if steps is None else steps
-        self.metrics += [(_metric_name(name), float(v), int(s)) for s, v in zip(steps, values)]
-
-    def log_artifact(self, *paths: str | os.PathLike) -> None:
-        self.artifacts += [Path(p) for p in paths]
-
-    def log_model(self, model, name: str, registered_name: str) -> None:
-        """A torch model as an MLflow model (`mlflow.pytorch.load_model("models:/<registered_name>/<v>")`),
-        registered under `registered_name` when the run is written. Saved now (it may change later)."""
-        import mlflow.pytorch
-
-        lock = repo_root() / "requirements.lock"
-        # pickle: MLflow 3's default (pt2, torch.export) needs an example input and fixes its batch size;
-        # the pinned environment as requirements: inferring them would import and run the model again
-        mlflow.pytorch.save_model(model, str(self.staging / name), serialization_format="pickle",
-                                  pip_requirements=str(lock) if lock.is_file() else None)
-        self.models.append({"name": name, "dir": str(self.staging / name), "registered_name": registered_name})
-
-    def record(self, status: str = "FINISHED") -> dict:
-        import yaml
-
-        end, commit, cfg = int(time.time() * 1000), git_commit(), self.cfg
-        self.log_metrics({"duration_s": (end - self.started) / 1000})
-        key = os.environ.get("ROADSENSE_PIPELINE_RUN") or f"{commit[:12]}-{cfg.params_hash()}"
-        tags = {"git_commit": commit, "mlflow.source.git.commit": commit.removesuffix("-dirty"), PIPELINE_TAG: key}
-        try:   # under Snakemake the invocation's config; else this stage's, which is the whole params.yaml + preset
-            pipe = json.loads(Path(os.environ["ROADSENSE_PIPELINE_CONFIG"]).read_text())
-        except (KeyError, OSError, ValueError):
-            pipe = {"config": cfg.model_dump(mode="json"), "preset": cfg.preset, "params_hash": cfg.params_hash()}
-        (self.staging / "config.yaml").write_text(yaml.safe_dump(pipe["config"], sort_keys=False))
-        lock = repo_root() / "requirements.lock"
-        parent = {"key": key, "params": _flatten(pipe["config"]),
-                  "tags": {**tags, "preset": pipe["preset"], "params_hash": pipe["params_hash"], ROLE_TAG: "pipeline"},
-                  "start_ms": int(os.environ.get("ROADSENSE_PIPELINE_START_MS", self.started)),
-                  "artifacts": [str(self.staging / "config.yaml")] + ([str(lock)] if lock.is_file() else [])}
-        done = status == "FINISHED"
-        return {"id": uuid.uuid4().hex, "name": f"{self.stage}@{self.road}" if self.road else self.stage,
-                "status": status, "parent": parent, "params": self.params, "metrics": self.metrics,
-                "tags": {**tags, "preset": cfg.preset, "params_hash": cfg.params_hash(), "stage": self.stage,
-                         "road": self.road or "", ROLE_TAG: "stage"},
-                "artifacts": [str(p) for p in self.artifacts] if done else [], "models": self.models if done else [],
-                "headline": self.headline if done else {}, "start_ms": self.started, "end_ms": end}
-
-    def hand_over(self, status: str = "FINISHED") -> bool:
-        try:
-            return _hand_over(self.record(status))
-        finally:
-            shutil.rmtree(self.staging, ignore_errors=True)
-
-
-@contextlib.contextmanager
-def stage_run(stage: str, cfg, road: str | None = None, params: dict[str, Any] | None = None,
-              last: bool = False) -> Iterator[StageRun]:
-    """A stage's child run, handed over when the block ends: FINISHED with what it logged and the headline
-    numbers of its own outputs (of every results file for the DAG's `last` stage, which reads them all),
-    FAILED or KILLED (Ctrl-C, SIGTERM) with its params and duration.
-    params: what it logs (default: the config subtree of the keys the registry says the stage reads)."""
-    from . import dag
-    from .headline import headline_metrics
-
-    known = dag.STAGES.get(stage)
-    run = StageRun(stage, cfg, road, cfg.subtree(*dag.stage_keys(known, road)) if params is None and known else
-                   params or {})
-    try:
-        yield run
-    except Exception:
-        run.hand_over("FAILED")
-        raise
-    except BaseException:
-        run.hand_over("KILLED")
-        raise
-    outs = None if last or known is None else known.out_paths(list(cfg.roads), road)
-    try:
-        run.headline = headline_metrics(outputs=outs) if known else {}
-    except Exception as exc:  # noqa: BLE001 — a results file we cannot read must not fail a finished stage
-        print(f"roadsense: warning: headline metrics not read ({one_line(exc, 300)})", file=sys.stderr)
-    run.hand_over()

@@ -4,14 +4,23 @@ never changed; a test module that changes files works on its own `clone` of one 
 dvc.lock, the DVC cache and the MLflow store copied, mtimes kept, so both tools take the clone as up to date)."""
 
 import json
+import os
 import shutil
+import signal
+import subprocess
+import time
 from pathlib import Path
 
 import pytest
+import yaml
 from filelock import FileLock
 
-from tests.conftest import BIN, copy_project, run
+from roadsense import config, dag
+from roadsense.testing import copy_kernel_cache, project_env
+from tests.conftest import BIN, REPO, copy_project, run
 
+# the stages of the default DAG (predict runs only when predict.images is set)
+STAGES = dag.active_stages(config.load(["preset=tiny"]))
 LONG = 3000  # s: a whole tiny DAG takes ~1.5 min alone, 15+ on a shared 2-core machine
 
 
@@ -63,6 +72,7 @@ def _smk_tiny(folder: Path) -> tuple[Path, str]:
     project = copy_project(folder / "a check out")
     commit_tiny_preset(project)
     proc = make("reproduce", project, store_env(project), "PRESET=tiny", timeout=LONG)
+    copy_kernel_cache(project, REPO)  # the kernels it compiled, for the copies made after it
     return project, proc.stderr
 
 
@@ -70,6 +80,7 @@ def _dvc_tiny(folder: Path) -> tuple[Path, str]:
     project = copy_project(folder / "project")
     commit_tiny_preset(project)
     proc = run(["dvc", "repro"], project, env=store_env(project), timeout=LONG)
+    copy_kernel_cache(project, REPO)
     return project, proc.stdout
 
 
@@ -84,3 +95,49 @@ def smk_tiny(tmp_path_factory, worker_id):
 def dvc_tiny(tmp_path_factory, worker_id):
     """The tiny DAG as `dvc repro` makes it: (project, dvc's stdout)."""
     return built_once(tmp_path_factory, worker_id, "dvc", _dvc_tiny)
+
+
+def expected_targets(project):
+    roads = list(yaml.safe_load((project / "params.yaml").read_text())["roads"])
+    return [p for s in STAGES.values() for p in dag._expand((*s.outs, *s.metrics), roads, None)]
+
+
+def interrupt_after(cmd, project, env, ready, timeout=300, sig=signal.SIGINT):
+    """Start `cmd`, wait until `ready()` holds (then a little longer), and Ctrl-C (or `sig`) its process group."""
+    # a shell starts background jobs with SIGINT ignored, and an ignored signal stays ignored across exec:
+    # restore the default so the Ctrl-C below reaches snakemake/dvc and the stage however pytest was started
+    proc = subprocess.Popen(cmd, cwd=project, env=project_env(project, env), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    t0 = time.time()
+    while not ready():
+        assert proc.poll() is None, f"{cmd} ended before it could be interrupted"
+        assert time.time() - t0 < timeout, "never got ready"
+        time.sleep(0.2)
+    time.sleep(0.3)
+    os.killpg(proc.pid, sig)
+    rc = proc.wait(120)
+    for _ in range(300):   # the stage's own clean-up may outlive snakemake's exit: wait for the whole group
+        if not _running_in_group(proc.pid):
+            return rc
+        time.sleep(0.1)
+    pytest.fail(f"{cmd}: processes left 30 s after the interrupt")
+
+
+def _running_in_group(pgid: int) -> bool:
+    """A live (not zombie) process in process group `pgid` (Linux /proc)."""
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            state, _, group = stat.read_text().rsplit(")", 1)[1].split()[:3]
+        except (OSError, IndexError):
+            continue
+        if int(group) == pgid and state != "Z":
+            return True
+    return False
+
+
+def checkpoints(project):
+    return list((project / "results/checkpoints/classifier").glob("*.pt"))
+
+
+def temps(project):
+    return [p for p in (project / "results").rglob(".*.tmp-*")]

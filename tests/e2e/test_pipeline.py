@@ -1,27 +1,21 @@
-"""The whole DAG on the tiny preset through the real snakemake and dvc binaries, in a temp copy."""
+"""The whole DAG on the tiny preset through the real snakemake binary and `make reproduce`, in a temp copy."""
 
 import json
 import os
 import re
 import signal
-import subprocess
-import time
 import urllib.request
-from pathlib import Path
 
 import pandas as pd
 import pytest
-import yaml
 from mlflow.tracking import MlflowClient
 
 from roadsense import config, dag, paths
-from roadsense.testing import mlflow_server, project_env
+from roadsense.testing import mlflow_server
 from tests.conftest import copy_project, run
-from tests.e2e.conftest import clone, make
+from tests.e2e.conftest import STAGES, checkpoints, clone, expected_targets, interrupt_after, make, temps
 
 TINY = ["--config", "preset=tiny"]
-# the stages of the default DAG (predict runs only when predict.images is set)
-STAGES = dag.active_stages(config.load(["preset=tiny"]))
 
 
 def job_counts(dry_run_output: str) -> dict[str, int]:
@@ -29,11 +23,6 @@ def job_counts(dry_run_output: str) -> dict[str, int]:
     if not table:
         return {}
     return {name: int(n) for name, n in (line.split() for line in table.group(1).strip().splitlines())}
-
-
-def expected_targets(project):
-    roads = list(yaml.safe_load((project / "params.yaml").read_text())["roads"])
-    return [p for s in STAGES.values() for p in dag._expand((*s.outs, *s.metrics), roads, None)]
 
 
 @pytest.fixture(scope="module")
@@ -207,47 +196,6 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
         assert 0.0 <= hist["metrics"][0]["value"] <= 1.0
 
 
-def _interrupt_after(cmd, project, env, ready, timeout=300, sig=signal.SIGINT):
-    """Start `cmd`, wait until `ready()` holds (then a little longer), and Ctrl-C (or `sig`) its process group."""
-    # a shell starts background jobs with SIGINT ignored, and an ignored signal stays ignored across exec:
-    # restore the default so the Ctrl-C below reaches snakemake/dvc and the stage however pytest was started
-    proc = subprocess.Popen(cmd, cwd=project, env=project_env(project, env), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    t0 = time.time()
-    while not ready():
-        assert proc.poll() is None, f"{cmd} ended before it could be interrupted"
-        assert time.time() - t0 < timeout, "never got ready"
-        time.sleep(0.2)
-    time.sleep(0.3)
-    os.killpg(proc.pid, sig)
-    rc = proc.wait(120)
-    for _ in range(300):   # the stage's own clean-up may outlive snakemake's exit: wait for the whole group
-        if not _running_in_group(proc.pid):
-            return rc
-        time.sleep(0.1)
-    pytest.fail(f"{cmd}: processes left 30 s after the interrupt")
-
-
-def _running_in_group(pgid: int) -> bool:
-    """A live (not zombie) process in process group `pgid` (Linux /proc)."""
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            state, _, group = stat.read_text().rsplit(")", 1)[1].split()[:3]
-        except (OSError, IndexError):
-            continue
-        if int(group) == pgid and state != "Z":
-            return True
-    return False
-
-
-def _checkpoints(project):
-    return list((project / "results/checkpoints/classifier").glob("*.pt"))
-
-
-def _temps(project):
-    return [p for p in (project / "results").rglob(".*.tmp-*")]
-
-
 @pytest.mark.full
 def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_project):
     project, env = smk_project
@@ -255,15 +203,15 @@ def test_snakemake_interrupted_training_leaves_nothing_complete_and_resumes(smk_
     cmd = ["snakemake", "-j2", "classifier", "--workflow-profile", "workflow/profiles/default", *TINY,
            'overrides=["classifier.epochs=40"]']
     model = project / "results/classifier/model.pt"
-    rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)))
+    rc = interrupt_after(cmd, project, env, lambda: bool(checkpoints(project)))
     assert rc != 0
     assert not model.exists() and not (project / "results/classifier/history.csv").exists()
-    assert _checkpoints(project) and not _temps(project)  # the per-epoch checkpoint survives, no temp does
+    assert checkpoints(project) and not temps(project)  # the per-epoch checkpoint survives, no temp does
     run(cmd, project, env=env)
     log = (project / "results/logs/classifier.log").read_text()
     assert re.search(r"resuming from .* after epoch [1-9]", log)
     rows = sum(1 for _ in open(project / "results/classifier/history.csv")) - 1
-    assert model.exists() and rows == 40 * 4 and not _checkpoints(project)
+    assert model.exists() and rows == 40 * 4 and not checkpoints(project)
 
 
 @pytest.mark.full
@@ -272,10 +220,10 @@ def test_snakemake_sigterm_in_training_keeps_the_checkpoint(smk_project):
     like Ctrl-C (the test above resumes from such a checkpoint)."""
     project, env = smk_project
     cmd = ["snakemake", "-j2", "classifier", *TINY, 'overrides=["classifier.epochs=41"]']   # a fresh checkpoint
-    assert not _checkpoints(project)
-    rc = _interrupt_after(cmd, project, env, lambda: bool(_checkpoints(project)), sig=signal.SIGTERM)
+    assert not checkpoints(project)
+    rc = interrupt_after(cmd, project, env, lambda: bool(checkpoints(project)), sig=signal.SIGTERM)
     assert rc != 0 and not (project / "results/classifier/model.pt").exists()
-    assert _checkpoints(project) and not _temps(project)
+    assert checkpoints(project) and not temps(project)
     assert "roadsense classifier: stopped by SIGTERM" in (project / "results/logs/classifier.log").read_text()
 
 
@@ -287,81 +235,7 @@ def test_snakemake_sigterm_mid_write_leaves_no_temp(smk_project):
     project, env = smk_project
     cmd = ["snakemake", "-j2", "augment", *TINY, 'overrides=["augment.train_per_class=20000","augment.shard_size=256"]']
     shard_temps = lambda: list((project / "results/vision/augmented").glob(".train.tmp-*"))  # noqa: E731
-    rc = _interrupt_after(cmd, project, env, lambda: bool(shard_temps()), sig=signal.SIGTERM)
+    rc = interrupt_after(cmd, project, env, lambda: bool(shard_temps()), sig=signal.SIGTERM)
     assert rc != 0 and not (project / "results/vision/augmented/train").exists()
-    assert not _temps(project)
+    assert not temps(project)
     assert "stopped by SIGTERM" in (project / "results/logs/augment.log").read_text()
-
-
-@pytest.fixture(scope="module")
-def dvc_project(dvc_tiny, tmp_path_factory):
-    """The session's `dvc repro`, cloned: these tests change it."""
-    project, env = clone(dvc_tiny[0], tmp_path_factory.mktemp("dvc-clone") / "project")
-    return project, env, dvc_tiny[1]
-
-
-def ran_stages(out: str) -> set[str]:
-    return set(re.findall(r"Running stage '([^']+)'", out))
-
-
-def test_dvc_repro_builds_every_output(dvc_project):
-    project, _, out = dvc_project
-    assert len(ran_stages(out)) == sum(4 if s.per_road else 1 for s in STAGES.values())
-    assert not [t for t in expected_targets(project) if not (project / t).exists()]
-
-
-def test_dvc_nothing_changed_nothing_runs_and_one_road_param_reruns_only_that_road(dvc_project):
-    project, env, _ = dvc_project
-    assert "up to date" in run(["dvc", "status"], project, env=env).stdout
-    assert ran_stages(run(["dvc", "repro"], project, env=env).stdout) == set()
-    params = project / "params.yaml"
-    params.write_text(params.read_text().replace("weights: [0.3, 0.7]", "weights: [0.4, 0.6]", 1))
-    ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
-    assert {"ga@gravel", "suspension_report"} <= ran <= {"ga@gravel", "simulate@gravel", "suspension_report", "control",
-                                                         "baselines@gravel", "baselines_report", "assumptions",
-                                                         "verdict", "verdict_route", "reproduction"}
-
-
-@pytest.mark.full
-def test_dvc_push_then_pull_into_a_fresh_clone(dvc_project, tmp_path):
-    project, env, _ = dvc_project
-    remote = tmp_path / "remote"
-    run(["dvc", "remote", "modify", "--local", "local", "url", str(remote)], project)
-    run(["dvc", "push"], project, env=env)
-    run(["git", "add", "dvc.lock", "params.yaml"], project)
-    run(["git", "-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qm", "results"], project)
-    clone = tmp_path / "clone"
-    run(["git", "clone", "-q", str(project), str(clone)], tmp_path)
-    run(["dvc", "remote", "modify", "--local", "local", "url", str(remote)], clone)
-    run(["dvc", "pull"], clone, env=env)
-    assert (clone / "reports/table4.md").read_text() == (project / "reports/table4.md").read_text()
-    assert "up to date" in run(["dvc", "status"], clone, env=env).stdout
-
-
-@pytest.mark.full
-def test_dvc_exp_run_set_param_then_metrics_and_plots_diff(dvc_project, tmp_path):
-    project, env, _ = dvc_project   # HEAD holds dvc.lock and the metrics (committed by the push/pull test)
-    out = run(["dvc", "exp", "run", "-n", "comfort-gravel", "-S", "roads.gravel.weights=[0.9,0.1]"], project, env=env).stdout
-    assert ran_stages(out) >= {"ga@gravel", "suspension_report", "control", "reproduction"}
-    assert not ran_stages(out) & {"ga@asphalt", "classifier", "images"}
-    diff = json.loads(run(["dvc", "metrics", "diff", "--json"], project, env=env).stdout)
-    # the gravel segments' eq. 4.1 weights changed, so the route objectives did
-    assert "recognition.objective" in diff.get("results/control/metrics.json", {}), diff
-    assert "comfort-gravel" in run(["dvc", "exp", "show", "--csv"], project, env=env).stdout
-    plots = json.loads(run(["dvc", "plots", "diff", "--json", "-o", str(tmp_path / "plots")], project, env=env).stdout)
-    for title in ("GA convergence (best objective per generation)", "CNN training (Fig. 9)"):
-        assert plots["data"][title][0]["revisions"] == ["workspace", "HEAD"]
-
-
-@pytest.mark.full
-def test_dvc_interrupted_training_is_redone_on_the_next_repro(dvc_project):
-    project, env, _ = dvc_project
-    tiny = project / "conf/preset/tiny.yaml"
-    tiny.write_text(tiny.read_text().replace("  epochs: 2\n", "  epochs: 40\n", 1))
-    rc = _interrupt_after(["dvc", "repro", "classifier"], project, env, lambda: bool(_checkpoints(project)))
-    assert rc != 0 and not (project / "results/classifier/model.pt").exists()
-    out = run(["dvc", "repro", "classifier"], project, env=env).stdout
-    assert re.search(r"resuming from .* after epoch [1-9]", out)
-    assert (project / "results/classifier/model.pt").exists()
-    assert "up to date" in run(["dvc", "status", "classifier"], project, env=env).stdout
-

@@ -7,7 +7,7 @@ from .. import paths
 from ..io import write_csv, write_json, write_text
 from ..report.assumptions import markdown
 from ..suspension import assumptions as A
-from ..tracking import stage_run
+from ..run_record import stage_run
 
 
 def stage(cfg) -> None:

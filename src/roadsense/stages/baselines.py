@@ -20,7 +20,7 @@ from ..suspension import metrics
 from ..suspension import quarter_car as qc
 from ..suspension import semi_active as sa
 from ..suspension import verdict as vd
-from ..tracking import stage_run
+from ..run_record import stage_run
 from .routes import route_setup
 from .suspension import _road_signal
 

@@ -12,7 +12,7 @@ from ..suspension import actuator as act
 from ..suspension import metrics
 from ..suspension import quarter_car as qc
 from ..control import route as rt
-from ..tracking import stage_run
+from ..run_record import stage_run
 from .routes import route_setup
 from .vision import read_originals
 

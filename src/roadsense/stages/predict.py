@@ -110,7 +110,7 @@ def summary(metrics: dict) -> str:
 def cli(cfg, images: str | None = None, out: str | None = None) -> None:
     """`roadsense predict`: --images/--out, by default predict.images into results/predict/ (the DAG stage, whose
     figure goes to reports/figures/); logged as a `predict` MLflow run either way."""
-    from ..tracking import stage_run
+    from ..run_record import stage_run
 
     images = images or cfg.predict.images
     if not images:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from .. import paths
 from ..io import write_text
 from ..report.reproduction import markdown
-from ..tracking import stage_run
+from ..run_record import stage_run
 
 
 def report(cfg) -> None:

@@ -12,7 +12,7 @@ from ..io import InputError, read_json, write_csv, write_json, write_text
 from ..roads import profile
 from ..suspension import ga, metrics, mr_damper
 from ..suspension import quarter_car as qc
-from ..tracking import stage_run
+from ..run_record import stage_run
 
 
 def road(cfg, name: str) -> None:

@@ -12,7 +12,7 @@ from .. import paths
 from ..control import route_verdict as rv
 from ..io import read_json, write_csv, write_json, write_text
 from ..suspension import verdict as vd
-from ..tracking import stage_run
+from ..run_record import stage_run
 
 
 def verdict(cfg) -> None:

@@ -11,7 +11,7 @@ import pandas as pd
 
 from .. import paths
 from ..io import atomic_path, read_json, sha256_of, write_csv, write_json, write_text
-from ..tracking import stage_run
+from ..run_record import stage_run
 from ..vision.shards import ShardDataset, write_shards
 
 AUGMENTED = {"train": paths.AUG_TRAIN, "val": paths.AUG_VAL}
