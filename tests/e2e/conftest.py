@@ -5,6 +5,7 @@ dvc.lock, the DVC cache and the MLflow store copied, mtimes kept, so both tools 
 
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -21,6 +22,7 @@ from tests.conftest import BIN, REPO, copy_project, run
 
 # the stages of the default DAG (predict runs only when predict.images is set)
 STAGES = dag.active_stages(config.load(["preset=tiny"]))
+TINY = ["--config", "preset=tiny"]
 LONG = 3000  # s: a whole tiny DAG takes ~1.5 min alone, 15+ on a shared 2-core machine
 
 
@@ -95,6 +97,17 @@ def smk_tiny(tmp_path_factory, worker_id):
 def dvc_tiny(tmp_path_factory, worker_id):
     """The tiny DAG as `dvc repro` makes it: (project, dvc's stdout)."""
     return built_once(tmp_path_factory, worker_id, "dvc", _dvc_tiny)
+
+
+def job_counts(dry_run_output: str) -> dict[str, int]:
+    table = re.search(r"Job stats:\n.*?\n-+\s+-+\n(.*?)\n\s*total", dry_run_output, re.S)
+    if not table:
+        return {}
+    return {name: int(n) for name, n in (line.split() for line in table.group(1).strip().splitlines())}
+
+
+def ran_stages(out: str) -> set[str]:
+    return set(re.findall(r"Running stage '([^']+)'", out))
 
 
 def expected_targets(project):

@@ -20,7 +20,7 @@ from snakemake_interface_common.exceptions import WorkflowError
 from roadsense import dag
 from roadsense.testing import mlflow_server
 from tests.conftest import REPO, copy_project, run
-from tests.e2e.test_pipeline import STAGES, TINY, expected_targets
+from tests.e2e.conftest import STAGES, TINY, expected_targets
 
 PROFILE = REPO / "workflow/profiles/slurm/config.yaml"
 SCRIPT = REPO / "workflow/scripts/local-slurm.sh"

@@ -8,7 +8,7 @@ import re
 import pytest
 
 from tests.conftest import run
-from tests.e2e.conftest import STAGES, checkpoints, clone, expected_targets, interrupt_after
+from tests.e2e.conftest import STAGES, checkpoints, clone, expected_targets, interrupt_after, ran_stages
 
 
 @pytest.fixture(scope="module")
@@ -16,10 +16,6 @@ def dvc_project(dvc_tiny, tmp_path_factory):
     """The session's `dvc repro`, cloned: these tests change it."""
     project, env = clone(dvc_tiny[0], tmp_path_factory.mktemp("dvc-clone") / "project")
     return project, env, dvc_tiny[1]
-
-
-def ran_stages(out: str) -> set[str]:
-    return set(re.findall(r"Running stage '([^']+)'", out))
 
 
 def test_dvc_repro_builds_every_output(dvc_project):

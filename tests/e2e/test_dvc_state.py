@@ -15,8 +15,7 @@ import pytest
 
 from roadsense import config, dag
 from tests.conftest import run
-from tests.e2e.conftest import LONG, clone
-from tests.e2e.test_pipeline import expected_targets, job_counts, ran_stages
+from tests.e2e.conftest import LONG, clone, expected_targets, job_counts, ran_stages
 
 pytestmark = pytest.mark.full   # the full tier (make test-all)
 

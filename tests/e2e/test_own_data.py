@@ -13,7 +13,7 @@ import yaml
 
 from roadsense.testing import write_photo_folder
 from tests.conftest import copy_project, run
-from tests.e2e.test_pipeline import job_counts, ran_stages
+from tests.e2e.conftest import job_counts, ran_stages
 
 pytestmark = pytest.mark.full   # the full tier (make test-all)
 

@@ -13,17 +13,7 @@ from mlflow.tracking import MlflowClient
 from roadsense import config, dag, paths
 from roadsense.testing import mlflow_server
 from tests.conftest import copy_project, run
-from tests.e2e.conftest import STAGES, checkpoints, clone, expected_targets, interrupt_after, make, temps
-
-TINY = ["--config", "preset=tiny"]
-
-
-def job_counts(dry_run_output: str) -> dict[str, int]:
-    table = re.search(r"Job stats:\n.*?\n-+\s+-+\n(.*?)\n\s*total", dry_run_output, re.S)
-    if not table:
-        return {}
-    return {name: int(n) for name, n in (line.split() for line in table.group(1).strip().splitlines())}
-
+from tests.e2e.conftest import STAGES, TINY, checkpoints, clone, expected_targets, interrupt_after, job_counts, make, temps
 
 @pytest.fixture(scope="module")
 def smk_project(smk_tiny, tmp_path_factory):
