@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from roadsense import dag
+from roadsense import dag, paths
 from tests.conftest import REPO, run
 
 
@@ -47,10 +47,8 @@ def snakemake_jobs():
         cmd = re.search(r"Shell command: (.*)$", block, re.M).group(1)
         # the thread count: Snakemake always names the one it grants, DVC only for 1-thread stages (checked below)
         cmd = re.sub(r"^ROADSENSE_THREADS=\d+ | preset=\S+| > \S+ 2>&1$", "", cmd)
-        # the params file is Snakemake's stand-in for DVC's params (dag.refresh_params); the active preset
-        # is tiny here and default (params.yaml) for DVC
-        inputs = {p.replace("conf/preset/tiny.yaml", "conf/preset/default.yaml") for p in field("input")
-                  if not p.startswith("results/params/")}
+        # the params file is Snakemake's stand-in for DVC's params (dag.refresh_params)
+        inputs = {p for p in field("input") if not p.startswith("results/params/")}
         jobs[name] = (cmd, inputs, set(field("output")))
     return jobs
 
@@ -77,9 +75,15 @@ def dvc_stages():
 
 def test_snakemake_and_dvc_have_the_same_stages_commands_deps_and_outs():
     smk, dvc = snakemake_jobs(), dvc_stages()
+    # DVC's config stage composes its params file (Snakemake's stages each write theirs): it reads the conf files
+    # and params.yaml, which no other stage names, and every other stage reads its values
+    cmd, deps, outs = dvc.pop("config")
+    assert cmd == f"roadsense config --out {paths.CONFIG}" and outs == {paths.CONFIG}
+    assert {"conf/roadsense.yaml", "src/roadsense/config.py"} <= deps and any(d.startswith("conf/preset/") for d in deps)
     assert sorted(smk) == sorted(dvc)
     for name in smk:
         assert smk[name] == dvc[name], name
+        assert not {d for d in smk[name][1] if d.startswith("conf/")}, name
 
 
 def test_predict_stage_only_when_predict_images_is_set(tmp_path):
@@ -91,7 +95,8 @@ def test_predict_stage_only_when_predict_images_is_set(tmp_path):
     photos = write_photo_folder(tmp_path / "new", per_class=1)
     on = dag.dvc_yaml(config.load(["preset=tiny", f"predict.images={photos}"]))["stages"]
     assert str(photos) in on["predict"]["deps"] and paths.PREDICT_METRICS in on["predict"]["metrics"]
-    assert paths.PREDICT_METRICS in on["reproduction"]["deps"] and "predict" in on["reproduction"]["params"]
+    assert paths.PREDICT_METRICS in on["reproduction"]["deps"]
+    assert [k for k in on["reproduction"]["params"][0][paths.CONFIG] if k.split(".")[0] == "predict"]
 
 
 def test_a_measured_road_csv_is_a_dep_of_that_road_only(tmp_path):
@@ -186,6 +191,21 @@ def test_parallel_stages_run_on_stage_threads_and_depend_on_it():
     dvc = dag.dvc_yaml(default)["stages"]
     for name, s in stages.items():
         body = dvc[name]["do"] if s.per_road else dvc[name]
-        assert ("stage_threads" in body["params"]) == (name in parallel), name
+        assert ("stage_threads" in body["params"][0][paths.CONFIG]) == (name in parallel), name
         # a parallel stage's count comes from the config: empty, so an exported ROADSENSE_THREADS cannot override it
         assert body["cmd"].startswith("ROADSENSE_THREADS= " if name in parallel else "ROADSENSE_THREADS=1 "), name
+
+
+def test_dvc_param_keys_are_prefix_free_and_cover_what_each_stage_reads():
+    """DVC merges every stage's keys of results/config.yaml into one dict, appending a list named at two levels
+    (`roads` and `roads.gravel.weights`): no key may be a prefix of another, and each stage still reads all it did."""
+    from roadsense import config
+
+    cfg = config.load(["preset=tiny"])
+    keys = dag.dvc_param_keys(cfg)
+    concrete = {k.replace("{road}", r) for ks in keys.values() for k in ks for r in cfg.roads}
+    assert not [(a, b) for a in concrete for b in concrete if b.startswith(a + ".")]
+    for name, stage in dag.active_stages(cfg).items():
+        for key in stage.params:
+            assert [k for k in keys[name] if k == key or k.startswith(key + ".")], (name, key)
+    assert "roads" in dag.STAGES["assumptions"].params and "roads" not in keys["assumptions"]   # split: ga reads one road's

@@ -40,7 +40,9 @@ def main(argv: list[str] | None = None) -> int:
                                         "url: the MLflow UI's page of the runs")
     p.add_argument("action", choices=["sync", "url"])
     p.add_argument("--base", default="http://127.0.0.1:5000", help="url: where `mlflow ui` / `mlflow server` listens")
-    p = sub.add_parser("config", help="print the composed, validated config")
+    p = sub.add_parser("config", help="print the composed, validated config (--out: write it to results/config.yaml, "
+                                      "DVC's params file)")
+    p.add_argument("--out", choices=["results/config.yaml"], help="write it there instead (the dvc.yaml stage `config`)")
     p.add_argument("overrides", nargs="*")
     args = parser.parse_args(argv)
     signal.signal(signal.SIGTERM, _on_sigterm)
@@ -109,15 +111,19 @@ def _run_stage(args) -> int:
     cfg = config.load(args.overrides)   # loads no numpy/numba/torch: the pools are sized before they load
     if args.command != "config":
         threads.pin(threads.count(_stages()[args.command].thread_count(cfg)))
-    if os.environ.get("DVC_STAGE") and args.command != "config":
+    if os.environ.get("DVC_STAGE"):
         _check_dvc_yaml(cfg)
         config.check_not_shadowed(cfg.preset)
-    if args.command == "config":
-        import yaml
-
-        print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), end="")
-        return 0
     from . import dag
+
+    if args.command == "config":
+        if args.out:
+            print(f"{dag.write_config(cfg)}: the composed config (preset {cfg.preset})")
+        else:
+            import yaml
+
+            print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), end="")
+        return 0
 
     stage = _stages()[args.command]
     if stage.per_road:

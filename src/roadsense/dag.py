@@ -409,12 +409,13 @@ class SnakemakeView:
 
     def extras(self, name: str):
         """The inputs beside the declared data deps: the photo folders' manifests (see manifest.py: Snakemake
-        cannot see a photo replaced inside a folder), a measured road's CSV, the code and conf files, and the
-        stage's params file (refreshed here, see refresh_params)."""
+        cannot see a photo replaced inside a folder), a measured road's CSV, the code files, and the stage's
+        params file (refreshed here, see refresh_params: the composed values it reads, whether params.yaml or the
+        preset set them)."""
         from .manifest import manifest_path
 
         s = STAGES[name]
-        fixed = [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files() + _conf_files(self.cfg)
+        fixed = [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files()
         if not s.per_road:
             return fixed + [refresh_params(self.cfg, s)]
 
@@ -449,10 +450,6 @@ class SnakemakeView:
 def _touches(override: str, keys: list[str]) -> bool:
     key = override.split("=", 1)[0].lstrip("+~")
     return any(key == k or key.startswith(k + ".") or k.startswith(key + ".") for k in keys)
-
-
-def _conf_files(cfg) -> list[str]:
-    return [c.replace("${preset}", cfg.preset) for c in CONF_FILES]
 
 
 def stage_keys(stage: Stage, road: str | None) -> list[str]:
@@ -494,10 +491,56 @@ def refresh_params(cfg, stage: Stage, road: str | None = None, mtime: float | No
     return path
 
 
+def config_stage() -> dict:
+    """DVC's first stage: params.yaml (every key) and the conf files composed into results/config.yaml, the params
+    file the other stages name their keys in. So `dvc exp show` / `dvc params diff` show the values a stage ran
+    with (a preset's, where it overrides params.yaml), and a stage reruns when a value it reads changes, whether
+    params.yaml or the preset changed it. Snakemake has no such rule: its stages' params files do this job."""
+    from .imports import code_deps
+
+    return {"cmd": f"roadsense config --out {paths.CONFIG}", "deps": code_deps("roadsense.config") + CONF_FILES,
+            "params": [{"params.yaml": None}], "outs": [paths.CONFIG]}
+
+
+def dvc_param_keys(cfg) -> dict[str, list[str]]:
+    """Each active stage's keys as dvc.yaml names them in results/config.yaml: its registry keys, where one is a prefix
+    of a key another stage names (`roads` and `roads.{road}.weights`), split into the keys under it. DVC reads the
+    keys of all stages into one dict with dpath's merge, which appends a list read twice ([0.3, 0.7, 0.3, 0.7] in
+    `dvc exp show`); over prefix-free keys each value is read once."""
+    tree, roads = cfg.model_dump(mode="json"), list(cfg.roads)
+    declared = {k.replace("{road}", r) for s in active_stages(cfg).values() for k in s.params for r in roads}
+
+    def split(key: str) -> list[str]:
+        concrete = [key.replace("{road}", r) for r in roads] if "{road}" in key else [key]
+        if not any(d.startswith(c + ".") for c in concrete for d in declared):
+            return [key]
+        node = tree
+        for part in concrete[0].split("."):   # every road has the same keys
+            node = node[part]
+        return [k for child in node for k in split(f"{key}.{child}")]
+
+    return {n: [k for key in s.params for k in split(key)] for n, s in active_stages(cfg).items()}
+
+
+def write_config(cfg) -> str:
+    """The composed config to results/config.yaml (`roadsense config --out`; Snakemake's onsuccess before it records
+    the run in dvc.lock), rewritten only when it changed; the path."""
+    import yaml
+
+    from .io import write_text
+
+    text = yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)
+    out = repo_root() / paths.CONFIG
+    if not (out.is_file() and out.read_text() == text):
+        write_text(out, text)
+    return paths.CONFIG
+
+
 def dvc_yaml(cfg) -> dict:
     """dvc.yaml as a dict: same stages, commands, deps (code and conf included), params and outs."""
     roads = list(cfg.roads)
-    stages = {}
+    stages = {"config": config_stage()}
+    keys = dvc_param_keys(cfg)
     for s in active_stages(cfg).values():
         # a measured road's CSV is a dep of that road's item only: foreach over a dict whose items name the
         # profile input (a synthesised road names its generator, already a dep: DVC accepts the repeat)
@@ -508,8 +551,8 @@ def dvc_yaml(cfg) -> dict:
             # may set it, and dvc.yaml sees only params.yaml), as under Snakemake (threads.py); the empty
             # value keeps a ROADSENSE_THREADS exported in the caller's shell from overriding it
             "cmd": f"ROADSENSE_THREADS={'' if s.parallel else 1} " + s.cmd.replace("{road}", item or ""),
-            "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_entries() + CONF_FILES,
-            "params": ["preset", *(k.replace("{road}", item or "") for k in s.params)],
+            "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_entries(),
+            "params": [{paths.CONFIG: _KeyList(k.replace("{road}", item or "") for k in keys[s.name])}],
             "outs": _expand(s.outs, roads, item),
         }
         if s.metrics:
@@ -538,10 +581,18 @@ def dvc_yaml(cfg) -> dict:
 HEADER = "# Generated by `roadsense dvc-yaml` from src/roadsense/dag.py: edit the registry, not this file.\n"
 
 
+class _KeyList(list):
+    """A stage's param keys: written on a few lines (flow style), not one line per key."""
+
+
 def render_dvc_yaml(cfg) -> str:
     import yaml
 
-    return HEADER + yaml.safe_dump(dvc_yaml(cfg), sort_keys=False, width=120)
+    class Dumper(yaml.SafeDumper):
+        pass
+
+    Dumper.add_representer(_KeyList, lambda d, v: d.represent_sequence("tag:yaml.org,2002:seq", v, flow_style=True))
+    return HEADER + yaml.dump(dvc_yaml(cfg), Dumper=Dumper, sort_keys=False, width=120)
 
 
 def dvc_yaml_current(cfg) -> bool:

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 from . import repo_root
+from .dag import write_config
 from .io import one_line
 
 
@@ -71,6 +71,8 @@ def _record(cfg, jobs, threads: int | None) -> bool:
     if reason or not names:
         print(f"roadsense: dvc.lock not updated: {reason or 'no stage ran'}", file=sys.stderr)
         return False
+    write_config(cfg)   # DVC's params file, recorded with the run (dag.config_stage)
+    names = ["config", *names]
     # in a Python of its own (DVC's logging stays out of snakemake's); `dvc commit -f <targets>` re-reads dvc.yaml
     # and dvc.lock for each target (2.9 s each on a 2-core machine: 32 stages took 2 min 18 s, this takes 7 s)
     proc = subprocess.run([sys.executable, "-c", "import sys; from roadsense.dvc_state import commit; commit(sys.argv[1:])",

@@ -20,6 +20,7 @@ FIG12 = "reports/figures/fig12_psd.png"
 LOG = "results/logs/{stage}.log"
 BENCHMARK = "results/benchmarks/{stage}.tsv"
 STAGE_PARAMS = "results/params/{stage}.json"       # the params a stage read (dag.refresh_params)
+CONFIG = "results/config.yaml"                     # the composed config: DVC's params file (dag.write_config)
 
 
 def fill(template: str, **kw) -> str:

@@ -107,7 +107,9 @@ def job_counts(dry_run_output: str) -> dict[str, int]:
 
 
 def ran_stages(out: str) -> set[str]:
-    return set(re.findall(r"Running stage '([^']+)'", out))
+    """The stages `dvc repro` ran, DVC's `config` stage aside (it composes results/config.yaml, DVC's params file,
+    whenever params.yaml or a conf file changed; dag.config_stage)."""
+    return set(re.findall(r"Running stage '([^']+)'", out)) - {"config"}
 
 
 def expected_targets(project):

@@ -9,7 +9,7 @@ import time
 import pytest
 from mlflow.tracking import MlflowClient
 
-from roadsense import tracking
+from roadsense import paths, tracking
 from roadsense.testing import project_env
 from tests.e2e.conftest import clone
 
@@ -89,5 +89,8 @@ def test_workspace_temp_and_queued_grid_experiments_land_in_the_main_store(exp_p
         assert damper.data.params[KEY] == value and damper.data.params["damper_test.frequencies_hz"] == "[1.0]"  # tiny's
     assert not list((project / ".dvc/tmp/exps").rglob("mlflow.db"))
     shown = list(csv.DictReader(io.StringIO(dvc(project, "exp", "show", "--csv").stdout)))
-    column = next(c for c in shown[0] if c.endswith(KEY))
+    column = f"{paths.CONFIG}:{KEY}"   # the composed value each experiment's stages ran with
     assert {"0.021", "0.022", "0.023", "0.024"} <= {row[column] for row in shown}, shown
+    # a key the preset sets: params.yaml says 200, the stages ran with tiny's 12, and DVC shows both
+    assert {row[f"{paths.CONFIG}:ga.population"] for row in shown} == {"12"}, shown
+    assert {row["params.yaml:ga.population"] for row in shown} == {"200"}, shown

@@ -7,6 +7,7 @@ import re
 
 import pytest
 
+from roadsense import config
 from tests.conftest import run
 from tests.e2e.conftest import STAGES, checkpoints, clone, expected_targets, interrupt_after, ran_stages
 
@@ -20,7 +21,7 @@ def dvc_project(dvc_tiny, tmp_path_factory):
 
 def test_dvc_repro_builds_every_output(dvc_project):
     project, _, out = dvc_project
-    assert len(ran_stages(out)) == sum(4 if s.per_road else 1 for s in STAGES.values())
+    assert len(ran_stages(out)) == sum(4 if s.per_road else 1 for s in STAGES.values()) and "Running stage 'config'" in out
     assert not [t for t in expected_targets(project) if not (project / t).exists()]
 
 
@@ -31,6 +32,11 @@ def test_dvc_nothing_changed_nothing_runs_and_one_road_param_reruns_only_that_ro
     params = project / "params.yaml"
     params.write_text(params.read_text().replace("weights: [0.3, 0.7]", "weights: [0.4, 0.6]", 1))
     ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
+    # DVC shows the values the stages ran with: the composed config, the preset's where it overrides params.yaml
+    diff = json.loads(run(["dvc", "params", "diff", "--all", "--json"], project, env=env).stdout)
+    composed, typed = ({k: v["new"] for k, v in diff[f].items()} for f in ("results/config.yaml", "params.yaml"))
+    assert composed["roads.gravel.weights"] == "[0.4, 0.6]", composed   # DVC prints a list once (dag.dvc_param_keys)
+    assert composed["ga.population"] == config.load(["preset=tiny"]).ga.population != typed["ga.population"]
     assert {"ga@gravel", "suspension_report"} <= ran <= {"ga@gravel", "simulate@gravel", "suspension_report", "control",
                                                          "baselines@gravel", "baselines_report", "assumptions",
                                                          "verdict", "verdict_route", "reproduction"}

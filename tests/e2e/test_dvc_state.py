@@ -22,6 +22,7 @@ pytestmark = pytest.mark.full   # the full tier (make test-all)
 TINY = config.load(["preset=tiny"])
 STAGES = dag.active_stages(TINY)
 N_STAGES = sum(4 if s.per_road else 1 for s in STAGES.values())
+N_RECORDED = N_STAGES + 1   # and DVC's config stage (dag.config_stage)
 METRICS = [m for s in STAGES.values() for m in s.metrics]
 # wall-clock seconds, and the ablation sentence that quotes them, differ from run to run on any tool
 WALL_CLOCK = {"train_s", "autoencoder_s", "verdict"}
@@ -89,7 +90,7 @@ def test_snakemake_pins_every_stage_to_its_declared_threads(shared):
 
 def test_after_snakemake_dvc_is_up_to_date_and_push_pull_restores_every_output(shared, tmp_path):
     project, env, _, _, smk_err = shared
-    assert f"{N_STAGES} stages recorded in dvc.lock" in smk_err
+    assert f"{N_RECORDED} stages recorded in dvc.lock" in smk_err
     assert UP_TO_DATE in run(["dvc", "status"], project, env=env).stdout
     assert ran_stages(run(["dvc", "repro", "--dry"], project, env=env).stdout) == set()
     remote = tmp_path / "remote"
@@ -150,7 +151,7 @@ def test_dvc_repro_then_a_param_edit_then_snakemake_runs_only_what_reads_it(shar
                                "reproduction": 1, "all": 1}
     assert "wildcards: road=gravel" in dry and "road=asphalt" not in dry
     smk = run(["snakemake", "-j2"], project, env=env, timeout=LONG)
-    assert f"{N_STAGES} stages recorded in dvc.lock" in smk.stderr
+    assert f"{N_RECORDED} stages recorded in dvc.lock" in smk.stderr
     assert UP_TO_DATE in run(["dvc", "status"], project, env=env).stdout
 
 
