@@ -23,7 +23,8 @@ def test_results_doc_quotes_the_reports_of_a_default_run(tmp_path):
     assert text.startswith("# Results on the default preset\n")
     assert "git commit `abc123`, params hash `ff00`, on a test CPU, 2 cores" in text
     assert "\n## Reproduction\n" in text and "\n### Table 4\n" in text and "\n### The map\n" in text
-    assert "](../reports/figures/verdict_map.png)" in text and "[verdict.md](#verdict.md)" in text
+    assert "](figures/verdict_map.png)" in text and "[verdict.md](#verdict.md)" in text
+    assert results_doc.figures(text) == ["figures/verdict_map.png"]
     assert text.index("## Reproduction") < text.index("## Verdict") < text.index("## Assumptions")
 
 
@@ -33,3 +34,17 @@ def test_results_doc_refuses_other_presets_and_missing_reports(tmp_path):
     _reports(tmp_path, "tiny")
     with pytest.raises(InputError, match="not from a default-preset run"):
         results_doc.render(tmp_path, "cpu")
+
+
+def test_write_copies_every_figure_the_page_shows(tmp_path, monkeypatch):
+    _reports(tmp_path, "default")
+    monkeypatch.setattr(results_doc, "repo_root", lambda: tmp_path)
+    with pytest.raises(InputError, match="reports/figures/verdict_map.png missing"):
+        results_doc.write()
+    assert not (tmp_path / results_doc.OUT).exists()
+    (tmp_path / "reports/figures").mkdir()
+    (tmp_path / "reports/figures/verdict_map.png").write_bytes(b"png")
+    (tmp_path / "docs").mkdir()
+    assert results_doc.write() == 0
+    assert (tmp_path / "docs/figures/verdict_map.png").read_bytes() == b"png"
+    assert "](figures/verdict_map.png)" in (tmp_path / results_doc.OUT).read_text()

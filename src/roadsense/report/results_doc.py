@@ -1,8 +1,8 @@
 """docs/results.md: the reports of a default-preset run, gathered into the docs (`roadsense docs-results`).
 
 The docs quote no result by hand: this copies what the DAG wrote (reports/reproduction.md, verdict.md,
-assumptions.md) under one header naming the run, with headings one level down and links rewritten for docs/,
-and copies the README's picture (reports/figures/verdict_map.png) to docs/figures/."""
+assumptions.md) under one header naming the run, with headings one level down, and the figures they show copied to
+docs/figures/ (the README's picture, verdict_map.png, among them), links rewritten to them."""
 
 from __future__ import annotations
 
@@ -15,14 +15,18 @@ from ..io import InputError, atomic_path, write_text
 
 REPORTS = (paths.REPRODUCTION_MD, paths.VERDICT_MD, paths.ASSUMPTIONS_MD)
 OUT = "docs/results.md"
-PICTURE = "docs/figures/verdict_map.png"
+FIGURES = "docs/figures"
 
 
 def _demote(text: str) -> str:
-    """Headings one level down, links from reports/ rewritten for docs/."""
+    """Headings one level down, links between the reports rewritten to anchors (figures/ is the same path from docs/)."""
     text = re.sub(r"^(#+) ", r"#\1 ", text, flags=re.M)
-    text = re.sub(r"\]\((figures/[^)]+)\)", r"](../reports/\1)", text)
     return re.sub(r"\]\(((?:verdict|assumptions|reproduction)\.md)\)", r"](#\1)", text)
+
+
+def figures(text: str) -> list[str]:
+    """The figures a report shows: `figures/<name>` as its links write them."""
+    return sorted(set(re.findall(r"\]\((figures/[^)\s]+)\)", text)))
 
 
 def render(root: Path, machine: str) -> str:
@@ -57,8 +61,14 @@ def machine() -> str:
 
 def write() -> int:
     root = repo_root()
-    write_text(root / OUT, render(root, machine()))
-    with atomic_path(root / PICTURE) as tmp:
-        shutil.copyfile(root / paths.FIG_VERDICT_MAP, tmp)
-    print(f"wrote {OUT} and {PICTURE}")
+    text = render(root, machine())
+    shown = figures(text)
+    missing = [f for f in shown if not (root / "reports" / f).is_file()]
+    if missing:
+        raise InputError(f"reports/{', reports/'.join(missing)} missing: run `make reproduce` first")
+    for fig in shown:   # before the page, so the page never shows a figure that is not there
+        with atomic_path(root / "docs" / fig) as tmp:
+            shutil.copyfile(root / "reports" / fig, tmp)
+    write_text(root / OUT, text)
+    print(f"wrote {OUT} and its {len(shown)} figures in {FIGURES}/")
     return 0
