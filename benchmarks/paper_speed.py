@@ -51,39 +51,38 @@ def timed(step, iterations: int, warmup: int, sync) -> tuple[float, float]:
     return float(np.median(wall)), float(np.median(cpu))
 
 
-def measure(cfg, variant: str, device: torch.device, args, sync) -> dict[str, tuple[float, float]]:
-    """(wall, CPU) seconds per image of each inner step at `variant`: a precision, '+cl' = the CNN's weights
-    in channels_last too (its activations already are: to_tensor's layout)."""
+def steps(cfg, variant: str, device: torch.device, cnn_batch: int = 0) -> dict[str, tuple[int, object]]:
+    """The vision code's inner steps at `variant` (a precision; '+cl' = the CNN's weights in channels_last too: its
+    activations already are, to_tensor's layout), on random uint8 images: name -> (images per call, step())."""
     precision, channels_last = variant.removesuffix("+cl"), variant.endswith("+cl")
     rng = np.random.default_rng(0)
     side, n_classes = cfg.data.image_size, len(cfg.roads)
     ae_cfg, cc = cfg.autoencoder, cfg.classifier
-    cnn_batch = args.cnn_batch or cc.batch_size
-    out = {}
+    cnn_batch = cnn_batch or cc.batch_size
 
     def images(n):
         return rng.integers(0, 256, (n, side, side, 3), dtype=np.uint8)
 
     torch.manual_seed(0)
     ae = TiedAutoencoder(side * side * 3, ae_cfg.hidden, init_seed=ae_cfg.seed).to(device)
-    opt = torch.optim.Adam(ae.parameters(), lr=ae_cfg.lr)
+    ae_opt = torch.optim.Adam(ae.parameters(), lr=ae_cfg.lr)
     ae_batch = images(ae_cfg.batch_size)
 
     def ae_step():  # train.train_autoencoder's loop body
+        ae.train()
         x = to_tensor(ae_batch, device)
         with autocast(device, precision):
             recon = ae(x)
         loss = ae_loss(ae, x, recon.float(), ae_cfg.weight_decay)
-        opt.zero_grad(set_to_none=True)
+        ae_opt.zero_grad(set_to_none=True)
         loss.backward()
-        opt.step()
+        ae_opt.step()
 
-    out["autoencoder train"] = per_image(ae_cfg.batch_size, timed(ae_step, args.iterations, args.warmup, sync))
-    ae.eval()
     dec_batch = images(DECODE_BATCH)
-    out["decode"] = per_image(DECODE_BATCH, timed(lambda: decode_uint8(ae, dec_batch, device, precision),
-                                                  args.iterations, args.warmup, sync))
-    del ae, opt
+
+    def decode_step():
+        ae.eval()
+        decode_uint8(ae, dec_batch, device, precision)
 
     net = build_classifier(cc, n_classes, side).to(device)
     if channels_last:
@@ -100,8 +99,6 @@ def measure(cfg, variant: str, device: torch.device, args, sync) -> dict[str, tu
         loss.backward()
         opt.step()
 
-    out["CNN train"] = per_image(cnn_batch, timed(cnn_step, args.iterations, args.warmup, sync))
-
     @torch.no_grad()
     def eval_step():  # train.predict's loop body
         net.eval()
@@ -109,8 +106,14 @@ def measure(cfg, variant: str, device: torch.device, args, sync) -> dict[str, tu
             logits = net(to_tensor(cnn_batch_u8, device))
         torch.softmax(logits.float(), dim=1).cpu()
 
-    out["CNN evaluate"] = per_image(cnn_batch, timed(eval_step, args.iterations, args.warmup, sync))
-    return out
+    return {"autoencoder train": (ae_cfg.batch_size, ae_step), "decode": (DECODE_BATCH, decode_step),
+            "CNN train": (cnn_batch, cnn_step), "CNN evaluate": (cnn_batch, eval_step)}
+
+
+def measure(cfg, variant: str, device: torch.device, args, sync) -> dict[str, tuple[float, float]]:
+    """(wall, CPU) seconds per image of each inner step at `variant`."""
+    return {name: per_image(batch, timed(step, args.iterations, args.warmup, sync))
+            for name, (batch, step) in steps(cfg, variant, device, args.cnn_batch).items()}
 
 
 def per_image(batch: int, seconds: tuple[float, float]) -> tuple[float, float]:

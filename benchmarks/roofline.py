@@ -1,0 +1,96 @@
+"""Each vision step against this CPU's measured matmul peak.
+
+FLOPs per step are counted by torch's FlopCounterMode from the shapes of every matmul and convolution it runs
+(forward and backward; the optimiser's element-wise work is not counted); the step's median wall gives the
+achieved FLOP/s, and its share of the peak is against a large square matmul of the same dtype timed in the same
+run (fp32; bf16 only where the CPU has bf16 matrix units, AMX-BF16 or AVX512-BF16, read from its flags: elsewhere
+bf16 is emulated and its "peak" would say nothing). The steps are benchmarks/paper_speed.py's, the vision code's
+own loop bodies; `+cl` puts the CNN's weights in channels_last as well (its activations already are).
+
+    python benchmarks/roofline.py                                   # default preset
+    python benchmarks/roofline.py --presets default,paper --cnn-batch 16 --iterations 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
+from paper_speed import steps, timed
+from roadsense import config
+
+DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16}
+BF16_FLAGS = ("amx_bf16", "avx512_bf16")
+
+
+def cpu_flags() -> set[str]:
+    try:
+        return {f for line in open("/proc/cpuinfo") if line.startswith("flags") for f in line.split(":", 1)[1].split()}
+    except OSError:
+        return set()
+
+
+def matmul_peak(dtype: torch.dtype, n: int, repeats: int) -> float:
+    """FLOP/s of the fastest of `repeats` n x n x n matmuls (2 n^3 FLOPs each), after one untimed."""
+    a, b = torch.randn(n, n).to(dtype), torch.randn(n, n).to(dtype)
+    torch.mm(a, b)
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        torch.mm(a, b)
+        best = min(best, time.perf_counter() - t0)
+    return 2 * n**3 / best
+
+
+def step_flops(step) -> int:
+    with FlopCounterMode(display=False) as counter:
+        step()
+    return counter.get_total_flops()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--presets", default="default", help="comma-separated conf/preset names")
+    ap.add_argument("--precision", default="", help="comma-separated fp32, bf16 (default: fp32, and bf16 where "
+                    "the CPU has bf16 matrix units)")
+    ap.add_argument("--iterations", type=int, default=3, help="timed iterations per step (median)")
+    ap.add_argument("--warmup", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=2, help="torch.set_num_threads")
+    ap.add_argument("--matmul-n", type=int, default=2048, help="side of the peak's square matmul")
+    ap.add_argument("--cnn-batch", type=int, default=0, help="CNN batch (0 = the preset's)")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    flags = cpu_flags()
+    bf16_units = sorted(f for f in BF16_FLAGS if f in flags)
+    precisions = args.precision.split(",") if args.precision else ["fp32"] + (["bf16"] if bf16_units else [])
+    print(f"CPU {args.threads} threads; bf16 matrix units: {', '.join(bf16_units) or 'none'}; torch {torch.__version__}")
+    peaks = {p: matmul_peak(DTYPES[p], args.matmul_n, 5) for p in precisions}
+    for p, peak in peaks.items():
+        print(f"peak {p}: {peak / 1e9:.1f} GFLOP/s ({args.matmul_n}^3 matmul, best of 5)")
+    device, sync = torch.device("cpu"), (lambda: None)
+    rows = []
+    for preset in args.presets.split(","):
+        cfg = config.load([f"preset={preset}"])
+        for p in precisions:
+            for variant in (p, f"{p}+cl"):
+                for name, (batch, step) in steps(cfg, variant, device, args.cnn_batch).items():
+                    if variant.endswith("+cl") and not name.startswith("CNN"):
+                        continue   # the layout is the CNN's weights'; the autoencoder has none
+                    flops = step_flops(step)
+                    wall, _ = timed(step, args.iterations, args.warmup, sync)
+                    rows.append((preset, name, variant, batch, flops, wall, flops / wall / peaks[p]))
+                    print(f"{preset:8} {name:18} {variant:8} batch {batch:4}  {flops / 1e9:9.2f} GFLOP  "
+                          f"{wall * 1e3:9.1f} ms  {flops / wall / 1e9:7.1f} GFLOP/s  {rows[-1][-1]:6.1%} of peak",
+                          flush=True)
+    print("\n| preset | step | precision | batch | GFLOP / step | ms / step | GFLOP/s | share of the matmul peak |")
+    print("|---|---|---|---|---|---|---|---|")
+    for preset, name, variant, batch, flops, wall, share in rows:
+        print(f"| {preset} | {name} | {variant} | {batch} | {flops / 1e9:.2f} | {wall * 1e3:.1f} | "
+              f"{flops / wall / 1e9:.1f} | {share:.1%} |")
+
+
+if __name__ == "__main__":
+    main()
