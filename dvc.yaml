@@ -172,7 +172,8 @@ stages:
     - src/roadsense/stages/vision.py
     - src/roadsense/vision
     params:
-    - results/config.yaml: [data]
+    - results/config.yaml: [data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction,
+        data.skip_bad_files, data.min_side_px, data.max_megapixels, data.seed]
     outs:
     - data/originals
   augment:
@@ -310,11 +311,13 @@ stages:
     - src/roadsense/stages/vision.py
     - src/roadsense/vision
     params:
-    - results/config.yaml: [data, augment.train_per_class, augment.val_per_class, augment.rotation_deg, augment.crop_angle_deg,
-        augment.shift_px, augment.brightness, augment.hflip_p, augment.vflip_p, augment.mode, augment.camera_p, augment.camera_min_scale,
-        augment.camera_blur_px, augment.camera_colour, augment.camera_noise, augment.camera_jpeg_quality, augment.shard_size,
-        augment.seed, autoencoder.hidden, classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs,
-        classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision]
+    - results/config.yaml: [data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction,
+        data.skip_bad_files, data.min_side_px, data.max_megapixels, data.seed, augment.train_per_class, augment.val_per_class,
+        augment.rotation_deg, augment.crop_angle_deg, augment.shift_px, augment.brightness, augment.hflip_p, augment.vflip_p,
+        augment.mode, augment.camera_p, augment.camera_min_scale, augment.camera_blur_px, augment.camera_colour, augment.camera_noise,
+        augment.camera_jpeg_quality, augment.shard_size, augment.seed, autoencoder.hidden, classifier.input, classifier.width,
+        classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every,
+        classifier.seed, classifier.device, classifier.precision]
     outs:
     - reports/figures/contact_sheet.png
     - reports/figures/fig7_augmentation.png
@@ -635,15 +638,16 @@ stages:
         roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv,
         roads.pebble.weights, roads.pebble.paper_current_a, ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p,
         ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
-        data, autoencoder.hidden, autoencoder.init, autoencoder.init_samples, autoencoder.weight_decay, autoencoder.epochs,
-        autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision, classifier.input, classifier.width,
-        classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every,
-        classifier.seed, classifier.device, classifier.precision, control.route, control.frame_rate_hz, control.preview_m,
-        control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px, control.vote_grid,
-        control.delay_grid_s, control.fixed_grid, control.seed, semi_active, assumptions.seeds, assumptions.seed0, assumptions.speeds_m_s,
-        assumptions.roughness, assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive, assumptions.scan_coarse,
-        assumptions.scan_fine, verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s, verdict.references,
-        verdict.stiffness_term, verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations,
+        data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction, data.skip_bad_files,
+        data.min_side_px, data.max_megapixels, data.seed, autoencoder.hidden, autoencoder.init, autoencoder.init_samples,
+        autoencoder.weight_decay, autoencoder.epochs, autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision,
+        classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size,
+        classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision, control.route, control.frame_rate_hz,
+        control.preview_m, control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px,
+        control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed, semi_active, assumptions.seeds, assumptions.seed0,
+        assumptions.speeds_m_s, assumptions.roughness, assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive,
+        assumptions.scan_coarse, assumptions.scan_fine, verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s,
+        verdict.references, verdict.stiffness_term, verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations,
         verdict.real_photo_accuracy, predict.images]
     outs:
     - reports/reproduction.md

@@ -508,7 +508,9 @@ def dvc_param_keys(cfg) -> dict[str, list[str]]:
     keys of all stages into one dict with dpath's merge, which appends a list read twice ([0.3, 0.7, 0.3, 0.7] in
     `dvc exp show`); over prefix-free keys each value is read once."""
     tree, roads = cfg.model_dump(mode="json"), list(cfg.roads)
-    declared = {k.replace("{road}", r) for s in active_stages(cfg).values() for k in s.params for r in roads}
+    # over every stage, active or not: a stage's keys must not change when predict.images turns predict on (DVC
+    # would take a new key list for changed params and rerun the stage)
+    declared = {k.replace("{road}", r) for s in STAGES.values() for k in s.params for r in roads}
 
     def split(key: str) -> list[str]:
         concrete = [key.replace("{road}", r) for r in roads] if "{road}" in key else [key]

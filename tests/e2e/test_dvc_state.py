@@ -115,19 +115,22 @@ def test_after_snakemake_dvc_is_up_to_date_and_push_pull_restores_every_output(s
     assert NOTHING in dry_run(clone, env)
 
 
-def test_only_the_active_preset_is_a_dependency(shared):
+def test_a_preset_is_read_through_the_values_it_sets(shared):
+    """Another preset is never read; the active one through the values it sets: a comment added to it reruns
+    nothing under Snakemake and only DVC's config stage, whose composed config comes out the same. (A changed
+    value reruns the stages that read it: tests/e2e/test_dvc_experiments.py.)"""
     project, env, _, _, _ = shared
-    for name, used in (("paper", False), ("default", False), ("tiny", True)):
+    for name in ("paper", "default", "tiny"):
         preset = project / "conf/preset" / f"{name}.yaml"
         text, st = preset.read_text(), preset.stat()
         preset.write_text(text + "# edited\n")
         try:
-            dvc_clean = UP_TO_DATE in run(["dvc", "status"], project, env=env).stdout
-            smk = dry_run(project, env)
-            assert dvc_clean == (not used), name
-            assert (NOTHING in smk) == (not used), name
-            if used:  # the active preset is read by every stage
-                assert sum(job_counts(smk).values()) == N_STAGES + 1
+            status = run(["dvc", "status"], project, env=env).stdout
+            assert NOTHING in dry_run(project, env), name
+            if name == "tiny":
+                assert re.findall(r"^(\S+):$", status, re.M) == ["config"], status
+            else:
+                assert UP_TO_DATE in status, name
         finally:
             preset.write_text(text)
             os.utime(preset, ns=(st.st_atime_ns, st.st_mtime_ns))
@@ -162,6 +165,7 @@ def test_dvc_repro_gives_snakemakes_metrics_on_the_declared_threads_and_snakemak
     assert len(ran_stages(out)) == N_STAGES
     assert metrics(src) == smk_metrics
     per_stage = dict(re.findall(r"Running stage '([^']+)':\n(.*?)(?=\nRunning stage '|\Z)", out, re.S))
+    assert "results/config.yaml: the composed config (preset tiny)" in per_stage.pop("config")   # DVC's own first stage
     wrong = {name: thread_counts(text) for name, text in per_stage.items() if thread_counts(text) != {declared(name)}}
     assert len(per_stage) == N_STAGES and not wrong
     project, env = clone(src, tmp_path / "project")   # Snakemake, never run there, takes DVC's outputs as they are

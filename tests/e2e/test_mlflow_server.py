@@ -14,7 +14,7 @@ import urllib.request
 
 import pytest
 
-from roadsense import config, dag, tracking
+from roadsense import config, dag, run_record, tracking
 from tests.conftest import BIN, copy_project, run
 
 pytestmark = pytest.mark.full   # the full tier (make test-all)
@@ -210,7 +210,7 @@ def test_checkpoint_survives_an_interrupt_during_the_mlflow_write(server, pipeli
     def interrupted(record):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(tracking, "_hand_over", interrupted)
+    monkeypatch.setattr(run_record, "_hand_over", interrupted)
     with pytest.raises(KeyboardInterrupt):
         stages.classifier(cfg)
     checkpoints = list((project / paths.CNN_CHECKPOINTS).glob("*.pt"))
