@@ -120,9 +120,7 @@ def _run_stage(args) -> int:
         if args.out:
             print(f"{dag.write_config(cfg)}: the composed config (preset {cfg.preset})")
         else:
-            import yaml
-
-            print(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), end="")
+            print(dag.config_yaml(cfg), end="")
         return 0
 
     stage = _stages()[args.command]

@@ -479,15 +479,13 @@ def refresh_params(cfg, stage: Stage, road: str | None = None, mtime: float | No
     import json
     import os
 
-    from .io import write_text
+    from .io import write_if_changed
 
     text = json.dumps(cfg.subtree(*stage_keys(stage, road)), indent=1, sort_keys=True) + "\n"
     path = paths.STAGE_PARAMS.format(stage=_job(stage, road))
     out = repo_root() / path
-    if not (out.is_file() and out.read_text() == text):
-        write_text(out, text)
-        if mtime is not None:
-            os.utime(out, (mtime, mtime))
+    if write_if_changed(out, text) and mtime is not None:
+        os.utime(out, (mtime, mtime))
     return path
 
 
@@ -524,17 +522,19 @@ def dvc_param_keys(cfg) -> dict[str, list[str]]:
     return {n: [k for key in s.params for k in split(key)] for n, s in active_stages(cfg).items()}
 
 
+def config_yaml(cfg) -> str:
+    """The composed config as YAML: what `roadsense config` prints and results/config.yaml holds."""
+    import yaml
+
+    return yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)
+
+
 def write_config(cfg) -> str:
     """The composed config to results/config.yaml (`roadsense config --out`; Snakemake's onsuccess before it records
     the run in dvc.lock), rewritten only when it changed; the path."""
-    import yaml
+    from .io import write_if_changed
 
-    from .io import write_text
-
-    text = yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)
-    out = repo_root() / paths.CONFIG
-    if not (out.is_file() and out.read_text() == text):
-        write_text(out, text)
+    write_if_changed(repo_root() / paths.CONFIG, config_yaml(cfg))
     return paths.CONFIG
 
 

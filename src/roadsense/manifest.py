@@ -19,7 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from . import repo_root
-from .io import write_text
+from .io import write_if_changed, write_text
 from .sources import listing, resolve
 
 MANIFEST_DIR = "data/manifests"
@@ -71,8 +71,5 @@ def refresh(entry: str) -> bool:
     out = repo_root() / manifest_path(entry)
     cache = out.parent / ".cache" / out.name
     text = json.dumps({"folder": entry, "files": build(resolve(entry), cache)}, indent=0) + "\n"
-    if out.is_file() and out.read_text() == text:
-        return False
-    write_text(out, text)
-    return True
+    return write_if_changed(out, text)
 

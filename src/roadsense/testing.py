@@ -40,7 +40,9 @@ def copy_kernel_cache(src_root: Path, dest_root: Path) -> int:
     """Copy the numba cache files (`src/**/__pycache__/*.nbi|*.nbc`, git-ignored) of one project copy into another's
     src/, each by temp file and rename (a running stage may be reading them); how many. numba keys a cache on its
     source file's mtime and size, which copy_project keeps, so a copy made from an unchanged checkout loads the
-    kernels instead of compiling them (~50 s of a tiny DAG); a stale file is recompiled as numba would anyway."""
+    kernels instead of compiling them (cold, the tiny DAG's ga@asphalt took 18.6 s and baselines@asphalt 29.4 s,
+    against 1.4-2 s warm: docs/benchmarks.md); a stale file is recompiled as numba would anyway. Not io.atomic_path:
+    it clears the path's other temps, and here two workers (and numba itself) may write the same file at once."""
     n = 0
     for src in sorted((Path(src_root) / "src").glob("**/__pycache__/*.nb[ic]")):
         dest = Path(dest_root) / src.relative_to(src_root)
