@@ -9,10 +9,14 @@ from roadsense.testing import BIN, REPO, run  # noqa: F401  (the tests import th
 # The tests' own params file: params.yaml as the tests expect it. Every test reads it (as the root's params.yaml,
 # and in each project copy), so editing the project's params.yaml changes no test's outcome.
 PARAMS = Path(__file__).with_name("params.yaml")
-# The longest modules, longest first: the DVC tiny DAG (~4 min, one stage after another) and the Snakemake one. Run
-# first, with `--dist loadscope --no-loadscope-reorder` (make test), each xdist worker starts one and the unit tests
-# fill in around them; in pytest-xdist's default order (modules with more tests first) they started last.
-FIRST = ("tests/e2e/test_dvc_pipeline.py", "tests/e2e/test_pipeline.py")
+# The order pytest-xdist hands modules out in (`--dist loadscope --no-loadscope-reorder`, make test): the two tiny-DAG
+# modules first, one per worker (the DVC one, its stages one after another, is the longest); then a short module, as
+# xdist gives a worker one more module while it holds 2 tests or fewer, which the DVC module does from the start; then
+# the longest unit-test modules, longest first, which the Snakemake worker takes when its DAG is done; the rest as
+# collected. In xdist's default order (modules with more tests first) the DAGs started last.
+FIRST = ("tests/e2e/test_dvc_pipeline.py", "tests/e2e/test_pipeline.py", "tests/control/test_route.py",
+         "tests/test_tracking.py", "tests/vision/test_images_stage.py", "tests/test_stage_errors.py",
+         "tests/test_interrupts.py", "tests/test_dag.py")
 
 
 def pytest_collection_modifyitems(config, items):

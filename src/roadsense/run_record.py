@@ -60,15 +60,23 @@ def _spool(record: dict) -> Path:
 def _hand_over(record: dict) -> bool:
     """Spool `record` and make sure a writer runs. False (with a warning) when it cannot be spooled."""
     try:
-        _spool(record)
+        spooled = _spool(record)
     except OSError as exc:
         print(f"roadsense: warning: the {record['name']} run is LOST: it could not be spooled ({one_line(exc, 300)})",
               file=sys.stderr)
         return False
     try:
+        # A running writer writes it, and the stage waits for that (bounded: a slow store leaves it spooled), so the run
+        # is in the store when the stage exits, as when the stage starts the writer, which holds its stderr till then.
+        # Its lock free while the record is still spooled: the writer stopped (a fault), so start one, which warns here.
+        deadline = time.time() + 10
         with open(spool_dir() / "writer.lock", "a") as fh:
-            if not try_lock(fh):
-                return True   # a writer runs, and it looks at the spool again before it exits
+            while not try_lock(fh):
+                if not spooled.exists() or time.time() > deadline:
+                    return True
+                time.sleep(0.05)
+            if not spooled.exists():   # written by a writer that has just stopped
+                return True
         env = {**os.environ, "MLFLOW_TRACKING_URI": tracking_uri(), "ROADSENSE_ROOT": str(project_root())}
         subprocess.Popen([sys.executable, "-c", "from roadsense import tracking; tracking.write_spool()"],
                          cwd=project_root(), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,

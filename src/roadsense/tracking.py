@@ -30,6 +30,7 @@ EXPERIMENT = "roadsense"
 PIPELINE_TAG = "roadsense.pipeline_run"
 ROLE_TAG = "roadsense.role"      # "pipeline" (parent) or "stage" (child)
 RECORD_TAG = "roadsense.record"  # the id of the record a run was written from
+LATEST_TAG = "roadsense.latest"  # on a parent, per stage: "<end_ms> <status>" of its latest run
 # MLflow 3's UI opens an experiment on its Traces tab unless this tag says it is model training
 KIND_TAG, KIND = "mlflow.experimentKind", "custom_model_development"
 SPOOL = ".mlflow-spool"
@@ -237,10 +238,21 @@ def _write(client, rec: dict) -> None:
         _register(client, model["registered_name"], f"{run.info.artifact_uri}/{model['name']}", rid)
     client.set_terminated(rid, rec["status"], end_time=rec["end_ms"])
     _batches(client, parent, metrics=[Metric(k, v, rec["end_ms"], 0) for k, v in rec["headline"].items()])
-    children = client.search_runs([exp], filter_string=f"tags.`mlflow.parentRunId` = '{parent}'", max_results=5000)
-    latest = {r.info.run_name: r.info.status for r in sorted(children, key=lambda r: r.info.end_time or 0)}
-    status = "FAILED" if {"FAILED", "KILLED"} & set(latest.values()) else "FINISHED"
-    client.set_terminated(parent, status, end_time=max(r.info.end_time or 0 for r in children))
+    _conclude(client, parent, rec)
+
+
+def _conclude(client, parent: str, rec: dict) -> None:
+    """The parent's status (FAILED while a stage's latest run failed) and end time (its last child's). Each stage's
+    latest end and status is a tag on the parent, so this reads one run: a search over the children loaded every
+    child's params and grew with each repro under the same commit and params (0.25 s a write at 66 children)."""
+    tags = client.get_run(parent).data.tags
+    key = f"{LATEST_TAG}.{rec['name'].replace('@', '/')}"   # MLflow tag keys take no '@'
+    if int(tags.get(key, "0 -").split()[0]) <= rec["end_ms"]:
+        tags[key] = f"{rec['end_ms']} {rec['status']}"
+        client.set_tag(parent, key, tags[key])
+    latest = [v.split() for k, v in tags.items() if k.startswith(LATEST_TAG + ".")]
+    status = "FAILED" if {"FAILED", "KILLED"} & {s for _, s in latest} else "FINISHED"
+    client.set_terminated(parent, status, end_time=max(int(end) for end, _ in latest))
 
 
 def _register(client, name: str, source: str, run_id: str) -> None:
@@ -256,10 +268,14 @@ def _register(client, name: str, source: str, run_id: str) -> None:
 
 # ------------------------------------------------------------------ the writer process
 
-def write_spool(grace_s: float = 3.0) -> None:
+def write_spool(grace_s: float = 10.0) -> None:
     """The writer: one at a time (a file lock), started by a stage that spooled; writes the spool until it has
-    stayed empty for `grace_s`, and exits. It holds the stage's stderr, so a caller that reads a pipeline's
-    output to its end (a pipe, CI) returns with every run written. A fault is a warning: the records stay spooled."""
+    stayed empty for `grace_s`, and exits. It holds the stderr of the stage that started it until the spool is first
+    empty, so a caller that reads a pipeline's output to its end (a pipe, CI) returns with every run written; a
+    stage that finds it running waits for its own record instead (run_record._hand_over). So it can stay for
+    the next stages of a `dvc repro` chain without holding up a reader, and MLflow is imported once for them (3.4 s
+    of CPU a start). A fault is a warning: the records stay spooled."""
+    held = True   # the starting stage's stderr: a reader of the pipeline's output waits for every holder to close it
     while True:
         with open(spool_dir() / "writer.lock", "a") as fh:
             if not try_lock(fh):
@@ -270,6 +286,10 @@ def write_spool(grace_s: float = 3.0) -> None:
                     if not _write_spooled():
                         return
                     idle = time.time()
-                time.sleep(0.2)
+                elif held:
+                    with open(os.devnull, "w") as devnull:
+                        os.dup2(devnull.fileno(), 2)
+                    held = False
+                time.sleep(0.05)
         if not _spooled():  # a record spooled while this held the lock is never left behind
             return

@@ -26,25 +26,30 @@ def test_dvc_repro_builds_every_output(dvc_project):
 
 
 def test_dvc_nothing_changed_nothing_runs_and_one_road_param_reruns_only_that_road(dvc_project):
+    """Of the four roads' GA stages only gravel's reruns, and what is stale after it is gravel's branch and the stages
+    that gather every road (the full tier's `dvc exp run` test reruns that branch)."""
     project, env, _ = dvc_project
     assert "up to date" in run(["dvc", "status"], project, env=env).stdout
     assert ran_stages(run(["dvc", "repro"], project, env=env).stdout) == set()
     params = project / "params.yaml"
     params.write_text(params.read_text().replace("weights: [0.3, 0.7]", "weights: [0.4, 0.6]", 1))
-    ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
+    out = run(["dvc", "repro", "ga"], project, env=env).stdout   # `ga`: the foreach group, ga@<road> for every road
+    assert ran_stages(out) == {"ga@gravel"} and "Running stage 'config'" in out
+    stale = set(json.loads(run(["dvc", "status", "--json"], project, env=env).stdout))
+    assert {"simulate@gravel", "baselines@gravel", "suspension_report", "reproduction"} <= stale, stale
+    assert not {s for s in stale if "@" in s and not s.endswith("@gravel")}, stale
     # DVC shows the values the stages ran with: the composed config, the preset's where it overrides params.yaml
     diff = json.loads(run(["dvc", "params", "diff", "--all", "--json"], project, env=env).stdout)
     composed, typed = ({k: v["new"] for k, v in diff[f].items()} for f in ("results/config.yaml", "params.yaml"))
     assert composed["roads.gravel.weights"] == "[0.4, 0.6]", composed   # DVC prints a list once (dag.dvc_param_keys)
     assert composed["ga.population"] == config.load(["preset=tiny"]).ga.population != typed["ga.population"]
-    assert {"ga@gravel", "suspension_report"} <= ran <= {"ga@gravel", "simulate@gravel", "suspension_report", "control",
-                                                         "baselines@gravel", "baselines_report", "assumptions",
-                                                         "verdict", "verdict_route", "reproduction"}
 
 
 @pytest.mark.full
 def test_dvc_push_then_pull_into_a_fresh_clone(dvc_project, tmp_path):
     project, env, _ = dvc_project
+    stale = set(json.loads(run(["dvc", "status", "--json"], project, env=env).stdout))
+    assert ran_stages(run(["dvc", "repro"], project, env=env).stdout) >= stale  # what the param edit above left stale
     remote = tmp_path / "remote"
     run(["dvc", "remote", "modify", "--local", "local", "url", str(remote)], project)
     run(["dvc", "push"], project, env=env)
