@@ -39,6 +39,7 @@ def test_default_and_presets_compose():
     ("classifier.precision=half", "classifier.precision = 'half'"),
     ("augment.camera_p=1.5", "augment.camera_p = 1.5"),
     ("augment.camera_jpeg_quality=[90,30]", "low <= high"),
+    ("roads.gravel.length_m=10", "roads.gravel.length_m = 10 m is 0.67 s at 15 m/s; the simulation needs at least 75 m"),
 ])
 def test_bad_values_are_one_line_errors_naming_key_and_value(override, expect):
     with pytest.raises(InputError) as err:

@@ -38,6 +38,15 @@ def test_bad_road_csv(project, text, expect):
     _check(project, ["road", "--road", "gravel", "roads.gravel.source=csv", f"roads.gravel.csv={csv}"], expect)
 
 
+def test_short_measured_road_is_refused_at_road_naming_the_minimum(project):
+    """A 10 m test-track scan: refused by `road` in one line (it used to pass and fail in `ga` with a traceback)."""
+    csv = project / "scan.csv"
+    csv.write_text("distance_m,elevation_m\n" + "".join(f"{i * 0.01:.2f},0.0\n" for i in range(1001)))
+    _check(project, ["road", "--road", "gravel", "preset=tiny", "roads.gravel.source=csv", f"roads.gravel.csv={csv}",
+                     "roads.gravel.length_m=10"], "roads.gravel.length_m = 10 m is 0.67 s at 15 m/s; the simulation "
+                                                  "needs at least 15 m")
+
+
 def test_good_road_csv_is_used(project):
     csv = project / "measured_ok.csv"
     csv.write_text("distance_m,elevation_m\n" + "".join(f"{i * 0.5},{0.001 * (i % 3)}\n" for i in range(200)))

@@ -266,10 +266,15 @@ class Config(Strict):
         for j, seg in enumerate(self.control.route):
             if seg.road not in self.roads:
                 raise ValueError(f"control.route.{j}.road '{seg.road}' is not a configured road {sorted(self.roads)}")
+        need_s = self.simulation.settle_s + self.simulation.welch_segment_s   # the transient skipped + one PSD segment
         for name, road in self.roads.items():
             if road.source == "iso8608" and road.iso_class not in self.iso8608.gd_n0_m3:
                 raise ValueError(f"roads.{name}.iso_class '{road.iso_class}' is not in iso8608.gd_n0_m3 "
                                  f"{sorted(self.iso8608.gd_n0_m3)}")
+            if road.length_m < road.speed_m_s * need_s:  # else `road` passes and `ga` fails on a road with no time left
+                raise ValueError(f"roads.{name}.length_m = {road.length_m:g} m is {road.length_m / road.speed_m_s:.2f} s "
+                                 f"at {road.speed_m_s:g} m/s; the simulation needs at least {road.speed_m_s * need_s:g} m "
+                                 f"(simulation.settle_s + welch_segment_s = {need_s:g} s)")
         from .sources import check, resolve
 
         check(self.data.source, self.data.class_roads, list(self.roads), sorted({s.road for s in self.control.route}))
