@@ -1,5 +1,7 @@
 """Bad input through the real CLI: one line on stderr, non-zero exit, nothing written."""
 
+import json
+
 import pytest
 
 from tests.conftest import copy_project, run
@@ -45,6 +47,15 @@ def test_short_measured_road_is_refused_at_road_naming_the_minimum(project):
     _check(project, ["road", "--road", "gravel", "preset=tiny", "roads.gravel.source=csv", f"roads.gravel.csv={csv}",
                      "roads.gravel.length_m=10"], "roads.gravel.length_m = 10 m is 0.67 s at 15 m/s; the simulation "
                                                   "needs at least 15 m")
+
+
+def test_short_measured_road_with_repeat_is_tiled(project):
+    csv = project / "scan.csv"
+    csv.write_text("distance_m,elevation_m\n" + "".join(f"{i * 0.01:.2f},{0.002 * (i % 7)}\n" for i in range(1001)))
+    run(["roadsense", "road", "--road", "gravel", "preset=tiny", "roads.gravel.source=csv", f"roads.gravel.csv={csv}",
+         "roads.gravel.length_m=30", "roads.gravel.repeat=true"], project)
+    meta = json.loads((project / "results/roads/gravel.json").read_text())
+    assert meta["repeated"] and len((project / "results/roads/gravel.csv").read_text().splitlines()) - 1 == round(30 / meta["dx_m"])
 
 
 def test_good_road_csv_is_used(project):

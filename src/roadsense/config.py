@@ -73,6 +73,7 @@ class RoadCfg(Strict):
     length_m: Positive
     seed: Annotated[int, Field(ge=0)]
     csv: str | None
+    repeat: bool           # csv: tile a section shorter than length_m (roads/measured.py: seams cross-faded)
     weights: tuple[Probability, Probability]
     paper_current_a: Current | None
 

@@ -100,3 +100,23 @@ def test_numpy_welch_equals_scipy_welch_and_the_t_quantile_equals_scipy_stats(n,
     v = x[:7]
     h = stats.t.ppf(0.975, 6) * v.std(ddof=1) / np.sqrt(7)
     assert interval(v, 0.95) == pytest.approx((v.mean(), v.mean() - h, v.mean() + h), rel=1e-12)
+
+
+def test_a_repeated_section_runs_on_without_a_step_or_kink_and_keeps_its_roughness():
+    """A 10 m scan tiled to 200 m: no slope or curvature beyond the section's own at the seams (a plain copy jumps),
+    the roughness kept, the first copy the detrended section itself."""
+    from roadsense.roads import measured
+
+    rng = np.random.default_rng(1)
+    kernel = np.hanning(41) / np.hanning(41).sum()
+    for _ in range(3):
+        section = np.convolve(rng.normal(0, 1e-3, 1200), kernel, mode="valid")[:1001] + np.linspace(0, 0.05, 1001)
+        tiled = measured.tile(section, 20000)
+        x = np.arange(section.size, dtype=float)
+        flat = section - np.polyval(np.polyfit(x, section, 1), x)
+        assert tiled.shape == (20000,) and np.allclose(tiled[:900], flat[:900])
+        for order in (1, 2):
+            own = np.abs(np.diff(flat, order)).max()
+            assert np.abs(np.diff(tiled, order)).max() <= 1.05 * own
+        assert 0.85 < tiled.std() / flat.std() < 1.15
+    assert np.abs(np.diff(np.tile(flat, 20), 2)).max() > 2 * np.abs(np.diff(flat, 2)).max()  # what the seams avoid

@@ -683,6 +683,9 @@ $defs:
         - type: string
         - type: 'null'
         title: Csv
+      repeat:
+        title: Repeat
+        type: boolean
       weights:
         maxItems: 2
         minItems: 2
@@ -709,6 +712,7 @@ $defs:
     - length_m
     - seed
     - csv
+    - repeat
     - weights
     - paper_current_a
     title: RoadCfg

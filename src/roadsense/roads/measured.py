@@ -42,11 +42,44 @@ def read_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return data["distance_m"], data["elevation_m"]
 
 
+SEAM_SHARE = 0.1  # of a repeated section, cross-faded into the next copy
+
+
 def resample(distance: np.ndarray, elevation: np.ndarray, dx_m: float, length_m: float,
-             path: str | Path = "profile") -> np.ndarray:
-    """Elevation every dx_m over [0, length_m) from the start of the profile (linear interpolation)."""
+             path: str | Path = "profile", repeat: bool = False) -> np.ndarray:
+    """Elevation every dx_m over [0, length_m) from the start of the profile (linear interpolation); a shorter
+    profile is an error, or with `repeat` tiled (`tile`)."""
     covered = distance[-1] - distance[0]
+    n = int(round(length_m / dx_m))
     if covered + 1e-9 < length_m - dx_m:
-        raise InputError(f"{path}: profile covers {covered:.2f} m but the road needs length_m = {length_m} m")
-    x = distance[0] + np.arange(int(round(length_m / dx_m))) * dx_m
-    return np.interp(x, distance, elevation)
+        if not repeat:
+            raise InputError(f"{path}: profile covers {covered:.2f} m but the road needs length_m = {length_m} m "
+                             "(repeat: true tiles a shorter section)")
+        return tile(np.interp(distance[0] + np.arange(int(covered / dx_m + 1e-9) + 1) * dx_m, distance, elevation),
+                    n, path)
+    return np.interp(distance[0] + np.arange(n) * dx_m, distance, elevation)
+
+
+def tile(section: np.ndarray, n: int, path: str | Path = "profile") -> np.ndarray:
+    """`n` samples of `section` (evenly spaced) repeated. Detrended first, so that the copies meet at one height and
+    grade (a grade does not move a quarter car); each seam cross-fades the end of one copy into the start of the
+    next over SEAM_SHARE of the section, with weights cos(pi/2 s), sin(pi/2 s), s = sin^2 of a quarter turn: their
+    squares sum to 1 (the roughness of uncorrelated ends is kept) and their slopes are 0 at both ends of the seam,
+    so height and slope run on without a step or a kink where a plain copy would jump."""
+    m = len(section)
+    blend = max(2, int(round(SEAM_SHARE * m)))
+    if m < 2 * blend + 2:
+        raise InputError(f"{path}: a section of {m} samples is too short to repeat (needs {2 * blend + 2})")
+    x = np.arange(m, dtype=float)
+    h = section - np.polyval(np.polyfit(x, section, 1), x)
+    s = np.sin((np.arange(blend) + 0.5) / blend * np.pi / 2) ** 2
+    fade_in, fade_out = np.sin(np.pi / 2 * s), np.cos(np.pi / 2 * s)
+    period = m - blend
+    out = np.zeros(n + m)
+    for start in range(0, n, period):
+        w = np.ones(m)
+        if start:
+            w[:blend] = fade_in
+        w[-blend:] = fade_out
+        out[start:start + m] += w * h
+    return out[:n]
