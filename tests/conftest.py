@@ -11,12 +11,14 @@ from roadsense.testing import BIN, REPO, run  # noqa: F401  (the tests import th
 PARAMS = Path(__file__).with_name("params.yaml")
 # The order pytest-xdist hands modules out in (`--dist loadscope --no-loadscope-reorder`, make test): the two tiny-DAG
 # modules first, one per worker (the DVC one, its stages one after another, is the longest); then a short module, as
-# xdist gives a worker one more module while it holds 2 tests or fewer, which the DVC module does from the start; then
-# the longest unit-test modules, longest first, which the Snakemake worker takes when its DAG is done; the rest as
-# collected. In xdist's default order (modules with more tests first) the DAGs started last.
+# xdist gives a worker one more module while it holds 2 tests or fewer, which the DVC module does under make test;
+# then the longest of the rest, longest first (the full tier's own DAGs, then unit-test modules), which the Snakemake
+# worker takes when its DAG is done; the rest as collected. In xdist's default order (modules with more tests first)
+# the DAGs started last.
 FIRST = ("tests/e2e/test_dvc_pipeline.py", "tests/e2e/test_pipeline.py", "tests/control/test_route.py",
-         "tests/test_tracking.py", "tests/vision/test_images_stage.py", "tests/test_stage_errors.py",
-         "tests/test_interrupts.py", "tests/test_dag.py")
+         "tests/e2e/test_dvc_experiments.py", "tests/e2e/test_own_data.py", "tests/e2e/test_mlflow_server.py",
+         "tests/e2e/test_dvc_state.py", "tests/test_tracking.py", "tests/vision/test_images_stage.py",
+         "tests/test_stage_errors.py", "tests/test_interrupts.py", "tests/test_dag.py")
 
 
 def pytest_collection_modifyitems(config, items):
