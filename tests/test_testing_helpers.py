@@ -5,7 +5,7 @@ import shutil
 import subprocess
 import sys
 
-from roadsense.testing import copy_kernel_cache, copy_project, run, stage_benchmarks
+from roadsense.testing import copy_kernel_cache, copy_project, critical_path, run, schedule, stage_benchmarks
 
 KERNEL = "import numba\n@numba.njit(cache=True)\ndef twice(x):\n    return 2 * x\n"
 CALL = "import kern; print(kern.twice(21))"
@@ -25,6 +25,24 @@ def test_stage_benchmarks_reads_snakemake_tsvs_written_since(tmp_path):
     (bench / "asphalt.tsv").write_text(header + "9.20\t0:00:09\t348.06\t0\t0\t0\t0\t0\t0\t9.0\n")
     assert stage_benchmarks(tmp_path) == {"ga/asphalt": (9.2, "348.06")}
     assert stage_benchmarks(tmp_path, since=(bench / "asphalt.tsv").stat().st_mtime + 1) == {}
+
+
+
+def test_schedule_takes_each_jobs_times_from_its_benchmark_file_and_its_deps_from_the_registry(tmp_path):
+    from roadsense import config
+
+    header = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
+    for job, wall, end, cpu in (("road/asphalt", 2.0, 1002.0, 1.5), ("ga/asphalt", 5.0, 1010.0, 4.0),
+                                ("damper", 1.0, 1001.0, 0.8), ("road/gravel", 3.0, 1003.0, 2.5)):
+        tsv = tmp_path / "results/benchmarks" / f"{job}.tsv"
+        tsv.parent.mkdir(parents=True, exist_ok=True)
+        tsv.write_text(header + f"{wall}\t0\t100.0\t0\t0\t0\t0\t0\t0\t{cpu}\n")
+        os.utime(tsv, (end, end))
+    jobs = schedule(tmp_path, config.load(["preset=tiny"]))
+    assert set(jobs) == {"road/asphalt", "ga/asphalt", "damper", "road/gravel"}
+    assert jobs["ga/asphalt"]["deps"] == {"road/asphalt"} and jobs["damper"]["deps"] == set()
+    assert (jobs["ga/asphalt"]["start"], jobs["ga/asphalt"]["end"], jobs["ga/asphalt"]["cpu"]) == (1005.0, 1010.0, 4.0)
+    assert critical_path(jobs) == (7.0, ["road/asphalt", "ga/asphalt"])
 
 
 def _call_kernel(root):

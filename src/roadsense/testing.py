@@ -148,7 +148,48 @@ def stage_benchmarks(project: Path, since: float = 0.0) -> dict[str, tuple[float
     out = {}
     for tsv in sorted((project / "results/benchmarks").rglob("*.tsv")):
         if tsv.stat().st_mtime >= since:
-            with open(tsv) as fh:
-                rec = next(csv.DictReader(fh, delimiter="\t"))
+            rec = _benchmark(tsv)
             out[str(tsv.relative_to(project / "results/benchmarks"))[:-4]] = (float(rec["s"]), rec["max_rss"])
     return out
+
+
+def _benchmark(tsv: Path) -> dict[str, str]:
+    with open(tsv) as fh:
+        return next(csv.DictReader(fh, delimiter="\t"))
+
+
+def schedule(project: Path, cfg) -> dict[str, dict]:
+    """{job: start, end, wall, cpu, rss, deps} for every job with a benchmark file; job names as the files' paths
+    under results/benchmarks (`ga/gravel`); deps: the jobs whose outputs it reads (the registry's deps)."""
+    from . import dag
+
+    roads, stages = list(cfg.roads), dag.active_stages(cfg)
+    items = [(s, r, s.name + (f"/{r}" if r else "")) for s in stages.values() for r in (roads if s.per_road else [None])]
+    maker = {out: job for s, r, job in items for out in s.out_paths(roads, r)}
+    jobs = {}
+    for s, r, job in items:
+        tsv = project / "results/benchmarks" / f"{job}.tsv"
+        if not tsv.is_file():
+            continue
+        rec = _benchmark(tsv)
+        end, wall = tsv.stat().st_mtime, float(rec["s"])
+        jobs[job] = {"start": end - wall, "end": end, "wall": wall, "cpu": float(rec["cpu_time"]),
+                     "rss": rec["max_rss"], "deps": {maker[d] for d in dag._expand(s.deps, roads, r) if d in maker}}
+    for job in jobs.values():
+        job["deps"] &= set(jobs)
+    return jobs
+
+
+def critical_path(jobs: dict[str, dict]) -> tuple[float, list[str]]:
+    """The longest chain of jobs by wall (each job after the ones it reads): (its length in s, its jobs in order)."""
+    memo: dict[str, tuple[float, list[str]]] = {}
+
+    def longest(job):
+        if job not in memo:
+            before = max((longest(d) for d in jobs[job]["deps"]), default=(0.0, []))
+            memo[job] = (before[0] + jobs[job]["wall"], before[1] + [job])
+        return memo[job]
+
+    return max((longest(j) for j in jobs), default=(0.0, []))
+
+
