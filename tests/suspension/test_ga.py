@@ -42,7 +42,7 @@ def test_ga_is_seeded():
 
 
 def test_ga_finds_the_brute_force_optimum_of_the_real_objective_within_0_01_a():
-    cfg = config.load(["roads.gravel.length_m=30"])
+    cfg = config.load(["roads.gravel.length_m=30", "simulation.welch_segment_s=1.0"])  # a short road: one PSD segment
     road = cfg.road("gravel")
     dist, elev, _ = profile.build(cfg, "gravel")
     obj = metrics.Objective(profile.time_signal(dist, elev, road.speed_m_s, cfg.simulation.dt_s), cfg, road.weights)
