@@ -46,8 +46,8 @@ def main() -> None:
     ap.add_argument("--project", type=Path, help="only report the schedule of a finished snakemake run there")
     ap.add_argument("--keep", action="store_true", help="keep the temp copy")
     args = ap.parse_args()
-    cfg = config.load([f"preset={args.preset}"])
-    if args.project:
+    cfg = config.load([f"preset={args.preset}"], params_file=args.project / "params.yaml" if args.project else None)
+    if args.project:   # its own params.yaml: the roads it ran are the jobs to look for
         return report(args.project, cfg, args.cores)
     with temp_project("roadsense-wall-", args.keep) as (project, env):
         if args.tool == "dvc":

@@ -244,7 +244,8 @@ def _write(client, rec: dict) -> None:
 def _conclude(client, parent: str, rec: dict) -> None:
     """The parent's status (FAILED while a stage's latest run failed) and end time (its last child's). Each stage's
     latest end and status is a tag on the parent, so this reads one run: a search over the children loaded every
-    child's params and grew with each repro under the same commit and params (0.25 s a write at 66 children)."""
+    child's params and grew with each repro under the same commit and params (with the record lookup, 7.8 s of a
+    14 s `tracking sync` of 32 records into a store of three tiny-DAG runs)."""
     tags = client.get_run(parent).data.tags
     key = f"{LATEST_TAG}.{rec['name'].replace('@', '/')}"   # MLflow tag keys take no '@'
     if int(tags.get(key, "0 -").split()[0]) <= rec["end_ms"]:

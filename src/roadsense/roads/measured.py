@@ -45,13 +45,18 @@ def read_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 SEAM_SHARE = 0.1  # of a repeated section, cross-faded into the next copy
 
 
+def covers(distance: np.ndarray, dx_m: float, length_m: float) -> bool:
+    """Whether the profile reaches length_m, to within one sample (else `resample` refuses or tiles it)."""
+    return distance[-1] - distance[0] + 1e-9 >= length_m - dx_m
+
+
 def resample(distance: np.ndarray, elevation: np.ndarray, dx_m: float, length_m: float,
              path: str | Path = "profile", repeat: bool = False) -> np.ndarray:
     """Elevation every dx_m over [0, length_m) from the start of the profile (linear interpolation); a shorter
     profile is an error, or with `repeat` tiled (`tile`)."""
     covered = distance[-1] - distance[0]
     n = int(round(length_m / dx_m))
-    if covered + 1e-9 < length_m - dx_m:
+    if not covers(distance, dx_m, length_m):
         if not repeat:
             raise InputError(f"{path}: profile covers {covered:.2f} m but the road needs length_m = {length_m} m "
                              "(repeat: true tiles a shorter section)")

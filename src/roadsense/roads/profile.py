@@ -32,7 +32,7 @@ def build(cfg, name: str) -> tuple[np.ndarray, np.ndarray, dict]:
         dist, elev = measured.read_profile(road.csv)
         elevation = measured.resample(dist, elev, dx, road.length_m, road.csv, road.repeat)
         meta["csv"] = str(road.csv)
-        meta["repeated"] = bool(dist[-1] - dist[0] + 1e-9 < road.length_m - dx)
+        meta["repeated"] = not measured.covers(dist, dx, road.length_m)
     else:
         _, elevation = synthesise(cfg, name, road.seed, dx)
         meta["gd_n0_target_m3"] = iso.gd_n0_m3[road.iso_class]
