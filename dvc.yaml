@@ -33,7 +33,8 @@ stages:
       - src/roadsense/welch.py
       params:
       - results/config.yaml: ['roads.${item}.source', 'roads.${item}.iso_class', 'roads.${item}.speed_m_s', 'roads.${item}.length_m',
-          'roads.${item}.seed', 'roads.${item}.csv', iso8608, simulation.dt_s]
+          'roads.${item}.seed', 'roads.${item}.csv', iso8608.n0_cycles_per_m, iso8608.waviness, iso8608.band_cycles_per_m,
+          iso8608.gd_n0_m3, simulation.dt_s]
       outs:
       - results/roads/${item}.csv
       - results/roads/${item}.json
@@ -502,9 +503,10 @@ stages:
         roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv,
         roads.gravel.repeat, roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class,
         roads.pebble.speed_m_s, roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights,
-        roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608,
-        ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size,
-        ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, verdict.confidence, stage_threads]
+        roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m,
+        iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.population, ga.generations, ga.elites, ga.crossover_p,
+        ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas,
+        ga.penalty, verdict.confidence, stage_threads]
     outs:
     - results/assumptions/optimal.csv
     - results/assumptions/claims.csv
@@ -537,9 +539,9 @@ stages:
         roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
         roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car,
-        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608, ga.current_bounds_a, ga.travel_limit_m,
-        ga.deflection_sigmas, ga.penalty, semi_active, control.actuator, control.response_time_s, assumptions.scan_coarse,
-        assumptions.scan_fine, stage_threads]
+        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
+        iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
+        semi_active, control.actuator, control.response_time_s, assumptions.scan_coarse, assumptions.scan_fine, stage_threads]
     outs:
     - results/verdict/tuned.csv
     - results/verdict/judged.csv
@@ -578,14 +580,77 @@ stages:
         roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
         roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car,
-        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608, ga.current_bounds_a, ga.travel_limit_m,
-        ga.deflection_sigmas, ga.penalty, semi_active, control.route, control.frame_rate_hz, control.preview_m, control.vote_frames,
-        control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px, control.vote_grid, control.delay_grid_s,
-        control.fixed_grid, control.seed, assumptions.scan_coarse, assumptions.scan_fine, predict.images]
+        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
+        iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
+        semi_active, control.route, control.frame_rate_hz, control.preview_m, control.vote_frames, control.actuator, control.response_time_s,
+        control.photo_every_m, control.frame_shift_px, control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed,
+        assumptions.scan_coarse, assumptions.scan_fine, predict.images]
     outs:
     - results/verdict/route.csv
     - results/verdict/route_summary.csv
     - reports/verdict.md
+  response_data:
+    cmd: ROADSENSE_THREADS=1 roadsense response_data
+    deps:
+    - results/suspension/ga/asphalt.json
+    - results/suspension/ga/cement.json
+    - results/suspension/ga/gravel.json
+    - results/suspension/ga/pebble.json
+    - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/plots
+    - src/roadsense/response
+    - src/roadsense/roads
+    - src/roadsense/stages/response.py
+    - src/roadsense/suspension
+    - src/roadsense/welch.py
+    params:
+    - results/config.yaml: [response, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
+        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
+        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
+        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
+        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car,
+        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
+        iso8608.band_cycles_per_m, iso8608.gd_n0_m3]
+    outs:
+    - results/response/drives.npz
+  response:
+    cmd: ROADSENSE_THREADS= roadsense response
+    deps:
+    - results/response/drives.npz
+    - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/plots
+    - src/roadsense/response
+    - src/roadsense/roads
+    - src/roadsense/stages/response.py
+    - src/roadsense/suspension
+    - src/roadsense/welch.py
+    params:
+    - results/config.yaml: [response, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
+        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
+        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
+        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
+        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, iso8608.gd_n0_m3,
+        verdict.confidence, stage_threads]
+    outs:
+    - results/response/model.pt
+    - results/response/test_predictions.csv
+    - results/response/window_length.csv
+    - results/response/speed.csv
+    - results/response/confusion.csv
+    - results/response/reliability.csv
+    - reports/figures/response_recognition.png
+    metrics:
+    - results/response/metrics.json
   reproduction:
     cmd: ROADSENSE_THREADS=1 roadsense reproduction
     deps:
@@ -607,6 +672,9 @@ stages:
     - results/verdict/best.csv
     - results/verdict/optimal_currents.csv
     - results/verdict/route_summary.csv
+    - results/response/metrics.json
+    - results/response/window_length.csv
+    - results/response/speed.csv
     - reports/figures/fig3_mr_damper.png
     - reports/figures/fig4b_road_profiles.png
     - reports/figures/contact_sheet.png
@@ -622,6 +690,7 @@ stages:
     - reports/figures/semi_active_pareto.png
     - reports/figures/assumptions_speed.png
     - reports/figures/verdict_map.png
+    - reports/figures/response_recognition.png
     - src/roadsense/config.py
     - src/roadsense/threads.py
     - src/roadsense/__init__.py
@@ -635,26 +704,27 @@ stages:
     - src/roadsense/suspension
     - src/roadsense/welch.py
     params:
-    - results/config.yaml: [car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608, roads.asphalt.source,
-        roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat,
-        roads.asphalt.weights, roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s,
-        roads.cement.length_m, roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a,
-        roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv,
-        roads.gravel.repeat, roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class,
-        roads.pebble.speed_m_s, roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights,
-        roads.pebble.paper_current_a, ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a,
-        ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, data.source,
-        data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction, data.skip_bad_files,
-        data.min_side_px, data.max_megapixels, data.seed, autoencoder.hidden, autoencoder.init, autoencoder.init_samples,
-        autoencoder.weight_decay, autoencoder.epochs, autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision,
-        classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size,
-        classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision, control.route, control.frame_rate_hz,
-        control.preview_m, control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px,
-        control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed, semi_active, assumptions.seeds, assumptions.seed0,
-        assumptions.speeds_m_s, assumptions.roughness, assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive,
-        assumptions.scan_coarse, assumptions.scan_fine, verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s,
-        verdict.references, verdict.stiffness_term, verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations,
-        verdict.real_photo_accuracy, predict.images]
+    - results/config.yaml: [car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m,
+        iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s,
+        roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
+        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
+        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
+        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, ga.population,
+        ga.generations, ga.elites, ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a,
+        ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, data.source, data.class_roads, data.image_size, data.originals_per_class,
+        data.val_fraction, data.test_fraction, data.skip_bad_files, data.min_side_px, data.max_megapixels, data.seed, autoencoder.hidden,
+        autoencoder.init, autoencoder.init_samples, autoencoder.weight_decay, autoencoder.epochs, autoencoder.batch_size,
+        autoencoder.lr, autoencoder.seed, autoencoder.precision, classifier.input, classifier.width, classifier.fc_width,
+        classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed,
+        classifier.device, classifier.precision, control.route, control.frame_rate_hz, control.preview_m, control.vote_frames,
+        control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px, control.vote_grid, control.delay_grid_s,
+        control.fixed_grid, control.seed, semi_active, assumptions.seeds, assumptions.seed0, assumptions.speeds_m_s, assumptions.roughness,
+        assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive, assumptions.scan_coarse, assumptions.scan_fine,
+        verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s, verdict.references, verdict.stiffness_term,
+        verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations, verdict.real_photo_accuracy,
+        predict.images, response]
     outs:
     - reports/reproduction.md
 plots:

@@ -247,3 +247,36 @@ verdict:                          # does semi-active control pay, and under whic
 
 predict:                          # `roadsense predict` as a DAG stage: the trained recogniser on photos it never saw
   images: null                    # a folder (flat, or <class>/ folders mapped by data.class_roads); null = no stage
+
+response:                         # recognition from the car's own response (src/roadsense/response/)
+  # Drives: fresh ISO 8608 realisations of each road's class (seeds seed0, seed0 + 1, ..., none shared between
+  # splits) at each speed, the GA's per-road currents switched every current_switch_s, sensors with noise and a
+  # per-drive bias. The test split also drives at test_speeds_m_s, never trained on.
+  roads: null                     # the classes: null = every road above
+  speeds_m_s: [5.0, 10.0, 15.0, 20.0, 25.0, 30.0]
+  test_speeds_m_s: [7.5, 12.5, 17.5, 22.5, 27.5]
+  realisations: {train: 8, val: 3, test: 3}   # drives per road, split and speed
+  roughness: class                # geomean: Gd(n0) at the class's geometric mean (as the roads above); class:
+                                  # log-uniform across the class (a factor 2 either side), neighbours then overlap
+  drive_s: 20.0                   # seconds per drive after simulation.settle_s
+  sample_rate_hz: 200.0           # the sensors' rate (anti-aliased from the 1 kHz simulation)
+  current_switch_s: 2.0
+  noise:                          # white, RMS at sample_rate_hz (MEMS accelerometers ~ 0.02-0.1 m/s^2 at 100 Hz)
+    body_accel: 0.02
+    wheel_accel: 0.1
+    deflection: 2.0e-04
+  bias:                           # per drive, N(0, this): mean removed by the band-pass features
+    body_accel: 0.05
+    wheel_accel: 0.2
+    deflection: 2.0e-03
+  speed_noise: 0.02               # relative error of the speed reading (per drive)
+  signals: [body_accel, wheel_accel, deflection]
+  window_s: 2.0                   # the recogniser's window
+  window_grid_s: [0.5, 1.0, 2.0, 4.0]   # accuracy against window length
+  model: linear                   # linear (band powers) | cnn (1-D CNN on the raw window); both are measured
+  l2: 1.0e-04                     # linear: L2 on the weights
+  cnn_epochs: 15
+  cnn_batch_size: 128
+  cnn_lr: 0.003
+  seed0: 9000
+  seed: 16

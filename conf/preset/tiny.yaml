@@ -59,3 +59,11 @@ verdict:
   travel_limits_m: [0.05, 0.1]
   refine_rounds: 1
   route_realisations: 2
+response:
+  speeds_m_s: [10.0, 20.0]
+  test_speeds_m_s: [15.0]
+  realisations: {train: 2, val: 1, test: 1}
+  drive_s: 4.0
+  window_s: 1.0
+  window_grid_s: [1.0, 2.0]
+  cnn_epochs: 2

@@ -34,6 +34,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--check", action="store_true", help="exit 1 if the rules file is not current")
     p = sub.add_parser("config-schema", help="write workflow/schemas/config.schema.yaml from the config model")
     p.add_argument("--check", action="store_true", help="exit 1 if the schema is not current")
+    p = sub.add_parser("predict-response", help="the trained response recogniser on measured car signals (--signals) "
+                                                "or a road profile driven through the car (--profile, --speed)")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--signals", help="CSV: time_s, body_accel_m_s2[, wheel_accel_m_s2, deflection_m], speed_m_s")
+    src.add_argument("--profile", help="road profile CSV (distance_m, elevation_m), driven through the quarter car")
+    p.add_argument("--speed", type=float, help="--profile: the speed it is driven at [m/s]")
+    p.add_argument("--current", type=float, default=0.0, help="--profile: the damper current [A] (default 0)")
+    p.add_argument("--out", required=True, help="output folder: predictions.csv, predictions.png")
+    p.add_argument("--model", default="results/response/model.pt", help="the recogniser (default: the DAG's)")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides (the car and sensors of --profile)")
     sub.add_parser("docs-results", help="write docs/results.md from the reports of a default-preset run")
     sub.add_parser("init-tracking", help="create the MLflow store and experiment (before parallel jobs)")
     p = sub.add_parser("tracking", help="sync: write the MLflow runs spooled while the store was unavailable; "
@@ -100,6 +110,13 @@ def _run(args) -> int:
             print(f"roadsense tracking sync: error: {one_line(exc, 300)}", file=sys.stderr)
             return 1
         print(f"roadsense tracking sync: {written} spooled record(s) written to {tracking.tracking_uri()}")
+        return 0
+    if args.command == "predict-response":
+        from . import config
+        from .stages import predict_response
+
+        predict_response.run(config.load(args.overrides), args.signals, args.profile, args.speed, args.current,
+                             args.out, args.model)
         return 0
     return _run_stage(args)
 

@@ -169,6 +169,49 @@ class PredictCfg(Strict):
     images: str | None            # a photo folder (flat or <class>/ folders): the DAG's predict stage runs on it
 
 
+class SplitCounts(Strict):
+    train: Annotated[int, Field(ge=1)]
+    val: Annotated[int, Field(ge=1)]
+    test: Annotated[int, Field(ge=1)]
+
+
+class SensorCfg(Strict):
+    body_accel: Annotated[float, Field(ge=0)]    # m/s^2
+    wheel_accel: Annotated[float, Field(ge=0)]   # m/s^2
+    deflection: Annotated[float, Field(ge=0)]    # m
+
+
+class ResponseCfg(Strict):
+    roads: list[str] | None                          # the classes (null: every configured road)
+    speeds_m_s: list[Positive] = Field(min_length=1)          # trained on (and tested at)
+    test_speeds_m_s: list[Positive]                           # tested at only
+    realisations: SplitCounts                                  # drives per road, split and speed
+    roughness: Literal["geomean", "class"]
+    drive_s: Positive
+    sample_rate_hz: Annotated[float, Field(ge=20, le=1000)]
+    current_switch_s: Positive
+    noise: SensorCfg
+    bias: SensorCfg
+    speed_noise: Annotated[float, Field(ge=0, lt=0.5)]
+    signals: list[Literal["body_accel", "wheel_accel", "deflection"]] = Field(min_length=1)
+    window_s: Positive
+    window_grid_s: list[Positive] = Field(min_length=1)
+    model: Literal["linear", "cnn"]
+    l2: Annotated[float, Field(ge=0)]
+    cnn_epochs: Annotated[int, Field(ge=1)]
+    cnn_batch_size: Annotated[int, Field(ge=1)]
+    cnn_lr: Positive
+    seed0: Annotated[int, Field(ge=0)]
+    seed: Annotated[int, Field(ge=0)]
+
+    @model_validator(mode="after")
+    def _check(self):
+        longest = max(self.window_s, *self.window_grid_s)
+        if self.drive_s < longest + 1.0:  # features.WARMUP_S of filter start-up, then one window
+            raise ValueError(f"drive_s = {self.drive_s:g} must be at least the longest window ({longest:g} s) + 1 s")
+        return self
+
+
 class AugmentCfg(Strict):
     train_per_class: Annotated[int, Field(ge=1)]
     val_per_class: Annotated[int, Field(ge=1)]
@@ -261,6 +304,7 @@ class Config(Strict):
     assumptions: AssumptionsCfg
     verdict: VerdictCfg
     predict: PredictCfg
+    response: ResponseCfg
 
     @model_validator(mode="after")
     def _classes_known(self):
@@ -276,6 +320,19 @@ class Config(Strict):
                 raise ValueError(f"roads.{name}.length_m = {road.length_m:g} m is {road.length_m / road.speed_m_s:.2f} s "
                                  f"at {road.speed_m_s:g} m/s; the simulation needs at least {road.speed_m_s * need_s:g} m "
                                  f"(simulation.settle_s + welch_segment_s = {need_s:g} s)")
+        r = self.response
+        ratio = 1.0 / (self.simulation.dt_s * r.sample_rate_hz)
+        if abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(f"response.sample_rate_hz = {r.sample_rate_hz:g} must divide the simulation's rate "
+                             f"(1 / simulation.dt_s = {1 / self.simulation.dt_s:g} Hz)")
+        for name in r.roads or []:
+            if name not in self.roads:
+                raise ValueError(f"response.roads: '{name}' is not a configured road {sorted(self.roads)}")
+        for name in r.roads or list(self.roads):
+            if self.roads[name].iso_class not in self.iso8608.gd_n0_m3:
+                raise ValueError(f"response: road '{name}' has iso_class '{self.roads[name].iso_class}', not in "
+                                 f"iso8608.gd_n0_m3 {sorted(self.iso8608.gd_n0_m3)} (its drives are ISO 8608 "
+                                 f"realisations of its class)")
         from .sources import check, resolve
 
         check(self.data.source, self.data.class_roads, list(self.roads), sorted({s.road for s in self.control.route}))

@@ -299,6 +299,27 @@ STAGES.update({s.name: s for s in [
           params=("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING, "semi_active", "control",
            "assumptions.scan_coarse", "assumptions.scan_fine", "predict.images"),
           runtime_min=20),
+    Stage("response_data",
+          help="the car's sensor signals (body and wheel accel, deflection, speed) over fresh ISO 8608 drives of "
+          "each road's class, at the GA's currents",
+          func="roadsense.stages.response:data",
+          per_road=False,
+          deps=(paths.GA_RESULT,),
+          outs=(paths.RESPONSE_DRIVES,),
+          params=("response", "roads", "car", "simulation", "mr_damper", "iso8608"),
+          mem_mb=2000),
+    Stage("response",
+          help="recognise the road from the car's response: linear band-power model and 1-D CNN, calibrated; "
+          "accuracy against window length and speed",
+          func="roadsense.stages.response:recogniser",
+          per_road=False,
+          deps=(paths.RESPONSE_DRIVES,),
+          outs=(paths.RESPONSE_MODEL, paths.RESPONSE_PREDICTIONS, paths.RESPONSE_WINDOWS, paths.RESPONSE_SPEEDS,
+           paths.RESPONSE_CONFUSION, paths.RESPONSE_RELIABILITY, paths.FIG_RESPONSE),
+          params=("response", "roads", "iso8608.gd_n0_m3", "verdict.confidence"),
+          metrics=(paths.RESPONSE_METRICS,),
+          parallel=True,
+          mem_mb=3000),
     Stage("reproduction",
           help="reports/reproduction.md: our numbers next to the paper's, claims, decisions",
           func="roadsense.stages.reproduction:report",
@@ -306,10 +327,11 @@ STAGES.update({s.name: s for s in [
           deps=(paths.TABLE4_CSV, paths.SIM_PSD, paths.AE_METRICS, paths.CLASSIFIER_METRICS, paths.ABLATION_METRICS,
            paths.CONTROL_METRICS, paths.CONTROL_VOTE_DELAY, paths.CONTROL_SEGMENTS, paths.PREDICT_METRICS,
            paths.BASELINE_TABLE, paths.ASSUMPTIONS_METRICS, paths.ASSUMPTIONS_CLAIM_VERDICTS, paths.VERDICT_SUMMARY,
-           paths.VERDICT_BEST, paths.VERDICT_OPTIMA, paths.VERDICT_ROUTE_SUMMARY, *FIGURES),
+           paths.VERDICT_BEST, paths.VERDICT_OPTIMA, paths.VERDICT_ROUTE_SUMMARY, paths.RESPONSE_METRICS,
+           paths.RESPONSE_WINDOWS, paths.RESPONSE_SPEEDS, *FIGURES),
           outs=(paths.REPRODUCTION_MD,),
           params=("car", "simulation", "mr_damper", "iso8608", "roads", "ga", "data", "autoencoder", "classifier", "control",
-           "semi_active", "assumptions", "verdict", "predict")),
+           "semi_active", "assumptions", "verdict", "predict", "response")),
 ]})
 
 
@@ -361,7 +383,7 @@ def _expand(templates, roads, road: str | None) -> list[str]:
 REPORT_CATEGORY = {"suspension_report": "Suspension (Figs. 3, 4b, 11, 12)", "vision_report": "Recognition (Figs. 7, 9, 10)",
                    "ablation": "Ablation", "control": "Closed loop (Fig. 8)",
                    "baselines_report": "Semi-active baselines", "assumptions": "Assumption study",
-                   "verdict": "Semi-active verdict"}
+                   "verdict": "Semi-active verdict", "response": "Recognition from the response"}
 # CSV outputs shown as tables in `snakemake --report` (their captions render the CSV)
 REPORT_TABLES = {paths.TABLE4_CSV: "Table 4 — GA-optimised current per road", paths.PER_CLASS: "Per-class scores",
                  paths.CONTROL_SEGMENTS: "Route segments (Fig. 8 run)"}

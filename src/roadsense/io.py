@@ -130,3 +130,32 @@ def _json_default(o: Any) -> Any:
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
+
+
+def read_columns(path: str | os.PathLike, columns, what: str, min_rows: int = 2) -> dict:
+    """The named columns of a CSV as float arrays, checked: the file, the columns, at least min_rows rows, every
+    value a number. Each problem is a one-line InputError naming the file (`what`: what the file should be)."""
+    import numpy as np
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file (expected {what})")
+    try:
+        frame = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a readable CSV ({one_line(exc)})") from None
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise InputError(f"{path}: missing column(s) {', '.join(missing)}; expected columns {', '.join(columns)}, "
+                         f"found {', '.join(map(str, frame.columns)) or 'none'}")
+    if len(frame) < min_rows:
+        raise InputError(f"{path}: {len(frame)} data row(s); {what} needs at least {min_rows} points")
+    data = {}
+    for col in columns:
+        values = pd.to_numeric(frame[col], errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise InputError(f"{path}: column {col} has a missing or non-numeric value at data row {bad[0] + 1}")
+        data[col] = values
+    return data

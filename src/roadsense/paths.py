@@ -94,6 +94,17 @@ VERDICT_METRICS = "results/verdict/metrics.json"
 VERDICT_MD = "reports/verdict.md"
 FIG_VERDICT_MAP = "reports/figures/verdict_map.png"
 
+# recognition from the car's response (response/)
+RESPONSE_DRIVES = "results/response/drives.npz"          # every drive's sensor signals, and its plan
+RESPONSE_MODEL = "results/response/model.pt"             # the chosen recogniser, its temperature, its inputs
+RESPONSE_PREDICTIONS = "results/response/test_predictions.csv"
+RESPONSE_WINDOWS = "results/response/window_length.csv"  # accuracy against window length
+RESPONSE_SPEEDS = "results/response/speed.csv"           # accuracy against speed (trained and unseen speeds)
+RESPONSE_CONFUSION = "results/response/confusion.csv"
+RESPONSE_RELIABILITY = "results/response/reliability.csv"
+RESPONSE_METRICS = "results/response/metrics.json"
+FIG_RESPONSE = "reports/figures/response_recognition.png"
+
 # every figure of the report, in reading order, with its title (reports/reproduction.md, snakemake --report)
 FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles",
            FIG_CONTACT: "Road image samples (contact sheet)", FIG7: "Fig. 7 — augmentation",
@@ -103,6 +114,7 @@ FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles
            FIG_ROUTE: "Fig. 8 run on a route — recognition in the loop",
            FIG_PARETO: "Semi-active controllers — body acceleration against tyre deflection",
            FIG_ASSUMPTIONS_SPEED: "Assumption study — optimal current against speed",
-           FIG_VERDICT_MAP: "Where semi-active control pays — best law against response time and reference"}
+           FIG_VERDICT_MAP: "Where semi-active control pays — best law against response time and reference",
+           FIG_RESPONSE: "Recognition from the car's response — window length, speed, confusion, calibration"}
 
 

@@ -560,6 +560,59 @@ rule verdict_route:
         "ROADSENSE_THREADS={threads} roadsense verdict_route {params.overrides} > {log} 2>&1"
 
 
+rule response_data:
+    # the car's sensor signals (body and wheel accel, deflection, speed) over fresh ISO 8608 drives of each road's class, at the GA's currents
+    input:
+        expand("results/suspension/ga/{road}.json", road=R.roads),
+        R.extras("response_data"),
+    output:
+        "results/response/drives.npz",
+    params:
+        overrides=R.stage_overrides("response_data"),
+    log:
+        "results/logs/response_data.log",
+    benchmark:
+        "results/benchmarks/response_data.tsv",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        "../envs/roadsense.yaml"
+    shell:
+        "ROADSENSE_THREADS={threads} roadsense response_data {params.overrides} > {log} 2>&1"
+
+
+rule response:
+    # recognise the road from the car's response: linear band-power model and 1-D CNN, calibrated; accuracy against window length and speed
+    input:
+        "results/response/drives.npz",
+        R.extras("response"),
+    output:
+        "results/response/model.pt",
+        "results/response/test_predictions.csv",
+        "results/response/window_length.csv",
+        "results/response/speed.csv",
+        "results/response/confusion.csv",
+        "results/response/reliability.csv",
+        report("reports/figures/response_recognition.png", caption="../report/response_recognition.rst", category="Recognition from the response", labels={"figure": "Recognition from the car's response — window length, speed, confusion, calibration"}),
+        "results/response/metrics.json",
+    params:
+        overrides=R.stage_overrides("response"),
+    log:
+        "results/logs/response.log",
+    benchmark:
+        "results/benchmarks/response.tsv",
+    threads: R.threads("response")
+    resources:
+        mem_mb=3000,
+        runtime=10,
+    conda:
+        "../envs/roadsense.yaml"
+    shell:
+        "ROADSENSE_THREADS={threads} roadsense response {params.overrides} > {log} 2>&1"
+
+
 rule reproduction:
     # reports/reproduction.md: our numbers next to the paper's, claims, decisions
     input:
@@ -579,6 +632,9 @@ rule reproduction:
         "results/verdict/best.csv",
         "results/verdict/optimal_currents.csv",
         "results/verdict/route_summary.csv",
+        "results/response/metrics.json",
+        "results/response/window_length.csv",
+        "results/response/speed.csv",
         "reports/figures/fig3_mr_damper.png",
         "reports/figures/fig4b_road_profiles.png",
         "reports/figures/contact_sheet.png",
@@ -594,6 +650,7 @@ rule reproduction:
         "reports/figures/semi_active_pareto.png",
         "reports/figures/assumptions_speed.png",
         "reports/figures/verdict_map.png",
+        "reports/figures/response_recognition.png",
         R.extras("reproduction"),
     output:
         "reports/reproduction.md",

@@ -654,6 +654,134 @@ $defs:
     - images
     title: PredictCfg
     type: object
+  ResponseCfg:
+    additionalProperties: false
+    properties:
+      roads:
+        anyOf:
+        - items:
+            type: string
+          type: array
+        - type: 'null'
+        title: Roads
+      speeds_m_s:
+        items:
+          exclusiveMinimum: 0
+          type: number
+        minItems: 1
+        title: Speeds M S
+        type: array
+      test_speeds_m_s:
+        items:
+          exclusiveMinimum: 0
+          type: number
+        title: Test Speeds M S
+        type: array
+      realisations:
+        $ref: '#/$defs/SplitCounts'
+      roughness:
+        enum:
+        - geomean
+        - class
+        title: Roughness
+        type: string
+      drive_s:
+        exclusiveMinimum: 0
+        title: Drive S
+        type: number
+      sample_rate_hz:
+        maximum: 1000
+        minimum: 20
+        title: Sample Rate Hz
+        type: number
+      current_switch_s:
+        exclusiveMinimum: 0
+        title: Current Switch S
+        type: number
+      noise:
+        $ref: '#/$defs/SensorCfg'
+      bias:
+        $ref: '#/$defs/SensorCfg'
+      speed_noise:
+        exclusiveMaximum: 0.5
+        minimum: 0
+        title: Speed Noise
+        type: number
+      signals:
+        items:
+          enum:
+          - body_accel
+          - wheel_accel
+          - deflection
+          type: string
+        minItems: 1
+        title: Signals
+        type: array
+      window_s:
+        exclusiveMinimum: 0
+        title: Window S
+        type: number
+      window_grid_s:
+        items:
+          exclusiveMinimum: 0
+          type: number
+        minItems: 1
+        title: Window Grid S
+        type: array
+      model:
+        enum:
+        - linear
+        - cnn
+        title: Model
+        type: string
+      l2:
+        minimum: 0
+        title: L2
+        type: number
+      cnn_epochs:
+        minimum: 1
+        title: Cnn Epochs
+        type: integer
+      cnn_batch_size:
+        minimum: 1
+        title: Cnn Batch Size
+        type: integer
+      cnn_lr:
+        exclusiveMinimum: 0
+        title: Cnn Lr
+        type: number
+      seed0:
+        minimum: 0
+        title: Seed0
+        type: integer
+      seed:
+        minimum: 0
+        title: Seed
+        type: integer
+    required:
+    - roads
+    - speeds_m_s
+    - test_speeds_m_s
+    - realisations
+    - roughness
+    - drive_s
+    - sample_rate_hz
+    - current_switch_s
+    - noise
+    - bias
+    - speed_noise
+    - signals
+    - window_s
+    - window_grid_s
+    - model
+    - l2
+    - cnn_epochs
+    - cnn_batch_size
+    - cnn_lr
+    - seed0
+    - seed
+    title: ResponseCfg
+    type: object
   RoadCfg:
     additionalProperties: false
     properties:
@@ -779,6 +907,27 @@ $defs:
     - constant_grid
     title: SemiActiveCfg
     type: object
+  SensorCfg:
+    additionalProperties: false
+    properties:
+      body_accel:
+        minimum: 0
+        title: Body Accel
+        type: number
+      wheel_accel:
+        minimum: 0
+        title: Wheel Accel
+        type: number
+      deflection:
+        minimum: 0
+        title: Deflection
+        type: number
+    required:
+    - body_accel
+    - wheel_accel
+    - deflection
+    title: SensorCfg
+    type: object
   SimulationCfg:
     additionalProperties: false
     properties:
@@ -800,6 +949,27 @@ $defs:
     - settle_s
     - welch_segment_s
     title: SimulationCfg
+    type: object
+  SplitCounts:
+    additionalProperties: false
+    properties:
+      train:
+        minimum: 1
+        title: Train
+        type: integer
+      val:
+        minimum: 1
+        title: Val
+        type: integer
+      test:
+        minimum: 1
+        title: Test
+        type: integer
+    required:
+    - train
+    - val
+    - test
+    title: SplitCounts
     type: object
   VerdictCfg:
     additionalProperties: false
@@ -923,6 +1093,8 @@ properties:
     $ref: '#/$defs/VerdictCfg'
   predict:
     $ref: '#/$defs/PredictCfg'
+  response:
+    $ref: '#/$defs/ResponseCfg'
   overrides:
     type: array
     items:
@@ -947,5 +1119,6 @@ required:
 - assumptions
 - verdict
 - predict
+- response
 title: Config
 type: object

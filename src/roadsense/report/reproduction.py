@@ -140,6 +140,41 @@ def _baselines(cfg, ctl) -> list[str]:
                     "figures/semi_active_pareto.png.", ""]
 
 
+def response_lines(cfg) -> list[str]:
+    """Recognition beyond the camera: the response recogniser's accuracy (intervals over test drives), against
+    window length and speed, and its calibration. The fusion with the camera is not built yet; this says so."""
+    r, m = cfg.response, read_json(paths.RESPONSE_METRICS)
+    wl, sp = pd.read_csv(paths.RESPONSE_WINDOWS), pd.read_csv(paths.RESPONSE_SPEEDS)
+    conf = f"{cfg.verdict.confidence:.0%}"
+
+    def acc(k: str, base: str) -> str:
+        return f"{m[f'{k}.{base}_drive_mean']:.3f} [{m[f'{k}.{base}_lo']:.3f}, {m[f'{k}.{base}_hi']:.3f}]"
+
+    lines = ["## Recognition beyond the camera: the road from the car's own response", "",
+             f"The quarter car's sensors ({', '.join(r.signals)} and speed, {r.sample_rate_hz:g} Hz, with noise and a "
+             f"bias per drive) over fresh ISO 8608 drives of each road's class (roughness: `{r.roughness}`), the GA's "
+             f"currents switched every {r.current_switch_s:g} s; {m[f'{r.model}.n_test_drives']} test drives, "
+             f"{len(r.test_speeds_m_s)} of their speeds never trained on. Accuracy: mean over test drives "
+             f"[{conf} interval]; ECE after temperature scaling on the validation drives.", "",
+             f"| model ({r.window_s:g} s windows) | test accuracy | at speeds never trained on | ECE | "
+             "largest error [ISO classes] |", "|---|---|---|---|---|"]
+    for k in ("linear", "cnn"):
+        chosen = " (used)" if k == r.model else ""
+        lines.append(f"| {k}{chosen} | {acc(k, 'accuracy')} | {acc(k, 'accuracy_unseen')} | {m[f'{k}.ece']:.3f} | "
+                     f"{m[f'{k}.max_class_distance']} |")
+    d, lo, hi = m["linear_minus_cnn"], m["linear_minus_cnn_lo"], m["linear_minus_cnn_hi"]
+    call = "the linear model is better" if lo > 0 else "the CNN is better" if hi < 0 else "no difference"
+    chosen = wl[wl["model"] == r.model]
+    lines += ["", f"Linear minus CNN, paired over the test drives: {d:+.4f} [{lo:+.4f}, {hi:+.4f}]: {call}.",
+              f"Against window length ({r.model}): " + ", ".join(
+        f"{w.window_s:g} s {w.accuracy:.3f} [{w.lo:.3f}, {w.hi:.3f}]" for w in chosen.itertuples()) + ".",
+        f"Against speed: lowest {sp['accuracy'].min():.3f} at {sp.loc[sp['accuracy'].idxmin(), 'speed_m_s']:g} m/s, "
+        f"highest {sp['accuracy'].max():.3f} at {sp.loc[sp['accuracy'].idxmax(), 'speed_m_s']:g} m/s "
+        "(`results/response/speed.csv`). Fusion with the camera and the route with a failing camera are not built yet.",
+        ""]
+    return lines
+
+
 def markdown(cfg) -> str:
     table4 = pd.read_csv(paths.TABLE4_CSV)
     cls, ae = read_json(paths.CLASSIFIER_METRICS), read_json(paths.AE_METRICS)
@@ -218,6 +253,7 @@ def markdown(cfg) -> str:
     lines += ["", "#" + verdict_report.route_lines(cfg, pd.read_csv(paths.VERDICT_ROUTE_SUMMARY))[0],
               *verdict_report.route_lines(cfg, pd.read_csv(paths.VERDICT_ROUTE_SUMMARY))[1:], "",
               *_baselines(cfg, ctl),
+              *response_lines(cfg),
               "## Decisions where the paper is silent", ""]
     lines += [f"- {d}" for d in decisions(cfg)]
     lines += ["", "## Figures", ""]

@@ -5,9 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
-from ..io import InputError, one_line
+from ..io import InputError, read_columns
 
 COLUMNS = ("distance_m", "elevation_m")
 
@@ -15,26 +14,7 @@ COLUMNS = ("distance_m", "elevation_m")
 def read_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Distance and elevation arrays, checked: both columns, numeric, no NaN, >= 2 points,
     strictly increasing distance. Any problem is a one-line InputError naming the file."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: road profile CSV not found")
-    try:
-        frame = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a readable CSV ({one_line(exc)})") from None
-    missing = [c for c in COLUMNS if c not in frame.columns]
-    if missing:
-        raise InputError(f"{path}: missing column(s) {', '.join(missing)}; expected columns {', '.join(COLUMNS)}, "
-                         f"found {', '.join(map(str, frame.columns)) or 'none'}")
-    if len(frame) < 2:
-        raise InputError(f"{path}: {len(frame)} data row(s); a road profile needs at least 2 points")
-    data = {}
-    for col in COLUMNS:
-        values = pd.to_numeric(frame[col], errors="coerce").to_numpy(dtype=float)
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            raise InputError(f"{path}: column {col} has a missing or non-numeric value at data row {bad[0] + 1}")
-        data[col] = values
+    data = read_columns(path, COLUMNS, "a road profile CSV")
     step = np.diff(data["distance_m"])
     if (step <= 0).any():
         row = int(np.flatnonzero(step <= 0)[0]) + 2

@@ -1,0 +1,61 @@
+"""Windows of a drive's signals and their speed-normalised band powers.
+
+Why band powers over speed: on an ISO 8608 road of waviness 2 the road's vertical *velocity* under the wheel is
+white in time with a PSD of (2 pi n0)^2 Gd(n0) v, so every response power of the (near-linear) car is Gd(n0) x v
+x a speed-free transfer function. log(power) - log(v) is therefore the road's roughness plus the car's response,
+at any speed; log(v) is kept as a feature too, for what the road's band limit (2.83 cycles/m: 14 Hz at 5 m/s)
+and the damper's nonlinearity add. The filters run causally over the whole signal, as in a car, and the first
+`warmup_s` of a signal (the filters' start) gives no window.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal as sps
+
+BAND_EDGES_HZ = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)   # octaves across the body (1.1 Hz) and wheel (11 Hz) modes
+WARMUP_S = 1.0
+
+
+def bands(fs: float) -> list[tuple[float, float]]:
+    """The octave bands that fit under this sample rate's Nyquist frequency."""
+    edges = [e for e in BAND_EDGES_HZ if e < 0.45 * fs]
+    return list(zip(edges[:-1], edges[1:]))
+
+
+def band_signals(x: np.ndarray, fs: float) -> np.ndarray:
+    """Each channel of x (channels, samples) through each band's causal 2nd-order Butterworth band-pass, squared:
+    shape (channels, bands, samples). The channel's first sample is taken as its rest value (a bias does not ring)."""
+    out = []
+    for lo, hi in bands(fs):
+        sos = sps.butter(2, [lo, hi], btype="bandpass", fs=fs, output="sos")
+        out.append(sps.sosfilt(sos, x - x[:, :1], axis=-1) ** 2)
+    return np.stack(out, axis=1)
+
+
+def window_starts(n_samples: int, fs: float, window_s: float, hop_s: float) -> np.ndarray:
+    """Start indices of the windows after the warm-up (none if the signal is too short)."""
+    w, hop, first = int(round(window_s * fs)), max(1, int(round(hop_s * fs))), int(round(WARMUP_S * fs))
+    return np.arange(first, n_samples - w + 1, hop)
+
+
+def window_features(power: np.ndarray, speed: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
+    """Per window: log mean band power - log speed for each channel x band, then log speed: (windows, features)."""
+    csum = np.concatenate([np.zeros(power.shape[:-1] + (1,)), np.cumsum(power, axis=-1)], axis=-1)
+    mean = (csum[..., starts + window] - csum[..., starts]) / window            # (channels, bands, windows)
+    v = np.array([speed[s:s + window].mean() for s in starts])
+    logv = np.log(np.maximum(v, 0.1))
+    feats = np.log(mean.reshape(-1, len(starts)) + 1e-12) - logv
+    return np.concatenate([feats.T, logv[:, None]], axis=1)
+
+
+def windows_of(signals: np.ndarray, fs: float, window_s: float, hop_s: float, channels: list[int]):
+    """One drive's (or measurement's) windows: (features, raw windows, starts). signals: (channels + speed, samples)."""
+    x, speed = signals[channels].astype(np.float64), signals[-1].astype(np.float64)
+    starts = window_starts(x.shape[1], fs, window_s, hop_s)
+    w = int(round(window_s * fs))
+    if not len(starts):
+        return np.zeros((0, len(channels) * len(bands(fs)) + 1)), np.zeros((0, len(channels) + 1, w)), starts
+    feats = window_features(band_signals(x, fs), speed, starts, w)
+    raw = np.stack([signals[[*channels, -1], s:s + w] for s in starts]).astype(np.float32)
+    return feats, raw, starts

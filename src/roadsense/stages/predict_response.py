@@ -1,0 +1,88 @@
+"""`roadsense predict-response`: the trained response recogniser on the user's own input, measured car signals
+(--signals FILE) or a road profile driven through the car (--profile FILE --speed V): per window the road's
+calibrated probabilities, written with a figure to --out."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import paths
+from ..io import InputError, write_csv
+from ..response import features as F
+from ..response import measured
+from ..response import models as M
+from ..response.signals import sense
+
+
+def load(path: str = paths.RESPONSE_MODEL) -> dict:
+    import torch
+
+    if not Path(path).is_file():
+        raise InputError(f"{path}: no trained response recogniser; run `snakemake -j2 {path}` or `dvc repro response`")
+    return torch.load(path, weights_only=False)
+
+
+def classify(ckpt: dict, sig: np.ndarray, t0: float) -> pd.DataFrame:
+    """Per disjoint window of sig ((signals + speed, samples) at the model's rate): its time, mean speed, the
+    calibrated probabilities and the prediction (none while the car stands)."""
+    fs, w, classes = ckpt["sample_rate_hz"], ckpt["window_s"], ckpt["classes"]
+    feats, raw, starts = F.windows_of(sig, fs, w, w, list(range(len(ckpt["signals"]))))
+    model = M.from_checkpoint(ckpt)
+    prob = M.softmax(M.logits(model, feats if ckpt["kind"] == "linear" else raw), ckpt["temperature"])
+    speed = raw[:, -1].mean(axis=1)
+    moving = speed >= measured.MIN_SPEED_M_S
+    frame = pd.DataFrame({"start_s": t0 + starts / fs, "end_s": t0 + starts / fs + w, "speed_m_s": speed,
+                          "predicted": np.where(moving, np.array(classes)[prob.argmax(1)], "")})
+    for k, c in enumerate(classes):
+        frame[f"p_{c}"] = np.where(moving, prob[:, k], np.nan)
+    return frame
+
+
+def run(cfg, signals_csv: str | None, profile_csv: str | None, speed_m_s: float | None, current_a: float,
+        out: str, model: str = paths.RESPONSE_MODEL) -> None:
+    from ..plots import response as plots  # lazy: matplotlib
+
+    ckpt = load(model)
+    used, fs = ckpt["signals"], ckpt["sample_rate_hz"]
+    out_dir = Path(out)
+    if signals_csv:
+        sig, t0 = measured.read_signals(signals_csv, used, fs, ckpt["window_s"])
+        source = signals_csv
+    else:
+        sig, t0 = _drive(cfg, profile_csv, speed_m_s, current_a, used, ckpt)
+        source = f"{profile_csv} at {speed_m_s:g} m/s, {current_a:g} A"
+        write_csv(out_dir / "signals.csv", pd.DataFrame(
+            {"time_s": t0 + np.arange(sig.shape[1]) / fs, **{measured.COLUMNS[s]: sig[j] for j, s in enumerate(used)},
+             "speed_m_s": sig[-1]}))
+    frame = classify(ckpt, sig, t0)
+    write_csv(out_dir / "predictions.csv", frame)
+    plots.measured(sig, t0, fs, used, frame, ckpt["classes"], source, out_dir / "predictions.png")
+    counts = frame["predicted"].replace("", "standing").value_counts()
+    print(f"predict-response: {len(frame)} windows of {ckpt['window_s']:g} s from {source}: "
+          + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; {out_dir / 'predictions.csv'}")
+
+
+def _drive(cfg, profile_csv: str, speed_m_s: float | None, current_a: float, used: list[str], ckpt: dict):
+    from ..roads import measured as road_csv
+    from ..roads import profile
+
+    if speed_m_s is None or speed_m_s <= 0:
+        raise InputError("--profile needs --speed (m/s, > 0): the speed the profile is driven at")
+    if not 0.0 <= current_a <= 2.0:
+        raise InputError(f"--current {current_a:g}: the MR damper takes 0-2 A")
+    if cfg.response.sample_rate_hz != ckpt["sample_rate_hz"]:
+        raise InputError(f"response.sample_rate_hz = {cfg.response.sample_rate_hz:g} but the trained recogniser reads "
+                         f"{ckpt['sample_rate_hz']:g} Hz: rerun the response stages")
+    dist, elev = road_csv.read_profile(profile_csv)
+    road_half = profile.time_signal(dist, elev, speed_m_s, cfg.simulation.dt_s)
+    need_s = cfg.simulation.settle_s + F.WARMUP_S + ckpt["window_s"]
+    if (len(road_half) - 1) / 2 * cfg.simulation.dt_s < need_s:
+        raise InputError(f"{profile_csv}: {dist[-1] - dist[0]:.3g} m is {(dist[-1] - dist[0]) / speed_m_s:.3g} s at "
+                         f"{speed_m_s:g} m/s; one window needs {need_s:g} s (simulation.settle_s + 1 s of filter "
+                         f"start-up + response.window_s): {need_s * speed_m_s:.3g} m, or `repeat: true` in a road")
+    n_steps = (len(road_half) - 1) // 2
+    s = sense(cfg, road_half, speed_m_s, np.full(n_steps, current_a), cfg.response.seed)
+    return np.stack([s[n] for n in used] + [s["speed"]]), cfg.simulation.settle_s
