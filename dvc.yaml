@@ -589,6 +589,34 @@ stages:
     - results/verdict/route.csv
     - results/verdict/route_summary.csv
     - reports/verdict.md
+  camera:
+    cmd: ROADSENSE_THREADS= roadsense camera
+    deps:
+    - results/vision/autoencoder/model.pt
+    - results/classifier/model.pt
+    - data/originals
+    - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/__init__.py
+    - src/roadsense/calibration.py
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/plots
+    - src/roadsense/sources.py
+    - src/roadsense/stages/camera.py
+    - src/roadsense/stages/vision.py
+    - src/roadsense/suspension
+    - src/roadsense/vision
+    params:
+    - results/config.yaml: [camera, classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs,
+        classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision,
+        autoencoder.precision, verdict.confidence, stage_threads]
+    outs:
+    - results/camera/corruption.csv
+    - results/camera/probabilities.npz
+    - reports/figures/camera_corruption.png
+    metrics:
+    - results/camera/metrics.json
   response_data:
     cmd: ROADSENSE_THREADS=1 roadsense response_data
     deps:
@@ -598,6 +626,7 @@ stages:
     - results/suspension/ga/pebble.json
     - src/roadsense/config.py
     - src/roadsense/threads.py
+    - src/roadsense/calibration.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/plots
@@ -624,6 +653,7 @@ stages:
     - results/response/drives.npz
     - src/roadsense/config.py
     - src/roadsense/threads.py
+    - src/roadsense/calibration.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/plots
@@ -651,6 +681,49 @@ stages:
     - reports/figures/response_recognition.png
     metrics:
     - results/response/metrics.json
+  fusion:
+    cmd: ROADSENSE_THREADS=1 roadsense fusion
+    deps:
+    - results/response/model.pt
+    - results/camera/probabilities.npz
+    - results/suspension/ga/asphalt.json
+    - results/suspension/ga/cement.json
+    - results/suspension/ga/gravel.json
+    - results/suspension/ga/pebble.json
+    - src/roadsense/config.py
+    - src/roadsense/threads.py
+    - src/roadsense/calibration.py
+    - src/roadsense/control
+    - src/roadsense/fusion
+    - src/roadsense/io.py
+    - src/roadsense/paths.py
+    - src/roadsense/plots
+    - src/roadsense/response
+    - src/roadsense/roads
+    - src/roadsense/stages/fusion.py
+    - src/roadsense/stages/predict_response.py
+    - src/roadsense/stages/response.py
+    - src/roadsense/suspension
+    - src/roadsense/welch.py
+    params:
+    - results/config.yaml: [fusion, control.route, control.frame_rate_hz, control.preview_m, control.vote_frames, control.actuator,
+        control.response_time_s, control.photo_every_m, control.frame_shift_px, control.vote_grid, control.delay_grid_s, control.fixed_grid,
+        control.seed, response, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
+        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
+        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
+        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
+        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car,
+        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
+        iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
+        verdict.confidence]
+    outs:
+    - results/fusion/route.csv
+    - results/fusion/summary.csv
+    - reports/figures/fusion_route.png
+    metrics:
+    - results/fusion/metrics.json
   reproduction:
     cmd: ROADSENSE_THREADS=1 roadsense reproduction
     deps:
@@ -675,6 +748,10 @@ stages:
     - results/response/metrics.json
     - results/response/window_length.csv
     - results/response/speed.csv
+    - results/camera/metrics.json
+    - results/camera/corruption.csv
+    - results/fusion/summary.csv
+    - results/fusion/metrics.json
     - reports/figures/fig3_mr_damper.png
     - reports/figures/fig4b_road_profiles.png
     - reports/figures/contact_sheet.png
@@ -690,6 +767,8 @@ stages:
     - reports/figures/semi_active_pareto.png
     - reports/figures/assumptions_speed.png
     - reports/figures/verdict_map.png
+    - reports/figures/camera_corruption.png
+    - reports/figures/fusion_route.png
     - reports/figures/response_recognition.png
     - src/roadsense/config.py
     - src/roadsense/threads.py
@@ -724,7 +803,7 @@ stages:
         assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive, assumptions.scan_coarse, assumptions.scan_fine,
         verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s, verdict.references, verdict.stiffness_term,
         verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations, verdict.real_photo_accuracy,
-        predict.images, response]
+        predict.images, response, camera, fusion]
     outs:
     - reports/reproduction.md
 plots:

@@ -279,3 +279,30 @@ response:                         # recognition from the car's own response (src
   cnn_lr: 0.003
   seed0: 9000
   seed: 16
+
+camera:                           # how the camera fails (vision/corrupt.py): its test photos under each corruption
+  corruptions: [dark, fog, motion_blur, dirt, overexposure, blackout]
+  severities: [1, 2, 3, 4, 5]
+  # The image-quality gate (vision/quality.py): a frame whose brightness, contrast or sharpness leaves the clean
+  # validation photos' 0.5-99.5 % range, widened by this share of it each side, gives the recogniser no evidence.
+  # 0: the clean photos' own range (0.25 took in nearly every corrupted frame: the synthetic photos' range is wide)
+  gate_margin: 0.0
+  seed: 17
+
+fusion:                           # camera + response along control.route (src/roadsense/fusion/)
+  route_realisations: 10          # fresh realisations of the route's roads (the intervals' samples)
+  failure_start: 0.3              # the camera fails over [start, start + share) of the route's duration
+  failure_share: 0.4
+  # The filter's priors, set from what a road and a camera do, not fitted to any result: a road change every
+  # 5 s, a branch failing once a minute-ish (every 50 s) and a failure lasting ~5 s.
+  change_rate_per_s: 0.2
+  fail_rate_per_s: 0.02
+  recover_rate_per_s: 0.2
+  # Consecutive frames overlap (a response window of 2 s is 95 % the same 0.1 s later): the share of each frame's
+  # evidence the filter counts as new. 1 treats frames as independent (quick to follow a road change, overconfident);
+  # the overlap's 1 / (frame_rate_hz x window_s) = 0.05 is honest about the information but makes the road-change
+  # prior hold a switch for seconds. 1: both branches are counted alike, so neither is favoured by it.
+  camera_evidence: 1.0
+  response_evidence: 1.0
+  seed0: 7000
+  seed: 18

@@ -5,7 +5,8 @@ import is moved into a function to dodge one."""
 import networkx as nx
 
 from roadsense import imports
-DOMAIN = ("roadsense.roads", "roadsense.suspension", "roadsense.control", "roadsense.vision", "roadsense.response")
+DOMAIN = ("roadsense.roads", "roadsense.suspension", "roadsense.control", "roadsense.vision", "roadsense.response",
+          "roadsense.fusion")
 ABOVE_DOMAIN = ("roadsense.stages", "roadsense.report", "roadsense.plots", "roadsense.tracking", "roadsense.headline", "roadsense.dag",
                 "roadsense.cli", "roadsense.dvc_state", "roadsense.testing")
 
@@ -37,7 +38,9 @@ def test_control_sits_above_suspension_and_roads_and_vision_beside_them():
     edges = {(pkg(a), pkg(b)) for a, b in g.edges if pkg(a) != pkg(b) and pkg(a) in DOMAIN and pkg(b) in DOMAIN}
     assert edges <= {("roadsense.control", "roadsense.suspension"), ("roadsense.control", "roadsense.roads"),
                      ("roadsense.suspension", "roadsense.roads"), ("roadsense.control", "roadsense.vision"),
-                     ("roadsense.response", "roadsense.suspension"), ("roadsense.response", "roadsense.roads")}, edges
+                     ("roadsense.response", "roadsense.suspension"), ("roadsense.response", "roadsense.roads"),
+                     ("roadsense.fusion", "roadsense.control"), ("roadsense.fusion", "roadsense.response"),
+                     ("roadsense.fusion", "roadsense.suspension"), ("roadsense.fusion", "roadsense.roads")}, edges
 
 
 def test_each_stage_depends_on_every_module_python_loads_for_it():

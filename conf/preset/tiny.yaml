@@ -67,3 +67,9 @@ response:
   window_s: 1.0
   window_grid_s: [1.0, 2.0]
   cnn_epochs: 2
+camera:
+  severities: [1, 5]
+fusion:
+  route_realisations: 2
+  failure_start: 0.5   # the tiny route is 3 s: the failing stretch must reach past the first response window
+  failure_share: 0.5

@@ -169,6 +169,33 @@ class PredictCfg(Strict):
     images: str | None            # a photo folder (flat or <class>/ folders): the DAG's predict stage runs on it
 
 
+class CameraCfg(Strict):
+    corruptions: list[Literal["dark", "fog", "motion_blur", "dirt", "overexposure", "blackout"]] = Field(min_length=1)
+    severities: list[Annotated[int, Field(ge=1, le=5)]] = Field(min_length=1)
+    gate_margin: Annotated[float, Field(ge=0)]   # the quality gate's range: clean photos' 0.5-99.5 % +- this x it
+    seed: Annotated[int, Field(ge=0)]
+
+
+class FusionCfg(Strict):
+    route_realisations: Annotated[int, Field(ge=2)]
+    failure_start: Annotated[float, Field(ge=0, lt=1)]     # the camera fails from this share of the route ...
+    failure_share: Annotated[float, Field(gt=0, le=1)]     # ... for this share of it
+    change_rate_per_s: Positive                            # the filter's road-change prior
+    fail_rate_per_s: Annotated[float, Field(ge=0)]         # a branch fails (0: no failure states, a plain product)
+    recover_rate_per_s: Positive                           # a failed branch comes back
+    camera_evidence: Annotated[float, Field(gt=0, le=1)]   # share of a camera frame's evidence counted as new
+    response_evidence: Annotated[float, Field(gt=0, le=1)] # ... of a response window's
+    seed0: Annotated[int, Field(ge=0)]
+    seed: Annotated[int, Field(ge=0)]
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.failure_start + self.failure_share > 1 + 1e-9:
+            raise ValueError(f"failure_start + failure_share = {self.failure_start + self.failure_share:g} must be <= 1 "
+                             "(the failing stretch ends with the route at the latest)")
+        return self
+
+
 class SplitCounts(Strict):
     train: Annotated[int, Field(ge=1)]
     val: Annotated[int, Field(ge=1)]
@@ -305,6 +332,8 @@ class Config(Strict):
     verdict: VerdictCfg
     predict: PredictCfg
     response: ResponseCfg
+    camera: CameraCfg
+    fusion: FusionCfg
 
     @model_validator(mode="after")
     def _classes_known(self):

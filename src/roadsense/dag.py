@@ -299,6 +299,18 @@ STAGES.update({s.name: s for s in [
           params=("verdict", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING, "semi_active", "control",
            "assumptions.scan_coarse", "assumptions.scan_fine", "predict.images"),
           runtime_min=20),
+    Stage("camera",
+          help="the trained recogniser on its test photos under darkness, fog, motion blur, lens dirt, "
+          "overexposure and blackout, severity 1-5: accuracy and calibrated ECE",
+          func="roadsense.stages.camera:robustness",
+          per_road=False,
+          deps=(paths.AE_MODEL, paths.CNN_MODEL, paths.ORIGINALS),
+          outs=(paths.CAMERA_CORRUPTION, paths.CAMERA_PROBABILITIES, paths.FIG_CAMERA),
+          params=("camera", "classifier", "autoencoder.precision", "verdict.confidence"),
+          metrics=(paths.CAMERA_METRICS,),
+          parallel=True,
+          torch=True,
+          mem_mb=2000),
     Stage("response_data",
           help="the car's sensor signals (body and wheel accel, deflection, speed) over fresh ISO 8608 drives of "
           "each road's class, at the GA's currents",
@@ -320,6 +332,17 @@ STAGES.update({s.name: s for s in [
           metrics=(paths.RESPONSE_METRICS,),
           parallel=True,
           mem_mb=3000),
+    Stage("fusion",
+          help="camera and response fused along the route (a filter with failure states) against each alone and "
+          "their average, the camera clean and failing: accuracy, time to switch, route objective",
+          func="roadsense.stages.fusion:stage",
+          per_road=False,
+          deps=(paths.RESPONSE_MODEL, paths.CAMERA_PROBABILITIES, paths.GA_RESULT),
+          outs=(paths.FUSION_ROUTE, paths.FUSION_SUMMARY, paths.FIG_FUSION),
+          params=("fusion", "control", "response", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING,
+           "verdict.confidence"),
+          metrics=(paths.FUSION_METRICS,),
+          mem_mb=2000),
     Stage("reproduction",
           help="reports/reproduction.md: our numbers next to the paper's, claims, decisions",
           func="roadsense.stages.reproduction:report",
@@ -328,10 +351,11 @@ STAGES.update({s.name: s for s in [
            paths.CONTROL_METRICS, paths.CONTROL_VOTE_DELAY, paths.CONTROL_SEGMENTS, paths.PREDICT_METRICS,
            paths.BASELINE_TABLE, paths.ASSUMPTIONS_METRICS, paths.ASSUMPTIONS_CLAIM_VERDICTS, paths.VERDICT_SUMMARY,
            paths.VERDICT_BEST, paths.VERDICT_OPTIMA, paths.VERDICT_ROUTE_SUMMARY, paths.RESPONSE_METRICS,
-           paths.RESPONSE_WINDOWS, paths.RESPONSE_SPEEDS, *FIGURES),
+           paths.RESPONSE_WINDOWS, paths.RESPONSE_SPEEDS, paths.CAMERA_METRICS, paths.CAMERA_CORRUPTION, paths.FUSION_SUMMARY, paths.FUSION_METRICS,
+           *FIGURES),
           outs=(paths.REPRODUCTION_MD,),
           params=("car", "simulation", "mr_damper", "iso8608", "roads", "ga", "data", "autoencoder", "classifier", "control",
-           "semi_active", "assumptions", "verdict", "predict", "response")),
+           "semi_active", "assumptions", "verdict", "predict", "response", "camera", "fusion")),
 ]})
 
 
@@ -383,7 +407,8 @@ def _expand(templates, roads, road: str | None) -> list[str]:
 REPORT_CATEGORY = {"suspension_report": "Suspension (Figs. 3, 4b, 11, 12)", "vision_report": "Recognition (Figs. 7, 9, 10)",
                    "ablation": "Ablation", "control": "Closed loop (Fig. 8)",
                    "baselines_report": "Semi-active baselines", "assumptions": "Assumption study",
-                   "verdict": "Semi-active verdict", "response": "Recognition from the response"}
+                   "verdict": "Semi-active verdict", "response": "Recognition from the response",
+                   "camera": "The camera under corruption", "fusion": "Camera and response fused"}
 # CSV outputs shown as tables in `snakemake --report` (their captions render the CSV)
 REPORT_TABLES = {paths.TABLE4_CSV: "Table 4 — GA-optimised current per road", paths.PER_CLASS: "Per-class scores",
                  paths.CONTROL_SEGMENTS: "Route segments (Fig. 8 run)"}

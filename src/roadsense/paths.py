@@ -105,6 +105,18 @@ RESPONSE_RELIABILITY = "results/response/reliability.csv"
 RESPONSE_METRICS = "results/response/metrics.json"
 FIG_RESPONSE = "reports/figures/response_recognition.png"
 
+# the camera under corruption (vision/corrupt.py)
+CAMERA_CORRUPTION = "results/camera/corruption.csv"     # per corruption x severity: accuracy, interval, ECE
+CAMERA_METRICS = "results/camera/metrics.json"          # clean accuracy and ECE, the camera's temperature
+CAMERA_PROBABILITIES = "results/camera/probabilities.npz"  # per test photo, clean and per corruption x severity
+FIG_CAMERA = "reports/figures/camera_corruption.png"
+
+# camera + response fused along the route (fusion/)
+FUSION_ROUTE = "results/fusion/route.csv"          # per realisation x camera condition x strategy
+FUSION_SUMMARY = "results/fusion/summary.csv"      # per camera condition x strategy: means and intervals
+FUSION_METRICS = "results/fusion/metrics.json"
+FIG_FUSION = "reports/figures/fusion_route.png"
+
 # every figure of the report, in reading order, with its title (reports/reproduction.md, snakemake --report)
 FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles",
            FIG_CONTACT: "Road image samples (contact sheet)", FIG7: "Fig. 7 — augmentation",
@@ -115,6 +127,8 @@ FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles
            FIG_PARETO: "Semi-active controllers — body acceleration against tyre deflection",
            FIG_ASSUMPTIONS_SPEED: "Assumption study — optimal current against speed",
            FIG_VERDICT_MAP: "Where semi-active control pays — best law against response time and reference",
+           FIG_CAMERA: "The camera under corruption — accuracy and calibration against severity",
+           FIG_FUSION: "Camera and response fused on the route, the camera failing over a stretch",
            FIG_RESPONSE: "Recognition from the car's response — window length, speed, confusion, calibration"}
 
 

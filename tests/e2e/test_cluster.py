@@ -25,7 +25,7 @@ from tests.e2e.conftest import STAGES, TINY, expected_targets
 PROFILE = REPO / "workflow/profiles/slurm/config.yaml"
 SCRIPT = REPO / "workflow/scripts/local-slurm.sh"
 # the stages that run the autoencoder or the CNN on classifier.device (issue 10's list)
-GPU_STAGES = {"autoencoder", "decode", "classifier", "evaluate", "ablation", "control", "predict"}
+GPU_STAGES = {"autoencoder", "decode", "classifier", "evaluate", "ablation", "control", "predict", "camera"}
 # what a cluster without accounting needs (see the profile's comments); the profile itself is used as is
 NO_ACCOUNTING = ["--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "2"]
 

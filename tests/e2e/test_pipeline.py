@@ -125,9 +125,9 @@ def test_snakemake_second_run_has_nothing_to_do(smk_project):
 def test_snakemake_one_road_param_reruns_only_that_road(smk_project):
     project, env = smk_project
     proc = run(["snakemake", "-n", *TINY, 'overrides=["roads.gravel.weights=[0.4,0.6]"]'], project, env=env)
-    # the response drives run at every road's GA current
+    # the response drives and the fused route run at every road's GA current
     downstream = {"suspension_report": 1, "baselines_report": 1, "assumptions": 1, "control": 1, "reproduction": 1,
-                  "response_data": 1, "response": 1, "all": 1}
+                  "response_data": 1, "response": 1, "fusion": 1, "all": 1}
     # the verdict study judges with each road's weights (but never reads the GA's seed)
     assert job_counts(proc.stdout) == {"ga": 1, "simulate": 1, "baselines": 1, "verdict": 1, "verdict_route": 1,
                                        **downstream}

@@ -7,6 +7,7 @@ import pytest
 from roadsense import config
 from roadsense.io import InputError
 from roadsense.response import features as F
+from roadsense import calibration as C
 from roadsense.response import models as M
 from roadsense.response import signals as S
 from roadsense.response import study
@@ -98,12 +99,12 @@ def test_windows_need_the_warmup_then_a_whole_window():
 def test_temperature_scaling_recovers_an_overconfident_models_temperature():
     rng = np.random.default_rng(0)
     true_logits = rng.normal(0, 1.5, (20000, 4))
-    y = np.array([rng.choice(4, p=p) for p in M.softmax(true_logits)])
+    y = np.array([rng.choice(4, p=p) for p in C.softmax(true_logits)])
     over = 3.0 * true_logits                                 # an overconfident model: logits 3x too large
-    t = M.temperature(over, y)
+    t = C.temperature(over, y)
     assert t == pytest.approx(3.0, rel=0.05)
-    ece_over, _ = M.reliability(M.softmax(over), y)
-    ece_fixed, rows = M.reliability(M.softmax(over, t), y)
+    ece_over, _ = C.reliability(C.softmax(over), y)
+    ece_fixed, rows = C.reliability(C.softmax(over, t), y)
     assert ece_over > 0.1 and ece_fixed < 0.02
     assert sum(r["n"] for r in rows) == len(y)
 

@@ -560,6 +560,34 @@ rule verdict_route:
         "ROADSENSE_THREADS={threads} roadsense verdict_route {params.overrides} > {log} 2>&1"
 
 
+rule camera:
+    # the trained recogniser on its test photos under darkness, fog, motion blur, lens dirt, overexposure and blackout, severity 1-5: accuracy and calibrated ECE
+    input:
+        "results/vision/autoencoder/model.pt",
+        "results/classifier/model.pt",
+        "data/originals",
+        R.extras("camera"),
+    output:
+        "results/camera/corruption.csv",
+        "results/camera/probabilities.npz",
+        report("reports/figures/camera_corruption.png", caption="../report/camera_corruption.rst", category="The camera under corruption", labels={"figure": "The camera under corruption — accuracy and calibration against severity"}),
+        "results/camera/metrics.json",
+    params:
+        overrides=R.stage_overrides("camera"),
+    log:
+        "results/logs/camera.log",
+    benchmark:
+        "results/benchmarks/camera.tsv",
+    threads: R.threads("camera")
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        "../envs/roadsense.yaml"
+    shell:
+        "ROADSENSE_THREADS={threads} roadsense camera {params.overrides} > {log} 2>&1"
+
+
 rule response_data:
     # the car's sensor signals (body and wheel accel, deflection, speed) over fresh ISO 8608 drives of each road's class, at the GA's currents
     input:
@@ -613,6 +641,34 @@ rule response:
         "ROADSENSE_THREADS={threads} roadsense response {params.overrides} > {log} 2>&1"
 
 
+rule fusion:
+    # camera and response fused along the route (a filter with failure states) against each alone and their average, the camera clean and failing: accuracy, time to switch, route objective
+    input:
+        "results/response/model.pt",
+        "results/camera/probabilities.npz",
+        expand("results/suspension/ga/{road}.json", road=R.roads),
+        R.extras("fusion"),
+    output:
+        "results/fusion/route.csv",
+        "results/fusion/summary.csv",
+        report("reports/figures/fusion_route.png", caption="../report/fusion_route.rst", category="Camera and response fused", labels={"figure": "Camera and response fused on the route, the camera failing over a stretch"}),
+        "results/fusion/metrics.json",
+    params:
+        overrides=R.stage_overrides("fusion"),
+    log:
+        "results/logs/fusion.log",
+    benchmark:
+        "results/benchmarks/fusion.tsv",
+    threads: 1
+    resources:
+        mem_mb=2000,
+        runtime=10,
+    conda:
+        "../envs/roadsense.yaml"
+    shell:
+        "ROADSENSE_THREADS={threads} roadsense fusion {params.overrides} > {log} 2>&1"
+
+
 rule reproduction:
     # reports/reproduction.md: our numbers next to the paper's, claims, decisions
     input:
@@ -635,6 +691,10 @@ rule reproduction:
         "results/response/metrics.json",
         "results/response/window_length.csv",
         "results/response/speed.csv",
+        "results/camera/metrics.json",
+        "results/camera/corruption.csv",
+        "results/fusion/summary.csv",
+        "results/fusion/metrics.json",
         "reports/figures/fig3_mr_damper.png",
         "reports/figures/fig4b_road_profiles.png",
         "reports/figures/contact_sheet.png",
@@ -650,6 +710,8 @@ rule reproduction:
         "reports/figures/semi_active_pareto.png",
         "reports/figures/assumptions_speed.png",
         "reports/figures/verdict_map.png",
+        "reports/figures/camera_corruption.png",
+        "reports/figures/fusion_route.png",
         "reports/figures/response_recognition.png",
         R.extras("reproduction"),
     output:

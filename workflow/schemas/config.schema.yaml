@@ -239,6 +239,45 @@ $defs:
     - precision
     title: AutoencoderCfg
     type: object
+  CameraCfg:
+    additionalProperties: false
+    properties:
+      corruptions:
+        items:
+          enum:
+          - dark
+          - fog
+          - motion_blur
+          - dirt
+          - overexposure
+          - blackout
+          type: string
+        minItems: 1
+        title: Corruptions
+        type: array
+      severities:
+        items:
+          maximum: 5
+          minimum: 1
+          type: integer
+        minItems: 1
+        title: Severities
+        type: array
+      gate_margin:
+        minimum: 0
+        title: Gate Margin
+        type: number
+      seed:
+        minimum: 0
+        title: Seed
+        type: integer
+    required:
+    - corruptions
+    - severities
+    - gate_margin
+    - seed
+    title: CameraCfg
+    type: object
   CarCfg:
     additionalProperties: false
     properties:
@@ -511,6 +550,66 @@ $defs:
     - max_megapixels
     - seed
     title: DataCfg
+    type: object
+  FusionCfg:
+    additionalProperties: false
+    properties:
+      route_realisations:
+        minimum: 2
+        title: Route Realisations
+        type: integer
+      failure_start:
+        exclusiveMaximum: 1
+        minimum: 0
+        title: Failure Start
+        type: number
+      failure_share:
+        exclusiveMinimum: 0
+        maximum: 1
+        title: Failure Share
+        type: number
+      change_rate_per_s:
+        exclusiveMinimum: 0
+        title: Change Rate Per S
+        type: number
+      fail_rate_per_s:
+        minimum: 0
+        title: Fail Rate Per S
+        type: number
+      recover_rate_per_s:
+        exclusiveMinimum: 0
+        title: Recover Rate Per S
+        type: number
+      camera_evidence:
+        exclusiveMinimum: 0
+        maximum: 1
+        title: Camera Evidence
+        type: number
+      response_evidence:
+        exclusiveMinimum: 0
+        maximum: 1
+        title: Response Evidence
+        type: number
+      seed0:
+        minimum: 0
+        title: Seed0
+        type: integer
+      seed:
+        minimum: 0
+        title: Seed
+        type: integer
+    required:
+    - route_realisations
+    - failure_start
+    - failure_share
+    - change_rate_per_s
+    - fail_rate_per_s
+    - recover_rate_per_s
+    - camera_evidence
+    - response_evidence
+    - seed0
+    - seed
+    title: FusionCfg
     type: object
   GaCfg:
     additionalProperties: false
@@ -1095,6 +1194,10 @@ properties:
     $ref: '#/$defs/PredictCfg'
   response:
     $ref: '#/$defs/ResponseCfg'
+  camera:
+    $ref: '#/$defs/CameraCfg'
+  fusion:
+    $ref: '#/$defs/FusionCfg'
   overrides:
     type: array
     items:
@@ -1120,5 +1223,7 @@ required:
 - verdict
 - predict
 - response
+- camera
+- fusion
 title: Config
 type: object

@@ -50,3 +50,33 @@ def route_figure(timeseries_csv, frames_csv, roads: list[str], out, window_s: fl
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("Recognition in the loop (Fig. 8) on a route")
     save_figure(out, fig)
+
+
+def fusion(summary: pd.DataFrame, out) -> None:
+    """Per corruption, frame accuracy inside the failing stretch against severity for each strategy (intervals over
+    route realisations), the clean camera's as dashed lines; last panel: the route objective over the oracle's."""
+    failing = summary[summary["camera"] != "clean"].copy()
+    failing[["corruption", "severity"]] = failing["camera"].str.split("/", expand=True)
+    failing["severity"] = failing["severity"].astype(int)
+    kinds = list(dict.fromkeys(failing["corruption"]))
+    strategies = [s for s in ("camera", "response", "average", "fused") if s in set(summary["strategy"])]
+    fig, axes = plt.subplots(1, len(kinds) + 1, figsize=(2.6 * (len(kinds) + 1), 3.2), sharey=False, squeeze=False)
+    clean = summary[summary["camera"] == "clean"].set_index("strategy")
+    for ax, kind in zip(axes[0], kinds):
+        for strat in strategies:
+            g = failing[(failing["corruption"] == kind) & (failing["strategy"] == strat)].sort_values("severity")
+            line, = ax.plot(g["severity"], g["accuracy_failing"], marker="o", ms=3, label=strat)
+            ax.fill_between(g["severity"], g["accuracy_failing_lo"], g["accuracy_failing_hi"], color=line.get_color(), alpha=0.12)
+        ax.axhline(clean.loc["camera", "accuracy"], color="0.4", ls="--", lw=0.8)
+        ax.set(title=kind, xlabel="severity", ylim=(0, 1.02))
+    axes[0, 0].set_ylabel("frame accuracy, camera failing")
+    axes[0, 0].legend(fontsize=7)
+    ax = axes[0, -1]
+    mean = failing.groupby("strategy")["objective_vs_oracle"].mean()
+    names = [s for s in strategies if s in mean.index]
+    ax.bar(names, [100 * mean[s] for s in names], color=[f"C{j}" for j in range(len(names))])
+    ax.bar_label(ax.containers[0], fmt="%.2f", fontsize=7)
+    ax.set(title="route objective vs oracle", ylabel="% above the oracle's (mean over corruptions)")
+    ax.tick_params(axis="x", rotation=30)
+    fig.suptitle("Camera and response fused on the route, the camera failing over a stretch")
+    save_figure(out, fig)

@@ -131,3 +131,22 @@ def confusion_frame(cm: pd.DataFrame, out, title: str) -> None:
     ax.set(xlabel="predicted", ylabel="true", title=title)
     fig.colorbar(im, ax=ax, shrink=0.8)
     save_figure(out, fig)
+
+
+def camera_corruption(table: pd.DataFrame, clean: dict, samples: dict, out) -> None:
+    """Accuracy (with its interval) and ECE against severity per corruption, and one test photo under each."""
+    fig = plt.figure(figsize=(13, 6.2))
+    grid = fig.add_gridspec(2, len(samples))
+    acc, ece = fig.add_subplot(grid[0, : len(samples) // 2]), fig.add_subplot(grid[0, len(samples) // 2:])
+    for kind, g in table.groupby("corruption", sort=False):
+        line, = acc.plot(g["severity"], g["accuracy"], marker="o", label=kind)
+        acc.fill_between(g["severity"], g["lo"], g["hi"], color=line.get_color(), alpha=0.12)
+        ece.plot(g["severity"], g["ece"], marker="o", label=kind)
+    acc.axhline(clean["accuracy"], color="0.3", ls="--", lw=0.8, label="clean")
+    acc.set(xlabel="severity", ylabel="test accuracy", title="Camera accuracy under corruption", ylim=(0, 1.02))
+    ece.axhline(clean["ece"], color="0.3", ls="--", lw=0.8, label="clean")
+    ece.set(xlabel="severity", ylabel="ECE (temperature-scaled)", title="Calibration under corruption")
+    acc.legend(fontsize=7, ncols=2)
+    for j, (name, img) in enumerate(samples.items()):
+        _show(fig.add_subplot(grid[1, j]), img, name)
+    save_figure(out, fig)

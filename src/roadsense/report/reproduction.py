@@ -140,6 +140,56 @@ def _baselines(cfg, ctl) -> list[str]:
                     "figures/semi_active_pareto.png.", ""]
 
 
+def camera_lines(cfg) -> list[str]:
+    """The camera under corruption: accuracy per corruption and severity (intervals over test photos), ECE."""
+    m, table = read_json(paths.CAMERA_METRICS), pd.read_csv(paths.CAMERA_CORRUPTION)
+    sev = sorted(table["severity"].unique())
+    lines = ["## The camera under corruption", "",
+             f"The recogniser on its {m['n_test']} test photos (never trained on): clean accuracy "
+             f"{m['clean.accuracy']:.3f} [{m['clean.lo']:.3f}, {m['clean.hi']:.3f}], ECE {m['clean.ece']:.3f} after one "
+             f"temperature ({m['temperature']:.2f}) fitted on the clean validation photos. Under each corruption "
+             f"(accuracy per severity; [{cfg.verdict.confidence:.0%} interval] at the highest; largest ECE):", "",
+             "| corruption | " + " | ".join(f"severity {s}" for s in sev) + " | interval at the highest | ECE up to |",
+             "|---|" + "---|" * (len(sev) + 2)]
+    for kind, g in table.groupby("corruption", sort=False):
+        g = g.set_index("severity")
+        top = g.loc[sev[-1]]
+        lines.append(f"| {kind} | " + " | ".join(f"{g.loc[s, 'accuracy']:.3f}" for s in sev)
+                     + f" | [{top['lo']:.3f}, {top['hi']:.3f}] | {g['ece'].max():.3f} |")
+    return lines + ["", "Chance is 1 / (number of roads). `results/camera/corruption.csv`; "
+                        "[the figure](figures/camera_corruption.png).", ""]
+
+
+def fusion_lines(cfg) -> list[str]:
+    """The route recognised by camera, response, average and the fused filter: clean, and the camera failing."""
+    f, m = cfg.fusion, read_json(paths.FUSION_METRICS)
+    s = pd.read_csv(paths.FUSION_SUMMARY)
+    conf = f"{cfg.verdict.confidence:.0%}"
+
+    def iv(row, key, scale=1.0, fmt=".3f"):
+        return f"{scale * row[key]:{fmt}} [{scale * row[key + '_lo']:{fmt}}, {scale * row[key + '_hi']:{fmt}}]"
+
+    lines = ["## Camera and response fused on the route", "",
+             f"`control.route` over {f.route_realisations} fresh realisations (mean [{conf} interval] over them); the "
+             f"camera fails from {f.failure_start:.0%} of the route for {f.failure_share:.0%} of it under each "
+             "corruption of the camera study, at each severity. Frames are scored against the road under the wheel; "
+             "the route objective is eq. 4.1 per segment against the passive car (oracle = the true road's current).", "",
+             "| camera | strategy | frame accuracy | while failing | − the better branch | time to switch [s] | "
+             "objective over the oracle's |", "|---|---|---|---|---|---|---|"]
+    shown = s[s["camera"].isin(["clean", *[c for c in s["camera"].unique() if c.endswith(f"/{max(cfg.camera.severities)}")]])]
+    for r in shown[shown["strategy"] != "oracle"].to_dict("records"):
+        failing = "—" if r["camera"] == "clean" else iv(r, "accuracy_failing")
+        lines.append(f"| {r['camera']} | {r['strategy']} | {iv(r, 'accuracy')} | {failing} | {iv(r, 'vs_better', fmt='+.3f')} "
+                     f"| {r['switch_s']:.2f} | {iv(r, 'objective_vs_oracle', 100, '+.2f')} % |")
+    lines += ["", f"Camera clean: fused − camera {m['clean.fused_minus_camera']:+.4f}. Camera failing (every corruption "
+              f"and severity, `results/fusion/summary.csv`): the fused filter's accuracy while failing minus the better "
+              f"branch's is {m['failing.worst_vs_better']:+.4f} at worst ({m['failing.worst_vs_better_condition']}); its "
+              f"route objective is {100 * m['failing.objective_vs_oracle_mean']:+.2f} % over the oracle's on average "
+              f"(at worst {100 * m['failing.objective_vs_oracle_worst']:+.2f} %), the camera-only car's "
+              f"{100 * m['failing.camera_objective_vs_oracle_mean']:+.2f} %.", ""]
+    return lines
+
+
 def response_lines(cfg) -> list[str]:
     """Recognition beyond the camera: the response recogniser's accuracy (intervals over test drives), against
     window length and speed, and its calibration. The fusion with the camera is not built yet; this says so."""
@@ -170,7 +220,7 @@ def response_lines(cfg) -> list[str]:
         f"{w.window_s:g} s {w.accuracy:.3f} [{w.lo:.3f}, {w.hi:.3f}]" for w in chosen.itertuples()) + ".",
         f"Against speed: lowest {sp['accuracy'].min():.3f} at {sp.loc[sp['accuracy'].idxmin(), 'speed_m_s']:g} m/s, "
         f"highest {sp['accuracy'].max():.3f} at {sp.loc[sp['accuracy'].idxmax(), 'speed_m_s']:g} m/s "
-        "(`results/response/speed.csv`). Fusion with the camera and the route with a failing camera are not built yet.",
+        "(`results/response/speed.csv`).",
         ""]
     return lines
 
@@ -253,7 +303,9 @@ def markdown(cfg) -> str:
     lines += ["", "#" + verdict_report.route_lines(cfg, pd.read_csv(paths.VERDICT_ROUTE_SUMMARY))[0],
               *verdict_report.route_lines(cfg, pd.read_csv(paths.VERDICT_ROUTE_SUMMARY))[1:], "",
               *_baselines(cfg, ctl),
+              *camera_lines(cfg),
               *response_lines(cfg),
+              *fusion_lines(cfg),
               "## Decisions where the paper is silent", ""]
     lines += [f"- {d}" for d in decisions(cfg)]
     lines += ["", "## Figures", ""]

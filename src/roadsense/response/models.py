@@ -6,8 +6,7 @@
   convolutions, then the log of each filter's mean power over the window (a learned filter bank), with log speed,
   into a linear layer; Adam.
 
-Both output logits; `temperature` fits the one scalar T of temperature scaling (Guo et al. 2017) on validation
-logits, and `ece` is the expected calibration error over equal-width confidence bins.
+Both output logits, calibrated by temperature scaling (roadsense.calibration).
 """
 
 from __future__ import annotations
@@ -90,44 +89,6 @@ def logits(model: nn.Module, inputs: np.ndarray, batch: int = 4096) -> np.ndarra
     model.eval()
     t = torch.as_tensor(inputs, dtype=torch.float32)
     return torch.cat([model(t[i:i + batch]) for i in range(0, len(t), batch)]).numpy() if len(t) else np.zeros((0, 0))
-
-
-def temperature(val_logits: np.ndarray, y: np.ndarray) -> float:
-    """The T > 0 that minimises the validation NLL of softmax(logits / T) (L-BFGS on log T)."""
-    z, yt = torch.as_tensor(val_logits, dtype=torch.float64), torch.as_tensor(y)
-    log_t = torch.zeros(1, dtype=torch.float64, requires_grad=True)
-    opt = torch.optim.LBFGS([log_t], max_iter=200, line_search_fn="strong_wolfe")
-
-    def closure():
-        opt.zero_grad()
-        loss = nn.functional.cross_entropy(z / log_t.exp(), yt)
-        loss.backward()
-        return loss
-
-    opt.step(closure)
-    return float(log_t.detach().exp())
-
-
-def softmax(z: np.ndarray, t: float = 1.0) -> np.ndarray:
-    z = z / t
-    e = np.exp(z - z.max(axis=1, keepdims=True))
-    return e / e.sum(axis=1, keepdims=True)
-
-
-def reliability(prob: np.ndarray, y: np.ndarray, bins: int = 15) -> tuple[float, list[dict]]:
-    """ECE (sum over bins of |accuracy - confidence| x share of windows) and the per-bin table behind it."""
-    conf, pred = prob.max(axis=1), prob.argmax(axis=1)
-    edges = np.linspace(0.0, 1.0, bins + 1)
-    which = np.clip(np.digitize(conf, edges[1:-1]), 0, bins - 1)
-    rows, ece = [], 0.0
-    for b in range(bins):
-        sel = which == b
-        if sel.any():
-            acc, c = float((pred[sel] == y[sel]).mean()), float(conf[sel].mean())
-            ece += sel.mean() * abs(acc - c)
-            rows.append({"bin_lo": edges[b], "bin_hi": edges[b + 1], "n": int(sel.sum()), "accuracy": acc,
-                         "confidence": c})
-    return float(ece), rows
 
 
 def from_checkpoint(ckpt: dict) -> nn.Module:

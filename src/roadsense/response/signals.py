@@ -79,11 +79,11 @@ def simulate(cfg, drive: Drive, currents: np.ndarray) -> dict[str, np.ndarray]:
     return sense(cfg, road_half, drive.speed_m_s, schedule, drive.seed, r.drive_s)
 
 
-def sense(cfg, road_half: np.ndarray, speed_m_s: float, schedule: np.ndarray, seed: int,
+def sense(cfg, road_half: np.ndarray, speed_m_s, schedule: np.ndarray, seed: int,
           duration_s: float | None = None) -> dict[str, np.ndarray]:
     """The sensors on the car driven over road_half (profile.time_signal) with this current per step: SIGNALS at
     response.sample_rate_hz, with noise and a bias (seeded), from the end of simulation.settle_s for duration_s
-    (default: to the end), and the speed reading."""
+    (default: to the end), and the speed reading (speed_m_s: one speed, or one per step, as on a route)."""
     r, dt = cfg.response, cfg.simulation.dt_s
     tr = qc.trace(road_half, dt, metrics.car_from(cfg), metrics.mr_damper_from(cfg, schedule))
     wheel_v = np.gradient(tr["wheel_displacement_m"], dt)
@@ -98,7 +98,8 @@ def sense(cfg, road_half: np.ndarray, speed_m_s: float, schedule: np.ndarray, se
         clean = decimate(raw[name], factor)[keep]
         noise, bias = getattr(r.noise, name), getattr(r.bias, name)
         out[name] = clean + rng.normal(0.0, noise, clean.size) + rng.normal(0.0, bias)
-    out["speed"] = np.full(out["body_accel"].size, speed_m_s * (1.0 + rng.normal(0.0, r.speed_noise)))
+    speed = np.broadcast_to(np.asarray(speed_m_s, dtype=float), schedule.shape)[::factor][keep]
+    out["speed"] = speed * (1.0 + rng.normal(0.0, r.speed_noise))
     return out
 
 

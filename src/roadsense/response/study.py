@@ -14,6 +14,7 @@ import pandas as pd
 
 from ..suspension.intervals import interval as t_interval
 from . import features as F
+from .. import calibration as C
 from . import models as M
 from .signals import SIGNALS, Drive
 
@@ -71,9 +72,9 @@ class Scored:
 def train_and_score(cfg, kind: str, split_windows: dict[str, Windows], n_classes: int, progress=None) -> Scored:
     model = fit(cfg, kind, split_windows["train"], n_classes, progress)
     val = split_windows["val"]
-    t = M.temperature(M.logits(model, inputs(kind, val)), val.label)
+    t = C.temperature(M.logits(model, inputs(kind, val)), val.label)
     test = split_windows["test"]
-    return Scored(model, t, M.softmax(M.logits(model, inputs(kind, test)), t), test)
+    return Scored(model, t, C.softmax(M.logits(model, inputs(kind, test)), t), test)
 
 
 def per_drive_accuracy(s: Scored) -> pd.DataFrame:
@@ -90,8 +91,8 @@ def summary(s: Scored, cfg, confidence: float, iso_rank: np.ndarray) -> dict:
     unseen = drives["speed_m_s"].isin(cfg.response.test_speeds_m_s)
     mean, lo, hi = interval(drives["correct"], confidence)
     umean, ulo, uhi = interval(drives.loc[unseen, "correct"], confidence)
-    ece, _ = M.reliability(s.prob, s.test.label)
-    raw_ece, _ = M.reliability(M.softmax(np.log(s.prob + 1e-30) * s.temperature), s.test.label)
+    ece, _ = C.reliability(s.prob, s.test.label)
+    raw_ece, _ = C.reliability(C.softmax(np.log(s.prob + 1e-30) * s.temperature), s.test.label)
     w_unseen = np.isin(s.test.speed, cfg.response.test_speeds_m_s)
     return {"accuracy": float((pred == s.test.label).mean()), "accuracy_drive_mean": mean, "accuracy_lo": lo,
             "accuracy_hi": hi, "accuracy_unseen_speeds": float((pred[w_unseen] == s.test.label[w_unseen]).mean()),

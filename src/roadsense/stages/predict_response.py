@@ -13,6 +13,7 @@ from .. import paths
 from ..io import InputError, write_csv
 from ..response import features as F
 from ..response import measured
+from .. import calibration as C
 from ..response import models as M
 from ..response.signals import sense
 
@@ -31,7 +32,7 @@ def classify(ckpt: dict, sig: np.ndarray, t0: float) -> pd.DataFrame:
     fs, w, classes = ckpt["sample_rate_hz"], ckpt["window_s"], ckpt["classes"]
     feats, raw, starts = F.windows_of(sig, fs, w, w, list(range(len(ckpt["signals"]))))
     model = M.from_checkpoint(ckpt)
-    prob = M.softmax(M.logits(model, feats if ckpt["kind"] == "linear" else raw), ckpt["temperature"])
+    prob = C.softmax(M.logits(model, feats if ckpt["kind"] == "linear" else raw), ckpt["temperature"])
     speed = raw[:, -1].mean(axis=1)
     moving = speed >= measured.MIN_SPEED_M_S
     frame = pd.DataFrame({"start_s": t0 + starts / fs, "end_s": t0 + starts / fs + w, "speed_m_s": speed,

@@ -9,7 +9,7 @@ from tqdm import tqdm
 
 from .. import paths
 from ..io import InputError, atomic_path, read_json, write_csv, write_json
-from ..response import models as M
+from .. import calibration as C
 from ..response import signals as S
 from ..response import study
 from ..run_record import stage_run
@@ -93,9 +93,9 @@ def recogniser(cfg) -> None:
         write_csv(paths.RESPONSE_CONFUSION, study.confusion(chosen, names))
         write_csv(paths.RESPONSE_PREDICTIONS, study.predictions(chosen, drives, names))
         rel = []
-        for label, prob in (("uncalibrated", M.softmax(np.log(chosen.prob + 1e-30) * chosen.temperature)),
+        for label, prob in (("uncalibrated", C.softmax(np.log(chosen.prob + 1e-30) * chosen.temperature)),
                             (f"temperature {chosen.temperature:.2f}", chosen.prob)):
-            rel += [{"probabilities": label, **row} for row in M.reliability(prob, chosen.test.label)[1]]
+            rel += [{"probabilities": label, **row} for row in C.reliability(prob, chosen.test.label)[1]]
         write_csv(paths.RESPONSE_RELIABILITY, pd.DataFrame(rel))
         with atomic_path(paths.RESPONSE_MODEL, ".pt") as tmp:
             torch.save(checkpoint(cfg, chosen, split["train"], names), tmp)

@@ -42,6 +42,9 @@ set-resources:
   control:
     slurm_partition: "gpu"
     gpu: 1
+  camera:
+    slurm_partition: "gpu"
+    gpu: 1
   predict:
     slurm_partition: "gpu"
     gpu: 1

@@ -1,0 +1,47 @@
+"""Calibrated probabilities: temperature scaling (Guo et al. 2017: one scalar T fitted on validation logits) and
+the expected calibration error over equal-width confidence bins, for every recogniser (camera and response)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def temperature(val_logits: np.ndarray, y: np.ndarray) -> float:
+    """The T > 0 that minimises the validation NLL of softmax(logits / T) (L-BFGS on log T)."""
+    import torch
+    from torch import nn
+
+    z, yt = torch.as_tensor(val_logits, dtype=torch.float64), torch.as_tensor(y)
+    log_t = torch.zeros(1, dtype=torch.float64, requires_grad=True)
+    opt = torch.optim.LBFGS([log_t], max_iter=200, line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        loss = nn.functional.cross_entropy(z / log_t.exp(), yt)
+        loss.backward()
+        return loss
+
+    opt.step(closure)
+    return float(log_t.detach().exp())
+
+
+def softmax(z: np.ndarray, t: float = 1.0) -> np.ndarray:
+    z = z / t
+    e = np.exp(z - z.max(axis=1, keepdims=True))
+    return e / e.sum(axis=1, keepdims=True)
+
+
+def reliability(prob: np.ndarray, y: np.ndarray, bins: int = 15) -> tuple[float, list[dict]]:
+    """ECE (sum over bins of |accuracy - confidence| x share of windows) and the per-bin table behind it."""
+    conf, pred = prob.max(axis=1), prob.argmax(axis=1)
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    which = np.clip(np.digitize(conf, edges[1:-1]), 0, bins - 1)
+    rows, ece = [], 0.0
+    for b in range(bins):
+        sel = which == b
+        if sel.any():
+            acc, c = float((pred[sel] == y[sel]).mean()), float(conf[sel].mean())
+            ece += sel.mean() * abs(acc - c)
+            rows.append({"bin_lo": edges[b], "bin_hi": edges[b + 1], "n": int(sel.sum()), "accuracy": acc,
+                         "confidence": c})
+    return float(ece), rows

@@ -1,0 +1,76 @@
+"""The `camera` stage: the trained recogniser (autoencoder, then CNN, as in the loop) on the test originals under
+each corruption of vision/corrupt.py at each severity, with its probabilities calibrated by one temperature fitted
+on the clean validation originals, and whether each frame passes the image-quality gate (vision/quality.py: its
+brightness, contrast and sharpness inside the clean validation photos' range). Accuracy intervals are over the
+test photos (each an independent original)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .. import calibration as C
+from .. import paths
+from ..io import InputError, atomic_path, write_csv, write_json
+from ..run_record import stage_run
+from ..suspension.intervals import interval
+from ..vision.corrupt import corrupt
+from ..vision.quality import Gate
+from .vision import read_originals
+
+
+def scores(prob: np.ndarray, y: np.ndarray, confidence: float) -> dict:
+    correct = (prob.argmax(1) == y).astype(float)
+    m, lo, hi = interval(correct, confidence)
+    return {"accuracy": m, "lo": max(lo, 0.0), "hi": min(hi, 1.0), "ece": C.reliability(prob, y)[0],
+            "mean_confidence": float(prob.max(1).mean()), "n": int(len(y))}
+
+
+def robustness(cfg) -> None:
+    from ..plots import vision as plots  # lazy: matplotlib
+    from ..vision.models import Recogniser
+
+    c, conf_level = cfg.camera, cfg.verdict.confidence
+    with stage_run("camera", cfg) as run_:
+        imgs, labels, meta = read_originals()
+        val, test = (np.asarray(meta.get(k, []), dtype=int) for k in ("val", "test"))
+        if test.size == 0:
+            raise InputError("data.test_fraction is 0: the camera's corruption study needs test originals (set it > 0)")
+        recogniser = Recogniser(cfg, cfg.classifier.seed)
+        if list(recogniser.classes) != list(meta["classes"]):
+            raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} differ from {paths.ORIGINALS}'s "
+                             f"{meta['classes']}: rerun the vision stages")
+        t = C.temperature(np.log(recogniser(imgs[val]) + 1e-30), labels[val])
+        y = labels[test]
+
+        def calibrated(frames):
+            return C.softmax(np.log(recogniser(frames) + 1e-30), t)
+
+        gate = Gate.fit(imgs[val], c.gate_margin)
+        probs = {"clean": calibrated(imgs[test]), "ok/clean": gate.ok(imgs[test])}
+        clean = scores(probs["clean"], y, conf_level) | {"passes_gate": float(probs["ok/clean"].mean())}
+        rows, samples = [], {"clean": imgs[test[0]]}
+        for kind in c.corruptions:
+            for sev in c.severities:
+                frames = corrupt(imgs[test], kind, sev, c.seed)
+                probs[f"{kind}/{sev}"], probs[f"ok/{kind}/{sev}"] = calibrated(frames), gate.ok(frames)
+                rows.append({"corruption": kind, "severity": sev, **scores(probs[f"{kind}/{sev}"], y, conf_level),
+                             "passes_gate": float(probs[f"ok/{kind}/{sev}"].mean())})
+                if sev == max(c.severities):
+                    samples[f"{kind} {sev}"] = frames[0]
+        with atomic_path(paths.CAMERA_PROBABILITIES, ".npz") as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, labels=y, classes=np.array(meta["classes"]), **probs)
+        table = pd.DataFrame(rows)
+        write_csv(paths.CAMERA_CORRUPTION, table)
+        worst = table.loc[table["accuracy"].idxmin()]
+        result = {"temperature": t, "clean.accuracy": clean["accuracy"], "clean.lo": clean["lo"], "clean.hi": clean["hi"],
+                  "clean.ece": clean["ece"], "clean.passes_gate": clean["passes_gate"], "n_test": clean["n"],
+                  "worst.corruption": worst["corruption"], "worst.severity": int(worst["severity"]),
+                  "worst.accuracy": float(worst["accuracy"]), "max_ece": float(table["ece"].max())}
+        write_json(paths.CAMERA_METRICS, result)
+        plots.camera_corruption(table, clean, samples, paths.FIG_CAMERA)
+        run_.log_metrics({k: v for k, v in result.items() if not isinstance(v, str)})
+        run_.log_artifact(paths.CAMERA_CORRUPTION, paths.FIG_CAMERA)
+        print(f"camera: clean {clean['accuracy']:.3f} on {clean['n']} test photos (ECE {clean['ece']:.3f}, T {t:.2f}); "
+              f"worst {worst['corruption']} at severity {int(worst['severity'])}: {worst['accuracy']:.3f}")
