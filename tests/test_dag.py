@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from roadsense import dag, paths
+from roadsense import dag, paths, smk_rules
 from tests.conftest import REPO, run
 
 
@@ -209,3 +209,18 @@ def test_dvc_param_keys_are_prefix_free_and_cover_what_each_stage_reads():
         for key in stage.params:
             assert [k for k in keys[name] if k == key or k.startswith(key + ".")], (name, key)
     assert "roads" in dag.STAGES["assumptions"].params and "roads" not in keys["assumptions"]   # split: ga reads one road's
+
+
+def test_priorities_put_the_longest_chain_first():
+    """Each stage's priority is its longest chain of declared runtimes to the end: the vision chain outranks the
+    side branches that are ready as early (so -j2 starts the critical path first), and every stage outranks the
+    stages that read its outputs."""
+    levels = dag.priorities()
+    assert levels["augment"] > levels["autoencoder"] > levels["decode"] > levels["classifier"] > levels["ablation"]
+    assert min(levels[s] for s in ("augment", "autoencoder")) > max(levels[s] for s in ("assumptions", "verdict",
+                                                                                          "response", "camera"))
+    for a in dag.STAGES.values():
+        for b in dag.STAGES.values():
+            if set(b.deps) & {*a.outs, *a.metrics}:
+                assert levels[a.name] >= levels[b.name] + a.runtime_min, (a.name, b.name)
+    assert "    priority: 390" in smk_rules.render().split("rule augment:")[1].split("rule ")[0]

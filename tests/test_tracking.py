@@ -113,6 +113,22 @@ def test_a_stage_spools_without_importing_mlflow_and_the_writer_it_starts_writes
     assert [a.path for a in client.list_artifacts(stages[0].info.run_id)] == [f"out{stages[0].data.tags['road']}.txt"]
 
 
+def test_a_lingering_writer_leaves_a_run_for_another_store_to_that_stores_writer(project):
+    """A stage tracked to store A leaves its writer lingering; the next stage, run with MLFLOW_TRACKING_URI at
+    store B, has its run in B (the writer of A leaves when B's record is spooled, and the stage starts B's), not
+    in A (where a lingering writer once put it: a stage run with the server down then spooled nothing)."""
+    env_a = _env(project)
+    env_b = _env(project, uri=f"sqlite:///{project / 'other.db'}")
+    for env, road in ((env_a, "1"), (env_b, "2")):
+        proc = subprocess.run([sys.executable, "-c", WORKER, road, str(project)], env=env, capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0 and "warning" not in proc.stderr, proc.stderr
+    assert not _spooled(project)
+    for env, road in ((env_a, "1"), (env_b, "2")):
+        _, _, runs = _runs(env["MLFLOW_TRACKING_URI"])
+        assert sorted(r.data.tags["road"] for r in _parents_and_stages(runs)[1]) == [road]
+
+
 def test_a_writer_that_cannot_start_is_a_warning_and_the_run_stays_spooled(project):
     env = _env(project, PATH="/nonexistent")
     (project / tracking.SPOOL).mkdir()

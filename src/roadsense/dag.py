@@ -359,6 +359,24 @@ STAGES.update({s.name: s for s in [
 ]})
 
 
+def priorities(stages: dict[str, Stage] | None = None) -> dict[str, int]:
+    """Each stage's scheduling priority: the longest chain of declared runtimes (runtime_min) from it to the end of
+    the DAG, itself included ("highest level first" list scheduling). Under `snakemake -jN` the critical path
+    (images -> augment -> autoencoder -> classifier -> ...) then starts as soon as it can, instead of waiting
+    behind shorter side branches that were ready first (docs/benchmarks.md: 239 s lost before autoencoder)."""
+    stages = STAGES if stages is None else stages
+    consumers = {a: [b for b in stages.values() if set(b.deps) & {*stages[a].outs, *stages[a].metrics}]
+                 for a in stages}
+    memo: dict[str, int] = {}
+
+    def level(name: str) -> int:
+        if name not in memo:
+            memo[name] = stages[name].runtime_min + max((level(b.name) for b in consumers[name]), default=0)
+        return memo[name]
+
+    return {name: level(name) for name in stages}
+
+
 def active_stages(cfg) -> dict[str, Stage]:
     """The stages in this config's DAG (predict only when predict.images is set)."""
     return {n: s for n, s in STAGES.items() if s.active(cfg)}

@@ -140,7 +140,8 @@ class StageRun:
                   "start_ms": int(os.environ.get("ROADSENSE_PIPELINE_START_MS", self.started)),
                   "artifacts": [str(self.staging / "config.yaml")] + ([str(lock)] if lock.is_file() else [])}
         done = status == "FINISHED"
-        return {"id": uuid.uuid4().hex, "name": f"{self.stage}@{self.road}" if self.road else self.stage,
+        return {"id": uuid.uuid4().hex, "store": tracking_uri(),
+                "name": f"{self.stage}@{self.road}" if self.road else self.stage,
                 "status": status, "parent": parent, "params": self.params, "metrics": self.metrics,
                 "tags": {**tags, "preset": cfg.preset, "params_hash": cfg.params_hash(), "stage": self.stage,
                          "road": self.road or "", ROLE_TAG: "stage"},

@@ -147,9 +147,27 @@ def _spooled() -> list[Path]:
     return sorted(spool_dir().glob("[0-9]*.json")) if spool_dir().is_dir() else []
 
 
-def _replay(client) -> int:
-    """Write the spooled records oldest first, removing each once written; the first that fails raises."""
-    pending = _spooled()
+def _claims(store: str, since_ns: int) -> tuple[list[Path], bool]:
+    """What a writer of `store` started at since_ns writes: its store's records and any spooled before it started
+    (their own writer stopped: they are replayed here, as `sync` does); and whether a record for another store was
+    spooled since (its stage is starting a writer for that store: this one leaves it the lock)."""
+    mine, other = [], False
+    for path in _spooled():
+        try:
+            theirs = json.loads(path.read_text()).get("store")
+        except (OSError, ValueError):   # written or removed meanwhile
+            continue
+        if theirs in (store, None) or int(path.name.split("-")[0]) < since_ns:
+            mine.append(path)
+        else:
+            other = True
+    return mine, other
+
+
+def _replay(client, pending: list[Path] | None = None) -> int:
+    """Write the spooled records (default: all) oldest first, removing each once written; the first that fails
+    raises."""
+    pending = _spooled() if pending is None else pending
     for path in pending:
         _write(client, json.loads(path.read_text()))
         path.unlink()
@@ -180,12 +198,13 @@ def flush() -> None:
     _write_spooled()
 
 
-def _write_spooled() -> bool:
-    """Write the spool (if any); a fault is a warning, never an error: False, the records stay spooled."""
-    if not _spooled():
+def _write_spooled(pending: list[Path] | None = None) -> bool:
+    """Write the spool (default: every record); a fault is a warning, never an error: False, the records stay
+    spooled."""
+    if not (_spooled() if pending is None else pending):
         return True
     try:
-        sync()
+        _with_store(lambda client: _replay(client, pending))
         return True
     except Exception as exc:  # noqa: BLE001 — a tracking fault must never fail a stage or the pipeline
         print(f"roadsense: warning: MLflow write failed ({one_line(exc, 300)}); the runs stay in {spool_dir()} "
@@ -275,16 +294,22 @@ def write_spool(grace_s: float = 10.0) -> None:
     empty, so a caller that reads a pipeline's output to its end (a pipe, CI) returns with every run written; a
     stage that finds it running waits for its own record instead (run_record._hand_over). So it can stay for
     the next stages of a `dvc repro` chain without holding up a reader, and MLflow is imported once for them (3.4 s
-    of CPU a start). A fault is a warning: the records stay spooled."""
+    of CPU a start). It leaves as soon as a stage that tracks to another store (another MLFLOW_TRACKING_URI) spools
+    a record, so that stage starts a writer of its own instead of its run landing in this one's store (_claims).
+    A fault is a warning: the records stay spooled."""
     held = True   # the starting stage's stderr: a reader of the pipeline's output waits for every holder to close it
+    store, since = tracking_uri(), time.time_ns()
     while True:
         with open(spool_dir() / "writer.lock", "a") as fh:
             if not try_lock(fh):
                 return
             idle = time.time()
             while time.time() - idle < grace_s:
-                if _spooled():
-                    if not _write_spooled():
+                mine, other = _claims(store, since)
+                if other:
+                    return
+                if mine:
+                    if not _write_spooled(mine):
                         return
                     idle = time.time()
                 elif held:
@@ -292,5 +317,5 @@ def write_spool(grace_s: float = 10.0) -> None:
                         os.dup2(devnull.fileno(), 2)
                     held = False
                 time.sleep(0.05)
-        if not _spooled():  # a record spooled while this held the lock is never left behind
+        if not _claims(store, since)[0]:  # a record spooled while this held the lock is never left behind
             return

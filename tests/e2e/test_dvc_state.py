@@ -28,7 +28,7 @@ METRICS = [m for s in STAGES.values() for m in s.metrics]
 WALL_CLOCK = {"train_s", "autoencoder_s", "verdict"}
 # what reads roads.gravel.weights (simulate@gravel reruns under DVC only if the GA's current moved)
 GRAVEL = {"ga@gravel", "simulate@gravel", "suspension_report", "control", "baselines@gravel", "baselines_report",
-          "assumptions", "verdict", "verdict_route", "reproduction"}
+          "assumptions", "verdict", "verdict_route", "response_data", "response", "fusion", "reproduction"}
 UP_TO_DATE = "Data and pipelines are up to date."
 NOTHING = "Nothing to be done"
 
@@ -151,7 +151,7 @@ def test_dvc_repro_then_a_param_edit_then_snakemake_runs_only_what_reads_it(shar
     dry = dry_run(project, env)
     assert job_counts(dry) == {"ga": 1, "simulate": 1, "suspension_report": 1, "control": 1, "baselines": 1,
                                "baselines_report": 1, "assumptions": 1, "verdict": 1, "verdict_route": 1,
-                               "reproduction": 1, "all": 1}
+                               "response_data": 1, "response": 1, "fusion": 1, "reproduction": 1, "all": 1}
     assert "wildcards: road=gravel" in dry and "road=asphalt" not in dry
     smk = run(["snakemake", "-j2"], project, env=env, timeout=LONG)
     assert f"{N_RECORDED} stages recorded in dvc.lock" in smk.stderr

@@ -177,9 +177,9 @@ def test_mlflow_server_rest_api_shows_two_pipeline_runs_side_by_side(smk_project
         children = {p["info"]["run_id"]: [r for r in runs if tags(r).get("mlflow.parentRunId") == p["info"]["run_id"]]
                     for p in parents}
         sizes = sorted(len(c) for c in children.values())
-        # rerun: control, verdict_route (it votes with control.vote_frames too) and reproduction
-        assert sizes == [3, sum(4 if s.per_road else 1 for s in STAGES.values())]
-        second = next(c for c in children.values() if len(c) == 3)
+        # rerun: control, verdict_route and fusion (they vote with control.vote_frames too) and reproduction
+        assert sizes == [4, sum(4 if s.per_road else 1 for s in STAGES.values())]
+        second = next(c for c in children.values() if len(c) == 4)
         control = next(r for r in second if r["info"]["run_name"] == "control")
         params = {p["key"]: p["value"] for p in control["data"]["params"]}
         assert params["control.vote_frames"] == "1"

@@ -4,6 +4,7 @@
 #   R.extras(stage)           code, conf and params files, photo-folder manifests, a measured road's CSV
 #   R.stage_overrides(stage)  the preset and the --config overrides that touch the stage's params
 #   R.threads(stage)          a parallel stage's threads (stage_threads); R.live(path): [] if no stage makes path
+# A rule's priority is its longest chain of declared runtimes to the end of the DAG (dag.priorities).
 # A stage's params are an input file (its params file in R.extras), not a Snakemake param, so that a stage run
 # by DVC is not rerun by Snakemake.
 
@@ -22,6 +23,7 @@ rule road:
     benchmark:
         "results/benchmarks/road/{road}.tsv",
     threads: 1
+    priority: 90
     resources:
         mem_mb=1000,
         runtime=10,
@@ -44,6 +46,7 @@ rule damper:
     benchmark:
         "results/benchmarks/damper.tsv",
     threads: 1
+    priority: 60
     resources:
         mem_mb=1000,
         runtime=10,
@@ -68,6 +71,7 @@ rule ga:
     benchmark:
         "results/benchmarks/ga/{road}.tsv",
     threads: 1
+    priority: 80
     resources:
         mem_mb=1000,
         runtime=20,
@@ -94,6 +98,7 @@ rule simulate:
     benchmark:
         "results/benchmarks/simulate/{road}.tsv",
     threads: 1
+    priority: 60
     resources:
         mem_mb=1000,
         runtime=10,
@@ -129,6 +134,7 @@ rule suspension_report:
     benchmark:
         "results/benchmarks/suspension_report.tsv",
     threads: 1
+    priority: 50
     resources:
         mem_mb=1000,
         runtime=10,
@@ -151,6 +157,7 @@ rule images:
     benchmark:
         "results/benchmarks/images.tsv",
     threads: 1
+    priority: 400
     resources:
         mem_mb=2000,
         runtime=10,
@@ -176,6 +183,7 @@ rule augment:
     benchmark:
         "results/benchmarks/augment.tsv",
     threads: 1
+    priority: 390
     resources:
         mem_mb=2000,
         runtime=30,
@@ -203,6 +211,7 @@ rule autoencoder:
     benchmark:
         "results/benchmarks/autoencoder.tsv",
     threads: R.threads("autoencoder")
+    priority: 360
     resources:
         mem_mb=4000,
         runtime=60,
@@ -229,6 +238,7 @@ rule decode:
     benchmark:
         "results/benchmarks/decode.tsv",
     threads: R.threads("decode")
+    priority: 300
     resources:
         mem_mb=4000,
         runtime=30,
@@ -256,6 +266,7 @@ rule classifier:
     benchmark:
         "results/benchmarks/classifier.tsv",
     threads: R.threads("classifier")
+    priority: 270
     resources:
         mem_mb=4000,
         runtime=120,
@@ -284,6 +295,7 @@ rule evaluate:
     benchmark:
         "results/benchmarks/evaluate.tsv",
     threads: R.threads("evaluate")
+    priority: 150
     resources:
         mem_mb=4000,
         runtime=20,
@@ -321,6 +333,7 @@ rule vision_report:
     benchmark:
         "results/benchmarks/vision_report.tsv",
     threads: 1
+    priority: 20
     resources:
         mem_mb=1000,
         runtime=10,
@@ -352,6 +365,7 @@ rule ablation:
     benchmark:
         "results/benchmarks/ablation.tsv",
     threads: R.threads("ablation")
+    priority: 130
     resources:
         mem_mb=4000,
         runtime=120,
@@ -384,6 +398,7 @@ rule control:
     benchmark:
         "results/benchmarks/control.tsv",
     threads: R.threads("control")
+    priority: 30
     resources:
         mem_mb=2000,
         runtime=20,
@@ -413,6 +428,7 @@ if "predict" in R.active:
         benchmark:
             "results/benchmarks/predict.tsv",
         threads: R.threads("predict")
+        priority: 40
         resources:
             mem_mb=2000,
             runtime=10,
@@ -437,6 +453,7 @@ rule baselines:
     benchmark:
         "results/benchmarks/baselines/{road}.tsv",
     threads: 1
+    priority: 30
     resources:
         mem_mb=1000,
         runtime=10,
@@ -465,6 +482,7 @@ rule baselines_report:
     benchmark:
         "results/benchmarks/baselines_report.tsv",
     threads: 1
+    priority: 20
     resources:
         mem_mb=1000,
         runtime=10,
@@ -493,6 +511,7 @@ rule assumptions:
     benchmark:
         "results/benchmarks/assumptions.tsv",
     threads: R.threads("assumptions")
+    priority: 40
     resources:
         mem_mb=1000,
         runtime=30,
@@ -521,6 +540,7 @@ rule verdict:
     benchmark:
         "results/benchmarks/verdict.tsv",
     threads: R.threads("verdict")
+    priority: 60
     resources:
         mem_mb=1000,
         runtime=30,
@@ -551,6 +571,7 @@ rule verdict_route:
     benchmark:
         "results/benchmarks/verdict_route.tsv",
     threads: 1
+    priority: 30
     resources:
         mem_mb=1000,
         runtime=20,
@@ -579,6 +600,7 @@ rule camera:
     benchmark:
         "results/benchmarks/camera.tsv",
     threads: R.threads("camera")
+    priority: 30
     resources:
         mem_mb=2000,
         runtime=10,
@@ -602,6 +624,7 @@ rule response_data:
     benchmark:
         "results/benchmarks/response_data.tsv",
     threads: 1
+    priority: 40
     resources:
         mem_mb=2000,
         runtime=10,
@@ -632,6 +655,7 @@ rule response:
     benchmark:
         "results/benchmarks/response.tsv",
     threads: R.threads("response")
+    priority: 30
     resources:
         mem_mb=3000,
         runtime=10,
@@ -660,6 +684,7 @@ rule fusion:
     benchmark:
         "results/benchmarks/fusion.tsv",
     threads: 1
+    priority: 20
     resources:
         mem_mb=2000,
         runtime=10,
@@ -723,6 +748,7 @@ rule reproduction:
     benchmark:
         "results/benchmarks/reproduction.tsv",
     threads: 1
+    priority: 10
     resources:
         mem_mb=1000,
         runtime=10,
