@@ -46,7 +46,7 @@ def main() -> None:
         drives, sig = S.simulate_all(cfg, cur)
         sim_s = time.perf_counter() - t0
         names = stage.classes(cfg)
-        rank = np.array([sorted(cfg.iso8608.gd_n0_m3).index(cfg.road(n).iso_class) for n in names])
+        rank = study.iso_rank(cfg, names)
         split = {s: study.windows(cfg, drives, sig, names, s, cfg.response.window_s) for s in S.SPLITS}
         for kind in stage.KINDS:
             t1 = time.perf_counter()

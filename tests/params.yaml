@@ -261,7 +261,7 @@ response:                         # recognition from the car's own response (src
   drive_s: 20.0                   # seconds per drive after simulation.settle_s
   sample_rate_hz: 200.0           # the sensors' rate (anti-aliased from the 1 kHz simulation)
   current_switch_s: 2.0
-  noise:                          # white, RMS at sample_rate_hz (MEMS accelerometers ~ 0.02-0.1 m/s^2 at 100 Hz)
+  noise:                          # white, RMS at sample_rate_hz (assumed: no sensor's datasheet behind these)
     body_accel: 0.02
     wheel_accel: 0.1
     deflection: 2.0e-04
@@ -301,8 +301,8 @@ fusion:                           # camera + response along control.route (src/r
   recover_rate_per_s: 0.2
   # Consecutive frames overlap (a response window of 2 s is 95 % the same 0.1 s later): the share of each frame's
   # evidence the filter counts as new. 1 treats frames as independent (quick to follow a road change, overconfident);
-  # the overlap's 1 / (frame_rate_hz x window_s) = 0.05 is honest about the information but makes the road-change
-  # prior hold a switch for seconds. 1: both branches are counted alike, so neither is favoured by it.
+  # the overlap's 1 / (frame_rate_hz x window_s) = 0.05 is honest about the information, but the road-change prior
+  # then needs many frames to take a switch (not measured on this route). 1: both branches alike.
   camera_evidence: 1.0
   response_evidence: 1.0
   seed0: 7000

@@ -147,16 +147,19 @@ def _spooled() -> list[Path]:
     return sorted(spool_dir().glob("[0-9]*.json")) if spool_dir().is_dir() else []
 
 
-def _claims(store: str, since_ns: int) -> tuple[list[Path], bool]:
+def _claims(store: str, since_ns: int, stores: dict[str, str | None]) -> tuple[list[Path], bool]:
     """What a writer of `store` started at since_ns writes: its store's records and any spooled before it started
     (their own writer stopped: they are replayed here, as `sync` does); and whether a record for another store was
-    spooled since (its stage is starting a writer for that store: this one leaves it the lock)."""
+    spooled since (its stage is starting a writer for that store: this one leaves it the lock). stores: each record's
+    store, read once per record (a record is renamed into the spool whole and never changes; the writer polls)."""
     mine, other = [], False
     for path in _spooled():
-        try:
-            theirs = json.loads(path.read_text()).get("store")
-        except (OSError, ValueError):   # written or removed meanwhile
-            continue
+        if path.name not in stores:
+            try:
+                stores[path.name] = json.loads(path.read_text()).get("store")
+            except (OSError, ValueError):   # removed meanwhile
+                continue
+        theirs = stores[path.name]
         if theirs in (store, None) or int(path.name.split("-")[0]) < since_ns:
             mine.append(path)
         else:
@@ -298,14 +301,14 @@ def write_spool(grace_s: float = 10.0) -> None:
     a record, so that stage starts a writer of its own instead of its run landing in this one's store (_claims).
     A fault is a warning: the records stay spooled."""
     held = True   # the starting stage's stderr: a reader of the pipeline's output waits for every holder to close it
-    store, since = tracking_uri(), time.time_ns()
+    store, since, stores = tracking_uri(), time.time_ns(), {}
     while True:
         with open(spool_dir() / "writer.lock", "a") as fh:
             if not try_lock(fh):
                 return
             idle = time.time()
             while time.time() - idle < grace_s:
-                mine, other = _claims(store, since)
+                mine, other = _claims(store, since, stores)
                 if other:
                     return
                 if mine:
@@ -317,5 +320,5 @@ def write_spool(grace_s: float = 10.0) -> None:
                         os.dup2(devnull.fileno(), 2)
                     held = False
                 time.sleep(0.05)
-        if not _claims(store, since)[0]:  # a record spooled while this held the lock is never left behind
+        if not _claims(store, since, stores)[0]:  # a record spooled while this held the lock is never left behind
             return

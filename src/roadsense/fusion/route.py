@@ -134,27 +134,32 @@ def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, 
         truth = np.array([classes.index(route.roads[j]) for j in route.segment_at(route.position(f_t))])
         scored, bad = f_t >= first, failing(cfg, f_t, route.duration_s)
         photos = camera_frames(cfg, route, f_t, labels, classes, np.random.default_rng([f.seed, n, 1]))
+        def score(pred: np.ndarray, cmd: np.ndarray) -> dict:
+            tr = qc.trace(rs.road_half, dt, car, metrics.mr_damper_from(cfg, act.apply(cmd, dt, actuator)))
+            right = pred == truth
+            return {"accuracy": float(right[scored].mean()),
+                    "accuracy_failing": float(right[scored & bad].mean()) if (scored & bad).any() else np.nan,
+                    "switch_s": float(np.mean(switch_times(route, f_t, truth, pred))), "objective": rs.score(cfg, tr)[1]}
+
+        def by_frames(pred: np.ndarray) -> dict:
+            return score(pred, rt.schedule(rs.t, f_t, current_of[pred]))
+
+        # the response and the oracle never see the camera: driven once, the same row under every condition
+        same = {"response": by_frames(voted(resp_p, c.vote_frames)), "oracle": score(truth, current_of[under])}
         for cond in (k for k in camera if not k.startswith("ok/")):
             cam_p = camera["clean"][photos].copy()
-            ok = camera["ok/clean"][photos].copy()
+            gate = camera["ok/clean"][photos].copy()
             if cond != "clean":
-                cam_p[bad], ok[bad] = camera[cond][photos[bad]], camera[f"ok/{cond}"][photos[bad]]
-            cam_p[~ok] = np.nan           # the quality gate: no evidence from a frame unlike the training photos
+                cam_p[bad], gate[bad] = camera[cond][photos[bad]], camera[f"ok/{cond}"][photos[bad]]
+            cam_p[~gate] = np.nan           # the quality gate: no evidence from a frame unlike the training photos
             fused, _ = forward(cam_p, resp_p, change_p, fail_p, recover_p, weights, lag)
             both = np.stack([cam_p, resp_p])
             seen = (~np.isnan(both)).sum(axis=0)
             avg = np.where(seen > 0, np.nansum(both, axis=0) / np.maximum(seen, 1), np.nan)   # one branch if one saw
-            preds = {"camera": voted(cam_p, c.vote_frames), "response": voted(resp_p, c.vote_frames),
-                     "average": voted(avg, c.vote_frames), "fused": fused.argmax(axis=1), "oracle": truth}
-            for name, pred in preds.items():
-                cmd = rt.schedule(rs.t, f_t, current_of[pred]) if name != "oracle" else current_of[under]
-                tr = qc.trace(rs.road_half, dt, car, metrics.mr_damper_from(cfg, act.apply(cmd, dt, actuator)))
-                ok = pred == truth
-                rows.append({"realisation": n, "camera": cond, "strategy": name,
-                             "accuracy": float(ok[scored].mean()),
-                             "accuracy_failing": float(ok[scored & bad].mean()) if (scored & bad).any() else np.nan,
-                             "switch_s": float(np.mean(switch_times(route, f_t, truth, pred))),
-                             "objective": rs.score(cfg, tr)[1]})
+            results = {"camera": by_frames(voted(cam_p, c.vote_frames)), "response": same["response"],
+                       "average": by_frames(voted(avg, c.vote_frames)), "fused": by_frames(fused.argmax(axis=1)),
+                       "oracle": same["oracle"]}
+            rows += [{"realisation": n, "camera": cond, "strategy": name, **r} for name, r in results.items()]
         if progress:
             progress()
     return rows

@@ -13,16 +13,11 @@ import numpy as np
 import pandas as pd
 
 from ..suspension.intervals import interval as t_interval
+from ..suspension.intervals import share_interval as interval
 from . import features as F
 from .. import calibration as C
 from . import models as M
 from .signals import SIGNALS, Drive
-
-
-def interval(values, confidence: float) -> tuple[float, float, float]:
-    """The t-interval of a mean accuracy over drives, clipped to [0, 1] (an accuracy cannot leave it)."""
-    m, lo, hi = t_interval(values, confidence)
-    return m, max(lo, 0.0), min(hi, 1.0)
 
 
 @dataclass
@@ -32,6 +27,11 @@ class Windows:
     label: np.ndarray
     drive: np.ndarray     # index into the drives list
     speed: np.ndarray
+
+
+def iso_rank(cfg, names: list[str]) -> np.ndarray:
+    """Each road's ISO class as a rank (A = 0, B = 1, ...): how many classes apart two predictions are."""
+    return np.array([sorted(cfg.iso8608.gd_n0_m3).index(cfg.road(n).iso_class) for n in names])
 
 
 def channels(cfg) -> list[int]:
@@ -65,8 +65,18 @@ def inputs(kind: str, w: Windows) -> np.ndarray:
 class Scored:
     model: object
     temperature: float
-    prob: np.ndarray       # calibrated test probabilities
+    logits: np.ndarray     # on the test windows
     test: Windows
+
+    @property
+    def prob(self) -> np.ndarray:
+        """Calibrated test probabilities."""
+        return C.softmax(self.logits, self.temperature)
+
+    @property
+    def raw_prob(self) -> np.ndarray:
+        """Before temperature scaling."""
+        return C.softmax(self.logits)
 
 
 def train_and_score(cfg, kind: str, split_windows: dict[str, Windows], n_classes: int, progress=None) -> Scored:
@@ -74,7 +84,7 @@ def train_and_score(cfg, kind: str, split_windows: dict[str, Windows], n_classes
     val = split_windows["val"]
     t = C.temperature(M.logits(model, inputs(kind, val)), val.label)
     test = split_windows["test"]
-    return Scored(model, t, C.softmax(M.logits(model, inputs(kind, test)), t), test)
+    return Scored(model, t, M.logits(model, inputs(kind, test)), test)
 
 
 def per_drive_accuracy(s: Scored) -> pd.DataFrame:
@@ -92,7 +102,7 @@ def summary(s: Scored, cfg, confidence: float, iso_rank: np.ndarray) -> dict:
     mean, lo, hi = interval(drives["correct"], confidence)
     umean, ulo, uhi = interval(drives.loc[unseen, "correct"], confidence)
     ece, _ = C.reliability(s.prob, s.test.label)
-    raw_ece, _ = C.reliability(C.softmax(np.log(s.prob + 1e-30) * s.temperature), s.test.label)
+    raw_ece, _ = C.reliability(s.raw_prob, s.test.label)
     w_unseen = np.isin(s.test.speed, cfg.response.test_speeds_m_s)
     return {"accuracy": float((pred == s.test.label).mean()), "accuracy_drive_mean": mean, "accuracy_lo": lo,
             "accuracy_hi": hi, "accuracy_unseen_speeds": float((pred[w_unseen] == s.test.label[w_unseen]).mean()),

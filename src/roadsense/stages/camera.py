@@ -13,16 +13,15 @@ from .. import calibration as C
 from .. import paths
 from ..io import InputError, atomic_path, write_csv, write_json
 from ..run_record import stage_run
-from ..suspension.intervals import interval
+from ..suspension.intervals import share_interval
 from ..vision.corrupt import corrupt
 from ..vision.quality import Gate
 from .vision import read_originals
 
 
 def scores(prob: np.ndarray, y: np.ndarray, confidence: float) -> dict:
-    correct = (prob.argmax(1) == y).astype(float)
-    m, lo, hi = interval(correct, confidence)
-    return {"accuracy": m, "lo": max(lo, 0.0), "hi": min(hi, 1.0), "ece": C.reliability(prob, y)[0],
+    m, lo, hi = share_interval((prob.argmax(1) == y).astype(float), confidence)
+    return {"accuracy": m, "lo": lo, "hi": hi, "ece": C.reliability(prob, y)[0],
             "mean_confidence": float(prob.max(1).mean()), "n": int(len(y))}
 
 

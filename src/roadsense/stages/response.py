@@ -64,7 +64,7 @@ def recogniser(cfg) -> None:
 
     r, conf_level = cfg.response, cfg.verdict.confidence
     names = classes(cfg)
-    rank = np.array([sorted(cfg.iso8608.gd_n0_m3).index(cfg.road(n).iso_class) for n in names])
+    rank = study.iso_rank(cfg, names)
     with stage_run("response", cfg) as run_:
         drives, signals = load_drives()
         if sorted(set(d.road for d in drives)) != sorted(names):
@@ -93,7 +93,7 @@ def recogniser(cfg) -> None:
         write_csv(paths.RESPONSE_CONFUSION, study.confusion(chosen, names))
         write_csv(paths.RESPONSE_PREDICTIONS, study.predictions(chosen, drives, names))
         rel = []
-        for label, prob in (("uncalibrated", C.softmax(np.log(chosen.prob + 1e-30) * chosen.temperature)),
+        for label, prob in (("uncalibrated", chosen.raw_prob),
                             (f"temperature {chosen.temperature:.2f}", chosen.prob)):
             rel += [{"probabilities": label, **row} for row in C.reliability(prob, chosen.test.label)[1]]
         write_csv(paths.RESPONSE_RELIABILITY, pd.DataFrame(rel))

@@ -17,6 +17,12 @@ def interval(values, confidence: float) -> tuple[float, float, float]:
     return m, m - h, m + h
 
 
+def share_interval(values, confidence: float) -> tuple[float, float, float]:
+    """interval() of a mean share (an accuracy over drives, photos, routes), clipped to [0, 1], which it cannot leave."""
+    m, lo, hi = interval(values, confidence)
+    return m, max(lo, 0.0), min(hi, 1.0)
+
+
 def call(lo: float, hi: float) -> str:
     """The verdict on a ratio's interval (below 1 = better than the reference)."""
     return "beats" if hi < 1.0 else "worse" if lo > 1.0 else "no difference"
