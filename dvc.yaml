@@ -670,9 +670,10 @@ stages:
         roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
         roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, iso8608.gd_n0_m3,
-        verdict.confidence, stage_threads]
+        verdict.confidence, fusion.response_window_s, stage_threads]
     outs:
     - results/response/model.pt
+    - results/response/model_route.pt
     - results/response/test_predictions.csv
     - results/response/window_length.csv
     - results/response/speed.csv
@@ -684,7 +685,7 @@ stages:
   fusion:
     cmd: ROADSENSE_THREADS=1 roadsense fusion
     deps:
-    - results/response/model.pt
+    - results/response/model_route.pt
     - results/camera/probabilities.npz
     - results/suspension/ga/asphalt.json
     - results/suspension/ga/cement.json
@@ -706,16 +707,18 @@ stages:
     - src/roadsense/suspension
     - src/roadsense/welch.py
     params:
-    - results/config.yaml: [fusion, control.route, control.frame_rate_hz, control.preview_m, control.vote_frames, control.actuator,
-        control.response_time_s, control.photo_every_m, control.frame_shift_px, control.vote_grid, control.delay_grid_s, control.fixed_grid,
-        control.seed, response, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
-        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
-        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
-        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
-        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
-        roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
-        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car,
-        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
+    - results/config.yaml: [fusion.route_realisations, fusion.failure_start, fusion.failure_share, fusion.change_rate_per_s,
+        fusion.camera_fail_rate_per_s, fusion.response_fail_rate_per_s, fusion.recover_rate_per_s, fusion.camera_evidence,
+        fusion.response_evidence, fusion.response_window_s, fusion.seed0, fusion.seed, control.route, control.frame_rate_hz,
+        control.preview_m, control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px,
+        control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed, response, roads.asphalt.source, roads.asphalt.iso_class,
+        roads.asphalt.speed_m_s, roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights,
+        roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m,
+        roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source,
+        roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat,
+        roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s,
+        roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a,
+        car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
         iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
         verdict.confidence]
     outs:
@@ -803,7 +806,9 @@ stages:
         assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive, assumptions.scan_coarse, assumptions.scan_fine,
         verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s, verdict.references, verdict.stiffness_term,
         verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations, verdict.real_photo_accuracy,
-        predict.images, response, camera, fusion]
+        predict.images, response, camera, fusion.route_realisations, fusion.failure_start, fusion.failure_share, fusion.change_rate_per_s,
+        fusion.camera_fail_rate_per_s, fusion.response_fail_rate_per_s, fusion.recover_rate_per_s, fusion.camera_evidence,
+        fusion.response_evidence, fusion.response_window_s, fusion.seed0, fusion.seed]
     outs:
     - reports/reproduction.md
 plots:

@@ -293,11 +293,17 @@ fusion:                           # camera + response along control.route (src/r
   route_realisations: 10          # fresh realisations of the route's roads (the intervals' samples)
   failure_start: 0.3              # the camera fails over [start, start + share) of the route's duration
   failure_share: 0.4
-  # The filter's priors, set from what a road and a camera do, not fitted to any result: a road change every
-  # 5 s, a branch failing once a minute-ish (every 50 s) and a failure lasting ~5 s.
+  # The filter's priors, set from what a road and its sensors do, not fitted to any result: a road change every
+  # 5 s, the camera failing about once a minute (every 50 s: fog, spray, dirt, glare), the accelerometers and the
+  # deflection sensor ten times less often, and a failure lasting ~5 s.
   change_rate_per_s: 0.2
-  fail_rate_per_s: 0.02
+  camera_fail_rate_per_s: 0.02
+  response_fail_rate_per_s: 0.002
   recover_rate_per_s: 0.2
+  # The response recogniser's window on the route. A window reads the last road until it has passed wholly onto
+  # the new one, so on this route's 3-4 s segments a 2 s window is wrong half the time (measured: 0.48 on the route
+  # against 0.92 on single-road drives); the window grid's shortest (0.5 s) lags least, at 0.86 on one road.
+  response_window_s: 0.5
   # Consecutive frames overlap (a response window of 2 s is 95 % the same 0.1 s later): the share of each frame's
   # evidence the filter counts as new. 1 treats frames as independent (quick to follow a road change, overconfident);
   # the overlap's 1 / (frame_rate_hz x window_s) = 0.05 is honest about the information, but the road-change prior

@@ -71,5 +71,6 @@ camera:
   severities: [1, 5]
 fusion:
   route_realisations: 2
+  response_window_s: 1.0
   failure_start: 0.5   # the tiny route is 3 s: the failing stretch must reach past the first response window
   failure_share: 0.5

@@ -181,10 +181,12 @@ class FusionCfg(Strict):
     failure_start: Annotated[float, Field(ge=0, lt=1)]     # the camera fails from this share of the route ...
     failure_share: Annotated[float, Field(gt=0, le=1)]     # ... for this share of it
     change_rate_per_s: Positive                            # the filter's road-change prior
-    fail_rate_per_s: Annotated[float, Field(ge=0)]         # a branch fails (0: no failure states, a plain product)
+    camera_fail_rate_per_s: Annotated[float, Field(ge=0)]  # each branch fails (both 0: no failure states,
+    response_fail_rate_per_s: Annotated[float, Field(ge=0)]  # the plain product)
     recover_rate_per_s: Positive                           # a failed branch comes back
     camera_evidence: Annotated[float, Field(gt=0, le=1)]   # share of a camera frame's evidence counted as new
     response_evidence: Annotated[float, Field(gt=0, le=1)] # ... of a response window's
+    response_window_s: Positive                            # the response recogniser's window on the route
     seed0: Annotated[int, Field(ge=0)]
     seed: Annotated[int, Field(ge=0)]
 
@@ -354,6 +356,9 @@ class Config(Strict):
         if abs(ratio - round(ratio)) > 1e-6:
             raise ValueError(f"response.sample_rate_hz = {r.sample_rate_hz:g} must divide the simulation's rate "
                              f"(1 / simulation.dt_s = {1 / self.simulation.dt_s:g} Hz)")
+        if r.drive_s < self.fusion.response_window_s + 1.0:
+            raise ValueError(f"fusion.response_window_s = {self.fusion.response_window_s:g} must be at most "
+                             f"response.drive_s - 1 s = {r.drive_s - 1.0:g} s (the recogniser trains on those windows)")
         for name in r.roads or []:
             if name not in self.roads:
                 raise ValueError(f"response.roads: '{name}' is not a configured road {sorted(self.roads)}")

@@ -97,6 +97,7 @@ FIG_VERDICT_MAP = "reports/figures/verdict_map.png"
 # recognition from the car's response (response/)
 RESPONSE_DRIVES = "results/response/drives.npz"          # every drive's sensor signals, and its plan
 RESPONSE_MODEL = "results/response/model.pt"             # the chosen recogniser, its temperature, its inputs
+RESPONSE_ROUTE_MODEL = "results/response/model_route.pt"  # the same at fusion.response_window_s, for the route
 RESPONSE_PREDICTIONS = "results/response/test_predictions.csv"
 RESPONSE_WINDOWS = "results/response/window_length.csv"  # accuracy against window length
 RESPONSE_SPEEDS = "results/response/speed.csv"           # accuracy against speed (trained and unseen speeds)

@@ -47,6 +47,17 @@ def test_a_contradicted_branch_fades_and_a_gated_camera_gives_no_evidence():
     assert (post.argmax(1) == 2).all()
 
 
+def test_which_branch_a_contradiction_blames_follows_each_branchs_failure_rate():
+    """Equally confident branches disagree throughout: the filter follows the one the priors say fails less."""
+    n = 40
+    cam, resp = _onehot(np.zeros(n, int), 4, n, 0.9), _onehot(np.full(n, 2), 4, n, 0.9)
+    post, working = forward(cam, resp, 0.05, (0.02, 0.001), 0.1)
+    assert (post.argmax(1) == 2).all() and working[-1, 0] < 0.1 < 0.9 < working[-1, 1]
+    post, working = forward(cam, resp, 0.05, (0.001, 0.02), 0.1)
+    assert (post.argmax(1) == 0).all() and working[-1, 1] < 0.1 < 0.9 < working[-1, 0]
+    np.testing.assert_allclose(forward(cam, resp, 0.05, 0.01, 0.1)[0], forward(cam, resp, 0.05, (0.01, 0.01), 0.1)[0])
+
+
 def test_a_response_window_that_holds_the_last_road_does_not_hold_the_filter_back():
     """The road changes from 0 to 2 at frame 20: the camera sees it at once, the response's 10-frame window keeps
     saying 0 for 10 frames. With the window's lag modelled the filter follows the camera within two frames; without

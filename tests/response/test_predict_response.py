@@ -24,7 +24,7 @@ def trained(tmp_path_factory):
     split = {s: study.windows(cfg, drives, sig, names, s, cfg.response.window_s) for s in S.SPLITS}
     scored = study.train_and_score(cfg, "linear", split, len(names))
     path = tmp_path_factory.mktemp("model") / "model.pt"
-    torch.save(stage.checkpoint(cfg, scored, split["train"], names), path)
+    torch.save(stage.checkpoint(cfg, scored, split["train"], names, cfg.response.window_s), path)
     test = next(j for j, d in enumerate(drives) if d.split == "test" and d.road == "pebble")
     return cfg, path, drives[test], sig[test]
 

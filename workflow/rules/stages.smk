@@ -641,6 +641,7 @@ rule response:
         R.extras("response"),
     output:
         "results/response/model.pt",
+        "results/response/model_route.pt",
         "results/response/test_predictions.csv",
         "results/response/window_length.csv",
         "results/response/speed.csv",
@@ -668,7 +669,7 @@ rule response:
 rule fusion:
     # camera and response fused along the route (a filter with failure states) against each alone and their average, the camera clean and failing: accuracy, time to switch, route objective
     input:
-        "results/response/model.pt",
+        "results/response/model_route.pt",
         "results/camera/probabilities.npz",
         expand("results/suspension/ga/{road}.json", road=R.roads),
         R.extras("fusion"),

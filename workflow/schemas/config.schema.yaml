@@ -572,9 +572,13 @@ $defs:
         exclusiveMinimum: 0
         title: Change Rate Per S
         type: number
-      fail_rate_per_s:
+      camera_fail_rate_per_s:
         minimum: 0
-        title: Fail Rate Per S
+        title: Camera Fail Rate Per S
+        type: number
+      response_fail_rate_per_s:
+        minimum: 0
+        title: Response Fail Rate Per S
         type: number
       recover_rate_per_s:
         exclusiveMinimum: 0
@@ -590,6 +594,10 @@ $defs:
         maximum: 1
         title: Response Evidence
         type: number
+      response_window_s:
+        exclusiveMinimum: 0
+        title: Response Window S
+        type: number
       seed0:
         minimum: 0
         title: Seed0
@@ -603,10 +611,12 @@ $defs:
     - failure_start
     - failure_share
     - change_rate_per_s
-    - fail_rate_per_s
+    - camera_fail_rate_per_s
+    - response_fail_rate_per_s
     - recover_rate_per_s
     - camera_evidence
     - response_evidence
+    - response_window_s
     - seed0
     - seed
     title: FusionCfg

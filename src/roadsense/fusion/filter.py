@@ -2,7 +2,8 @@
 
 A hidden Markov model over (road, frames since the road changed, camera working, response working):
 - the road changes between frames with probability `change_p` (to any other road alike);
-- each branch fails with probability `fail_p` a frame and comes back with `recover_p`;
+- each branch fails with probability `fail_p` a frame (one for both, or (camera, response)) and comes back with
+  `recover_p`;
 - a working branch's calibrated posterior p(road | frame) is a likelihood K p(road) (the training classes were
   balanced, so the prior is 1/K); a failed branch's output says nothing about the road (likelihood 1 for all);
 - the response reads a window of the last `lag` frames: until the road has been the same for that long, its
@@ -17,18 +18,21 @@ from __future__ import annotations
 import numpy as np
 
 
-def forward(cam: np.ndarray, resp: np.ndarray, change_p: float, fail_p: float, recover_p: float,
+def forward(cam: np.ndarray, resp: np.ndarray, change_p: float, fail_p, recover_p: float,
             weights: tuple[float, float] = (1.0, 1.0), lag: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Filtered road posteriors (frames, K) and each branch's probability of working (frames, 2), from the two
     branches' calibrated probabilities per frame (frames, K); a row of NaN is a frame the branch did not see.
     weights: the exponent on each branch's likelihood (the share of a frame's evidence counted as new);
     lag: the frames a response window spans (0: it describes the current road at once)."""
     n, k = cam.shape
-    ok = recover_p / (fail_p + recover_p) if fail_p else 1.0     # the flags' stationary share of "working"
-    prior = np.array([1.0 - ok, ok])
+    fails = np.broadcast_to(np.asarray(fail_p, dtype=float), (2,))    # camera's, response's
+    prior, flags = [], []
+    for fp in fails:
+        ok = recover_p / (fp + recover_p) if fp else 1.0          # the flag's stationary share of "working"
+        prior.append(np.array([1.0 - ok, ok]))
+        flags.append(np.array([[1 - recover_p, recover_p], [fp, 1 - fp]]))   # [from failed, from working] -> to
     alpha = np.zeros((k, lag + 1, 2, 2))                          # road, frames since a change (capped), flags
-    alpha[:, lag] = np.full(k, 1.0 / k)[:, None, None] * prior[:, None] * prior[None, :]
-    flags = np.array([[1 - recover_p, recover_p], [fail_p, 1 - fail_p]])   # [from failed, from working] -> to
+    alpha[:, lag] = np.full(k, 1.0 / k)[:, None, None] * prior[0][:, None] * prior[1][None, :]
     posts, working = np.empty((n, k)), np.empty((n, 2))
     for i in range(n):
         if i:
@@ -39,7 +43,7 @@ def forward(cam: np.ndarray, resp: np.ndarray, change_p: float, fail_p: float, r
             left = alpha.sum(axis=1)                              # (k, flags): what leaves each road
             alpha = (1 - change_p) * stay
             alpha[:, 0] += change_p * (left.sum(axis=0, keepdims=True) - left) / max(k - 1, 1)
-            alpha = np.einsum("kgab,ac,bd->kgcd", alpha, flags, flags)
+            alpha = np.einsum("kgab,ac,bd->kgcd", alpha, flags[0], flags[1])
         like = np.ones_like(alpha)
         if not np.isnan(cam[i]).any():
             like[:, :, 1, :] *= ((k * cam[i]) ** weights[0])[:, None, None]

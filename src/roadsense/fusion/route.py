@@ -7,7 +7,8 @@ back into what the sensors read); the car's sensors as in response_data. Per cam
 - the camera's calibrated probabilities for a test photo of the road `control.preview_m` ahead (one photo per
   `control.photo_every_m`, results/camera/probabilities.npz), the corrupted photo's inside the failing stretch;
   none for a frame the camera's quality gate refuses (vision/quality.py);
-- the response's calibrated probabilities for the latest whole window of the sensors (results/response/model.pt).
+- the response's calibrated probabilities for the latest whole window (fusion.response_window_s) of the sensors
+  (results/response/model_route.pt).
 Strategies: the camera, the response (each with the loop's vote, control.vote_frames), their average, and the
 fused filter (filter.py), and the oracle (the true road). Frames are scored against the road under
 the wheel, from the first frame with a response window on; the current follows each strategy's road through the
@@ -48,13 +49,13 @@ def realisation(cfg, n: int) -> rt.Route:
 
 def response_probabilities(cfg, rs: dr.RouteSetup, currents: np.ndarray, recognise, f_t: np.ndarray, seed: int):
     """Per frame the response's probabilities for the latest whole window before it (NaN before the first)."""
-    r = cfg.response
+    r, w = cfg.response, cfg.fusion.response_window_s
     speed = rs.route.speed_m_s[rs.segment]
     s = sense(cfg, rs.road_half, speed, currents, seed)
     sig = np.stack([s[name] for name in r.signals] + [s["speed"]])
-    feats, raw, starts = F.windows_of(sig, r.sample_rate_hz, r.window_s, 1.0 / cfg.control.frame_rate_hz,
+    feats, raw, starts = F.windows_of(sig, r.sample_rate_hz, w, 1.0 / cfg.control.frame_rate_hz,
                                       list(range(len(r.signals))))
-    ends = cfg.simulation.settle_s + (starts + int(round(r.window_s * r.sample_rate_hz))) / r.sample_rate_hz
+    ends = cfg.simulation.settle_s + (starts + int(round(w * r.sample_rate_hz))) / r.sample_rate_hz
     prob = recognise(feats, raw)
     idx = np.searchsorted(ends, f_t, side="right") - 1
     out = np.full((len(f_t), prob.shape[1]), np.nan)
@@ -105,10 +106,14 @@ def switch_times(route: rt.Route, f_t: np.ndarray, truth: np.ndarray, pred: np.n
     return out
 
 
-def rates(cfg) -> tuple[float, float, float]:
-    """The filter's per-frame probabilities of a road change, a branch failing and a branch coming back."""
+def rates(cfg) -> tuple[float, tuple[float, float], float]:
+    """The filter's per-frame probabilities of a road change, each branch (camera, response) failing, and a
+    branch coming back."""
     f, dt = cfg.fusion, 1.0 / cfg.control.frame_rate_hz
-    return tuple(float(-np.expm1(-rate * dt)) for rate in (f.change_rate_per_s, f.fail_rate_per_s, f.recover_rate_per_s))
+
+    def p(rate):
+        return float(-np.expm1(-rate * dt))
+    return p(f.change_rate_per_s), (p(f.camera_fail_rate_per_s), p(f.response_fail_rate_per_s)), p(f.recover_rate_per_s)
 
 
 def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
@@ -123,7 +128,7 @@ def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, 
     current_of = np.array([currents[r] for r in classes])
     change_p, fail_p, recover_p = rates(cfg)
     weights = (f.camera_evidence, f.response_evidence)
-    lag = int(round(cfg.response.window_s * c.frame_rate_hz))    # frames a response window spans
+    lag = int(round(f.response_window_s * c.frame_rate_hz))      # frames a response window spans
     rows = []
     for n in range(f.route_realisations):
         route = realisation(cfg, n)

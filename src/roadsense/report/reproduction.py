@@ -172,7 +172,8 @@ def fusion_lines(cfg) -> list[str]:
     lines = ["## Camera and response fused on the route", "",
              f"`control.route` over {f.route_realisations} fresh realisations (mean [{conf} interval] over them); the "
              f"camera fails from {f.failure_start:.0%} of the route for {f.failure_share:.0%} of it under each "
-             "corruption of the camera study, at each severity. Frames are scored against the road under the wheel; "
+             f"corruption of the camera study, at each severity. The response reads {f.response_window_s:g} s windows "
+             "(`fusion.response_window_s`). Frames are scored against the road under the wheel; "
              "the route objective is eq. 4.1 per segment against the passive car (oracle = the true road's current).", "",
              "| camera | strategy | frame accuracy | while failing | − the better branch | time to switch [s] | "
              "objective over the oracle's |", "|---|---|---|---|---|---|---|"]

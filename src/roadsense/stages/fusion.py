@@ -47,7 +47,7 @@ def stage(cfg) -> None:
     from ..response import models as M
 
     with stage_run("fusion", cfg) as run_:
-        ckpt = load()
+        ckpt = load(paths.RESPONSE_ROUTE_MODEL)
         model = M.from_checkpoint(ckpt)
 
         def recognise(feats, raw):

@@ -49,11 +49,11 @@ def load_drives(path=paths.RESPONSE_DRIVES) -> tuple[list[S.Drive], np.ndarray]:
     return drives, d["signals"]
 
 
-def checkpoint(cfg, chosen: study.Scored, train: study.Windows, names: list[str]) -> dict:
+def checkpoint(cfg, chosen: study.Scored, train: study.Windows, names: list[str], window_s: float) -> dict:
     """What predict-response needs to rebuild and run the recogniser (models.from_checkpoint)."""
     r = cfg.response
     return {"kind": r.model, "state_dict": chosen.model.state_dict(), "temperature": chosen.temperature,
-            "classes": names, "signals": list(r.signals), "window_s": r.window_s, "sample_rate_hz": r.sample_rate_hz,
+            "classes": names, "signals": list(r.signals), "window_s": window_s, "sample_rate_hz": r.sample_rate_hz,
             "n_features": train.feats.shape[1], "n_channels": train.raw.shape[1] - 1}
 
 
@@ -78,12 +78,17 @@ def recogniser(cfg) -> None:
             bar.close()
             metrics[kind] = study.summary(scored[kind], cfg, conf_level, rank)
         chosen = scored[r.model]
-        lengths = []
-        for w in r.window_grid_s:
+        lengths, route_w = [], cfg.fusion.response_window_s
+        at = {r.window_s: (split, chosen)}                       # window -> (its windows, the chosen kind scored)
+        for w in dict.fromkeys([*r.window_grid_s, route_w]):
             sw = split if w == r.window_s else {s: study.windows(cfg, drives, signals, names, s, w) for s in S.SPLITS}
             kinds = KINDS if w == r.window_s else (r.model,)
             for kind in kinds:
                 sc = scored[kind] if w == r.window_s else study.train_and_score(cfg, kind, sw, len(names))
+                if kind == r.model:
+                    at[w] = (sw, sc)
+                if w not in r.window_grid_s:
+                    continue
                 m = study.summary(sc, cfg, conf_level, rank)
                 lengths.append({"model": kind, "window_s": w, "accuracy": m["accuracy_drive_mean"], "lo": m["accuracy_lo"],
                                 "hi": m["accuracy_hi"], "accuracy_unseen_speeds": m["accuracy_unseen_speeds"],
@@ -97,8 +102,9 @@ def recogniser(cfg) -> None:
                             (f"temperature {chosen.temperature:.2f}", chosen.prob)):
             rel += [{"probabilities": label, **row} for row in C.reliability(prob, chosen.test.label)[1]]
         write_csv(paths.RESPONSE_RELIABILITY, pd.DataFrame(rel))
-        with atomic_path(paths.RESPONSE_MODEL, ".pt") as tmp:
-            torch.save(checkpoint(cfg, chosen, split["train"], names), tmp)
+        for path, w in ((paths.RESPONSE_MODEL, r.window_s), (paths.RESPONSE_ROUTE_MODEL, route_w)):
+            with atomic_path(path, ".pt") as tmp:
+                torch.save(checkpoint(cfg, at[w][1], at[w][0]["train"], names, w), tmp)
         diff = study.paired_difference(scored["linear"], scored["cnn"], conf_level)
         result = {"model": r.model, **{f"{k}.{key}": v for k, m in metrics.items() for key, v in m.items()},
                   **dict(zip(("linear_minus_cnn", "linear_minus_cnn_lo", "linear_minus_cnn_hi"), diff))}
