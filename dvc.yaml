@@ -33,8 +33,8 @@ stages:
       - src/roadsense/welch.py
       params:
       - results/config.yaml: ['roads.${item}.source', 'roads.${item}.iso_class', 'roads.${item}.speed_m_s', 'roads.${item}.length_m',
-          'roads.${item}.seed', 'roads.${item}.csv', iso8608.n0_cycles_per_m, iso8608.waviness, iso8608.band_cycles_per_m,
-          iso8608.gd_n0_m3, simulation.dt_s]
+          'roads.${item}.seed', 'roads.${item}.csv', 'roads.${item}.repeat', 'roads.${item}.crg', 'roads.${item}.crg_lateral_m',
+          iso8608.n0_cycles_per_m, iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3, simulation.dt_s]
       outs:
       - results/roads/${item}.csv
       - results/roads/${item}.json
@@ -143,14 +143,15 @@ stages:
     - src/roadsense/welch.py
     params:
     - results/config.yaml: [roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
-        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
-        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
-        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
-        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg, roads.asphalt.crg_lateral_m, roads.asphalt.weights,
+        roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m,
+        roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg, roads.cement.crg_lateral_m, roads.cement.weights,
+        roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m,
+        roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
-        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, ga.population,
-        ga.generations, ga.elites, ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a,
-        ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty]
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights,
+        roads.pebble.paper_current_a, ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a,
+        ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty]
     outs:
     - results/suspension/table4.csv
     - results/suspension/rms.csv
@@ -388,16 +389,17 @@ stages:
     - results/config.yaml: [control.route, control.frame_rate_hz, control.preview_m, control.vote_frames, control.actuator,
         control.response_time_s, control.photo_every_m, control.frame_shift_px, control.vote_grid, control.delay_grid_s, control.fixed_grid,
         control.seed, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m, roads.asphalt.seed,
-        roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a, roads.cement.source,
-        roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv, roads.cement.repeat,
-        roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s,
-        roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights, roads.gravel.paper_current_a,
+        roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg, roads.asphalt.crg_lateral_m, roads.asphalt.weights, roads.asphalt.paper_current_a,
+        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
+        roads.cement.repeat, roads.cement.crg, roads.cement.crg_lateral_m, roads.cement.weights, roads.cement.paper_current_a,
+        roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv,
+        roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights, roads.gravel.paper_current_a,
         roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv,
-        roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s,
-        simulation.welch_segment_s, mr_damper, classifier.input, classifier.width, classifier.fc_width, classifier.dropout,
-        classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
-        classifier.precision, autoencoder.precision, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
-        stage_threads]
+        roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights, roads.pebble.paper_current_a,
+        car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, classifier.input, classifier.width,
+        classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every,
+        classifier.seed, classifier.device, classifier.precision, autoencoder.precision, ga.current_bounds_a, ga.travel_limit_m,
+        ga.deflection_sigmas, ga.penalty, stage_threads]
     outs:
     - results/control/route_timeseries.csv
     - results/control/frames.csv
@@ -466,15 +468,16 @@ stages:
     - src/roadsense/welch.py
     params:
     - results/config.yaml: [roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
-        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
-        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
-        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
-        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg, roads.asphalt.crg_lateral_m, roads.asphalt.weights,
+        roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m,
+        roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg, roads.cement.crg_lateral_m, roads.cement.weights,
+        roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m,
+        roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
-        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car,
-        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, ga.population, ga.generations, ga.elites,
-        ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m,
-        ga.deflection_sigmas, ga.penalty, semi_active, control.route, control.actuator, control.response_time_s]
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights,
+        roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, ga.population,
+        ga.generations, ga.elites, ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a,
+        ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, semi_active, control.route, control.actuator, control.response_time_s]
     outs:
     - results/suspension/baselines/table.csv
     - reports/figures/semi_active_pareto.png
@@ -498,15 +501,16 @@ stages:
     - results/config.yaml: [assumptions.seeds, assumptions.seed0, assumptions.speeds_m_s, assumptions.roughness, assumptions.stiffness_term,
         assumptions.spring_n_per_m, assumptions.passive, assumptions.scan_coarse, assumptions.scan_fine, roads.asphalt.source,
         roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat,
-        roads.asphalt.weights, roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s,
-        roads.cement.length_m, roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a,
-        roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv,
-        roads.gravel.repeat, roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class,
-        roads.pebble.speed_m_s, roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights,
-        roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m,
-        iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.population, ga.generations, ga.elites, ga.crossover_p,
-        ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas,
-        ga.penalty, verdict.confidence, stage_threads]
+        roads.asphalt.crg, roads.asphalt.crg_lateral_m, roads.asphalt.weights, roads.asphalt.paper_current_a, roads.cement.source,
+        roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv, roads.cement.repeat,
+        roads.cement.crg, roads.cement.crg_lateral_m, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source,
+        roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat,
+        roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source,
+        roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat,
+        roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights, roads.pebble.paper_current_a, car, simulation.dt_s,
+        simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness, iso8608.band_cycles_per_m,
+        iso8608.gd_n0_m3, ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size,
+        ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, verdict.confidence, stage_threads]
     outs:
     - results/assumptions/optimal.csv
     - results/assumptions/claims.csv
@@ -533,15 +537,17 @@ stages:
     - results/config.yaml: [verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s, verdict.references,
         verdict.stiffness_term, verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations,
         verdict.real_photo_accuracy, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
-        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
-        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
-        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
-        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg, roads.asphalt.crg_lateral_m, roads.asphalt.weights,
+        roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m,
+        roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg, roads.cement.crg_lateral_m, roads.cement.weights,
+        roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m,
+        roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
-        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car,
-        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
-        iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
-        semi_active, control.actuator, control.response_time_s, assumptions.scan_coarse, assumptions.scan_fine, stage_threads]
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights,
+        roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m,
+        iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas,
+        ga.penalty, semi_active, control.actuator, control.response_time_s, assumptions.scan_coarse, assumptions.scan_fine,
+        stage_threads]
     outs:
     - results/verdict/tuned.csv
     - results/verdict/judged.csv
@@ -574,17 +580,18 @@ stages:
     - results/config.yaml: [verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s, verdict.references,
         verdict.stiffness_term, verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations,
         verdict.real_photo_accuracy, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
-        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
-        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
-        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
-        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg, roads.asphalt.crg_lateral_m, roads.asphalt.weights,
+        roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m,
+        roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg, roads.cement.crg_lateral_m, roads.cement.weights,
+        roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m,
+        roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
-        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car,
-        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
-        iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
-        semi_active, control.route, control.frame_rate_hz, control.preview_m, control.vote_frames, control.actuator, control.response_time_s,
-        control.photo_every_m, control.frame_shift_px, control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed,
-        assumptions.scan_coarse, assumptions.scan_fine, predict.images]
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights,
+        roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m,
+        iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas,
+        ga.penalty, semi_active, control.route, control.frame_rate_hz, control.preview_m, control.vote_frames, control.actuator,
+        control.response_time_s, control.photo_every_m, control.frame_shift_px, control.vote_grid, control.delay_grid_s, control.fixed_grid,
+        control.seed, assumptions.scan_coarse, assumptions.scan_fine, predict.images]
     outs:
     - results/verdict/route.csv
     - results/verdict/route_summary.csv
@@ -637,14 +644,15 @@ stages:
     - src/roadsense/welch.py
     params:
     - results/config.yaml: [response, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
-        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
-        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
-        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
-        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg, roads.asphalt.crg_lateral_m, roads.asphalt.weights,
+        roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m,
+        roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg, roads.cement.crg_lateral_m, roads.cement.weights,
+        roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m,
+        roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
-        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, car,
-        simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
-        iso8608.band_cycles_per_m, iso8608.gd_n0_m3]
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights,
+        roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m,
+        iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3]
     outs:
     - results/response/drives.npz
   response:
@@ -664,13 +672,14 @@ stages:
     - src/roadsense/welch.py
     params:
     - results/config.yaml: [response, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
-        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
-        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
-        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
-        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
+        roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg, roads.asphalt.crg_lateral_m, roads.asphalt.weights,
+        roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m,
+        roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg, roads.cement.crg_lateral_m, roads.cement.weights,
+        roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m,
+        roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
-        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, iso8608.gd_n0_m3,
-        verdict.confidence, fusion.response_window_s, stage_threads]
+        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights,
+        roads.pebble.paper_current_a, iso8608.gd_n0_m3, verdict.confidence, fusion.response_window_s, stage_threads]
     outs:
     - results/response/model.pt
     - results/response/model_route.pt
@@ -712,15 +721,16 @@ stages:
         fusion.response_evidence, fusion.response_window_s, fusion.seed0, fusion.seed, control.route, control.frame_rate_hz,
         control.preview_m, control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px,
         control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed, response, roads.asphalt.source, roads.asphalt.iso_class,
-        roads.asphalt.speed_m_s, roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights,
-        roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m,
-        roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source,
-        roads.gravel.iso_class, roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat,
-        roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s,
-        roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a,
-        car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness,
-        iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
-        verdict.confidence]
+        roads.asphalt.speed_m_s, roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg,
+        roads.asphalt.crg_lateral_m, roads.asphalt.weights, roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class,
+        roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg,
+        roads.cement.crg_lateral_m, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
+        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg,
+        roads.gravel.crg_lateral_m, roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class,
+        roads.pebble.speed_m_s, roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg,
+        roads.pebble.crg_lateral_m, roads.pebble.weights, roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s,
+        simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3,
+        ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, verdict.confidence]
     outs:
     - results/fusion/route.csv
     - results/fusion/summary.csv
@@ -788,27 +798,28 @@ stages:
     params:
     - results/config.yaml: [car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m,
         iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s,
-        roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.weights, roads.asphalt.paper_current_a,
-        roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv,
-        roads.cement.repeat, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
-        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.weights,
-        roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
-        roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.weights, roads.pebble.paper_current_a, ga.population,
-        ga.generations, ga.elites, ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a,
-        ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, data.source, data.class_roads, data.image_size, data.originals_per_class,
-        data.val_fraction, data.test_fraction, data.skip_bad_files, data.min_side_px, data.max_megapixels, data.seed, autoencoder.hidden,
-        autoencoder.init, autoencoder.init_samples, autoencoder.weight_decay, autoencoder.epochs, autoencoder.batch_size,
-        autoencoder.lr, autoencoder.seed, autoencoder.precision, classifier.input, classifier.width, classifier.fc_width,
-        classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed,
-        classifier.device, classifier.precision, control.route, control.frame_rate_hz, control.preview_m, control.vote_frames,
-        control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px, control.vote_grid, control.delay_grid_s,
-        control.fixed_grid, control.seed, semi_active, assumptions.seeds, assumptions.seed0, assumptions.speeds_m_s, assumptions.roughness,
-        assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive, assumptions.scan_coarse, assumptions.scan_fine,
-        verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s, verdict.references, verdict.stiffness_term,
-        verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations, verdict.real_photo_accuracy,
-        predict.images, response, camera, fusion.route_realisations, fusion.failure_start, fusion.failure_share, fusion.change_rate_per_s,
-        fusion.camera_fail_rate_per_s, fusion.response_fail_rate_per_s, fusion.recover_rate_per_s, fusion.camera_evidence,
-        fusion.response_evidence, fusion.response_window_s, fusion.seed0, fusion.seed]
+        roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg, roads.asphalt.crg_lateral_m,
+        roads.asphalt.weights, roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s,
+        roads.cement.length_m, roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg, roads.cement.crg_lateral_m,
+        roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s,
+        roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m,
+        roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s,
+        roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m,
+        roads.pebble.weights, roads.pebble.paper_current_a, ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p,
+        ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
+        data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction, data.skip_bad_files,
+        data.min_side_px, data.max_megapixels, data.seed, autoencoder.hidden, autoencoder.init, autoencoder.init_samples,
+        autoencoder.weight_decay, autoencoder.epochs, autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision,
+        classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size,
+        classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision, control.route, control.frame_rate_hz,
+        control.preview_m, control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px,
+        control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed, semi_active, assumptions.seeds, assumptions.seed0,
+        assumptions.speeds_m_s, assumptions.roughness, assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive,
+        assumptions.scan_coarse, assumptions.scan_fine, verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s,
+        verdict.references, verdict.stiffness_term, verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations,
+        verdict.real_photo_accuracy, predict.images, response, camera, fusion.route_realisations, fusion.failure_start, fusion.failure_share,
+        fusion.change_rate_per_s, fusion.camera_fail_rate_per_s, fusion.response_fail_rate_per_s, fusion.recover_rate_per_s,
+        fusion.camera_evidence, fusion.response_evidence, fusion.response_window_s, fusion.seed0, fusion.seed]
     outs:
     - reports/reproduction.md
 plots:

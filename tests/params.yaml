@@ -60,17 +60,18 @@ iso8608:                          # road synthesis (ISO 8608 displacement PSD Gd
 
 # One entry per road type. The paper measured its four profiles (Fig. 4b) but did not publish them:
 # by default we synthesise an ISO 8608 profile of the stated class. `source: csv` reads a measured
-# profile (columns distance_m, elevation_m) from `csv` instead. Speeds are ours (the paper is silent).
+# profile (columns distance_m, elevation_m) from `csv` instead; `source: crg` the long section of an OpenCRG
+# file `crg` at crg_lateral_m. Speeds are ours (the paper is silent).
 # weights = (w1, w2) of eq. 4.1 from Table 4; paper_current_a is Table 4's result, for comparison.
 roads:
   asphalt: {source: iso8608, iso_class: A, speed_m_s: 20.0, length_m: 200.0, seed: 11, csv: null, repeat: false,
-            weights: [0.7, 0.3], paper_current_a: 0.0489}
+            crg: null, crg_lateral_m: 0.0, weights: [0.7, 0.3], paper_current_a: 0.0489}
   cement:  {source: iso8608, iso_class: B, speed_m_s: 20.0, length_m: 200.0, seed: 12, csv: null, repeat: false,
-            weights: [0.6, 0.4], paper_current_a: 0.0887}
+            crg: null, crg_lateral_m: 0.0, weights: [0.6, 0.4], paper_current_a: 0.0887}
   gravel:  {source: iso8608, iso_class: C, speed_m_s: 15.0, length_m: 150.0, seed: 13, csv: null, repeat: false,
-            weights: [0.3, 0.7], paper_current_a: 0.1976}
+            crg: null, crg_lateral_m: 0.0, weights: [0.3, 0.7], paper_current_a: 0.1976}
   pebble:  {source: iso8608, iso_class: D, speed_m_s: 10.0, length_m: 100.0, seed: 14, csv: null, repeat: false,
-            weights: [0.2, 0.8], paper_current_a: 0.3094}
+            crg: null, crg_lateral_m: 0.0, weights: [0.2, 0.8], paper_current_a: 0.3094}
 
 ga:                               # section 4.2: one GA per road over the MR-damper current
   population: 200

@@ -66,6 +66,56 @@ def test_good_road_csv_is_used(project):
     assert (project / "results/roads/gravel.csv").read_text().startswith("distance_m,elevation_m")
 
 
+def _crg_file(path, fmt="KRBI"):
+    """A 60 m OpenCRG road, written with pyopencrg: a 5 m sine along it and a cross slope of 2 mm per m of v, so the
+    wheel track's lateral offset shows in the heights."""
+    import numpy as np
+    import pyopencrg
+
+    pyopencrg.generate.from_function(lambda u, v: 0.01 * np.sin(2 * np.pi * u / 5.0) + 0.002 * v, 60.0, 3.0, 0.05,
+                                     0.5).save(str(path), fmt=fmt)
+    return path
+
+
+@pytest.mark.parametrize("fmt", ["KRBI", "LDFI"])
+def test_an_opencrg_road_is_read_at_the_wheel_tracks_offset(project, fmt):
+    import numpy as np
+
+    crg = _crg_file(project / f"track_{fmt}.crg", fmt)
+    run(["roadsense", "road", "--road", "gravel", "preset=tiny", "roads.gravel.source=crg", f"roads.gravel.crg={crg}",
+         "roads.gravel.crg_lateral_m=0.5"], project)
+    meta = json.loads((project / "results/roads/gravel.json").read_text())
+    prof = np.loadtxt(project / "results/roads/gravel.csv", delimiter=",", skiprows=1)
+    assert meta["source"] == "crg" and meta["crg_lateral_m"] == 0.5 and not meta["repeated"]
+    np.testing.assert_allclose(prof[:, 1], 0.01 * np.sin(2 * np.pi * prof[:, 0] / 5.0) + 0.001, atol=2e-5)
+
+
+def test_bad_opencrg_roads_get_one_line(project):
+    import shutil
+
+    shutil.rmtree(project / "results", ignore_errors=True)   # the good roads above wrote theirs: none may be written here
+    crg = _crg_file(project / "track.crg")
+    road = ["road", "--road", "gravel", "preset=tiny", "roads.gravel.source=crg"]
+    _check(project, [*road, f"roads.gravel.crg={crg}", "roads.gravel.crg_lateral_m=2.0"],
+           "the wheel track's lateral offset 2 m (roads.gravel.crg_lateral_m) is outside the road's data, v from -1.5 to 1.5 m")
+    (project / "bad.crg").write_text("not an OpenCRG file\n")
+    _check(project, [*road, f"roads.gravel.crg={project / 'bad.crg'}"], f"{project / 'bad.crg'}: no $KD_DEFINITION")
+    _check(project, [*road, f"roads.gravel.crg={project / 'none.crg'}"], "is not a file (expected an OpenCRG .crg road)")
+    _check(project, [*road], "source is crg but no crg path is given")
+
+
+def test_without_pyopencrg_a_crg_road_says_how_to_install_it(tmp_path, monkeypatch):
+    import sys
+
+    from roadsense.io import InputError
+    from roadsense.roads import crg
+
+    monkeypatch.setitem(sys.modules, "pyopencrg", None)     # what an install without the crg extra sees
+    with pytest.raises(InputError, match=r"roads.gravel.crg: reading .* needs pyopencrg, which is not installed: pip "
+                                         r"install pyopencrg==0.2.2"):
+        crg.read_profile(tmp_path / "track.crg", 0.0, "roads.gravel.crg")
+
+
 def test_classifier_model_of_the_other_input_is_refused(tmp_path, monkeypatch):
     """A model trained on decoded images is not silently used with classifier.input=raw (by-hand runs)."""
     import torch

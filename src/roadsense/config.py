@@ -67,13 +67,15 @@ class Iso8608Cfg(Strict):
 
 
 class RoadCfg(Strict):
-    source: Literal["iso8608", "csv"]
+    source: Literal["iso8608", "csv", "crg"]
     iso_class: str
     speed_m_s: Positive
     length_m: Positive
     seed: Annotated[int, Field(ge=0)]
     csv: str | None
-    repeat: bool           # csv: tile a section shorter than length_m (roads/measured.py: seams cross-faded)
+    repeat: bool           # csv, crg: tile a section shorter than length_m (roads/measured.py: seams cross-faded)
+    crg: str | None = None          # source crg: an OpenCRG file (roads/crg.py)
+    crg_lateral_m: float = 0.0      # ... the wheel track's lateral offset from its reference line (v, + left)
     weights: tuple[Probability, Probability]
     paper_current_a: Current | None
 
@@ -83,7 +85,14 @@ class RoadCfg(Strict):
             raise ValueError(f"weights {list(self.weights)} must sum to 1 (eq. 4.1: w1 + w2 = 1)")
         if self.source == "csv" and not self.csv:
             raise ValueError("source is csv but no csv path is given")
+        if self.source == "crg" and not self.crg:
+            raise ValueError("source is crg but no crg path is given (crg: path/to/road.crg)")
         return self
+
+    @property
+    def measured_file(self) -> str | None:
+        """The file a measured road is read from (None for a synthesised one)."""
+        return {"csv": self.csv, "crg": self.crg}.get(self.source)
 
 
 class GaCfg(Strict):

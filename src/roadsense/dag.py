@@ -85,7 +85,8 @@ class Stage:
 
 
 # leaf keys, so that editing a road's GA weights does not rerun its profile synthesis
-ROAD_PROFILE_KEYS = tuple(f"roads.{{road}}.{k}" for k in ("source", "iso_class", "speed_m_s", "length_m", "seed", "csv"))
+ROAD_PROFILE_KEYS = tuple(f"roads.{{road}}.{k}" for k in ("source", "iso_class", "speed_m_s", "length_m", "seed", "csv",
+                                                           "repeat", "crg", "crg_lateral_m"))
 STAGES: dict[str, Stage] = {s.name: s for s in [
     Stage("road",
           help="synthesise (ISO 8608) or import (CSV) one road profile",
@@ -405,9 +406,16 @@ def _live(cfg, deps: list[str]) -> list[str]:
 
 
 def _profile_dep(cfg, road: str) -> list[str]:
-    """A measured road's CSV (editing it reruns that road's stages)."""
-    r = cfg.roads[road]
-    return [r.csv] if r.source == "csv" else []
+    """A measured road's CSV or .crg (editing it reruns that road's stages)."""
+    f = cfg.roads[road].measured_file
+    return [f] if f else []
+
+
+def _drive_deps(cfg, stage: str) -> list[str]:
+    """The measured roads' files response_data drives over (its other roads are synthesised)."""
+    if stage != "response_data":
+        return []
+    return [f for r in (cfg.response.roads or cfg.roads) for f in _profile_dep(cfg, r)]
 
 
 def _expand(templates, roads, road: str | None) -> list[str]:
@@ -482,7 +490,7 @@ class SnakemakeView:
         s = STAGES[name]
         fixed = [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files()
         if not s.per_road:
-            return fixed + [refresh_params(self.cfg, s)]
+            return fixed + _drive_deps(self.cfg, s.name) + [refresh_params(self.cfg, s)]
 
         def per_road(wildcards):
             profile = _profile_dep(self.cfg, wildcards.road) if s.name == "road" else []
@@ -618,7 +626,8 @@ def dvc_yaml(cfg) -> dict:
             # may set it, and dvc.yaml sees only params.yaml), as under Snakemake (threads.py); the empty
             # value keeps a ROADSENSE_THREADS exported in the caller's shell from overriding it
             "cmd": f"ROADSENSE_THREADS={'' if s.parallel else 1} " + s.cmd.replace("{road}", item or ""),
-            "deps": _live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + s.code_entries(),
+            "deps": (_live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + _drive_deps(cfg, s.name)
+                     + s.code_entries()),
             "params": [{paths.CONFIG: _KeyList(k.replace("{road}", item or "") for k in keys[s.name])}],
             "outs": _expand(s.outs, roads, item),
         }
@@ -688,6 +697,6 @@ def _unversioned(cfg) -> list[str]:
     """Photo folders and road CSVs the DAG reads from outside the repo."""
     from .sources import resolve
 
-    inputs = photo_folders(cfg) + [r.csv for r in cfg.roads.values() if r.source == "csv"]
+    inputs = photo_folders(cfg) + [r.measured_file for r in cfg.roads.values() if r.measured_file]
     root = repo_root()
     return [e for e in inputs if not resolve(e).resolve().is_relative_to(root)]

@@ -46,6 +46,31 @@ def test_roughness_spans_each_class_in_strata(cfg):
     assert {d.gd_n0_m3 for d in S.plan(geo) if d.road == "asphalt"} == {geo.iso8608.gd_n0_m3["A"]}
 
 
+def test_a_measured_road_is_driven_over_one_stretch_of_its_profile_per_split(tmp_path):
+    """A measured profile (CSV) is cut train | val | test in proportion to the realisations; every drive is cut from
+    its split's stretch (tiled when shorter than a drive), so no test drive crosses road a training drive saw."""
+    x = np.arange(0.0, 400.0, 0.02)
+    z = 0.004 * np.sin(2 * np.pi * x / 3.0) + 0.002 * np.sin(2 * np.pi * x / 0.7)
+    csv = tmp_path / "gravel.csv"
+    csv.write_text("distance_m,elevation_m\n" + "".join(f"{a:.2f},{b:.6f}\n" for a, b in zip(x, z)))
+    c = config.load(["preset=tiny", "roads.gravel.source=csv", f"roads.gravel.csv={csv}"])
+    cut = S.stretches(c, "gravel")
+    r = c.response.realisations
+    lengths = {s: d[-1] - d[0] for s, (d, _) in cut.items()}
+    total = r.train + r.val + r.test
+    for s in S.SPLITS:
+        assert lengths[s] == pytest.approx(x[-1] * getattr(r, s) / total, abs=0.05)
+    assert cut["train"][0][-1] <= cut["val"][0][0] and cut["val"][0][-1] <= cut["test"][0][0]
+    d, h = S.measured_drive(cut["test"], 30.0, 0.01, seed=3, where="gravel")
+    assert cut["test"][0][0] <= d[0] and d[-1] <= cut["test"][0][-1] and len(d) == 3000
+    np.testing.assert_allclose(h, np.interp(d, x, z), atol=1e-6)                  # a piece of the test stretch
+    short = S.measured_drive((cut["test"][0][:200], cut["test"][1][:200]), 30.0, 0.01, seed=3, where="gravel")
+    assert len(short[1]) == 3000 and np.isfinite(short[1]).all()                   # tiled
+    drives, sig = S.simulate_all(c, CURRENTS)
+    gravel = [j for j, dr in enumerate(drives) if dr.road == "gravel"]
+    assert gravel and all(np.isnan(drives[j].gd_n0_m3) for j in gravel) and np.isfinite(sig[gravel]).all()
+
+
 def test_a_drive_is_reproducible_and_its_noise_and_bias_are_the_params(cfg):
     drive = S.plan(cfg)[0]
     a, b = S.simulate(cfg, drive, CURRENTS), S.simulate(cfg, drive, CURRENTS)

@@ -898,6 +898,7 @@ $defs:
         enum:
         - iso8608
         - csv
+        - crg
         title: Source
         type: string
       iso_class:
@@ -923,6 +924,16 @@ $defs:
       repeat:
         title: Repeat
         type: boolean
+      crg:
+        anyOf:
+        - type: string
+        - type: 'null'
+        default: null
+        title: Crg
+      crg_lateral_m:
+        default: 0.0
+        title: Crg Lateral M
+        type: number
       weights:
         maxItems: 2
         minItems: 2

@@ -44,7 +44,7 @@ ROUTE_COLUMNS = ["route", "strategy", "by", "objective", "mean_current_a", "fram
 
 
 def measured_roads(cfg) -> list[str]:
-    """The route's roads that are measured profiles (source: csv): the route study needs fresh realisations."""
+    """The route's roads that are measured profiles (source: csv or crg): the route study needs fresh realisations."""
     return sorted({s.road for s in cfg.control.route if cfg.road(s.road).source != "iso8608"})
 
 

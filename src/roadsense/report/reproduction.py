@@ -62,8 +62,8 @@ def decisions(cfg) -> list[str]:
         "(the static equilibrium then sits at the sgn(x) switch); kept, the car settles ~1 cm extended at 0 A.",
         "Road profiles: the paper's measured profiles are unpublished; each road is an ISO 8608 synthesis of its "
         "class (`roads.<road>.iso_class`, geometric-mean Gd(n0), waviness "
-        f"{cfg.iso8608.waviness:g}, band {list(cfg.iso8608.band_cycles_per_m)} cycles/m) or a CSV "
-        "(`roads.<road>.source: csv`). Speeds are ours: "
+        f"{cfg.iso8608.waviness:g}, band {list(cfg.iso8608.band_cycles_per_m)} cycles/m), a CSV "
+        "(`roads.<road>.source: csv`) or an OpenCRG file (`source: crg`). Speeds are ours: "
         + ", ".join(f"{n} {r.speed_m_s:g} m/s" for n, r in cfg.roads.items()) + ".",
         f"Suspension-deflection constraint (named, not quantified in the paper): {g.deflection_sigmas:g} × RMS "
         f"deflection ≤ {g.travel_limit_m} m, penalty {g.penalty:g} per unit excess (`ga.travel_limit_m`, "

@@ -174,7 +174,7 @@ def route_lines(cfg, route: pd.DataFrame) -> list[str]:
     measured = measured_roads(cfg)
     if measured:
         return lines[:2] + [f"Not run: control.route uses the measured road profile(s) {', '.join(measured)} "
-                            "(`source: csv`), which have no fresh realisations to draw."]
+                            "(`source: csv` or `crg`), which have no fresh realisations to draw."]
     for r in route.itertuples():
         acc = "—" if np.isnan(r.frame_accuracy) else f"{r.frame_accuracy:.3f}"
         lines.append(f"| {_law(r.strategy, 'one' if r.by == 'one gain' else 'scheduled')} | {r.by} | {acc} | "

@@ -1,13 +1,16 @@
 """What a car measures on a road: body and wheel acceleration, suspension deflection and speed, simulated on
-the quarter car of eqs. 2.1/2.2 over fresh ISO 8608 realisations of each road's class, with the damper current
-the controller applies and the sensors' noise and bias.
+the quarter car of eqs. 2.1/2.2 over fresh ISO 8608 realisations of each road's class (or, for a measured road,
+over stretches of its profile), with the damper current the controller applies and the sensors' noise and bias.
 
 A *drive* is one realisation of one road at one speed: `response.drive_s` seconds after the start-up transient
 (simulation.settle_s), sampled at `response.sample_rate_hz`. Its current is piecewise constant: every
 `response.current_switch_s` seconds a new one is drawn from the GA's per-road currents, as a semi-active car
 following its (possibly wrong) recogniser applies them, so that a recogniser trained on these signals is not told
 the road by the current. Realisation seeds are disjoint between the splits (train / val / test), and the test
-split also drives at speeds never trained on (response.test_speeds_m_s).
+split also drives at speeds never trained on (response.test_speeds_m_s). A measured road (source csv or crg) has
+no fresh realisations: its profile is cut into one stretch per split (in proportion to the split's realisations,
+train first), and each drive starts at a seeded offset inside its split's stretch (tiled as `repeat` tiles a short
+section when the stretch is shorter than a drive), so that no test drive crosses road a training drive saw.
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal as sps
 
-from ..roads import iso8608, profile
+from ..io import InputError
+from ..roads import iso8608, measured, profile
 from ..suspension import metrics
 from ..suspension import quarter_car as qc
 
@@ -46,7 +50,7 @@ def plan(cfg) -> list[Drive]:
     for split in SPLITS:
         speeds = r.speeds_m_s + (r.test_speeds_m_s if split == "test" else [])
         for name in r.roads or list(cfg.roads):
-            gm = cfg.iso8608.gd_n0_m3[cfg.road(name).iso_class]
+            gm = cfg.iso8608.gd_n0_m3[cfg.road(name).iso_class] if not cfg.road(name).measured_file else np.nan
             for speed in speeds:
                 n = getattr(r.realisations, split)
                 for i in rng.permutation(n):
@@ -68,12 +72,39 @@ def decimate(x: np.ndarray, factor: int) -> np.ndarray:
     return x if factor == 1 else sps.decimate(x, factor, ftype="iir", zero_phase=True)
 
 
-def simulate(cfg, drive: Drive, currents: np.ndarray) -> dict[str, np.ndarray]:
-    """One drive's sensor signals (SIGNALS, each at response.sample_rate_hz over drive_s) and its speed reading."""
+def stretches(cfg, name: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Measured road `name`'s profile cut into one stretch per split, in proportion to the split's realisations."""
+    d, z = profile.measured_profile(cfg, name)
+    share = np.array([getattr(cfg.response.realisations, s) for s in SPLITS], dtype=float)
+    edges = d[0] + (d[-1] - d[0]) * np.r_[0.0, np.cumsum(share) / share.sum()]
+    return {s: (d[(d >= lo) & (d <= hi)], z[(d >= lo) & (d <= hi)]) for s, lo, hi in zip(SPLITS, edges[:-1], edges[1:])}
+
+
+def measured_drive(stretch: tuple[np.ndarray, np.ndarray], length_m: float, dx_m: float, seed: int,
+                   where: str) -> tuple[np.ndarray, np.ndarray]:
+    """length_m of a measured stretch every dx_m from a seeded offset: distances along the profile and elevations
+    (tiled when the stretch is shorter: distances from the stretch's start then run on past its end)."""
+    d, z = stretch
+    if len(d) < 2:
+        raise InputError(f"{where}: its stretch of the profile has fewer than 2 points")
+    room = d[-1] - d[0] - length_m
+    if room >= 0:
+        x = d[0] + np.random.default_rng([seed, 2]).uniform(0.0, room) + np.arange(int(round(length_m / dx_m))) * dx_m
+        return x, np.interp(x, d, z)
+    out = measured.resample(d, z, dx_m, length_m, where, repeat=True)
+    return d[0] + np.arange(len(out)) * dx_m, out
+
+
+def simulate(cfg, drive: Drive, currents: np.ndarray, stretch=None) -> dict[str, np.ndarray]:
+    """One drive's sensor signals (SIGNALS, each at response.sample_rate_hz over drive_s) and its speed reading.
+    stretch: for a measured road, its split's stretch of the profile (`stretches`)."""
     r, dt, iso = cfg.response, cfg.simulation.dt_s, cfg.iso8608
-    length = drive.speed_m_s * (cfg.simulation.settle_s + r.drive_s) + 1.0
-    d, z = iso8608.synthesize(length, profile.spacing_m(drive.speed_m_s, dt), drive.gd_n0_m3, iso.band_cycles_per_m,
-                              iso8608.realisation_seed(drive.seed, drive.road), iso.n0_cycles_per_m, iso.waviness)
+    length, dx = drive.speed_m_s * (cfg.simulation.settle_s + r.drive_s) + 1.0, profile.spacing_m(drive.speed_m_s, dt)
+    if stretch is not None:
+        d, z = measured_drive(stretch, length, dx, drive.seed, f"roads.{drive.road} ({drive.split} drives)")
+    else:
+        d, z = iso8608.synthesize(length, dx, drive.gd_n0_m3, iso.band_cycles_per_m,
+                                  iso8608.realisation_seed(drive.seed, drive.road), iso.n0_cycles_per_m, iso.waviness)
     road_half = profile.time_signal(d, z, drive.speed_m_s, dt)
     schedule = current_schedule((len(road_half) - 1) // 2, dt, r.current_switch_s, currents, drive.seed)
     return sense(cfg, road_half, drive.speed_m_s, schedule, drive.seed, r.drive_s)
@@ -107,9 +138,10 @@ def simulate_all(cfg, currents: np.ndarray, progress=None) -> tuple[list[Drive],
     """Every planned drive: the drives and their signals, shape (drives, len(SIGNALS) + 1, samples) (the last
     channel is the speed reading)."""
     drives = plan(cfg)
+    cut = {name: stretches(cfg, name) for name in dict.fromkeys(d.road for d in drives) if cfg.road(name).measured_file}
     rows = []
     for drive in drives:
-        s = simulate(cfg, drive, currents)
+        s = simulate(cfg, drive, currents, cut[drive.road][drive.split] if drive.road in cut else None)
         rows.append(np.stack([s[n] for n in (*SIGNALS, "speed")]))
         if progress:
             progress()

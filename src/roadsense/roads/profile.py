@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import iso8608, measured
+from . import crg, iso8608, measured
 
 
 def spacing_m(speed_m_s: float, dt_s: float) -> float:
@@ -21,6 +21,14 @@ def synthesise(cfg, name: str, seed: int, dx: float | None = None) -> tuple[np.n
                               iso.n0_cycles_per_m, iso.waviness)
 
 
+def measured_profile(cfg, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Distance and elevation of measured road `name` as its file gives them (source csv or crg)."""
+    road = cfg.road(name)
+    if road.source == "csv":
+        return measured.read_profile(road.csv)
+    return crg.read_profile(road.crg, road.crg_lateral_m, f"roads.{name}.crg")
+
+
 def build(cfg, name: str) -> tuple[np.ndarray, np.ndarray, dict]:
     """Distance, elevation and metadata of road `name` (cfg: roadsense.config.Config)."""
     road = cfg.road(name)
@@ -28,10 +36,12 @@ def build(cfg, name: str) -> tuple[np.ndarray, np.ndarray, dict]:
     iso = cfg.iso8608
     meta = {"road": name, "source": road.source, "iso_class": road.iso_class, "speed_m_s": road.speed_m_s,
             "length_m": road.length_m, "dx_m": dx}
-    if road.source == "csv":
-        dist, elev = measured.read_profile(road.csv)
-        elevation = measured.resample(dist, elev, dx, road.length_m, road.csv, road.repeat)
-        meta["csv"] = str(road.csv)
+    if road.measured_file:
+        dist, elev = measured_profile(cfg, name)
+        if road.source == "crg":
+            meta["crg_lateral_m"] = road.crg_lateral_m
+        elevation = measured.resample(dist, elev, dx, road.length_m, road.measured_file, road.repeat)
+        meta[road.source] = str(road.measured_file)
         meta["repeated"] = not measured.covers(dist, dx, road.length_m)
     else:
         _, elevation = synthesise(cfg, name, road.seed, dx)

@@ -163,7 +163,7 @@ class Study:
         self.roads = [n for n, r in cfg.roads.items() if r.source == "iso8608"]
         if not self.roads:
             raise InputError("roads: the verdict study draws fresh ISO 8608 realisations, and every road is a measured "
-                             "profile (source: csv); give at least one road source: iso8608")
+                             "profile (source: csv or crg); give at least one road source: iso8608")
         v = cfg.verdict
         self.tune_seeds = {r: [iso8608.realisation_seed(v.seed0 + j, r) for j in range(v.tune_realisations)] for r in self.roads}
         self.eval_seeds = {r: [iso8608.realisation_seed(v.seed0 + j, r) for j in range(v.tune_realisations,
