@@ -13,11 +13,9 @@ PRESET ?=
 RUN := PATH="$(CURDIR)/$(BIN):$$PATH"
 SMK_CONFIG := $(if $(PRESET),--config preset=$(PRESET))
 
-$(BIN)/.installed: requirements.lock pyproject.toml
-	$(PYTHON) -m venv "$(VENV)"
-	"$(BIN)/pip" install -q --upgrade pip
-	"$(BIN)/pip" install -q -r requirements.lock
-	"$(BIN)/pip" install -q --no-deps -e .
+# venv + requirements.lock with uv (bootstrapped into the venv with pip) + the project editable
+$(BIN)/.installed: requirements.lock pyproject.toml workflow/scripts/install.sh
+	workflow/scripts/install.sh "$(VENV)" "$(PYTHON)"
 	touch "$@"
 
 .PHONY: install reproduce test test-all test-slow test-cluster

@@ -176,7 +176,7 @@ stages:
     - src/roadsense/vision
     params:
     - results/config.yaml: [data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction,
-        data.skip_bad_files, data.min_side_px, data.max_megapixels, data.seed]
+        data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels, data.seed]
     outs:
     - data/originals
   augment:
@@ -196,7 +196,7 @@ stages:
     - results/config.yaml: [augment.train_per_class, augment.val_per_class, augment.rotation_deg, augment.crop_angle_deg,
         augment.shift_px, augment.brightness, augment.hflip_p, augment.vflip_p, augment.mode, augment.camera_p, augment.camera_min_scale,
         augment.camera_blur_px, augment.camera_colour, augment.camera_noise, augment.camera_jpeg_quality, augment.shard_size,
-        augment.seed]
+        augment.seed, data.real_weight]
     outs:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -315,12 +315,12 @@ stages:
     - src/roadsense/vision
     params:
     - results/config.yaml: [data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction,
-        data.skip_bad_files, data.min_side_px, data.max_megapixels, data.seed, augment.train_per_class, augment.val_per_class,
-        augment.rotation_deg, augment.crop_angle_deg, augment.shift_px, augment.brightness, augment.hflip_p, augment.vflip_p,
-        augment.mode, augment.camera_p, augment.camera_min_scale, augment.camera_blur_px, augment.camera_colour, augment.camera_noise,
-        augment.camera_jpeg_quality, augment.shard_size, augment.seed, autoencoder.hidden, classifier.input, classifier.width,
-        classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every,
-        classifier.seed, classifier.device, classifier.precision]
+        data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels, data.seed, augment.train_per_class,
+        augment.val_per_class, augment.rotation_deg, augment.crop_angle_deg, augment.shift_px, augment.brightness, augment.hflip_p,
+        augment.vflip_p, augment.mode, augment.camera_p, augment.camera_min_scale, augment.camera_blur_px, augment.camera_colour,
+        augment.camera_noise, augment.camera_jpeg_quality, augment.shard_size, augment.seed, autoencoder.hidden, classifier.input,
+        classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr,
+        classifier.val_every, classifier.seed, classifier.device, classifier.precision]
     outs:
     - reports/figures/contact_sheet.png
     - reports/figures/fig7_augmentation.png
@@ -808,7 +808,7 @@ stages:
         roads.pebble.weights, roads.pebble.paper_current_a, ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p,
         ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
         data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction, data.skip_bad_files,
-        data.min_side_px, data.max_megapixels, data.seed, autoencoder.hidden, autoencoder.init, autoencoder.init_samples,
+        data.real_weight, data.min_side_px, data.max_megapixels, data.seed, autoencoder.hidden, autoencoder.init, autoencoder.init_samples,
         autoencoder.weight_decay, autoencoder.epochs, autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision,
         classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size,
         classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision, control.route, control.frame_rate_hz,
@@ -817,7 +817,8 @@ stages:
         assumptions.speeds_m_s, assumptions.roughness, assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive,
         assumptions.scan_coarse, assumptions.scan_fine, verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s,
         verdict.references, verdict.stiffness_term, verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations,
-        verdict.real_photo_accuracy, predict.images, response, camera, fusion.route_realisations, fusion.failure_start, fusion.failure_share,
+        verdict.real_photo_accuracy, predict.images, predict.adapt, predict.adapt_min_images, predict.adapt_max_share, predict.tent_epochs,
+        predict.tent_lr, predict.seed, response, camera, fusion.route_realisations, fusion.failure_start, fusion.failure_share,
         fusion.change_rate_per_s, fusion.camera_fail_rate_per_s, fusion.response_fail_rate_per_s, fusion.recover_rate_per_s,
         fusion.camera_evidence, fusion.response_evidence, fusion.response_window_s, fusion.seed0, fusion.seed]
     outs:

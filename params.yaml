@@ -108,6 +108,11 @@ data:
   test_fraction: 0.05             # originals held out of training AND validation: the closed loop's camera
                                   # sees only these (never trained on, never used to choose a param)
   skip_bad_files: false           # folder source: skip bad files (listed in the log and meta.json) instead of failing
+  # data.source = [synthetic, a folder]: augmentation draws each training original of a folder (a real photo)
+  # this many times as often as a synthetic one (their share of a class's augment.train_per_class samples);
+  # 1 = every original alike. A handful of real photos among 900 synthetic ones per class is ~1 % of the
+  # training samples at 1 (benchmarks/sim_to_real.py --parts few --real-weights 1,20)
+  real_weight: 1.0
   min_side_px: 16                 # a photo smaller than this a side is a bad file (a 1x1 px image says nothing)
   max_megapixels: 50              # a photo larger than this is a bad file (refused before it is decoded)
   seed: 7
@@ -248,6 +253,17 @@ verdict:                          # does semi-active control pay, and under whic
 
 predict:                          # `roadsense predict` as a DAG stage: the trained recogniser on photos it never saw
   images: null                    # a folder (flat, or <class>/ folders mapped by data.class_roads); null = no stage
+  # Label-free adaptation of the CNN to these photos (a new camera or city), saved beside the predictions as
+  # model_adapted.pt (never over the trained one): none | bn (AdaBN: BatchNorm statistics re-estimated on the
+  # photos) | tent (TENT: BN scale and shift moved to minimise the predictions' entropy, then AdaBN). It assumes
+  # a mix of roads: on a folder of one road it normalises that road's look away (docs/own-data.md), so the
+  # command refuses a folder the trained model reads as one road for more than adapt_max_share of the photos.
+  adapt: none
+  adapt_min_images: 64            # BN statistics from fewer photos are noise
+  adapt_max_share: 0.8
+  tent_epochs: 1
+  tent_lr: 0.001                  # Adam on the BN affine parameters (TENT's value)
+  seed: 16                        # TENT's batch order
 
 response:                         # recognition from the car's own response (src/roadsense/response/)
   # Drives: fresh ISO 8608 realisations of each road's class (seeds seed0, seed0 + 1, ..., none shared between

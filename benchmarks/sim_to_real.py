@@ -5,13 +5,18 @@
            accuracy and confusion on all of it and on its two halves (names starting 0-7 / 8-f: the first
            half is the one levers were chosen on, the second was not looked at while choosing)
   few      --few 0,10,50: k real photos per class drawn from --folder added to the synthetic ones
-           (data.source = [synthetic, <k photos>]), accuracy on the folder's photos not drawn for any k
-           of that split; --splits seeds, mean over them
+           (data.source = [synthetic, <k photos>]) at each --real-weights (data.real_weight), accuracy on the
+           folder's photos not drawn for any k of that split; --splits seeds, mean over them
+  adapt    the synthetic-trained recogniser adapted to --folder without labels (`roadsense predict --adapt
+           none|bn|tent`): accuracy, class recall and confusion before and after, on all of it and its halves;
+           then each class folder alone, adapted anyway (predict.adapt_max_share=1), and whether the guard
+           (params.yaml's adapt_max_share) refuses it. After `sim`, or on --models-from's trained models
   folder   the default preset on --folder alone (data.source = the folder; the pipeline's split of
            originals before augmenting): validation accuracy decoded (paper's input) and raw (ablation)
 
     python benchmarks/sim_to_real.py                          # sim only, on ../shared/data/pavement-photos-dev
     python benchmarks/sim_to_real.py --parts sim,few,folder --few 0,10,50 --splits 2
+    python benchmarks/sim_to_real.py --parts adapt --models-from /tmp/r   # a default-preset run's trained models
 
 Never trains on the photos it reports `sim` accuracy on. Prints one block per part.
 """
@@ -19,11 +24,13 @@ Never trains on the photos it reports `sim` accuracy on. Prints one block per pa
 import argparse
 import json
 import random
+import shutil
 import time
 from pathlib import Path
 
 import pandas as pd
 
+from roadsense import paths
 from roadsense.sources import class_dirs, image_files
 from roadsense.testing import REPO, run, stage_benchmarks, temp_project
 
@@ -72,27 +79,51 @@ def part_sim(project, env, folder, preset):
     print(_confusion(frame), flush=True)
 
 
-def part_few(project, env, folder, preset, ks, splits, tmp):
+def _recall(frame: pd.DataFrame) -> str:
+    return ", ".join(f"{c} {((g['predicted'] == c).mean()):.2f}" for c, g in frame.groupby("true"))
+
+
+def part_adapt(project, env, folder, tmp):
+    for method in ("none", "bn", "tent"):
+        frame = _predict(project, env, folder, f"results/adapt-{method}", ["--adapt", method])
+        first = frame["file"].str.split("/").str[-1].str[0].isin(list("01234567"))
+        print(f"[adapt] --adapt {method}: accuracy {_acc(frame):.4f} on {len(frame)} (half 0-7: {_acc(frame[first]):.4f}, "
+              f"half 8-f: {_acc(frame[~first]):.4f}); recall {_recall(frame)}")
+        print(_confusion(frame), flush=True)
+    for d in class_dirs(folder):
+        one = _links(tmp / f"one-{d.name}", {d.name: image_files(d)})
+        frame = _predict(project, env, one, f"results/one-{d.name}", ["--adapt", "bn", "predict.adapt_max_share=1.0"])
+        m = json.loads((project / f"results/one-{d.name}/metrics.json").read_text())
+        guard = run(["roadsense", "predict", "--images", str(one), "--out", f"results/guard-{d.name}", "--adapt", "bn"],
+                    project, env=env, check=False, timeout=3600)
+        print(f"[adapt] {d.name} alone ({len(frame)} photos): unadapted {m['before_adapt']['accuracy']:.4f}, "
+              f"bn {m['accuracy']:.4f}; the guard {'refuses it' if guard.returncode == 2 else 'lets it through'}",
+              flush=True)
+
+
+def part_few(project, env, folder, preset, ks, splits, tmp, weights=(1.0,)):
     classes = {d.name: image_files(d) for d in class_dirs(folder)}
     kmax = max(ks)
     drawn = [{c: random.Random(split).sample(files, len(files)) for c, files in classes.items()}  # a permutation
              for split in range(splits)]                                                         # per class and split
     held = [_links(tmp / f"held-{split}", {c: f[kmax:] for c, f in d.items()}) for split, d in enumerate(drawn)]
-    results = {k: [] for k in ks}
-    for k in sorted(ks):   # k = 0: the synthetic-only model, trained once and scored on every split's held-out photos
+    runs = [(0, 1.0)] + [(k, w) for k in sorted(ks) if k for w in weights]
+    results = {run: [] for run in runs}
+    for k, w in runs:   # k = 0: the synthetic-only model, trained once and scored on every split's held-out photos
         for split in range(splits) if k else [None]:
             overrides = [] if k == 0 else [
-                f"data.source=[synthetic,{_links(tmp / f'few-{split}-{k}', {c: f[:k] for c, f in drawn[split].items()})}]"]
+                f"data.source=[synthetic,{_links(tmp / f'few-{split}-{k}', {c: f[:k] for c, f in drawn[split].items()})}]",
+                f"data.real_weight={w}"]
             wall = _smk(project, env, preset, overrides)
             for s in range(splits) if k == 0 else [split]:
-                acc = _acc(_predict(project, env, held[s], f"results/few-{s}-{k}"))
-                results[k].append(acc)
-                print(f"[few] split {s}, {k:3d} real photos per class added: accuracy {acc:.4f} on "
+                acc = _acc(_predict(project, env, held[s], f"results/few-{s}-{k}-{w}"))
+                results[(k, w)].append(acc)
+                print(f"[few] split {s}, {k:3d} real photos per class added, real_weight {w:g}: accuracy {acc:.4f} on "
                       f"{sum(len(f) - kmax for f in drawn[s].values())} held-out photos ({wall:.0f} s of stages)",
                       flush=True)
-    for k in ks:
-        print(f"[few] {k:3d} per class: mean accuracy {sum(results[k]) / len(results[k]):.4f} over {splits} split(s) "
-              f"({', '.join(f'{a:.4f}' for a in results[k])})", flush=True)
+    for (k, w), accs in results.items():
+        print(f"[few] {k:3d} per class, real_weight {w:g}: mean accuracy {sum(accs) / len(accs):.4f} over "
+              f"{len(accs)} split(s) ({', '.join(f'{a:.4f}' for a in accs)})", flush=True)
 
 
 def part_folder(project, env, folder, preset):
@@ -111,8 +142,11 @@ def main() -> None:
     ap.add_argument("--parts", default="sim", help="comma-separated: sim, few, folder")
     ap.add_argument("--few", default="0,10,50", help="real photos per class added, for the few part")
     ap.add_argument("--splits", type=int, default=2, help="random draws of the few part's photos")
+    ap.add_argument("--real-weights", default="1", help="few: data.real_weight values, comma-separated")
     ap.add_argument("--preset", default="default")
     ap.add_argument("--keep", action="store_true", help="keep the temp copy")
+    ap.add_argument("--models-from", type=Path, help="adapt: a project whose trained models (and GA results) to use "
+                                                     "instead of training (sim)")
     args = ap.parse_args()
     folder = args.folder.resolve()
     if not folder.is_dir():
@@ -121,9 +155,19 @@ def main() -> None:
     with temp_project("roadsense-sim2real-", args.keep) as (project, env):
         if "sim" in parts:
             part_sim(project, env, folder, args.preset)
+        if "adapt" in parts:
+            if args.models_from:
+                ga = (args.models_from / paths.GA_RESULT).parent
+                for rel in (paths.AE_MODEL, paths.CNN_MODEL,
+                            *sorted(str(p.relative_to(args.models_from)) for p in ga.glob("*.json"))):
+                    (project / rel).parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copy2(args.models_from / rel, project / rel)
+            elif "sim" not in parts:
+                raise SystemExit("adapt: run it after sim (--parts sim,adapt) or pass --models-from")
+            part_adapt(project, env, folder, project.parent)
         if "few" in parts:
             part_few(project, env, folder, args.preset, [int(k) for k in args.few.split(",")], args.splits,
-                     project.parent)
+                     project.parent, [float(w) for w in args.real_weights.split(",")])
         if "folder" in parts:
             part_folder(project, env, folder, args.preset)
 

@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from roadsense.testing import write_crg_road
 from tests.conftest import copy_project, run
 
 
@@ -66,22 +67,11 @@ def test_good_road_csv_is_used(project):
     assert (project / "results/roads/gravel.csv").read_text().startswith("distance_m,elevation_m")
 
 
-def _crg_file(path, fmt="KRBI"):
-    """A 60 m OpenCRG road, written with pyopencrg: a 5 m sine along it and a cross slope of 2 mm per m of v, so the
-    wheel track's lateral offset shows in the heights."""
-    import numpy as np
-    import pyopencrg
-
-    pyopencrg.generate.from_function(lambda u, v: 0.01 * np.sin(2 * np.pi * u / 5.0) + 0.002 * v, 60.0, 3.0, 0.05,
-                                     0.5).save(str(path), fmt=fmt)
-    return path
-
-
 @pytest.mark.parametrize("fmt", ["KRBI", "LDFI"])
 def test_an_opencrg_road_is_read_at_the_wheel_tracks_offset(project, fmt):
     import numpy as np
 
-    crg = _crg_file(project / f"track_{fmt}.crg", fmt)
+    crg = write_crg_road(project / f"track_{fmt}.crg", fmt)
     run(["roadsense", "road", "--road", "gravel", "preset=tiny", "roads.gravel.source=crg", f"roads.gravel.crg={crg}",
          "roads.gravel.crg_lateral_m=0.5"], project)
     meta = json.loads((project / "results/roads/gravel.json").read_text())
@@ -94,7 +84,7 @@ def test_bad_opencrg_roads_get_one_line(project):
     import shutil
 
     shutil.rmtree(project / "results", ignore_errors=True)   # the good roads above wrote theirs: none may be written here
-    crg = _crg_file(project / "track.crg")
+    crg = write_crg_road(project / "track.crg")
     road = ["road", "--road", "gravel", "preset=tiny", "roads.gravel.source=crg"]
     _check(project, [*road, f"roads.gravel.crg={crg}", "roads.gravel.crg_lateral_m=2.0"],
            "the wheel track's lateral offset 2 m (roads.gravel.crg_lateral_m) is outside the road's data, v from -1.5 to 1.5 m")

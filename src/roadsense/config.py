@@ -127,6 +127,7 @@ class DataCfg(Strict):
     val_fraction: Annotated[float, Field(gt=0, lt=1)]
     test_fraction: Annotated[float, Field(ge=0, lt=1)]   # originals only the closed loop's camera sees
     skip_bad_files: bool
+    real_weight: Positive       # a folder's (real) training original drawn this often against a synthetic one
     min_side_px: Annotated[int, Field(ge=1)]
     max_megapixels: Positive
     seed: Annotated[int, Field(ge=0)]
@@ -176,6 +177,12 @@ class VerdictCfg(Strict):
 
 class PredictCfg(Strict):
     images: str | None            # a photo folder (flat or <class>/ folders): the DAG's predict stage runs on it
+    adapt: Literal["none", "bn", "tent"]        # label-free adaptation to the photos (vision/adapt.py)
+    adapt_min_images: Annotated[int, Field(ge=1)]  # fewer photos than this: too few for BN statistics, refused
+    adapt_max_share: Annotated[float, Field(gt=0, le=1)]  # one road predicted for more than this share: refused
+    tent_epochs: Annotated[int, Field(ge=1)]
+    tent_lr: Positive
+    seed: Annotated[int, Field(ge=0)]           # TENT's batch order
 
 
 class CameraCfg(Strict):

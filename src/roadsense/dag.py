@@ -143,7 +143,7 @@ STAGES.update({s.name: s for s in [
           per_road=False,
           deps=(paths.ORIGINALS,),
           outs=(paths.AUG_TRAIN, paths.AUG_VAL, paths.FIG7_SAMPLES),
-          params=("augment",),
+          params=("augment", "data.real_weight"),
           mem_mb=2000,
           runtime_min=30),
     Stage("autoencoder",

@@ -143,6 +143,18 @@ def write_photo_folder(root: Path, names=("asphalt", "concrete", "gravel", "cobb
     return root
 
 
+def write_crg_road(path: Path, fmt: str = "KRBI", length_m: float = 60.0, amplitude_m: float = 0.01) -> Path:
+    """An OpenCRG road written with pyopencrg: a 5 m sine of `amplitude_m` along it (u, 0.05 m steps) and a cross
+    slope of 2 mm per m of v (3 m wide, 0.5 m steps), so the wheel track's lateral offset shows in the heights."""
+    import numpy as np
+    import pyopencrg
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    pyopencrg.generate.from_function(lambda u, v: amplitude_m * np.sin(2 * np.pi * u / 5.0) + 0.002 * v, length_m,
+                                     3.0, 0.05, 0.5).save(str(path), fmt=fmt)
+    return Path(path)
+
+
 def stage_benchmarks(project: Path, since: float = 0.0) -> dict[str, tuple[float, str]]:
     """Snakemake's benchmark file per job written at or after `since`: {job: (wall s, max RSS MB)}."""
     out = {}

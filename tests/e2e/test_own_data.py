@@ -11,13 +11,14 @@ import pandas as pd
 import pytest
 import yaml
 
-from roadsense.testing import write_photo_folder
+from roadsense.testing import write_crg_road, write_photo_folder
 from tests.conftest import copy_project, run
 from tests.e2e.conftest import job_counts, ran_stages
 
 pytestmark = pytest.mark.full   # the full tier (make test-all)
 
 PHOTOS = "data/photos/mine"
+CRG = "data/roads/cement.crg"     # an ASAM OpenCRG road (roads.cement.source: crg)
 
 
 def _smk(project, env, *args, overrides=()):
@@ -37,8 +38,10 @@ def smk_photos(tmp_path_factory):
     project = copy_project(tmp_path_factory.mktemp("smk-photos"))
     write_photo_folder(project / PHOTOS, per_class=4)
     _write_profile(project / "data/roads/gravel.csv")
+    write_crg_road(project / CRG)
     env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
-    overrides = [f"data.source={PHOTOS}", "roads.gravel.source=csv", "roads.gravel.csv=data/roads/gravel.csv"]
+    overrides = [f"data.source={PHOTOS}", "roads.gravel.source=csv", "roads.gravel.csv=data/roads/gravel.csv",
+                 "roads.cement.source=crg", f"roads.cement.crg={CRG}", "roads.cement.crg_lateral_m=0.5"]
     _smk(project, env, "augment", "suspension_report", overrides=overrides)
     return project, env, overrides
 
@@ -79,6 +82,18 @@ def test_snakemake_road_csv_edit_reruns_that_road_only(smk_photos):
     assert "road=gravel" in out and "road=asphalt" not in out
 
 
+def test_snakemake_opencrg_edit_reruns_that_road_only(smk_photos):
+    project, env, ov = smk_photos
+    prof = np.loadtxt(project / "results/roads/cement.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(prof[:, 1], 0.01 * np.sin(2 * np.pi * prof[:, 0] / 5.0) + 0.001, atol=2e-5)
+    assert _dry(project, env, ov, "suspension_report") == {}
+    write_crg_road(project / CRG, amplitude_m=0.02)
+    assert _dry(project, env, ov, "suspension_report") == {"road": 1, "ga": 1, "simulate": 1, "suspension_report": 1}
+    out = run(["snakemake", "-n", "suspension_report", "--config", "preset=tiny", f"overrides={json.dumps(ov)}"],
+              project, env=env).stdout
+    assert "road=cement" in out and "road=gravel" not in out
+
+
 def _readme_steps():
     """The shell blocks of the README section, as the commands it tells the user to type."""
     from roadsense.testing import REPO
@@ -104,12 +119,14 @@ def dvc_own(tmp_path_factory):
     env = {"MLFLOW_TRACKING_URI": f"sqlite:///{project / 'mlflow.db'}"}
     write_photo_folder(project / PHOTOS, per_class=4)                          # step 1: the layout
     _write_profile(project / "data/roads/gravel.csv")
+    write_crg_road(project / CRG)
     params = yaml.safe_load((project / "params.yaml").read_text())             # steps 2-3: point params at them
     params["preset"] = "tiny"
     params["data"]["source"] = PHOTOS
     params["roads"]["gravel"].update(source="csv", csv="data/roads/gravel.csv")
+    params["roads"]["cement"].update(source="crg", crg=CRG, crg_lateral_m=0.5)
     (project / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    run(["dvc", "add", PHOTOS, "data/roads/gravel.csv"], project, env=env)       # step 4: version them
+    run(["dvc", "add", PHOTOS, "data/roads/gravel.csv", CRG], project, env=env)  # step 4: version them
     run(["roadsense", "dvc-yaml"], project, env=env)                             # step 5
     run(["git", "add", "-A"], project)
     run(["git", "-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qm", "my photos"], project)
@@ -170,6 +187,15 @@ def test_dvc_road_csv_edit_reruns_that_road_only(dvc_own):
     _write_profile(project / "data/roads/gravel.csv", seed=3)
     ran = ran_stages(run(["dvc", "repro", "suspension_report"], project, env=env).stdout)
     assert ran == {"road@gravel", "ga@gravel", "simulate@gravel", "suspension_report"}
+
+
+def test_dvc_opencrg_edit_reruns_that_road_only(dvc_own):
+    project, env, _ = dvc_own
+    write_crg_road(project / CRG, amplitude_m=0.015)
+    ran = ran_stages(run(["dvc", "repro", "suspension_report"], project, env=env).stdout)
+    assert ran == {"road@cement", "ga@cement", "simulate@cement", "suspension_report"}
+    prof = np.loadtxt(project / "results/roads/cement.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(prof[:, 1], 0.015 * np.sin(2 * np.pi * prof[:, 0] / 5.0) + 0.001, atol=2e-5)
 
 
 def test_stale_dvc_yaml_is_refused_under_dvc(dvc_own):

@@ -109,9 +109,9 @@ def test_make_test_runs_in_a_path_with_spaces(smk_project):
 @pytest.mark.full
 def test_make_test_installs_and_runs_in_a_path_with_spaces(tmp_path):
     """The README's set-up from a fresh copy in a path with spaces, the install step included (venv + pinned
-    install, ~80 s), then one test through it."""
+    install with uv, ~20 s), then the check that the install is the lock, through it."""
     project = copy_project(tmp_path / "a fresh check out")
-    env = {"PYTEST_ADDOPTS": "-p no:cacheprovider tests/test_config.py::test_default_and_presets_compose"}
+    env = {"PYTEST_ADDOPTS": "-p no:cacheprovider tests/test_install.py::test_installed_versions_equal_the_lock"}
     out = run(["make", "test"], project, env=env, timeout=1800).stdout
     assert "1 passed" in out and (project / ".venv/bin/.installed").is_file()
 

@@ -151,6 +151,30 @@ def test_augment_plan_cycles_originals_and_first_copy_is_the_original():
         assert np.array_equal(image, images[origin]) == (copy == 0)
 
 
+def test_weighted_plan_shares_each_class_among_its_originals_by_weight():
+    """data.real_weight: 2 real photos at weight 10 among 5 synthetic originals get 10 x their samples."""
+    labels = np.array([0] * 7 + [1] * 4)
+    weights = np.ones(11)
+    weights[[0, 1, 7]] = 10.0
+    origins, copies = augment_plan(labels, 50, np.random.default_rng(3), weights)
+    counts = np.bincount(origins, minlength=11)
+    assert counts[:7].sum() == counts[7:].sum() == 50
+    expect = np.concatenate([50 * weights[:7] / weights[:7].sum(), 50 * weights[7:] / weights[7:].sum()])
+    assert np.all(np.abs(counts - expect) < 1)                      # largest remainders: within one of the share
+    for o in range(11):                                              # copies 0..n-1 of each, the original first
+        assert sorted(copies[origins == o]) == list(range(counts[o]))
+    same, _ = augment_plan(labels, 50, np.random.default_rng(3), np.ones(11))
+    plain, _ = augment_plan(labels, 50, np.random.default_rng(3))
+    assert np.array_equal(same, plain)                               # weight 1 everywhere: the unweighted plan
+
+
+def test_real_originals_are_the_folder_sources_in_order():
+    from roadsense.stages.vision import _from_folders
+
+    meta = {"sources": [{"source": "synthetic", "n_images": 3}, {"source": "data/photos", "n_images": 2}]}
+    assert _from_folders(meta).tolist() == [False, False, False, True, True]
+
+
 def test_fig7_variants(image):
     panels = fig7_variants(image, np.random.default_rng(10), RANGES)
     assert list(panels) == ["original", "brightness", "rotation+crop", "shift"]

@@ -526,6 +526,10 @@ $defs:
       skip_bad_files:
         title: Skip Bad Files
         type: boolean
+      real_weight:
+        exclusiveMinimum: 0
+        title: Real Weight
+        type: number
       min_side_px:
         minimum: 1
         title: Min Side Px
@@ -546,6 +550,7 @@ $defs:
     - val_fraction
     - test_fraction
     - skip_bad_files
+    - real_weight
     - min_side_px
     - max_megapixels
     - seed
@@ -759,8 +764,42 @@ $defs:
         - type: string
         - type: 'null'
         title: Images
+      adapt:
+        enum:
+        - none
+        - bn
+        - tent
+        title: Adapt
+        type: string
+      adapt_min_images:
+        minimum: 1
+        title: Adapt Min Images
+        type: integer
+      adapt_max_share:
+        exclusiveMinimum: 0
+        maximum: 1
+        title: Adapt Max Share
+        type: number
+      tent_epochs:
+        minimum: 1
+        title: Tent Epochs
+        type: integer
+      tent_lr:
+        exclusiveMinimum: 0
+        title: Tent Lr
+        type: number
+      seed:
+        minimum: 0
+        title: Seed
+        type: integer
     required:
     - images
+    - adapt
+    - adapt_min_images
+    - adapt_max_share
+    - tent_epochs
+    - tent_lr
+    - seed
     title: PredictCfg
     type: object
   ResponseCfg:

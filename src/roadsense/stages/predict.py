@@ -20,6 +20,7 @@ from ..io import InputError, read_json, write_csv, write_json
 from ..sources import IMAGE_EXTS, class_dirs, listing, resolve, road_of
 
 UNLABELLED = "(no class folder)"
+ADAPTED_MODEL = "model_adapted.pt"   # beside the predictions: --adapt never writes over the trained model
 
 
 def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str]) -> tuple[list[Path], list[str | None]]:
@@ -50,12 +51,12 @@ def _table4_currents(classes: list[str]) -> dict[str, float] | None:
     return {c: float(read_json(p)["best_current_a"]) for c, p in found.items()}
 
 
-def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | Path | None = None, log=print) -> dict:
-    """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png);
-    returns the metrics written."""
+def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | Path | None = None, log=print,
+                adapt: str | None = None) -> dict:
+    """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png),
+    the CNN adapted to them first when `adapt` (default predict.adapt) is not none; returns the metrics written."""
     from ..plots import vision as plots
     from ..vision.data import limits
-    from ..vision.evaluate import confusion, per_class_scores
     from ..vision.folder import read_images
     from ..vision.models import Recogniser
 
@@ -68,7 +69,16 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     images, ok, skipped = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
                                       desc=f"reading {root.name}")
     files, truth = [files[k] for k in ok], [truth[k] for k in ok]
-    probs = recogniser(images, progress=True)
+    method = adapt or cfg.predict.adapt
+    if method != "none" and len(files) < cfg.predict.adapt_min_images:
+        raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
+                         f"{cfg.predict.adapt_min_images} photos for BatchNorm statistics, got {len(files)}")
+    inputs = recogniser.cnn_inputs(images, progress=True)
+    probs = recogniser.probabilities(inputs, progress=True)
+    before = None
+    if method != "none":
+        before = probs
+        probs = _adapted(cfg, recogniser, inputs, probs, method, out, log)
     pred = probs.argmax(1)
     frame = pd.DataFrame({"file": [p.relative_to(root).as_posix() for p in files],
                           "true": [t or "" for t in truth], "predicted": [classes[k] for k in pred]})
@@ -80,36 +90,84 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     write_csv(out / "predictions.csv", frame)
 
     metrics: dict = {"n_images": len(files), "n_skipped": len(skipped), "skipped": skipped, "classes": classes,
-                     "predicted_counts": {c: int((pred == k).sum()) for k, c in enumerate(classes)}}
-    labelled = np.array([t is not None for t in truth], bool)
-    rows = [c for c in classes if c in set(truth)] + ([UNLABELLED] if (~labelled).any() else [])
+                     "adapt": method, **_scores(pred, truth, classes)}
+    figure = Path(figure or out / "confusion.png")
+    title = f"Predictions on {root.name}"
+    if before is not None:
+        metrics["before_adapt"] = _scores(before.argmax(1), truth, classes)
+        plots.confusion_frame(_counts(before.argmax(1), truth, classes), out / "confusion_unadapted.png",
+                              title=title + ", unadapted")
+        title += f", adapted ({method})"
+    write_json(out / "metrics.json", metrics)
+    plots.confusion_frame(_counts(pred, truth, classes), figure, title=title)
+    return metrics
+
+
+def _counts(pred, truth: list[str | None], classes: list[str]) -> pd.DataFrame:
+    """Photos per (true road or UNLABELLED, predicted road)."""
+    rows = [c for c in classes if c in set(truth)] + ([UNLABELLED] if None in truth else [])
     counts = pd.DataFrame(0, index=rows, columns=classes)
     for t, k in zip(truth, pred):
         counts.loc[t or UNLABELLED, classes[k]] += 1
+    return counts
+
+
+def _scores(pred, truth: list[str | None], classes: list[str]) -> dict:
+    """Predicted counts; with class folders also accuracy, macro F1, recall and the confusion matrix."""
+    from ..vision.evaluate import confusion, per_class_scores
+
+    out: dict = {"predicted_counts": {c: int((pred == k).sum()) for k, c in enumerate(classes)}}
+    labelled = np.array([t is not None for t in truth], bool)
     if labelled.any():
         y = np.array([classes.index(t) for t in np.asarray(truth, object)[labelled]])
         cm = confusion(y, pred[labelled], len(classes))
         scores = per_class_scores(cm, classes)
         present = scores["support"] > 0    # macro F1 over the classes the folder has
-        metrics.update({"n_labelled": int(labelled.sum()), "accuracy": float((pred[labelled] == y).mean()),
-                        "macro_f1": float(scores.loc[present, "f1"].mean()),
-                        "confusion": {"labels": classes, "matrix": cm.tolist()},
-                        "recall": {r["class"]: float(r["recall"]) for _, r in scores[present].iterrows()}})
-    write_json(out / "metrics.json", metrics)
-    plots.confusion_frame(counts, figure or out / "confusion.png", title=f"Predictions on {root.name}")
-    return metrics
+        out.update({"n_labelled": int(labelled.sum()), "accuracy": float((pred[labelled] == y).mean()),
+                    "macro_f1": float(scores.loc[present, "f1"].mean()),
+                    "confusion": {"labels": classes, "matrix": cm.tolist()},
+                    "recall": {r["class"]: float(r["recall"]) for _, r in scores[present].iterrows()}})
+    return out
+
+
+def _adapted(cfg, recogniser, inputs, probs, method: str, out: Path, log) -> np.ndarray:
+    """The recogniser adapted to `inputs` without labels (vision/adapt.py), saved as out/model_adapted.pt; its
+    probabilities. Refuses a folder the trained model reads as mostly one road (run_predict refuses too few): BN
+    statistics of one road normalise that road's look away, and adaptation then hurts (docs/own-data.md)."""
+    from ..vision import adapt
+    from ..vision.models import save_classifier
+
+    pc = cfg.predict
+    share = np.bincount(probs.argmax(1), minlength=len(recogniser.classes)) / len(probs)
+    top = int(share.argmax())
+    if share[top] > pc.adapt_max_share:
+        raise InputError(f"predict: --adapt {method} refused: the trained model reads {share[top]:.0%} of the photos "
+                         f"as {recogniser.classes[top]} (more than predict.adapt_max_share = {pc.adapt_max_share}); "
+                         f"adaptation needs a mix of roads (a folder of one road is normalised into another)")
+    model = recogniser.cnn
+    if method == "bn":
+        adapt.adabn(model, recogniser.batches(inputs), recogniser.autocast)
+    else:
+        gen = np.random.default_rng(pc.seed)
+        adapt.tent(model, recogniser.batches(inputs, order=lambda: gen.permutation(len(inputs))),
+                   recogniser.autocast, pc.tent_epochs, pc.tent_lr, log, final=recogniser.batches(inputs))
+    save_classifier(model, recogniser.classes, recogniser.image_size, cfg.classifier.input, out / ADAPTED_MODEL)
+    log(f"predict: adapted ({method}) on {len(inputs)} photos -> {out / ADAPTED_MODEL}")
+    return recogniser.probabilities(inputs, progress=True)
 
 
 def summary(metrics: dict) -> str:
     head = f"{metrics['n_images']} photos"
     if "accuracy" in metrics:
         head += f", accuracy {metrics['accuracy']:.4f}, macro F1 {metrics['macro_f1']:.4f} on {metrics['n_labelled']} in class folders"
+        if "before_adapt" in metrics:
+            head += f" (adapted: {metrics['adapt']}; unadapted {metrics['before_adapt']['accuracy']:.4f})"
     return head + (f"; {metrics['n_skipped']} skipped" if metrics["n_skipped"] else "")
 
 
-def cli(cfg, images: str | None = None, out: str | None = None) -> None:
-    """`roadsense predict`: --images/--out, by default predict.images into results/predict/ (the DAG stage, whose
-    figure goes to reports/figures/); logged as a `predict` MLflow run either way."""
+def cli(cfg, images: str | None = None, out: str | None = None, adapt: str | None = None) -> None:
+    """`roadsense predict`: --images/--out/--adapt, by default predict.images into results/predict/ (the DAG stage,
+    whose figure goes to reports/figures/) adapted as predict.adapt says; logged as a `predict` MLflow run."""
     from ..run_record import stage_run
 
     images = images or cfg.predict.images
@@ -117,7 +175,11 @@ def cli(cfg, images: str | None = None, out: str | None = None) -> None:
         raise InputError("predict: no photos given; pass --images DIR (or set predict.images)")
     figure = None if out else paths.FIG_PREDICT_CONFUSION
     out = out or str(Path(paths.PREDICTIONS).parent)
-    with stage_run("predict", cfg, None, {**cfg.subtree("predict", "data.class_roads"), "images": images}) as run:
-        metrics = run_predict(cfg, images, out, figure)
+    adapt = adapt or cfg.predict.adapt
+    params = {**cfg.subtree("predict", "data.class_roads"), "images": images, "predict.adapt": adapt}
+    with stage_run("predict", cfg, None, params) as run:
+        metrics = run_predict(cfg, images, out, figure, adapt=adapt)
         run.log_metrics({k: metrics[k] for k in ("n_images", "n_skipped", "accuracy", "macro_f1") if k in metrics})
+        before = metrics.get("before_adapt", {})
+        run.log_metrics({f"unadapted_{k}": before[k] for k in ("accuracy", "macro_f1") if k in before})
     print(f"predict: {summary(metrics)} -> {out}/predictions.csv")

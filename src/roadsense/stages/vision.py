@@ -12,6 +12,7 @@ import pandas as pd
 from .. import paths
 from ..io import atomic_path, read_json, sha256_of, write_csv, write_json, write_text
 from ..run_record import stage_run
+from ..sources import SYNTHETIC
 from ..vision.shards import ShardDataset, write_shards
 
 AUGMENTED = {"train": paths.AUG_TRAIN, "val": paths.AUG_VAL}
@@ -63,6 +64,11 @@ def _camera(cfg):
                         noise=a.camera_noise, jpeg_min=a.camera_jpeg_quality[0], jpeg_max=a.camera_jpeg_quality[1])
 
 
+def _from_folders(meta: dict) -> np.ndarray:
+    """Per original (in load_originals' order: the sources one after another), whether it is a folder's photo."""
+    return np.concatenate([np.full(src["n_images"], src["source"] != SYNTHETIC) for src in meta["sources"]])
+
+
 def augment(cfg) -> None:
     """Table 2 augmentation of each side of the split separately, streamed into shards."""
     from ..vision.augment import augment_to_count, fig7_variants
@@ -72,10 +78,12 @@ def augment(cfg) -> None:
         imgs, labels, meta = read_originals()
         classes, size = meta["classes"], meta["image_size"]
         ranges = _ranges(cfg)
+        real = _from_folders(meta)
         for k, (split, per_class) in enumerate((("train", a.train_per_class), ("val", a.val_per_class))):
             idx = np.asarray(meta[split], dtype=int)
+            weights = np.where(real[idx], cfg.data.real_weight, 1.0) if split == "train" else None
             stream = augment_to_count(imgs[idx], labels[idx], per_class, a.seed + k, ranges,
-                                      camera=_camera(cfg) if split == "train" else None, mode=a.mode)
+                                      camera=_camera(cfg) if split == "train" else None, mode=a.mode, weights=weights)
             write_shards(AUGMENTED[split], stream, per_class * len(classes), (size, size, 3),
                          a.shard_size, classes)
         rng = np.random.default_rng(a.seed)

@@ -134,22 +134,37 @@ def augment_one(
     return apply_params(image, params), params
 
 
-def augment_plan(labels: np.ndarray, per_class: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _copies_per_original(weights: np.ndarray, total: int) -> np.ndarray:
+    """`total` samples shared among originals in proportion to `weights` (largest remainders; ties go to the
+    earlier original): equal weights give each original total // n copies, and the first total % n one more."""
+    share = total * weights / weights.sum()
+    counts = np.floor(share).astype(int)
+    rest = total - counts.sum()
+    counts[np.argsort(-(share - counts), kind="stable")[:rest]] += 1
+    return counts
+
+
+def augment_plan(labels: np.ndarray, per_class: int, rng: np.random.Generator,
+                 weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Origin (index into `labels`) and copy number of every sample augment_to_count yields, in order.
 
-    Per class, the originals are shuffled and cycled until `per_class` samples; copy 0 of an original
-    is the original itself. The whole plan is then shuffled so that classes interleave: shards are
-    written in this order, and ShardDataset only shuffles within a shard.
+    Per class, the originals are shuffled and each gets a share of the `per_class` samples in proportion to its
+    weight (default: all equal, so the originals are cycled); copy 0 of an original is the original itself. The
+    whole plan is then shuffled so that classes interleave: shards are written in this order, and ShardDataset
+    only shuffles within a shard.
     """
     labels = np.asarray(labels)
     if per_class < 1:
         raise InputError(f"per_class must be at least 1, got {per_class}")
+    weights = np.ones(len(labels)) if weights is None else np.asarray(weights, float)
     origins, copies = [], []
     for label in np.unique(labels):
         members = rng.permutation(np.flatnonzero(labels == label))  # a random subset if per_class < size
-        k = np.arange(per_class)
-        origins.append(members[k % members.size])
-        copies.append(k // members.size)
+        counts = _copies_per_original(weights[members], per_class)
+        rounds = np.arange(counts.max())[:, None]                     # round j: every original with more than j
+        take = rounds < counts[None, :]                               # copies, in the shuffled order
+        origins.append(np.broadcast_to(members, take.shape)[take])
+        copies.append(np.broadcast_to(rounds, take.shape)[take])
     order = rng.permutation(per_class * len(origins))
     return np.concatenate(origins)[order], np.concatenate(copies)[order]
 
@@ -163,6 +178,7 @@ def augment_to_count(
     progress: bool = True,
     camera: CameraRanges | None = None,
     mode: str = "all",
+    weights: np.ndarray | None = None,
 ) -> Iterator[tuple[np.ndarray, int]]:
     """Stream exactly `per_class` (image, label) samples for each class in `labels`, one at a time.
 
@@ -173,14 +189,15 @@ def augment_to_count(
     effects to a share of the variants, drawn from a second generator so the Table 2 draws (and
     the stream with camera=None) are unchanged. mode "all" applies every Table 2 op to each variant (Table 2
     read as one random transform); "one" applies one op per variant, chosen uniformly (as Fig. 7 shows them),
-    drawn from a third generator so the Table 2 values drawn are the same in both modes.
+    drawn from a third generator so the Table 2 values drawn are the same in both modes. `weights` (per image)
+    share each class's samples among its originals (augment_plan).
     """
     if mode not in ("all", "one"):
         raise ValueError(f"augment mode '{mode}': expected 'all' or 'one'")
     if len(images) != len(labels):
         raise ValueError(f"{len(images)} images but {len(labels)} labels")
     rng = np.random.default_rng(seed)
-    origins, copies = augment_plan(labels, per_class, rng)
+    origins, copies = augment_plan(labels, per_class, rng, weights)
     cam_rng, op_rng = np.random.default_rng([seed, 1]), np.random.default_rng([seed, 2])
     for origin, copy in tqdm(zip(origins, copies), total=origins.size, desc="augment", unit="img", disable=not progress):
         image = images[origin]

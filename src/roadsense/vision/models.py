@@ -36,9 +36,8 @@ def load_autoencoder(device) -> TiedAutoencoder:
     return model.eval()
 
 
-def save_classifier(model, classes: list[str], image_size: int, cnn_input: str) -> None:
-    save({"state": model.state_dict(), "classes": classes, "image_size": image_size, "input": cnn_input},
-         paths.CNN_MODEL)
+def save_classifier(model, classes: list[str], image_size: int, cnn_input: str, path=paths.CNN_MODEL) -> None:
+    save({"state": model.state_dict(), "classes": classes, "image_size": image_size, "input": cnn_input}, path)
 
 
 def load_classifier(cfg, device):
@@ -55,6 +54,9 @@ def load_classifier(cfg, device):
     return model.eval(), list(state["classes"]), int(state["image_size"])
 
 
+BATCH = 64    # images per forward pass of the recogniser (and of adaptation's statistics)
+
+
 class Recogniser:
     """The trained autoencoder and CNN, loaded once: class probabilities for uint8 RGB images of the model's
     size (`image_size`), through exactly the CNN's training input path — the autoencoder, then 8-bit
@@ -69,20 +71,53 @@ class Recogniser:
         self.ae = load_autoencoder(self.device) if cfg.classifier.input == "decoded" else None
 
     @torch.no_grad()
-    def __call__(self, images_u8, progress: bool = False):
+    def cnn_inputs(self, images_u8, progress: bool = False):
+        """uint8 images as the CNN sees them: decoded by the autoencoder (8-bit, as in the decode stage) when
+        classifier.input = decoded, else as they are."""
         import numpy as np
         from tqdm import tqdm
 
-        from .torch_utils import autocast, to_tensor
         from .train import decode_uint8
 
+        if self.ae is None:
+            return images_u8
+        out = [decode_uint8(self.ae, images_u8[lo: lo + BATCH], self.device, self.ae_precision)
+               for lo in tqdm(range(0, len(images_u8), BATCH), desc="decoding", unit="batch", disable=not progress,
+                              mininterval=2.0)]
+        return np.concatenate(out) if out else images_u8[:0]
+
+    def batches(self, inputs_u8, order=None):
+        """A function giving the CNN's input tensors of `inputs_u8` (cnn_inputs' output), BATCH at a time, in
+        `order` (default: as stored): what adaptation iterates over."""
+        from .torch_utils import to_tensor
+
+        def gen():
+            idx = range(len(inputs_u8)) if order is None else order()
+            idx = list(idx)
+            for lo in range(0, len(idx), BATCH):
+                yield to_tensor(inputs_u8[idx[lo: lo + BATCH]], self.device)
+        return gen
+
+    def autocast(self):
+        from .torch_utils import autocast
+
+        return autocast(self.device, self.precision)
+
+    @torch.no_grad()
+    def probabilities(self, inputs_u8, progress: bool = False):
+        """Class probabilities of CNN inputs (cnn_inputs' output)."""
+        import numpy as np
+        from tqdm import tqdm
+
+        from .torch_utils import to_tensor
+
         probs = [np.zeros((0, len(self.classes)), np.float32)]
-        for lo in tqdm(range(0, len(images_u8), 64), desc="recognising", unit="batch", disable=not progress,
+        for lo in tqdm(range(0, len(inputs_u8), BATCH), desc="recognising", unit="batch", disable=not progress,
                        mininterval=2.0):
-            batch = images_u8[lo: lo + 64]
-            if self.ae is not None:
-                batch = decode_uint8(self.ae, batch, self.device, self.ae_precision)
-            with autocast(self.device, self.precision):
-                logits = self.cnn(to_tensor(batch, self.device))
+            with self.autocast():
+                logits = self.cnn(to_tensor(inputs_u8[lo: lo + BATCH], self.device))
             probs.append(torch.softmax(logits.float(), dim=1).cpu().numpy())
         return np.concatenate(probs)
+
+    def __call__(self, images_u8, progress: bool = False):
+        return self.probabilities(self.cnn_inputs(images_u8, progress), progress)

@@ -1,0 +1,134 @@
+"""Label-free adaptation (AdaBN, TENT): what each changes in the CNN, that it is deterministic, and
+`roadsense predict --adapt` end to end: the adapted model beside the predictions, the trained one untouched,
+before/after in metrics.json, and the guards' one-line refusals."""
+
+import hashlib
+import json
+import os
+
+import pytest
+import torch
+from torch import nn
+
+from roadsense import config
+from roadsense.testing import write_photo_folder
+from roadsense.vision import adapt
+from roadsense.vision.train import build_classifier
+from tests.conftest import copy_project, run
+
+
+def _model(seed=0):
+    """The tiny preset's CNN, its linear layers drawn wide (as built, its output is uniform: nothing to adapt)."""
+    torch.manual_seed(seed)
+    model = build_classifier(config.load(["preset=tiny"]).classifier, 4, 32).eval()
+    for m in model.modules():
+        if isinstance(m, nn.Linear):
+            nn.init.normal_(m.weight, std=0.5)
+            nn.init.normal_(m.bias, std=0.5)
+    return model
+
+
+def _batches(seed=1, n=3, shift=0.3):
+    g = torch.Generator().manual_seed(seed)
+    data = [torch.rand(16, 3, 32, 32, generator=g) + shift for _ in range(n)]
+    return lambda: iter(data)
+
+
+def _no_autocast():
+    return torch.autocast("cpu", enabled=False)
+
+
+def _entropy(model, batches):
+    with torch.no_grad():
+        p = torch.cat([torch.softmax(model(x), 1) for x in batches()])
+    return float(-(p * p.clamp_min(1e-12).log()).sum(1).mean())
+
+
+def test_adabn_takes_the_first_layers_statistics_from_the_photos_and_nothing_else():
+    model, batches = _model(), _batches()
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    first_conv = next(m for m in model.modules() if isinstance(m, nn.Conv2d))
+    first_bn = next(m for m in model.modules() if isinstance(m, nn.BatchNorm2d))
+    with torch.no_grad():
+        feats = torch.cat([first_conv(x) for x in batches()])
+    adapt.adabn(model, batches, _no_autocast)
+    # the mean over equal batches of each batch's channel means is the photos' channel mean
+    torch.testing.assert_close(first_bn.running_mean, feats.mean((0, 2, 3)), rtol=1e-5, atol=1e-6)
+    assert not model.training and first_bn.momentum == 0.1          # restored: the model saves and trains as before
+    after = model.state_dict()
+    changed = {k for k in before if not torch.equal(before[k], after[k])}
+    assert changed and all(k.endswith(("running_mean", "running_var", "num_batches_tracked")) for k in changed)
+    again = _model()
+    adapt.adabn(again, batches, _no_autocast)
+    assert all(torch.equal(v, again.state_dict()[k]) for k, v in after.items())   # deterministic
+
+
+def test_tent_moves_only_the_batchnorm_affine_parameters_and_lowers_the_entropy():
+    batches = _batches()
+    bn_only = adapt.adabn(_model(), batches, _no_autocast)
+    model = _model()
+    before = {k: v.clone() for k, v in model.state_dict().items()}
+    adapt.tent(model, batches, _no_autocast, epochs=5, lr=0.01, log=lambda m: None)
+    changed = {k for k, v in model.state_dict().items() if not torch.equal(before[k], v)}
+    bn_names = {n for n, m in model.named_modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)}
+    assert changed and {k.rsplit(".", 1)[0] for k in changed} <= bn_names
+    assert any(k.endswith(".weight") for k in changed)
+    assert all(p.requires_grad for p in model.parameters()) and not model.training
+    assert _entropy(model, batches) < _entropy(bn_only, batches)
+
+
+def test_a_model_without_batchnorm_is_refused():
+    with pytest.raises(ValueError, match="no BatchNorm"):
+        adapt.adabn(nn.Sequential(nn.Conv2d(3, 4, 3)), _batches(), _no_autocast)
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory):
+    """A project copy with an untrained raw-input CNN saved as the trained one, and a folder of labelled photos."""
+    from roadsense.vision.models import save_classifier
+
+    proj = copy_project(tmp_path_factory.mktemp("adapt"))
+    here = os.getcwd()
+    os.chdir(proj)
+    try:
+        save_classifier(_model(), ["asphalt", "cement", "gravel", "pebble"], 32, "raw")
+    finally:
+        os.chdir(here)
+    write_photo_folder(proj / "photos", per_class=6)
+    return proj
+
+
+OVER = ["preset=tiny", "classifier.input=raw", "classifier.device=cpu", "predict.adapt_min_images=8"]
+
+
+def test_predict_adapt_bn_writes_the_adapted_model_beside_the_predictions(project):
+    trained = (project / "results/classifier/model.pt").read_bytes()
+    run(["roadsense", "predict", "--images", "photos", "--out", "results/adapted", "--adapt", "bn", *OVER,
+         "predict.adapt_max_share=1.0"], project)
+    out = project / "results/adapted"
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["adapt"] == "bn" and m["n_labelled"] == 24 and 0 <= m["before_adapt"]["accuracy"] <= 1
+    assert sum(m["before_adapt"]["predicted_counts"].values()) == sum(m["predicted_counts"].values()) == 24
+    assert (out / "confusion.png").stat().st_size > 5000 and (out / "confusion_unadapted.png").stat().st_size > 5000
+    assert (project / "results/classifier/model.pt").read_bytes() == trained      # never over the trained model
+    saved = torch.load(out / "model_adapted.pt", weights_only=True)
+    orig = torch.load(project / "results/classifier/model.pt", weights_only=True)
+    diff = {k for k in orig["state"] if not torch.equal(orig["state"][k], saved["state"][k])}
+    assert diff and all(k.endswith(("running_mean", "running_var", "num_batches_tracked")) for k in diff)
+    digest = hashlib.sha256((out / "model_adapted.pt").read_bytes()).hexdigest()
+    run(["roadsense", "predict", "--images", "photos", "--out", "results/adapted", "--adapt", "bn", *OVER,
+         "predict.adapt_max_share=1.0"], project)
+    assert hashlib.sha256((out / "model_adapted.pt").read_bytes()).hexdigest() == digest   # the same, run to run
+
+
+@pytest.mark.parametrize("over, expect", [
+    (["predict.adapt_min_images=100"], "needs at least predict.adapt_min_images = 100 photos for BatchNorm "
+                                       "statistics, got 24"),
+    (["predict.adapt_max_share=0.2"], "(more than predict.adapt_max_share = 0.2); adaptation needs a mix of roads"),
+])
+def test_predict_adapt_refuses_too_few_photos_and_a_folder_read_as_one_road(project, over, expect):
+    proc = run(["roadsense", "predict", "--images", "photos", "--out", "results/refused", "--adapt", "tent", *OVER,
+                *over], project, check=False)
+    errors = [line for line in proc.stderr.splitlines() if "recognising" not in line and line.strip()]
+    assert proc.returncode == 2 and len(errors) == 1 and expect in errors[0], proc.stderr   # (progress bars aside)
+    assert not (project / "results/refused/model_adapted.pt").exists()
