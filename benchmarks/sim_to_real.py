@@ -59,6 +59,8 @@ def _acc(frame: pd.DataFrame) -> float:
 
 
 def _links(dest: Path, files_by_class: dict[str, list[Path]]) -> Path:
+    if dest.is_dir():   # made for an earlier run of the same photos (another real_weight)
+        return dest
     for cls, files in files_by_class.items():
         (dest / cls).mkdir(parents=True, exist_ok=True)
         for f in files:
@@ -101,13 +103,13 @@ def part_adapt(project, env, folder, tmp):
               flush=True)
 
 
-def part_few(project, env, folder, preset, ks, splits, tmp, weights=(1.0,)):
+def part_few(project, env, folder, preset, ks, splits, tmp, weights=(1.0,), kmax=None):
     classes = {d.name: image_files(d) for d in class_dirs(folder)}
-    kmax = max(ks)
+    kmax = kmax or max(ks)   # the first kmax photos of each class's permutation are never scored
     drawn = [{c: random.Random(split).sample(files, len(files)) for c, files in classes.items()}  # a permutation
              for split in range(splits)]                                                         # per class and split
     held = [_links(tmp / f"held-{split}", {c: f[kmax:] for c, f in d.items()}) for split, d in enumerate(drawn)]
-    runs = [(0, 1.0)] + [(k, w) for k in sorted(ks) if k for w in weights]
+    runs = [(0, 1.0)] * (0 in ks) + [(k, w) for k in sorted(ks) if k for w in weights]
     results = {run: [] for run in runs}
     for k, w in runs:   # k = 0: the synthetic-only model, trained once and scored on every split's held-out photos
         for split in range(splits) if k else [None]:
@@ -143,6 +145,8 @@ def main() -> None:
     ap.add_argument("--few", default="0,10,50", help="real photos per class added, for the few part")
     ap.add_argument("--splits", type=int, default=2, help="random draws of the few part's photos")
     ap.add_argument("--real-weights", default="1", help="few: data.real_weight values, comma-separated")
+    ap.add_argument("--kmax", type=int, help="few: photos per class held out of scoring (default: the largest of "
+                                             "--few; give the same value to compare runs with different --few)")
     ap.add_argument("--preset", default="default")
     ap.add_argument("--keep", action="store_true", help="keep the temp copy")
     ap.add_argument("--models-from", type=Path, help="adapt: a project whose trained models (and GA results) to use "
@@ -167,7 +171,7 @@ def main() -> None:
             part_adapt(project, env, folder, project.parent)
         if "few" in parts:
             part_few(project, env, folder, args.preset, [int(k) for k in args.few.split(",")], args.splits,
-                     project.parent, [float(w) for w in args.real_weights.split(",")])
+                     project.parent, [float(w) for w in args.real_weights.split(",")], args.kmax)
         if "folder" in parts:
             part_folder(project, env, folder, args.preset)
 

@@ -86,6 +86,7 @@ def test_snakemake_opencrg_edit_reruns_that_road_only(smk_photos):
     project, env, ov = smk_photos
     prof = np.loadtxt(project / "results/roads/cement.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(prof[:, 1], 0.01 * np.sin(2 * np.pi * prof[:, 0] / 5.0) + 0.001, atol=2e-5)
+    _smk(project, env, "suspension_report", overrides=ov)      # what an earlier test left stale (its CSV edit)
     assert _dry(project, env, ov, "suspension_report") == {}
     write_crg_road(project / CRG, amplitude_m=0.02)
     assert _dry(project, env, ov, "suspension_report") == {"road": 1, "ga": 1, "simulate": 1, "suspension_report": 1}

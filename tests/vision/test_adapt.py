@@ -132,3 +132,29 @@ def test_predict_adapt_refuses_too_few_photos_and_a_folder_read_as_one_road(proj
     errors = [line for line in proc.stderr.splitlines() if "recognising" not in line and line.strip()]
     assert proc.returncode == 2 and len(errors) == 1 and expect in errors[0], proc.stderr   # (progress bars aside)
     assert not (project / "results/refused/model_adapted.pt").exists()
+
+
+def test_predict_reports_the_ece_raw_and_at_the_cameras_temperature(project):
+    """How far the camera stage's calibration (one temperature, fitted on synthetic validation photos) carries."""
+    import numpy as np
+    import pandas as pd
+
+    from roadsense import calibration as C
+
+    out = project / "results/calibrated"
+    run(["roadsense", "predict", "--images", "photos", "--out", "results/calibrated", *OVER], project)
+    assert "ece_calibrated" not in json.loads((out / "metrics.json").read_text())    # no camera stage run yet
+    (project / "results/camera").mkdir(parents=True, exist_ok=True)
+    (project / "results/camera/metrics.json").write_text(json.dumps({"temperature": 2.0}))
+    try:
+        run(["roadsense", "predict", "--images", "photos", "--out", "results/calibrated", *OVER], project)
+    finally:
+        (project / "results/camera/metrics.json").unlink()
+    m = json.loads((out / "metrics.json").read_text())
+    frame = pd.read_csv(out / "predictions.csv")
+    classes = m["classes"]
+    probs = frame[[f"p_{c}" for c in classes]].to_numpy()
+    y = np.array([classes.index(t) for t in frame["true"]])
+    assert m["temperature"] == 2.0
+    assert m["ece"] == pytest.approx(C.reliability(probs, y)[0], abs=1e-5)      # (the CSV rounds to 6 places)
+    assert m["ece_calibrated"] == pytest.approx(C.reliability(C.softmax(np.log(probs + 1e-30), 2.0), y)[0], abs=1e-4)

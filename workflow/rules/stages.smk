@@ -416,6 +416,7 @@ if "predict" in R.active:
             "results/vision/autoencoder/model.pt",
             "results/classifier/model.pt",
             expand("results/suspension/ga/{road}.json", road=R.roads),
+            "results/camera/metrics.json",
             R.extras("predict"),
         output:
             "results/predict/predictions.csv",
@@ -600,7 +601,7 @@ rule camera:
     benchmark:
         "results/benchmarks/camera.tsv",
     threads: R.threads("camera")
-    priority: 30
+    priority: 50
     resources:
         mem_mb=2000,
         runtime=10,

@@ -133,11 +133,13 @@ def confusion_frame(cm: pd.DataFrame, out, title: str) -> None:
     save_figure(out, fig)
 
 
-def camera_corruption(table: pd.DataFrame, clean: dict, samples: dict, out) -> None:
-    """Accuracy (with its interval) and ECE against severity per corruption, and one test photo under each."""
-    fig = plt.figure(figsize=(13, 6.2))
-    grid = fig.add_gridspec(2, len(samples))
-    acc, ece = fig.add_subplot(grid[0, : len(samples) // 2]), fig.add_subplot(grid[0, len(samples) // 2:])
+def camera_corruption(table: pd.DataFrame, clean: dict, samples: dict, reliability: pd.DataFrame, out) -> None:
+    """Accuracy (with its interval) and ECE against severity per corruption, the clean test photos' reliability
+    diagram before and after the temperature, and one test photo under each corruption."""
+    fig = plt.figure(figsize=(15, 6.2))
+    rows = fig.add_gridspec(2, 1)
+    top, bottom = rows[0].subgridspec(1, 3), rows[1].subgridspec(1, len(samples))
+    acc, ece, rel = (fig.add_subplot(top[0, k]) for k in range(3))
     for kind, g in table.groupby("corruption", sort=False):
         line, = acc.plot(g["severity"], g["accuracy"], marker="o", label=kind)
         acc.fill_between(g["severity"], g["lo"], g["hi"], color=line.get_color(), alpha=0.12)
@@ -147,6 +149,13 @@ def camera_corruption(table: pd.DataFrame, clean: dict, samples: dict, out) -> N
     ece.axhline(clean["ece"], color="0.3", ls="--", lw=0.8, label="clean")
     ece.set(xlabel="severity", ylabel="ECE (temperature-scaled)", title="Calibration under corruption")
     acc.legend(fontsize=7, ncols=2)
+    for name, g in reliability.groupby("probabilities", sort=False):   # marker area: the photos in the bin
+        line, = rel.plot(g["confidence"], g["accuracy"], lw=0.8, label=name)
+        rel.scatter(g["confidence"], g["accuracy"], s=8 + 120 * g["n"] / reliability["n"].max(), color=line.get_color())
+    rel.plot([0, 1], [0, 1], color="0.5", lw=0.8, ls="--")
+    rel.set(xlabel="confidence (bins of 1/15; marker area: photos in the bin)", ylabel="accuracy",
+            title="Reliability (clean test photos)", xlim=(0, 1.02), ylim=(0, 1.02))
+    rel.legend(fontsize=7)
     for j, (name, img) in enumerate(samples.items()):
-        _show(fig.add_subplot(grid[1, j]), img, name)
+        _show(fig.add_subplot(bottom[0, j]), img, name)
     save_figure(out, fig)

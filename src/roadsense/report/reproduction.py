@@ -106,9 +106,13 @@ def _external(cfg) -> list[str]:
         return head + [f"{m['n_images']} photos without class folders: predicted counts {m['predicted_counts']} "
                        f"(`{paths.PREDICTIONS}`).", ""]
     recall = ", ".join(f"{k} {v:.3f}" for k, v in m["recall"].items())
-    return head + [f"Accuracy **{m['accuracy']:.4f}**, macro F1 {m['macro_f1']:.4f} on {m['n_labelled']} photos in class "
-                   f"folders ({m['n_skipped']} skipped); recall per road: {recall}. Per photo: `{paths.PREDICTIONS}`; "
-                   "confusion: figures/predict_confusion.png.", ""]
+    adapted = (f" after adaptation (`predict.adapt` = {m['adapt']}; unadapted {m['before_adapt']['accuracy']:.4f})"
+               if "before_adapt" in m else "")
+    ece = (f" ECE {m['ece']:.3f}, {m['ece_calibrated']:.3f} at the camera's temperature ({m['temperature']:.2f}, fitted "
+           "on synthetic validation photos)." if "ece_calibrated" in m else "")
+    return head + [f"Accuracy **{m['accuracy']:.4f}**{adapted}, macro F1 {m['macro_f1']:.4f} on {m['n_labelled']} photos "
+                   f"in class folders ({m['n_skipped']} skipped); recall per road: {recall}.{ece} Per photo: "
+                   f"`{paths.PREDICTIONS}`; confusion: figures/predict_confusion.png.", ""]
 
 
 def _baselines(cfg, ctl) -> list[str]:
@@ -147,7 +151,9 @@ def camera_lines(cfg) -> list[str]:
     lines = ["## The camera under corruption", "",
              f"The recogniser on its {m['n_test']} test photos (never trained on): clean accuracy "
              f"{m['clean.accuracy']:.3f} [{m['clean.lo']:.3f}, {m['clean.hi']:.3f}], ECE {m['clean.ece']:.3f} after one "
-             f"temperature ({m['temperature']:.2f}) fitted on the clean validation photos. Under each corruption "
+             f"temperature ({m['temperature']:.2f}) fitted on the clean validation photos ({m['clean.ece_uncalibrated']:.3f} "
+             f"before it; on the validation photos {m['val.ece_uncalibrated']:.3f} -> {m['val.ece']:.3f}; the "
+             f"reliability diagram is in the figure). Under each corruption "
              f"(accuracy per severity; [{cfg.verdict.confidence:.0%} interval] at the highest; largest ECE):", "",
              "| corruption | " + " | ".join(f"severity {s}" for s in sev) + " | interval at the highest | ECE up to |",
              "|---|" + "---|" * (len(sev) + 2)]

@@ -39,14 +39,16 @@ def robustness(cfg) -> None:
         if list(recogniser.classes) != list(meta["classes"]):
             raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} differ from {paths.ORIGINALS}'s "
                              f"{meta['classes']}: rerun the vision stages")
-        t = C.temperature(np.log(recogniser(imgs[val]) + 1e-30), labels[val])
+        val_logp = np.log(recogniser(imgs[val]) + 1e-30)
+        t = C.temperature(val_logp, labels[val])
         y = labels[test]
+        raw = recogniser(imgs[test])            # clean test photos before the temperature: the reliability diagram
 
         def calibrated(frames):
             return C.softmax(np.log(recogniser(frames) + 1e-30), t)
 
         gate = Gate.fit(imgs[val], c.gate_margin)
-        probs = {"clean": calibrated(imgs[test]), "ok/clean": gate.ok(imgs[test])}
+        probs = {"clean": C.softmax(np.log(raw + 1e-30), t), "ok/clean": gate.ok(imgs[test])}
         clean = scores(probs["clean"], y, conf_level) | {"passes_gate": float(probs["ok/clean"].mean())}
         rows, samples = [], {"clean": imgs[test[0]]}
         for kind in c.corruptions:
@@ -67,8 +69,15 @@ def robustness(cfg) -> None:
                   "clean.ece": clean["ece"], "clean.passes_gate": clean["passes_gate"], "n_test": clean["n"],
                   "worst.corruption": worst["corruption"], "worst.severity": int(worst["severity"]),
                   "worst.accuracy": float(worst["accuracy"]), "max_ece": float(table["ece"].max())}
+        ece_raw, bins_raw = C.reliability(raw, y)
+        _, bins_cal = C.reliability(probs["clean"], y)
+        result |= {"clean.ece_uncalibrated": ece_raw,
+                   "val.ece": C.reliability(C.softmax(val_logp, t), labels[val])[0],
+                   "val.ece_uncalibrated": C.reliability(np.exp(val_logp), labels[val])[0]}
         write_json(paths.CAMERA_METRICS, result)
-        plots.camera_corruption(table, clean, samples, paths.FIG_CAMERA)
+        reliability = pd.DataFrame([{"probabilities": "softmax", **b} for b in bins_raw]
+                                   + [{"probabilities": f"temperature {t:.2f}", **b} for b in bins_cal])
+        plots.camera_corruption(table, clean, samples, reliability, paths.FIG_CAMERA)
         run_.log_metrics({k: v for k, v in result.items() if not isinstance(v, str)})
         run_.log_artifact(paths.CAMERA_CORRUPTION, paths.FIG_CAMERA)
         print(f"camera: clean {clean['accuracy']:.3f} on {clean['n']} test photos (ECE {clean['ece']:.3f}, T {t:.2f}); "

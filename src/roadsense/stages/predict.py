@@ -90,7 +90,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     write_csv(out / "predictions.csv", frame)
 
     metrics: dict = {"n_images": len(files), "n_skipped": len(skipped), "skipped": skipped, "classes": classes,
-                     "adapt": method, **_scores(pred, truth, classes)}
+                     "adapt": method, **_scores(pred, truth, classes), **_calibration(probs, truth, classes)}
     figure = Path(figure or out / "confusion.png")
     title = f"Predictions on {root.name}"
     if before is not None:
@@ -130,6 +130,22 @@ def _scores(pred, truth: list[str | None], classes: list[str]) -> dict:
     return out
 
 
+def _calibration(probs: np.ndarray, truth: list[str | None], classes: list[str]) -> dict:
+    """With class folders: the ECE of the softmax, and after the camera stage's temperature (fitted on the
+    synthetic validation photos) when that stage has run: how far its calibration carries to these photos."""
+    from .. import calibration as C
+
+    labelled = [k for k, t in enumerate(truth) if t is not None]
+    if not labelled:
+        return {}
+    y = np.array([classes.index(truth[k]) for k in labelled])
+    out = {"ece": C.reliability(probs[labelled], y)[0]}
+    if Path(paths.CAMERA_METRICS).is_file():
+        t = float(read_json(paths.CAMERA_METRICS)["temperature"])
+        out |= {"temperature": t, "ece_calibrated": C.reliability(C.softmax(np.log(probs[labelled] + 1e-30), t), y)[0]}
+    return out
+
+
 def _adapted(cfg, recogniser, inputs, probs, method: str, out: Path, log) -> np.ndarray:
     """The recogniser adapted to `inputs` without labels (vision/adapt.py), saved as out/model_adapted.pt; its
     probabilities. Refuses a folder the trained model reads as mostly one road (run_predict refuses too few): BN
@@ -160,6 +176,8 @@ def summary(metrics: dict) -> str:
     head = f"{metrics['n_images']} photos"
     if "accuracy" in metrics:
         head += f", accuracy {metrics['accuracy']:.4f}, macro F1 {metrics['macro_f1']:.4f} on {metrics['n_labelled']} in class folders"
+        if "ece_calibrated" in metrics:
+            head += f", ECE {metrics['ece']:.3f} ({metrics['ece_calibrated']:.3f} at the camera's temperature)"
         if "before_adapt" in metrics:
             head += f" (adapted: {metrics['adapt']}; unadapted {metrics['before_adapt']['accuracy']:.4f})"
     return head + (f"; {metrics['n_skipped']} skipped" if metrics["n_skipped"] else "")
@@ -179,7 +197,8 @@ def cli(cfg, images: str | None = None, out: str | None = None, adapt: str | Non
     params = {**cfg.subtree("predict", "data.class_roads"), "images": images, "predict.adapt": adapt}
     with stage_run("predict", cfg, None, params) as run:
         metrics = run_predict(cfg, images, out, figure, adapt=adapt)
-        run.log_metrics({k: metrics[k] for k in ("n_images", "n_skipped", "accuracy", "macro_f1") if k in metrics})
+        run.log_metrics({k: metrics[k] for k in ("n_images", "n_skipped", "accuracy", "macro_f1", "ece",
+                                                 "ece_calibrated") if k in metrics})
         before = metrics.get("before_adapt", {})
         run.log_metrics({f"unadapted_{k}": before[k] for k in ("accuracy", "macro_f1") if k in before})
     print(f"predict: {summary(metrics)} -> {out}/predictions.csv")
