@@ -259,7 +259,7 @@ predict:                          # `roadsense predict` as a DAG stage: the trai
   # a mix of roads: on a folder of one road it normalises that road's look away (docs/own-data.md), so the
   # command refuses a folder the trained model reads as one road for more than adapt_max_share of the photos.
   adapt: none
-  adapt_min_images: 64            # BN statistics from fewer photos are noise
+  adapt_min_images: 64            # fewer photos: refused (assumed, not measured: one batch of the recogniser)
   adapt_max_share: 0.8
   tent_epochs: 1
   tent_lr: 0.001                  # Adam on the BN affine parameters (TENT's value)

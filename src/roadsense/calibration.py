@@ -25,6 +25,16 @@ def temperature(val_logits: np.ndarray, y: np.ndarray) -> float:
     return float(log_t.detach().exp())
 
 
+def log_probs(prob: np.ndarray) -> np.ndarray:
+    """Probabilities back to logits up to a constant per row (what temperature() and softmax() take)."""
+    return np.log(prob + 1e-30)
+
+
+def rescaled(prob: np.ndarray, t: float) -> np.ndarray:
+    """softmax(logits / t) from the softmax(logits) a recogniser returns."""
+    return softmax(log_probs(prob), t)
+
+
 def softmax(z: np.ndarray, t: float = 1.0) -> np.ndarray:
     z = z / t
     e = np.exp(z - z.max(axis=1, keepdims=True))

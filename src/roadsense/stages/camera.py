@@ -39,16 +39,16 @@ def robustness(cfg) -> None:
         if list(recogniser.classes) != list(meta["classes"]):
             raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} differ from {paths.ORIGINALS}'s "
                              f"{meta['classes']}: rerun the vision stages")
-        val_logp = np.log(recogniser(imgs[val]) + 1e-30)
+        val_logp = C.log_probs(recogniser(imgs[val]))
         t = C.temperature(val_logp, labels[val])
         y = labels[test]
         raw = recogniser(imgs[test])            # clean test photos before the temperature: the reliability diagram
 
         def calibrated(frames):
-            return C.softmax(np.log(recogniser(frames) + 1e-30), t)
+            return C.rescaled(recogniser(frames), t)
 
         gate = Gate.fit(imgs[val], c.gate_margin)
-        probs = {"clean": C.softmax(np.log(raw + 1e-30), t), "ok/clean": gate.ok(imgs[test])}
+        probs = {"clean": C.rescaled(raw, t), "ok/clean": gate.ok(imgs[test])}
         clean = scores(probs["clean"], y, conf_level) | {"passes_gate": float(probs["ok/clean"].mean())}
         rows, samples = [], {"clean": imgs[test[0]]}
         for kind in c.corruptions:

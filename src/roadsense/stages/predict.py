@@ -52,9 +52,9 @@ def _table4_currents(classes: list[str]) -> dict[str, float] | None:
 
 
 def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | Path | None = None, log=print,
-                adapt: str | None = None) -> dict:
+                method: str = "none") -> dict:
     """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png),
-    the CNN adapted to them first when `adapt` (default predict.adapt) is not none; returns the metrics written."""
+    the CNN adapted to them first when `method` (vision/adapt.py) is not none; returns the metrics written."""
     from ..plots import vision as plots
     from ..vision.data import limits
     from ..vision.folder import read_images
@@ -69,7 +69,6 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     images, ok, skipped = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
                                       desc=f"reading {root.name}")
     files, truth = [files[k] for k in ok], [truth[k] for k in ok]
-    method = adapt or cfg.predict.adapt
     if method != "none" and len(files) < cfg.predict.adapt_min_images:
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
                          f"{cfg.predict.adapt_min_images} photos for BatchNorm statistics, got {len(files)}")
@@ -89,12 +88,14 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         frame["current_a"] = [currents[classes[k]] for k in pred]
     write_csv(out / "predictions.csv", frame)
 
+    labelled = np.array([t is not None for t in truth], bool)
+    y = np.array([classes.index(t) for t in np.asarray(truth, object)[labelled]], int)
     metrics: dict = {"n_images": len(files), "n_skipped": len(skipped), "skipped": skipped, "classes": classes,
-                     "adapt": method, **_scores(pred, truth, classes), **_calibration(probs, truth, classes)}
+                     "adapt": method, **_scores(pred, labelled, y, classes), **_calibration(probs[labelled], y)}
     figure = Path(figure or out / "confusion.png")
     title = f"Predictions on {root.name}"
     if before is not None:
-        metrics["before_adapt"] = _scores(before.argmax(1), truth, classes)
+        metrics["before_adapt"] = _scores(before.argmax(1), labelled, y, classes)
         plots.confusion_frame(_counts(before.argmax(1), truth, classes), out / "confusion_unadapted.png",
                               title=title + ", unadapted")
         title += f", adapted ({method})"
@@ -112,14 +113,13 @@ def _counts(pred, truth: list[str | None], classes: list[str]) -> pd.DataFrame:
     return counts
 
 
-def _scores(pred, truth: list[str | None], classes: list[str]) -> dict:
-    """Predicted counts; with class folders also accuracy, macro F1, recall and the confusion matrix."""
+def _scores(pred, labelled: np.ndarray, y: np.ndarray, classes: list[str]) -> dict:
+    """Predicted counts; with class folders (`labelled` photos, true class indices `y`) also accuracy, macro F1,
+    recall and the confusion matrix."""
     from ..vision.evaluate import confusion, per_class_scores
 
     out: dict = {"predicted_counts": {c: int((pred == k).sum()) for k, c in enumerate(classes)}}
-    labelled = np.array([t is not None for t in truth], bool)
     if labelled.any():
-        y = np.array([classes.index(t) for t in np.asarray(truth, object)[labelled]])
         cm = confusion(y, pred[labelled], len(classes))
         scores = per_class_scores(cm, classes)
         present = scores["support"] > 0    # macro F1 over the classes the folder has
@@ -130,19 +130,18 @@ def _scores(pred, truth: list[str | None], classes: list[str]) -> dict:
     return out
 
 
-def _calibration(probs: np.ndarray, truth: list[str | None], classes: list[str]) -> dict:
-    """With class folders: the ECE of the softmax, and after the camera stage's temperature (fitted on the
-    synthetic validation photos) when that stage has run: how far its calibration carries to these photos."""
+def _calibration(probs: np.ndarray, y: np.ndarray) -> dict:
+    """With class folders (the labelled photos' probabilities, their true classes): the ECE of the softmax, and
+    after the camera stage's temperature (fitted on the synthetic validation photos) when that stage has run: how
+    far its calibration carries to these photos."""
     from .. import calibration as C
 
-    labelled = [k for k, t in enumerate(truth) if t is not None]
-    if not labelled:
+    if not len(y):
         return {}
-    y = np.array([classes.index(truth[k]) for k in labelled])
-    out = {"ece": C.reliability(probs[labelled], y)[0]}
+    out = {"ece": C.reliability(probs, y)[0]}
     if Path(paths.CAMERA_METRICS).is_file():
         t = float(read_json(paths.CAMERA_METRICS)["temperature"])
-        out |= {"temperature": t, "ece_calibrated": C.reliability(C.softmax(np.log(probs[labelled] + 1e-30), t), y)[0]}
+        out |= {"temperature": t, "ece_calibrated": C.reliability(C.rescaled(probs, t), y)[0]}
     return out
 
 
@@ -196,7 +195,7 @@ def cli(cfg, images: str | None = None, out: str | None = None, adapt: str | Non
     adapt = adapt or cfg.predict.adapt
     params = {**cfg.subtree("predict", "data.class_roads"), "images": images, "predict.adapt": adapt}
     with stage_run("predict", cfg, None, params) as run:
-        metrics = run_predict(cfg, images, out, figure, adapt=adapt)
+        metrics = run_predict(cfg, images, out, figure, method=adapt)
         run.log_metrics({k: metrics[k] for k in ("n_images", "n_skipped", "accuracy", "macro_f1", "ece",
                                                  "ece_calibrated") if k in metrics})
         before = metrics.get("before_adapt", {})

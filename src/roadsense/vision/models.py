@@ -89,11 +89,12 @@ class Recogniser:
     def batches(self, inputs_u8, order=None):
         """A function giving the CNN's input tensors of `inputs_u8` (cnn_inputs' output), BATCH at a time, in
         `order` (default: as stored): what adaptation iterates over."""
+        import numpy as np
+
         from .torch_utils import to_tensor
 
         def gen():
-            idx = range(len(inputs_u8)) if order is None else order()
-            idx = list(idx)
+            idx = np.arange(len(inputs_u8)) if order is None else order()
             for lo in range(0, len(idx), BATCH):
                 yield to_tensor(inputs_u8[idx[lo: lo + BATCH]], self.device)
         return gen
