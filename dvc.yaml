@@ -175,8 +175,9 @@ stages:
     - src/roadsense/stages/vision.py
     - src/roadsense/vision
     params:
-    - results/config.yaml: [data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction,
-        data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels, data.seed]
+    - results/config.yaml: [data.source, data.crop, data.road_region, data.scene, data.class_roads, data.image_size, data.originals_per_class,
+        data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels,
+        data.seed]
     outs:
     - data/originals
   augment:
@@ -217,7 +218,8 @@ stages:
     - src/roadsense/vision
     params:
     - results/config.yaml: [autoencoder.hidden, autoencoder.init, autoencoder.init_samples, autoencoder.weight_decay, autoencoder.epochs,
-        autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision, classifier.device, stage_threads]
+        autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision, classifier.device, classifier.init,
+        stage_threads]
     outs:
     - results/vision/autoencoder/model.pt
     - results/vision/autoencoder/history.csv
@@ -261,14 +263,14 @@ stages:
     - src/roadsense/stages/vision.py
     - src/roadsense/vision
     params:
-    - results/config.yaml: [classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs,
-        classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision,
-        stage_threads]
+    - results/config.yaml: [classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout,
+        classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
+        classifier.precision, stage_threads]
     outs:
     - results/classifier/model.pt
     - results/classifier/history.csv
   evaluate:
-    cmd: ROADSENSE_THREADS= roadsense evaluate
+    cmd: ROADSENSE_THREADS=1 roadsense evaluate
     deps:
     - results/classifier/model.pt
     - results/vision/augmented/val
@@ -283,9 +285,9 @@ stages:
     - src/roadsense/stages/vision.py
     - src/roadsense/vision
     params:
-    - results/config.yaml: [classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs,
-        classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision,
-        stage_threads]
+    - results/config.yaml: [classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout,
+        classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
+        classifier.precision]
     outs:
     - results/classifier/confusion.csv
     - results/classifier/per_class.csv
@@ -314,14 +316,15 @@ stages:
     - src/roadsense/stages/vision.py
     - src/roadsense/vision
     params:
-    - results/config.yaml: [data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction,
-        data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels, data.seed, augment.train_per_class,
-        augment.val_per_class, augment.rotation_deg, augment.crop_angle_deg, augment.shift_px, augment.brightness, augment.hflip_p,
-        augment.vflip_p, augment.mode, augment.camera_p, augment.camera_min_scale, augment.camera_blur_px, augment.camera_colour,
-        augment.camera_noise, augment.camera_jpeg_quality, augment.shard_size, augment.seed, autoencoder.hidden, classifier.input,
-        classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr,
-        classifier.val_every, classifier.seed, classifier.device, classifier.precision]
+    - results/config.yaml: [data.source, data.crop, data.road_region, data.scene, data.class_roads, data.image_size, data.originals_per_class,
+        data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels,
+        data.seed, augment.train_per_class, augment.val_per_class, augment.rotation_deg, augment.crop_angle_deg, augment.shift_px,
+        augment.brightness, augment.hflip_p, augment.vflip_p, augment.mode, augment.camera_p, augment.camera_min_scale, augment.camera_blur_px,
+        augment.camera_colour, augment.camera_noise, augment.camera_jpeg_quality, augment.shard_size, augment.seed, autoencoder.hidden,
+        classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size,
+        classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision]
     outs:
+    - reports/figures/crop.png
     - reports/figures/contact_sheet.png
     - reports/figures/fig7_augmentation.png
     - reports/figures/autoencoder_reconstructions.png
@@ -349,16 +352,16 @@ stages:
     - src/roadsense/stages/vision.py
     - src/roadsense/vision
     params:
-    - results/config.yaml: [classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs,
-        classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision,
-        stage_threads]
+    - results/config.yaml: [classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout,
+        classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
+        classifier.precision, stage_threads]
     outs:
     - results/ablation/history.csv
     - reports/figures/ablation_input.png
     metrics:
     - results/ablation/metrics.json
   control:
-    cmd: ROADSENSE_THREADS= roadsense control
+    cmd: ROADSENSE_THREADS=1 roadsense control
     deps:
     - results/roads/asphalt.csv
     - results/roads/cement.csv
@@ -396,10 +399,10 @@ stages:
         roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights, roads.gravel.paper_current_a,
         roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv,
         roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights, roads.pebble.paper_current_a,
-        car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, classifier.input, classifier.width,
-        classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every,
-        classifier.seed, classifier.device, classifier.precision, autoencoder.precision, ga.current_bounds_a, ga.travel_limit_m,
-        ga.deflection_sigmas, ga.penalty, stage_threads]
+        car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, classifier.input, classifier.init,
+        classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr,
+        classifier.val_every, classifier.seed, classifier.device, classifier.precision, autoencoder.precision, ga.current_bounds_a,
+        ga.travel_limit_m, ga.deflection_sigmas, ga.penalty]
     outs:
     - results/control/route_timeseries.csv
     - results/control/frames.csv
@@ -597,7 +600,7 @@ stages:
     - results/verdict/route_summary.csv
     - reports/verdict.md
   camera:
-    cmd: ROADSENSE_THREADS= roadsense camera
+    cmd: ROADSENSE_THREADS=1 roadsense camera
     deps:
     - results/vision/autoencoder/model.pt
     - results/classifier/model.pt
@@ -615,9 +618,9 @@ stages:
     - src/roadsense/suspension
     - src/roadsense/vision
     params:
-    - results/config.yaml: [camera, classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs,
-        classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision,
-        autoencoder.precision, verdict.confidence, stage_threads]
+    - results/config.yaml: [camera, classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout,
+        classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
+        classifier.precision, autoencoder.precision, verdict.confidence]
     outs:
     - results/camera/corruption.csv
     - results/camera/probabilities.npz
@@ -656,7 +659,7 @@ stages:
     outs:
     - results/response/drives.npz
   response:
-    cmd: ROADSENSE_THREADS= roadsense response
+    cmd: ROADSENSE_THREADS=1 roadsense response
     deps:
     - results/response/drives.npz
     - src/roadsense/config.py
@@ -679,7 +682,7 @@ stages:
         roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m, roads.gravel.weights,
         roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s, roads.pebble.length_m,
         roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights,
-        roads.pebble.paper_current_a, iso8608.gd_n0_m3, verdict.confidence, fusion.response_window_s, stage_threads]
+        roads.pebble.paper_current_a, iso8608.gd_n0_m3, verdict.confidence, fusion.response_window_s]
     outs:
     - results/response/model.pt
     - results/response/model_route.pt
@@ -767,6 +770,7 @@ stages:
     - results/fusion/metrics.json
     - reports/figures/fig3_mr_damper.png
     - reports/figures/fig4b_road_profiles.png
+    - reports/figures/crop.png
     - reports/figures/contact_sheet.png
     - reports/figures/fig7_augmentation.png
     - reports/figures/autoencoder_reconstructions.png
@@ -807,11 +811,12 @@ stages:
         roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m,
         roads.pebble.weights, roads.pebble.paper_current_a, ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p,
         ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
-        data.source, data.class_roads, data.image_size, data.originals_per_class, data.val_fraction, data.test_fraction, data.skip_bad_files,
-        data.real_weight, data.min_side_px, data.max_megapixels, data.seed, autoencoder.hidden, autoencoder.init, autoencoder.init_samples,
-        autoencoder.weight_decay, autoencoder.epochs, autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision,
-        classifier.input, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size,
-        classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision, control.route, control.frame_rate_hz,
+        data.source, data.crop, data.road_region, data.scene, data.class_roads, data.image_size, data.originals_per_class,
+        data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels,
+        data.seed, autoencoder.hidden, autoencoder.init, autoencoder.init_samples, autoencoder.weight_decay, autoencoder.epochs,
+        autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision, classifier.input, classifier.init,
+        classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr,
+        classifier.val_every, classifier.seed, classifier.device, classifier.precision, control.route, control.frame_rate_hz,
         control.preview_m, control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px,
         control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed, semi_active, assumptions.seeds, assumptions.seed0,
         assumptions.speeds_m_s, assumptions.roughness, assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive,

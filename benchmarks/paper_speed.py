@@ -29,9 +29,9 @@ import torch
 import torch.nn.functional as F
 
 from roadsense import config
-from roadsense.vision.autoencoder import TiedAutoencoder, ae_loss
+from roadsense.vision.autoencoder import TiedAutoencoder
 from roadsense.vision.torch_utils import autocast, describe, to_tensor
-from roadsense.vision.train import build_classifier, decode_uint8
+from roadsense.vision.train import autoencoder_optimiser, autoencoder_step, build_classifier, decode_uint8
 
 DECODE_BATCH = 256  # vision.stages.decode
 
@@ -65,18 +65,12 @@ def steps(cfg, variant: str, device: torch.device, cnn_batch: int = 0) -> dict[s
 
     torch.manual_seed(0)
     ae = TiedAutoencoder(side * side * 3, ae_cfg.hidden, init_seed=ae_cfg.seed).to(device)
-    ae_opt = torch.optim.Adam(ae.parameters(), lr=ae_cfg.lr)
+    ae_cfg = ae_cfg.model_copy(update={"precision": precision})
+    ae_opt = autoencoder_optimiser(ae, ae_cfg)
     ae_batch = images(ae_cfg.batch_size)
 
     def ae_step():  # train.train_autoencoder's loop body
-        ae.train()
-        x = to_tensor(ae_batch, device)
-        with autocast(device, precision):
-            recon = ae(x)
-        loss = ae_loss(ae, x, recon.float(), ae_cfg.weight_decay)
-        ae_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        ae_opt.step()
+        autoencoder_step(ae, ae_opt, to_tensor(ae_batch, device), ae_cfg)
 
     dec_batch = images(DECODE_BATCH)
 

@@ -1,5 +1,5 @@
 """Real photos against the recogniser, through the real DAG (snakemake in one temp copy of the project) and
-`roadsense predict`. Three parts, each optional:
+`roadsense predict`. Parts, each optional:
 
   sim      the default preset trained on synthetic images only, then `roadsense predict` on --folder:
            accuracy and confusion on all of it and on its two halves (names starting 0-7 / 8-f: the first
@@ -11,12 +11,16 @@
            none|bn|tent`): accuracy, class recall and confusion before and after, on all of it and its halves;
            then each class folder alone, adapted anyway (predict.adapt_max_share=1), and whether the guard
            (params.yaml's adapt_max_share) refuses it. After `sim`, or on --models-from's trained models
+  curve    --curve 25,50,75: k real photos per class of --folder alone, the autoencoder and CNN from scratch or
+           from the synthetic-trained ones (classifier.init: `roadsense export-recogniser` after a synthetic run),
+           --inputs decoded,raw; accuracy on the folder's photos no k draws (one split)
   folder   the default preset on --folder alone (data.source = the folder; the pipeline's split of
            originals before augmenting): validation accuracy decoded (paper's input) and raw (ablation)
 
     python benchmarks/sim_to_real.py                          # sim only, on ../shared/data/pavement-photos-dev
     python benchmarks/sim_to_real.py --parts sim,few,folder --few 0,10,50 --splits 2
     python benchmarks/sim_to_real.py --parts adapt --models-from /tmp/r   # a default-preset run's trained models
+    python benchmarks/sim_to_real.py --parts curve --curve 25,50,75 --inputs decoded
 
 Never trains on the photos it reports `sim` accuracy on. Prints one block per part.
 """
@@ -128,6 +132,34 @@ def part_few(project, env, folder, preset, ks, splits, tmp, weights=(1.0,), kmax
               f"{len(accs)} split(s) ({', '.join(f'{a:.4f}' for a in accs)})", flush=True)
 
 
+def part_curve(project, env, folder, preset, ks, inputs, tmp, split=0):
+    """k real photos per class alone (data.source = those photos), the CNN (and the autoencoder) from scratch or
+    from the synthetic-trained recogniser (classifier.init), scored on the photos no k draws (one split)."""
+    classes = {d.name: image_files(d) for d in class_dirs(folder)}
+    drawn = {c: random.Random(split).sample(files, len(files)) for c, files in classes.items()}
+    kmax = max(ks)
+    held = _links(tmp / f"curve-held-{split}", {c: f[kmax:] for c, f in drawn.items()})
+    n_held = sum(len(f) - kmax for f in drawn.values())
+    for inp in inputs:
+        wall = _smk(project, env, preset, [f"classifier.input={inp}"])
+        start = tmp / f"synthetic-{inp}"
+        run(["roadsense", "export-recogniser", "--out", str(start)], project, env=env)
+        acc = _acc(_predict(project, env, held, f"results/curve-{inp}-synthetic",
+                            [f"preset={preset}", f"classifier.input={inp}"]))
+        print(f"[curve] {inp}: synthetic only {acc:.4f} on {n_held} held-out photos ({wall:.0f} s of stages)", flush=True)
+        for k in ks:
+            photos = _links(tmp / f"curve-{split}-{k}", {c: f[:k] for c, f in drawn.items()})
+            for init in ("null", str(start)):
+                over = [f"data.source={photos}", f"classifier.input={inp}", f"classifier.init={init}"]
+                wall = _smk(project, env, preset, over)
+                started = "AE init: the weights of classifier.init" in (project / "results/logs/autoencoder.log").read_text()
+                assert started == (init != "null"), "the autoencoder did not start as classifier.init says"
+                acc = _acc(_predict(project, env, held, f"results/curve-{inp}-{k}-{len(init)}",
+                                    [f"preset={preset}", *over]))
+                print(f"[curve] {inp}, {k:3d} real photos per class, {'from scratch' if init == 'null' else 'from synthetic'}: "
+                      f"accuracy {acc:.4f} on {n_held} held-out photos ({wall:.0f} s of stages)", flush=True)
+
+
 def part_folder(project, env, folder, preset):
     wall = _smk(project, env, preset, [f"data.source={folder}"], targets=("evaluate", "ablation"))
     abl = json.loads((project / "results/ablation/metrics.json").read_text())
@@ -147,6 +179,8 @@ def main() -> None:
     ap.add_argument("--real-weights", default="1", help="few: data.real_weight values, comma-separated")
     ap.add_argument("--kmax", type=int, help="few: photos per class held out of scoring (default: the largest of "
                                              "--few; give the same value to compare runs with different --few)")
+    ap.add_argument("--curve", default="25,50,75", help="curve: real photos per class")
+    ap.add_argument("--inputs", default="decoded,raw", help="curve: classifier.input values")
     ap.add_argument("--preset", default="default")
     ap.add_argument("--keep", action="store_true", help="keep the temp copy")
     ap.add_argument("--models-from", type=Path, help="adapt: a project whose trained models (and GA results) to use "
@@ -172,6 +206,9 @@ def main() -> None:
         if "few" in parts:
             part_few(project, env, folder, args.preset, [int(k) for k in args.few.split(",")], args.splits,
                      project.parent, [float(w) for w in args.real_weights.split(",")], args.kmax)
+        if "curve" in parts:
+            part_curve(project, env, folder, args.preset, [int(k) for k in args.curve.split(",")],
+                       args.inputs.split(","), project.parent)
         if "folder" in parts:
             part_folder(project, env, folder, args.preset)
 

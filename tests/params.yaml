@@ -5,8 +5,10 @@
 # they name: `default` (this file as is, laptop scale), `tiny` (tests) and `paper` (full size).
 # Precedence: this file < preset < command-line overrides (Hydra syntax, e.g. ga.population=100).
 preset: default
-# Threads of each parallel stage (autoencoder, decode, classifier, evaluate, ablation, control, predict,
-# assumptions; the others use 1). Part of the results: a sum split over another count rounds differently.
+# Threads of each parallel stage (autoencoder, decode, classifier, ablation, predict, assumptions, verdict; the
+# others use 1: evaluate, control, camera and response kept ~1 core busy on 2, benchmarks/pipeline_wall.py, so on
+# one thread they leave the other core to another job). Part of the results: a sum split over another count
+# rounds differently.
 # Under `snakemake -jN` two such stages run side by side when 2 x this <= N.
 stage_threads: 2
 
@@ -100,6 +102,18 @@ data:
   # folder class name -> road (a key of `roads`); a name not listed maps to itself. These two are
   # OpenStreetMap's surface= names for the paper's cement and pebble roads.
   class_roads: {concrete: cement, cobblestone: pebble}
+  # Which part of a photo is the road, the same in training (folder photos, the generator's scenes), predict and
+  # the route (vision/crop.py): center (the centred square: close-ups of the surface) | road (the lane ahead of a
+  # forward-looking camera: road_region, rectified to a top-down square or its inscribed box) | [x0, y0, x1, y1]
+  # (a box in image fractions from the top left). The generator's surface photos (scene: false) are used whole.
+  crop: center
+  # The lane ahead in image fractions: far (top) and near (bottom) edges from the top of the frame, their widths
+  # as shares of the frame's width. Assumed, for a windscreen camera looking ahead with the bonnet below 0.92
+  # (not fitted to any photo): measure your camera's and set them.
+  road_region: {top: 0.62, bottom: 0.92, top_width: 0.2, bottom_width: 0.6, center_x: 0.5, rectify: true}
+  # synthetic: true renders each photo as a car's forward view (vision/scene.py: the surface in perspective under
+  # a horizon, sky, verges, vehicles ahead, a bonnet), then takes data.crop of it; false: top-down surface photos
+  scene: false
   image_size: 64                  # square side in px (paper: 228)
   originals_per_class: 1200       # synthetic only: how many distinct photos per class (more originals,
                                   # not more augmented copies, is what lifts validation accuracy:
@@ -168,6 +182,11 @@ autoencoder:                      # section 3.1: dense, tied weights, sigmoid en
 
 classifier:                       # section 3.2, Table 1 (VGG16-BN topology at any width)
   input: decoded                  # decoded (paper: CNN on the autoencoder's output) | raw
+  # Start the autoencoder and this CNN from a trained recogniser instead of from scratch: a folder holding
+  # autoencoder.pt and classifier.pt, as `roadsense export-recogniser --out DIR` writes them after a run (sim-to-real:
+  # train on data.source=synthetic, export, then train on your photo folder with init: DIR). The files are inputs
+  # of the two stages (an edit reruns them); the ablation's CNN still starts from scratch. null: from scratch.
+  init: null
   width: 0.125                    # conv channel scale (paper: 1.0 -> 64 ... 512)
   fc_width: 256                   # FC hidden size (paper: 4096)
   dropout: 0.5

@@ -39,6 +39,10 @@ def test_default_and_presets_compose():
     ("classifier.precision=half", "classifier.precision = 'half'"),
     ("augment.camera_p=1.5", "augment.camera_p = 1.5"),
     ("augment.camera_jpeg_quality=[90,30]", "low <= high"),
+    ("data.crop=road_ahead", "data.crop = 'road_ahead': expected center, road or a box [x0, y0, x1, y1]"),
+    ("data.crop=[0.5,0,0.2,1]", "data.crop = [0.5, 0, 0.2, 1]: a box is [x0, y0, x1, y1]"),
+    ("data.road_region.top=0.95", "data.road_region: top (0.95) must be above bottom (0.92)"),
+    ("data.road_region.center_x=0.9", "the bottom edge (center_x 0.9 +- bottom_width 0.6 / 2) leaves the frame"),
     ("roads.gravel.length_m=10", "roads.gravel.length_m = 10 m is 0.67 s at 15 m/s; the simulation needs at least 75 m"),
 ])
 def test_bad_values_are_one_line_errors_naming_key_and_value(override, expect):

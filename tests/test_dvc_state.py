@@ -32,8 +32,8 @@ def test_the_threads_granted_are_the_fewest_any_parallel_job_got():
     from types import SimpleNamespace as NS
 
     jobs = [NS(rule=NS(name="ga"), threads=1), NS(rule=NS(name="classifier"), threads=2),
-            NS(rule=NS(name="evaluate"), threads=1), NS(rule=NS(name="all"), threads=1)]
-    assert dvc_state.granted_threads(jobs) == 1           # `snakemake -j1`, or an evaluate capped at 1
+            NS(rule=NS(name="ablation"), threads=1), NS(rule=NS(name="all"), threads=1)]
+    assert dvc_state.granted_threads(jobs) == 1           # `snakemake -j1`, or an ablation capped at 1
     assert dvc_state.granted_threads(jobs[:2]) == 2
     assert dvc_state.granted_threads(jobs[:1]) is None    # no parallel stage in the run
 

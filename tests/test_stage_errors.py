@@ -122,6 +122,26 @@ def test_classifier_model_of_the_other_input_is_refused(tmp_path, monkeypatch):
         load_classifier(config.load(["preset=tiny", "classifier.input=raw"]), torch.device("cpu"))
 
 
+def test_classifier_model_of_another_preset_is_one_line(tmp_path, monkeypatch):
+    """A tiny-preset model loaded with the default preset's widths: a one-line error, not torch's list of tensors."""
+    import torch
+
+    from roadsense import config
+    from roadsense.io import InputError
+    from roadsense.vision.models import load_classifier
+    from roadsense.vision.train import build_classifier
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "results/classifier").mkdir(parents=True)
+    tiny = build_classifier(config.load(["preset=tiny"]).classifier, 2, 32)
+    torch.save({"state": tiny.state_dict(), "classes": ["a", "b"], "image_size": 32, "input": "decoded"},
+               tmp_path / "results/classifier/model.pt")
+    with pytest.raises(InputError, match=r"has another shape than classifier.width / fc_width / data.image_size build "
+                                         r"\(0.125 / 256 / 32 px\): it was trained with other params or preset") as err:
+        load_classifier(config.load([]), torch.device("cpu"))
+    assert "\n" not in str(err.value)
+
+
 class _Payload:
     """Unpickling this runs code (os.system would do the same): the weights-only loader must refuse it."""
 

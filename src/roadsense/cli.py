@@ -46,6 +46,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="output folder: predictions.csv, predictions.png")
     p.add_argument("--model", default="results/response/model.pt", help="the recogniser (default: the DAG's)")
     p.add_argument("overrides", nargs="*", help="Hydra overrides (the car and sensors of --profile)")
+    p = sub.add_parser("export-recogniser", help="copy the trained autoencoder and CNN to a folder classifier.init "
+                                                 "can start another run from (sim-to-real fine-tuning)")
+    p.add_argument("--out", required=True, help="folder: autoencoder.pt, classifier.pt")
     sub.add_parser("docs-results", help="write docs/results.md from the reports of a default-preset run")
     sub.add_parser("init-tracking", help="create the MLflow store and experiment (before parallel jobs)")
     p = sub.add_parser("tracking", help="sync: write the MLflow runs spooled while the store was unavailable; "
@@ -91,6 +94,12 @@ def _run(args) -> int:
         from . import config
 
         return config.write_schema(check=args.check)
+    if args.command == "export-recogniser":
+        from .vision import pretrained
+
+        for path in pretrained.export(args.out):
+            print(f"wrote {path}")
+        return 0
     if args.command == "docs-results":
         from .report import results_doc
 

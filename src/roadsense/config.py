@@ -119,8 +119,34 @@ class GaCfg(Strict):
         return self
 
 
+Fraction = Annotated[float, Field(ge=0, le=1)]
+
+
+class RoadRegionCfg(Strict):
+    """data.road_region: the lane ahead in image fractions (vision/crop.py RoadRegion)."""
+    top: Fraction
+    bottom: Fraction
+    top_width: Annotated[float, Field(gt=0, le=1)]
+    bottom_width: Annotated[float, Field(gt=0, le=1)]
+    center_x: Fraction
+    rectify: bool
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.top >= self.bottom:
+            raise ValueError(f"top ({self.top}) must be above bottom ({self.bottom}): fractions of the height from the top")
+        for edge, width in (("top", self.top_width), ("bottom", self.bottom_width)):
+            if self.center_x - width / 2 < -1e-9 or self.center_x + width / 2 > 1 + 1e-9:
+                raise ValueError(f"the {edge} edge (center_x {self.center_x} +- {edge}_width {width} / 2) leaves the frame")
+        return self
+
+
 class DataCfg(Strict):
     source: str | Annotated[list[str], Field(min_length=1)]
+    # center | road | [x0, y0, x1, y1] in image fractions (vision/crop.py)
+    crop: str | list[float]
+    road_region: RoadRegionCfg
+    scene: bool                 # the generator renders forward-view scenes (vision/scene.py), then data.crop
     class_roads: dict[str, str]
     image_size: Annotated[int, Field(ge=32, le=1024)]  # five 2x2 pools need >= 32 px
     originals_per_class: Annotated[int, Field(ge=2)]
@@ -138,6 +164,17 @@ class DataCfg(Strict):
         entries = [v] if isinstance(v, str) else v
         if len(set(entries)) != len(entries):
             raise ValueError(f"lists an entry twice: {entries}")
+        return v
+
+    @field_validator("crop")
+    @classmethod
+    def _crop(cls, v):
+        if isinstance(v, str):
+            if v not in ("center", "road"):
+                raise ValueError("expected center, road or a box [x0, y0, x1, y1]")
+        elif not (len(v) == 4 and all(0 <= x <= 1 for x in v) and v[0] < v[2] and v[1] < v[3]):
+            raise ValueError(f"a box is [x0, y0, x1, y1] in fractions 0-1 of the width and height from the top left, "
+                             f"x0 < x1 and y0 < y1; got {v}")
         return v
 
 
@@ -298,6 +335,7 @@ class AutoencoderCfg(Strict):
 
 class ClassifierCfg(Strict):
     input: Literal["decoded", "raw"]
+    init: str | None            # a folder of trained models to start from (vision/pretrained.py); None: scratch
     width: Annotated[float, Field(gt=0, le=4)]
     fc_width: Annotated[int, Field(ge=1)]
     dropout: Annotated[float, Field(ge=0, lt=1)]

@@ -152,7 +152,7 @@ STAGES.update({s.name: s for s in [
           per_road=False,
           deps=(paths.AUG_TRAIN, paths.AUG_VAL),
           outs=(paths.AE_MODEL, paths.AE_HISTORY, paths.AE_SAMPLES),
-          params=("autoencoder", "classifier.device"),
+          params=("autoencoder", "classifier.device", "classifier.init"),
           metrics=(paths.AE_METRICS,),
           parallel=True,
           torch=True,
@@ -188,7 +188,6 @@ STAGES.update({s.name: s for s in [
           outs=(paths.CONFUSION, paths.PER_CLASS, paths.PREDICTION_SAMPLES),
           params=("classifier",),
           metrics=(paths.CLASSIFIER_METRICS,),
-          parallel=True,
           torch=True,
           mem_mb=4000,
           runtime_min=20),
@@ -198,7 +197,7 @@ STAGES.update({s.name: s for s in [
           per_road=False,
           deps=(paths.ORIGINALS, paths.FIG7_SAMPLES, paths.AE_SAMPLES, paths.AE_METRICS, paths.CNN_HISTORY,
            paths.PREDICTION_SAMPLES, paths.CONFUSION, paths.PER_CLASS, paths.CLASSIFIER_METRICS),
-          outs=(paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9, paths.FIG10, paths.FIG_CONFUSION, paths.CLASSIFIER_MD),
+          outs=(paths.FIG_CROP, paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9, paths.FIG10, paths.FIG_CONFUSION, paths.CLASSIFIER_MD),
           params=("data", "augment", "autoencoder.hidden", "classifier")),
 ]})
 
@@ -230,7 +229,6 @@ STAGES.update({s.name: s for s in [
           params=("control", "roads", "car", "simulation", "mr_damper", "classifier", "autoencoder.precision",
            "ga.current_bounds_a", "ga.travel_limit_m", "ga.deflection_sigmas", "ga.penalty"),
           metrics=(paths.CONTROL_METRICS,),
-          parallel=True,
           torch=True,
           mem_mb=2000,
           runtime_min=20),
@@ -240,8 +238,8 @@ STAGES.update({s.name: s for s in [
           per_road=False,
           deps=(paths.AE_MODEL, paths.CNN_MODEL, paths.GA_RESULT, paths.CAMERA_METRICS),
           outs=(paths.PREDICTIONS, paths.FIG_PREDICT_CONFUSION),
-          params=("predict", "data.class_roads", "data.skip_bad_files", "data.min_side_px", "data.max_megapixels",
-           "classifier", "autoencoder.precision"),
+          params=("predict", "data.class_roads", "data.crop", "data.road_region", "data.skip_bad_files", "data.min_side_px",
+                  "data.max_megapixels", "classifier", "autoencoder.precision"),
           metrics=(paths.PREDICT_METRICS,),
           parallel=True,
           torch=True,
@@ -309,7 +307,6 @@ STAGES.update({s.name: s for s in [
           outs=(paths.CAMERA_CORRUPTION, paths.CAMERA_PROBABILITIES, paths.FIG_CAMERA),
           params=("camera", "classifier", "autoencoder.precision", "verdict.confidence"),
           metrics=(paths.CAMERA_METRICS,),
-          parallel=True,
           torch=True,
           mem_mb=2000),
     Stage("response_data",
@@ -331,7 +328,6 @@ STAGES.update({s.name: s for s in [
            paths.RESPONSE_CONFUSION, paths.RESPONSE_RELIABILITY, paths.FIG_RESPONSE),
           params=("response", "roads", "iso8608.gd_n0_m3", "verdict.confidence", "fusion.response_window_s"),
           metrics=(paths.RESPONSE_METRICS,),
-          parallel=True,
           mem_mb=3000),
     Stage("fusion",
           help="camera and response fused along the route (a filter with failure states) against each alone and "
@@ -411,11 +407,16 @@ def _profile_dep(cfg, road: str) -> list[str]:
     return [f] if f else []
 
 
-def _drive_deps(cfg, stage: str) -> list[str]:
-    """The measured roads' files response_data drives over (its other roads are synthesised)."""
-    if stage != "response_data":
-        return []
-    return [f for r in (cfg.response.roads or cfg.roads) for f in _profile_dep(cfg, r)]
+def _file_deps(cfg, stage: str) -> list[str]:
+    """Files a stage reads that its params name: the measured roads response_data drives over (its other roads are
+    synthesised), and the trained models classifier.init starts the autoencoder and the CNN from."""
+    if stage == "response_data":
+        return [f for r in (cfg.response.roads or cfg.roads) for f in _profile_dep(cfg, r)]
+    if stage in ("autoencoder", "classifier"):
+        from .vision.pretrained import init_files
+
+        return [f for k, f in init_files(cfg).items() if k == stage]
+    return []
 
 
 def _expand(templates, roads, road: str | None) -> list[str]:
@@ -490,7 +491,7 @@ class SnakemakeView:
         s = STAGES[name]
         fixed = [manifest_path(f) for f in stage_photo_folders(self.cfg, s)] + s.code_files()
         if not s.per_road:
-            return fixed + _drive_deps(self.cfg, s.name) + [refresh_params(self.cfg, s)]
+            return fixed + _file_deps(self.cfg, s.name) + [refresh_params(self.cfg, s)]
 
         def per_road(wildcards):
             profile = _profile_dep(self.cfg, wildcards.road) if s.name == "road" else []
@@ -626,7 +627,7 @@ def dvc_yaml(cfg) -> dict:
             # may set it, and dvc.yaml sees only params.yaml), as under Snakemake (threads.py); the empty
             # value keeps a ROADSENSE_THREADS exported in the caller's shell from overriding it
             "cmd": f"ROADSENSE_THREADS={'' if s.parallel else 1} " + s.cmd.replace("{road}", item or ""),
-            "deps": (_live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + _drive_deps(cfg, s.name)
+            "deps": (_live(cfg, _expand(s.deps, roads, item)) + stage_photo_folders(cfg, s) + _file_deps(cfg, s.name)
                      + s.code_entries()),
             "params": [{paths.CONFIG: _KeyList(k.replace("{road}", item or "") for k in keys[s.name])}],
             "outs": _expand(s.outs, roads, item),

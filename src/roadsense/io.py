@@ -114,6 +114,11 @@ def save_figure(path: str | os.PathLike, fig) -> None:
     plt.close(fig)
 
 
+def file_sha256(path: str | os.PathLike) -> str:
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").hexdigest()
+
+
 def sha256_of(obj: Any) -> str:
     """Stable hash of a JSON-able object (used for params hashes)."""
     blob = json.dumps(obj, sort_keys=True, default=_json_default).encode()

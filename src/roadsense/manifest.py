@@ -19,7 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from . import repo_root
-from .io import write_if_changed, write_text
+from .io import file_sha256, write_if_changed, write_text
 from .sources import listing, resolve
 
 MANIFEST_DIR = "data/manifests"
@@ -30,11 +30,6 @@ def manifest_path(entry: str) -> str:
     root = resolve(entry).resolve()
     tag = hashlib.sha256(str(root).encode()).hexdigest()[:10]
     return f"{MANIFEST_DIR}/{root.name}-{tag}.json"
-
-
-def _sha256(path: Path) -> str:
-    with open(path, "rb") as fh:
-        return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
 def build(root: Path, cache_file: Path | None = None) -> list[list]:
@@ -59,7 +54,7 @@ def build(root: Path, cache_file: Path | None = None) -> list[list]:
             todo.append((rel, p))
     # hashlib releases the GIL on large buffers: threads overlap reading and hashing
     with ThreadPoolExecutor(max_workers=min(8, (os.cpu_count() or 2) * 2)) as pool:
-        for (rel, _), digest in zip(todo, pool.map(lambda item: _sha256(item[1]), todo)):
+        for (rel, _), digest in zip(todo, pool.map(lambda item: file_sha256(item[1]), todo)):
             rows[rel] = digest
     if cache_file is not None and (todo or len(cache) != len(rows)):
         write_text(cache_file, json.dumps({rel: [*stats[rel], rows[rel]] for rel in rows}))

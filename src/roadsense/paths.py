@@ -36,6 +36,7 @@ AE_SAMPLES = "results/vision/autoencoder/reconstructions.npz"
 AE_METRICS = "results/vision/autoencoder/metrics.json"
 DECODED = "results/vision/decoded/{split}"
 CNN_MODEL = "results/classifier/model.pt"
+INIT_MODELS = {"autoencoder": "{init}/autoencoder.pt", "classifier": "{init}/classifier.pt"}  # classifier.init's files
 CNN_HISTORY = "results/classifier/history.csv"
 CNN_CHECKPOINTS = "results/checkpoints/classifier"  # not a declared output: survives an interrupted run
 CLASSIFIER_METRICS = "results/classifier/metrics.json"
@@ -43,6 +44,7 @@ CONFUSION = "results/classifier/confusion.csv"
 PER_CLASS = "results/classifier/per_class.csv"
 PREDICTION_SAMPLES = "results/classifier/samples.npz"
 FIG_CONTACT = "reports/figures/contact_sheet.png"
+FIG_CROP = "reports/figures/crop.png"             # what data.crop takes of one photo per class
 FIG7 = "reports/figures/fig7_augmentation.png"
 FIG_AE = "reports/figures/autoencoder_reconstructions.png"
 FIG9 = "reports/figures/fig9_training.png"
@@ -120,6 +122,7 @@ FIG_FUSION = "reports/figures/fusion_route.png"
 
 # every figure of the report, in reading order, with its title (reports/reproduction.md, snakemake --report)
 FIGURES = {FIG3: "Fig. 3 — MR damper loops", FIG4B: "Fig. 4b — road profiles",
+           FIG_CROP: "The part of each photo the recogniser sees (data.crop)",
            FIG_CONTACT: "Road image samples (contact sheet)", FIG7: "Fig. 7 — augmentation",
            FIG_AE: "Autoencoder reconstructions", FIG9: "Fig. 9 — CNN training", FIG10: "Fig. 10 — sample predictions",
            FIG_CONFUSION: "Confusion matrix", FIG_ABLATION: "Ablation — raw vs decoded CNN input",

@@ -158,3 +158,29 @@ def test_predict_reports_the_ece_raw_and_at_the_cameras_temperature(project):
     assert m["temperature"] == 2.0
     assert m["ece"] == pytest.approx(C.reliability(probs, y)[0], abs=1e-5)      # (the CSV rounds to 6 places)
     assert m["ece_calibrated"] == pytest.approx(C.reliability(C.softmax(np.log(probs + 1e-30), 2.0), y)[0], abs=1e-4)
+
+
+def test_predict_reads_the_road_crop_of_each_scene(project):
+    """`roadsense predict` with data.crop=road predicts a folder of forward-view scenes as it predicts a folder of
+    those scenes' road crops (lossless PNGs) with the default centre square: the crop is the one training uses."""
+    import cv2
+    import pandas as pd
+
+    from roadsense.vision import scene
+    from roadsense.vision.crop import Crop
+
+    for c, road in enumerate(("asphalt", "gravel")):
+        for folder in ("scenes", "crops"):
+            (project / folder / road).mkdir(parents=True)
+        for k in range(3):
+            img = scene.generate_scene(road, 32, 50 + k)
+            cv2.imwrite(str(project / "scenes" / road / f"{k}.png"), img[..., ::-1])
+            cv2.imwrite(str(project / "crops" / road / f"{k}.png"), Crop("road")(img, 32)[..., ::-1])
+    for folder, crop in (("scenes", "road"), ("crops", "center")):
+        run(["roadsense", "predict", "--images", folder, "--out", f"results/{folder}", *OVER, f"data.crop={crop}"],
+            project)
+    a, b = (pd.read_csv(project / f"results/{f}/predictions.csv") for f in ("scenes", "crops"))
+    assert len(a) == 6 and a.drop(columns="file").equals(b.drop(columns="file"))
+    run(["roadsense", "predict", "--images", "scenes", "--out", "results/scenes_centre", *OVER], project)
+    centre = pd.read_csv(project / "results/scenes_centre/predictions.csv")
+    assert not centre.drop(columns="file").equals(a.drop(columns="file"))        # the centre square is another input

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from roadsense import config
 from roadsense.vision.autoencoder import TiedAutoencoder, ae_loss, psnr
 from roadsense.vision.vgg import VGG16BN, count_parameters, layer_table
 
@@ -232,3 +233,23 @@ def test_setup_turns_deterministic_algorithms_on_without_loading_inductor():
             "assert 'torch._inductor' not in sys.modules, 'inductor loaded'\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_the_training_step_descends_J_with_its_weight_decay_in_the_optimiser():
+    """train.autoencoder_step (J's decay applied by fused Adam) takes the steps plain Adam takes on J itself, and
+    reports J before each step."""
+    from roadsense.vision.train import autoencoder_optimiser, autoencoder_step
+
+    cfg = config.load(["preset=tiny"]).autoencoder.model_copy(update={"weight_decay": 0.05, "lr": 1e-2})
+    x = torch.rand(8, 3, 8, 8)
+    ours, ref = (TiedAutoencoder(n_input=3 * 8 * 8, n_hidden=16, init_seed=0) for _ in range(2))
+    opt, ref_opt = autoencoder_optimiser(ours, cfg), torch.optim.Adam(ref.parameters(), lr=cfg.lr)
+    for _ in range(5):
+        loss = ae_loss(ref, x, ref(x), cfg.weight_decay)
+        ref_opt.zero_grad()
+        loss.backward()
+        ref_opt.step()
+        reported, _ = autoencoder_step(ours, opt, x, cfg)
+        assert reported == pytest.approx(loss.item(), rel=1e-5)
+    for a, b in zip(ours.parameters(), ref.parameters()):
+        assert torch.allclose(a, b, atol=1e-5)

@@ -294,7 +294,7 @@ rule evaluate:
         "results/logs/evaluate.log",
     benchmark:
         "results/benchmarks/evaluate.tsv",
-    threads: R.threads("evaluate")
+    threads: 1
     priority: 150
     resources:
         mem_mb=4000,
@@ -319,6 +319,7 @@ rule vision_report:
         "results/classifier/metrics.json",
         R.extras("vision_report"),
     output:
+        report("reports/figures/crop.png", caption="../report/crop.rst", category="Recognition (Figs. 7, 9, 10)", labels={"figure": "The part of each photo the recogniser sees (data.crop)"}),
         report("reports/figures/contact_sheet.png", caption="../report/contact_sheet.rst", category="Recognition (Figs. 7, 9, 10)", labels={"figure": "Road image samples (contact sheet)"}),
         report("reports/figures/fig7_augmentation.png", caption="../report/fig7_augmentation.rst", category="Recognition (Figs. 7, 9, 10)", labels={"figure": "Fig. 7 — augmentation"}),
         report("reports/figures/autoencoder_reconstructions.png", caption="../report/autoencoder_reconstructions.rst", category="Recognition (Figs. 7, 9, 10)", labels={"figure": "Autoencoder reconstructions"}),
@@ -397,7 +398,7 @@ rule control:
         "results/logs/control.log",
     benchmark:
         "results/benchmarks/control.tsv",
-    threads: R.threads("control")
+    threads: 1
     priority: 30
     resources:
         mem_mb=2000,
@@ -600,7 +601,7 @@ rule camera:
         "results/logs/camera.log",
     benchmark:
         "results/benchmarks/camera.tsv",
-    threads: R.threads("camera")
+    threads: 1
     priority: 50
     resources:
         mem_mb=2000,
@@ -656,7 +657,7 @@ rule response:
         "results/logs/response.log",
     benchmark:
         "results/benchmarks/response.tsv",
-    threads: R.threads("response")
+    threads: 1
     priority: 30
     resources:
         mem_mb=3000,
@@ -724,6 +725,7 @@ rule reproduction:
         "results/fusion/metrics.json",
         "reports/figures/fig3_mr_damper.png",
         "reports/figures/fig4b_road_profiles.png",
+        "reports/figures/crop.png",
         "reports/figures/contact_sheet.png",
         "reports/figures/fig7_augmentation.png",
         "reports/figures/autoencoder_reconstructions.png",

@@ -322,6 +322,11 @@ $defs:
         - raw
         title: Input
         type: string
+      init:
+        anyOf:
+        - type: string
+        - type: 'null'
+        title: Init
       width:
         exclusiveMinimum: 0
         maximum: 4
@@ -372,6 +377,7 @@ $defs:
         type: string
     required:
     - input
+    - init
     - width
     - fc_width
     - dropout
@@ -499,6 +505,18 @@ $defs:
           minItems: 1
           type: array
         title: Source
+      crop:
+        anyOf:
+        - type: string
+        - items:
+            type: number
+          type: array
+        title: Crop
+      road_region:
+        $ref: '#/$defs/RoadRegionCfg'
+      scene:
+        title: Scene
+        type: boolean
       class_roads:
         additionalProperties:
           type: string
@@ -544,6 +562,9 @@ $defs:
         type: integer
     required:
     - source
+    - crop
+    - road_region
+    - scene
     - class_roads
     - image_size
     - originals_per_class
@@ -1003,6 +1024,47 @@ $defs:
     - weights
     - paper_current_a
     title: RoadCfg
+    type: object
+  RoadRegionCfg:
+    additionalProperties: false
+    description: 'data.road_region: the lane ahead in image fractions (vision/crop.py RoadRegion).'
+    properties:
+      top:
+        maximum: 1
+        minimum: 0
+        title: Top
+        type: number
+      bottom:
+        maximum: 1
+        minimum: 0
+        title: Bottom
+        type: number
+      top_width:
+        exclusiveMinimum: 0
+        maximum: 1
+        title: Top Width
+        type: number
+      bottom_width:
+        exclusiveMinimum: 0
+        maximum: 1
+        title: Bottom Width
+        type: number
+      center_x:
+        maximum: 1
+        minimum: 0
+        title: Center X
+        type: number
+      rectify:
+        title: Rectify
+        type: boolean
+    required:
+    - top
+    - bottom
+    - top_width
+    - bottom_width
+    - center_x
+    - rectify
+    title: RoadRegionCfg
     type: object
   SegmentCfg:
     additionalProperties: false

@@ -35,6 +35,26 @@ def contact_sheet(images, labels, classes, out, per_class: int = 8) -> None:
     save_figure(out, fig)
 
 
+def crop_examples(examples_npz, images, labels, meta, out) -> None:
+    """One photo per class with data.crop's outline on it, above the square the recogniser gets from it."""
+    data = np.load(examples_npz)
+    classes = [c for c in meta["classes"] if f"{c}|frame" in data]
+    fig, axes = plt.subplots(2, max(len(classes), 1), figsize=(2.6 * max(len(classes), 1), 4.4), squeeze=False,
+                             gridspec_kw={"height_ratios": [1.3, 1]})
+    for j, c in enumerate(classes):
+        _show(axes[0, j], data[f"{c}|frame"], c)
+        ring = np.vstack([data[f"{c}|outline"], data[f"{c}|outline"][:1]])
+        axes[0, j].plot(ring[:, 0] - 0.5, ring[:, 1] - 0.5, color="yellow", lw=1.5)
+        first = np.flatnonzero(labels == meta["classes"].index(c))
+        if len(first):
+            _show(axes[1, j], images[first[0]])
+        else:
+            axes[1, j].axis("off")
+    axes[1, 0].set_ylabel(f"{meta['image_size']} px")
+    fig.suptitle(f"What the recogniser sees of a photo: data.crop = {meta.get('crop', 'center')}")
+    save_figure(out, fig)
+
+
 def fig7(samples_npz, out) -> None:
     data = np.load(samples_npz)
     keys = list(data.keys())

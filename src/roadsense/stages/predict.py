@@ -56,6 +56,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png),
     the CNN adapted to them first when `method` (vision/adapt.py) is not none; returns the metrics written."""
     from ..plots import vision as plots
+    from ..vision.crop import from_cfg
     from ..vision.data import limits
     from ..vision.folder import read_images
     from ..vision.models import Recogniser
@@ -67,7 +68,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     classes = recogniser.classes
     files, truth = _labelled_files(root, cfg.data.class_roads, classes)
     images, ok, skipped = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
-                                      desc=f"reading {root.name}")
+                                      desc=f"reading {root.name}", crop=from_cfg(cfg.data))
     files, truth = [files[k] for k in ok], [truth[k] for k in ok]
     if method != "none" and len(files) < cfg.predict.adapt_min_images:
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "

@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 
 from .. import paths
-from ..io import atomic_path, read_json, sha256_of, write_csv, write_json, write_text
+from ..io import atomic_path, file_sha256, read_json, sha256_of, write_csv, write_json, write_text
 from ..run_record import stage_run
-from ..sources import SYNTHETIC
+from ..sources import SYNTHETIC, resolve
 from ..vision.shards import ShardDataset, write_shards
 
 AUGMENTED = {"train": paths.AUG_TRAIN, "val": paths.AUG_VAL}
@@ -21,7 +21,7 @@ DECODED = {"train": paths.DEC_TRAIN, "val": paths.DEC_VAL}
 
 def images(cfg) -> None:
     """Make (synthetic) or read (folder) the originals and split them BEFORE augmenting."""
-    from ..vision.data import load_originals
+    from ..vision.data import crop_examples, load_originals
     from ..vision.split import hold_out, stratified_split
 
     with stage_run("images", cfg) as run:
@@ -32,6 +32,7 @@ def images(cfg) -> None:
             tmp.mkdir()
             np.save(tmp / "images.npy", imgs)
             np.save(tmp / "labels.npy", labels)
+            np.savez(tmp / "crop_examples.npz", **crop_examples(cfg, classes))
             write_json(tmp / "meta.json", {**meta, "classes": classes, "image_size": cfg.data.image_size,
                                            "train": train_idx, "val": val_idx, "test": test_idx})
         for entry in meta["skipped"]:
@@ -110,9 +111,13 @@ def autoencoder(cfg) -> None:
         print(f"autoencoder precision: {describe(ae.precision, device)}")
         from ..vision.train import train_autoencoder
 
+        from ..vision import pretrained
+
         train, val = ShardDataset(paths.AUG_TRAIN), ShardDataset(paths.AUG_VAL)
+        state = pretrained.init_state(cfg, "autoencoder", "cpu")
         t0 = time.time()
-        model, history = train_autoencoder(ae, train, device)
+        model, history = train_autoencoder(ae, train, device, start=state and (
+            lambda m: pretrained.start_autoencoder(m, state, cfg)))
         train_s = time.time() - t0
         with torch.no_grad():
             model.eval()
@@ -161,23 +166,29 @@ def input_dirs(cnn_input: str) -> tuple[str, str]:
     return dirs["train"], dirs["val"]
 
 
-def train_cnn(cfg, cnn_input: str, device, tag: str = ""):
-    """Train the CNN on `cnn_input` ('decoded' | 'raw') with the classifier params; resumes from its own
-    checkpoint (keyed by config and data, so an interrupted run picks up where it stopped).
+def train_cnn(cfg, cnn_input: str, device, tag: str = "", init: bool = False):
+    """Train the CNN on `cnn_input` ('decoded' | 'raw') with the classifier params, from classifier.init's weights
+    when `init` (the classifier stage; the ablation starts from scratch); resumes from its own
+    checkpoint (keyed by config, start and data, so an interrupted run picks up where it stopped).
     Returns (model, history rows, training set, training seconds, checkpoint): the caller removes the
     checkpoint only once everything else, the MLflow write included, is done."""
     from pathlib import Path
 
     from ..vision.train import train_classifier
 
+    from ..vision import pretrained
+
     cc = cfg.classifier.model_copy(update={"input": cnn_input})
     train_dir, val_dir = input_dirs(cnn_input)
     train, val = ShardDataset(train_dir), ShardDataset(val_dir)
+    state = pretrained.init_state(cfg, "classifier", device) if init else None
+    start = state and (lambda m: pretrained.start_classifier(m, state, train.classes, cfg))
     key = sha256_of({"cfg": cc.model_dump(mode="json"),
+                     "init": file_sha256(resolve(pretrained.init_files(cfg)["classifier"])) if state else None,
                      "data": [json.loads(Path(d, "index.json").read_text()) for d in (train_dir, val_dir)],
                      "labels": [train.labels.tolist(), val.labels.tolist()]})[:16]
     ckpt = Path(paths.CNN_CHECKPOINTS) / f"{tag}{key}.pt"
-    model, history = train_classifier(cc, train, val, device, ckpt)
+    model, history = train_classifier(cc, train, val, device, ckpt, start=start)
     return model, history, train, history[-1]["elapsed_s"], ckpt   # elapsed: includes the runs it resumed
 
 
@@ -198,7 +209,7 @@ def classifier(cfg) -> None:
     with stage_run("classifier", cfg) as run:
         device = setup(cc.seed, cc.device)
         print(f"classifier precision: {describe(cc.precision, device)}")
-        model, history, train, wall, ckpt = train_cnn(cfg, cc.input, device)
+        model, history, train, wall, ckpt = train_cnn(cfg, cc.input, device, init=True)
         save_classifier(model, train.classes, train.image_shape[0], cc.input)
         run.log_model(model, "classifier", "roadsense-classifier")
         frame = pd.DataFrame(history)
@@ -296,6 +307,7 @@ def report(cfg) -> None:
 
     with stage_run("vision_report", cfg) as run:
         imgs, labels, meta = read_originals()
+        plots.crop_examples(f"{paths.ORIGINALS}/crop_examples.npz", imgs, labels, meta, paths.FIG_CROP)
         plots.contact_sheet(imgs, labels, meta["classes"], paths.FIG_CONTACT)
         plots.fig7(paths.FIG7_SAMPLES, paths.FIG7)
         plots.autoencoder_samples(paths.AE_SAMPLES, paths.FIG_AE)
@@ -303,7 +315,7 @@ def report(cfg) -> None:
         plots.fig10(paths.PREDICTION_SAMPLES, paths.FIG10)
         plots.confusion(paths.CONFUSION, paths.FIG_CONFUSION)
         write_text(paths.CLASSIFIER_MD, classifier_markdown(cfg, meta))
-        run.log_artifact(paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9, paths.FIG10, paths.FIG_CONFUSION,
+        run.log_artifact(paths.FIG_CROP, paths.FIG_CONTACT, paths.FIG7, paths.FIG_AE, paths.FIG9, paths.FIG10, paths.FIG_CONFUSION,
                          paths.CLASSIFIER_MD)
 
 
@@ -316,7 +328,8 @@ def classifier_markdown(cfg, meta) -> str:
     lines = [
         "# Road recognition — autoencoder + VGG16-BN",
         "",
-        f"Preset `{cfg.preset}`, data source `{meta['source']}`, {len(meta['classes'])} classes "
+        f"Preset `{cfg.preset}`, data source `{meta['source']}`{' (forward-view scenes)' if cfg.data.scene else ''}, "
+        f"photos cropped `{meta.get('crop', 'center')}` (reports/figures/crop.png), {len(meta['classes'])} classes "
         f"({', '.join(meta['classes'])}), {d.image_size} px. Originals split {len(meta['train'])} train / "
         f"{len(meta['val'])} validation before augmenting (the paper augments first and splits after, which "
         "lets augmented copies of one photo sit on both sides: a leak), then augmented to "

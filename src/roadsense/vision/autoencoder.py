@@ -90,10 +90,20 @@ class TiedAutoencoder(nn.Module):
         return self.decode(self.encode(x)).reshape(x.shape)
 
 
+def reconstruction_loss(x: torch.Tensor, recon: torch.Tensor) -> torch.Tensor:
+    """J's data term: half squared error summed over features, averaged over the batch."""
+    return 0.5 * (recon.flatten(1) - x.flatten(1)).pow(2).sum(dim=1).mean()
+
+
+def decay_term(model: TiedAutoencoder, weight_decay: float) -> torch.Tensor:
+    """J's lambda/2 ||W||_F^2, as a dot product (no W-sized temporary)."""
+    w = model.W.reshape(-1)
+    return 0.5 * weight_decay * torch.dot(w, w)
+
+
 def ae_loss(model: TiedAutoencoder, x: torch.Tensor, recon: torch.Tensor, weight_decay: float) -> torch.Tensor:
     """J: half squared error summed over features, averaged over the batch, + lambda/2 ||W||_F^2."""
-    err = (recon.flatten(1) - x.flatten(1)).pow(2).sum(dim=1)
-    return 0.5 * err.mean() + 0.5 * weight_decay * model.W.pow(2).sum()
+    return reconstruction_loss(x, recon) + decay_term(model, weight_decay)
 
 
 def psnr(x: torch.Tensor, recon: torch.Tensor) -> float:

@@ -12,11 +12,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import cv2
 import numpy as np
 from PIL import Image, ImageFile, ImageOps, UnidentifiedImageError
 
 from roadsense.io import InputError, one_line
+from roadsense.vision.crop import Crop
 from roadsense.sources import IMAGE_EXTS, class_dirs, image_files
 
 ImageFile.LOAD_TRUNCATED_IMAGES = False  # a truncated file is an error, never a partial image
@@ -85,27 +85,19 @@ def _to_rgb8(im: Image.Image) -> np.ndarray:
     return np.asarray(im.convert("RGB"), dtype=np.uint8).copy()
 
 
-def square(image: np.ndarray, size: int) -> np.ndarray:
-    """Center-crop to a square, then resize (INTER_AREA when shrinking avoids aliasing)."""
-    h, w = image.shape[:2]
-    side = min(h, w)
-    top, left = (h - side) // 2, (w - side) // 2
-    crop = image[top : top + side, left : left + side]
-    interpolation = cv2.INTER_AREA if side > size else cv2.INTER_LINEAR
-    return cv2.resize(crop, (size, size), interpolation=interpolation)
-
-
 def read_images(files: list[Path], size: int, limits: ReadLimits, skip_bad: bool,
-                log: Callable[[str], object] = print, desc: str = "reading photos") -> tuple[np.ndarray, list[int], list[str]]:
-    """Square images uint8 (n_ok, size, size, 3), the indices into `files` that were read, and the skipped
-    files as "path: reason". A bad file is a one-line InputError naming it unless `skip_bad`."""
+                log: Callable[[str], object] = print, desc: str = "reading photos",
+                crop: Crop = Crop()) -> tuple[np.ndarray, list[int], list[str]]:
+    """Square images uint8 (n_ok, size, size, 3) of each photo's `crop` (data.crop), the indices into `files` that
+    were read, and the skipped files as "path: reason". A bad file is a one-line InputError naming it unless
+    `skip_bad`."""
     from tqdm import tqdm
 
     images = np.empty((len(files), size, size, 3), np.uint8)  # preallocated: memory peaks at the output
     ok, skipped = [], []
     for k, path in enumerate(tqdm(files, desc=desc, unit="img", mininterval=2.0, disable=len(files) < 200)):
         try:
-            images[len(ok)] = square(read_rgb8(path, limits), size)
+            images[len(ok)] = crop(read_rgb8(path, limits), size)
         except BadImage as exc:
             if not skip_bad:
                 raise InputError(f"{path}: {exc}; remove it or set data.skip_bad_files=true to skip it") from None
@@ -123,15 +115,16 @@ def load_folder(
     skip_bad: bool = False,
     log: Callable[[str], object] = print,
     limits: ReadLimits = ReadLimits(),
+    crop: Crop = Crop(),
 ) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
     """Images uint8 (N, size, size, 3) RGB, labels int64 (index into class names), class (folder) names, and
-    skipped files ("path: reason"). Each image is center-cropped to a square, then resized to `size`."""
+    skipped files ("path: reason"). Each image is `crop` (default: the centred square), resized to `size`."""
     if size < 1:
         raise InputError(f"image size must be a positive number of pixels, got {size}")
     classes, files = list_folder(root)
     flat = [p for paths in files for p in paths]
     owner = np.repeat(np.arange(len(classes), dtype=np.int64), [len(p) for p in files])
-    images, ok, skipped = read_images(flat, size, limits, skip_bad, log, desc=f"reading {Path(root).name}")
+    images, ok, skipped = read_images(flat, size, limits, skip_bad, log, desc=f"reading {Path(root).name}", crop=crop)
     labels = owner[ok]
     for label, name in enumerate(classes):
         usable = int((labels == label).sum())

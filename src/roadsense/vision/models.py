@@ -50,7 +50,12 @@ def load_classifier(cfg, device):
         raise InputError(f"{paths.CNN_MODEL} was trained on {state['input']} images but classifier.input = "
                          f"{cfg.classifier.input}; run the classifier stage again")
     model = build_classifier(cfg.classifier, len(state["classes"]), state["image_size"]).to(device)
-    model.load_state_dict(state["state"])
+    try:
+        model.load_state_dict(state["state"])
+    except RuntimeError:   # torch lists every mismatched tensor; the cause is one of a few params
+        raise InputError(f"{paths.CNN_MODEL} has another shape than classifier.width / fc_width / data.image_size "
+                         f"build ({cfg.classifier.width} / {cfg.classifier.fc_width} / {state['image_size']} px): it "
+                         "was trained with other params or preset; pass those, or run the classifier stage again") from None
     return model.eval(), list(state["classes"]), int(state["image_size"])
 
 

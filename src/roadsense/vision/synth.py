@@ -69,18 +69,8 @@ class _Surface:
 def generate_image(road: str, size: int, seed: int) -> np.ndarray:
     """One RGB uint8 image, shape (size, size, 3). Same (road, size, seed) -> identical array."""
     _check(road, size)
-    scene_seq, camera_seq = np.random.SeedSequence([seed, ROAD_TYPES.index(road)]).spawn(2)
-    scene, camera = np.random.default_rng(scene_seq), np.random.default_rng(camera_seq)
-
-    # camera distance: > 1 brings the road closer, features larger; real photos span a close-up of a
-    # few stones to a metre or more of road, where the aggregate blends into a near-flat tone
-    lo, hi = _ZOOM[road]
-    zoom = float(np.exp(scene.uniform(np.log(lo), np.log(hi))))
-    surface = _SURFACES[road](scene, max(size, _MIN_RENDER), zoom)
-
-    image = _shade(camera, surface)
-    image = _cast_shadow(camera, image)
-    image = _perspective(camera, image)
+    scene, camera = rngs(road, seed)[:2]
+    image = _perspective(camera, lit_surface(road, size, scene, camera))
     if image.shape[0] != size:
         image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA)
     image = _expose(camera, image)
@@ -88,9 +78,31 @@ def generate_image(road: str, size: int, seed: int) -> np.ndarray:
     return _photo(camera, image)  # last: the only draws whose count depends on size
 
 
-def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def rngs(road: str, seed: int) -> tuple[np.random.Generator, ...]:
+    """The surface's, the camera's and a third (the forward-view scene's, vision/scene.py) random streams of one
+    image: SeedSequence children, so each stream is the same whatever the others draw."""
+    children = np.random.SeedSequence([seed, ROAD_TYPES.index(road)]).spawn(3)
+    return tuple(np.random.default_rng(c) for c in children)
+
+
+def lit_surface(road: str, size: int, scene: np.random.Generator, camera: np.random.Generator) -> np.ndarray:
+    """The road's surface (float32 linear RGB, rendered at max(size, 128) px square), lit by sun and sky, with a
+    cast shadow sometimes: what is in front of the camera, before the camera's own effects."""
+    # camera distance: > 1 brings the road closer, features larger; real photos span a close-up of a
+    # few stones to a metre or more of road, where the aggregate blends into a near-flat tone
+    lo, hi = _ZOOM[road]
+    zoom = float(np.exp(scene.uniform(np.log(lo), np.log(hi))))
+    surface = _SURFACES[road](scene, max(size, _MIN_RENDER), zoom)
+    return _cast_shadow(camera, _shade(camera, surface))
+
+
+def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int,
+                 render: Callable[[str, int, int], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """images uint8 (N, size, size, 3) RGB and labels int64 (N,) = index into `roads`, class-major order.
-    Image k of class c uses a seed derived with np.random.SeedSequence([seed, c_index_in_ROAD_TYPES, k]) so it does not depend on n_per_class or on which other classes are asked for."""
+    Image k of class c uses a seed derived with np.random.SeedSequence([seed, c_index_in_ROAD_TYPES, k]) so it does
+    not depend on n_per_class or on which other classes are asked for. `render(road, size, seed)` makes each image
+    (default generate_image; the images stage passes a scene's crop when data.scene is set)."""
+    render = render or generate_image
     roads = tuple(roads)
     for road in roads:
         _check(road, size)
@@ -99,7 +111,7 @@ def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int) -
     images = np.empty((len(roads) * n_per_class, size, size, 3), np.uint8)
     for c, road in enumerate(roads):
         for k in range(n_per_class):
-            images[c * n_per_class + k] = generate_image(road, size, _image_seed(seed, ROAD_TYPES.index(road), k))
+            images[c * n_per_class + k] = render(road, size, _image_seed(seed, ROAD_TYPES.index(road), k))
     labels = np.repeat(np.arange(len(roads), dtype=np.int64), n_per_class)
     return images, labels
 

@@ -13,21 +13,25 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from ..io import remove_stale_temps
-from .autoencoder import TiedAutoencoder, ae_loss, psnr
+from .autoencoder import TiedAutoencoder, decay_term, psnr, reconstruction_loss
 from .shards import ShardDataset
 from .torch_utils import autocast, save, to_tensor, to_uint8
 from .vgg import VGG16BN
 
 
-def train_autoencoder(ae_cfg, train: ShardDataset, device, log=print) -> tuple[TiedAutoencoder, list[dict]]:
+def train_autoencoder(ae_cfg, train: ShardDataset, device, log=print, start=None) -> tuple[TiedAutoencoder, list[dict]]:
+    """`start(model)`, when given, loads the weights training starts from (classifier.init) instead of ae_cfg.init."""
     h, w, c = train.image_shape
     model = TiedAutoencoder(h * w * c, ae_cfg.hidden, init_seed=ae_cfg.seed)
-    if ae_cfg.init == "pca_staircase":
+    if start is not None:
+        start(model)
+        log("AE init: the weights of classifier.init")
+    elif ae_cfg.init == "pca_staircase":
         pick = np.random.default_rng(ae_cfg.seed).permutation(len(train))[: ae_cfg.init_samples]
         coded = model.init_pca_staircase(to_tensor(np.stack([train[int(i)][0] for i in np.sort(pick)]), "cpu"))
         log(f"AE init: {coded} principal directions from {len(pick)} training images")
     model = model.to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=ae_cfg.lr)
+    opt = autoencoder_optimiser(model, ae_cfg)
     history = []
     for epoch in range(ae_cfg.epochs):
         losses, psnrs = [], []
@@ -35,17 +39,35 @@ def train_autoencoder(ae_cfg, train: ShardDataset, device, log=print) -> tuple[T
         for xb, _ in tqdm(batches, total=-(-len(train) // ae_cfg.batch_size), desc=f"AE epoch {epoch + 1}",
                           unit="batch", mininterval=2.0):
             x = to_tensor(xb, device)
-            with autocast(device, ae_cfg.precision):
-                recon = model(x)
-            loss = ae_loss(model, x, recon.float(), ae_cfg.weight_decay)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            losses.append(loss.item())
-            psnrs.append(psnr(x, recon.detach()))
+            loss, recon = autoencoder_step(model, opt, x, ae_cfg)
+            losses.append(loss)
+            psnrs.append(psnr(x, recon))
         history.append({"epoch": epoch + 1, "loss": float(np.mean(losses)), "psnr_db": float(np.mean(psnrs))})
         log(f"AE epoch {epoch + 1}: loss {history[-1]['loss']:.3f}, PSNR {history[-1]['psnr_db']:.2f} dB")
     return model, history
+
+
+def autoencoder_optimiser(model: TiedAutoencoder, ae_cfg) -> torch.optim.Adam:
+    """Adam, J's weight decay on W applied by the optimiser (Adam's weight_decay adds lambda W to the gradient:
+    the gradient of lambda/2 ||W||^2, without a W-sized square and its backward in the graph), fused (one kernel
+    over all parameters instead of a chain of element-wise ops over 50 M weights: the step was a fifth of the
+    autoencoder's training time, benchmarks/roofline.py)."""
+    return torch.optim.Adam([{"params": [model.W], "weight_decay": ae_cfg.weight_decay},
+                             {"params": [model.p, model.q], "weight_decay": 0.0}], lr=ae_cfg.lr, fused=True)
+
+
+def autoencoder_step(model: TiedAutoencoder, opt, x, ae_cfg) -> tuple[float, torch.Tensor]:
+    """One training step on batch `x`: J before the step (data term + lambda/2 ||W||^2) and the reconstruction."""
+    model.train()
+    with autocast(x.device, ae_cfg.precision):
+        recon = model(x)
+    data = reconstruction_loss(x, recon.float())
+    opt.zero_grad(set_to_none=True)
+    data.backward()
+    with torch.no_grad():
+        loss = float(data) + float(decay_term(model, ae_cfg.weight_decay))   # W before the step, as data was
+    opt.step()
+    return loss, recon.detach()
 
 
 @torch.no_grad()
@@ -89,10 +111,13 @@ def _val_point(model, val, batch_size, device, precision) -> tuple[float, float]
 
 
 def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpoint: Path,
-                     log: Callable[[str], None] = print) -> tuple[VGG16BN, list[dict]]:
+                     log: Callable[[str], None] = print, start=None) -> tuple[VGG16BN, list[dict]]:
     """Adam with cosine decay on cross-entropy; history rows per iteration (train loss/acc) with val loss/acc every
-    `val_every` iterations and at the end. Resumes from `checkpoint` if it exists."""
+    `val_every` iterations and at the end. Resumes from `checkpoint` if it exists; else `start(model)`, when given,
+    loads the weights it starts from (classifier.init)."""
     model = build_classifier(cc, len(train.classes), train.image_shape[0]).to(device)
+    if start is not None and not checkpoint.exists():
+        start(model)
     opt = torch.optim.Adam(model.parameters(), lr=cc.lr)
     per_epoch = -(-len(train) // cc.batch_size)
     # cosine decay to zero over the run: without it the last epochs' BN/Adam noise swings validation
