@@ -33,7 +33,7 @@ def write_scenes(root: Path, per_class: int, size: int, seed: int) -> Path:
     for c, road in enumerate(synth.ROAD_TYPES):
         (root / road).mkdir(parents=True, exist_ok=True)
         for k in range(per_class):
-            img = scene.generate_scene(road, size, synth._image_seed(seed, c, k))
+            img = scene.generate_scene(road, size, synth.image_seed(seed, c, k))
             assert cv2.imwrite(str(root / road / f"{k:04d}.png"), img[..., ::-1])
     return root
 

@@ -83,7 +83,7 @@ def test_data_scene_trains_on_the_crop_of_generator_scenes():
     size = cfg.data.image_size
     assert imgs.shape == (4 * cfg.data.originals_per_class, size, size, 3) and meta["crop"] == "road (rectified)"
     assert meta["sources"][0]["scene"] is True
-    seed = synth._image_seed(cfg.data.seed, synth.ROAD_TYPES.index(classes[0]), 0)
+    seed = synth.image_seed(cfg.data.seed, synth.ROAD_TYPES.index(classes[0]), 0)
     crop = from_cfg(cfg.data)
     assert np.array_equal(imgs[0], crop(scene.generate_scene(classes[0], size, seed, crop.region), size))
     flat, *_ = load_originals(config.load(["preset=tiny", "data.crop=road"]))   # surface photos are used whole

@@ -71,7 +71,7 @@ def crop_examples(cfg, classes: list[str], max_width: int = 480) -> dict[str, np
             found = {}
             for c in classes:
                 if c in synth.ROAD_TYPES:
-                    seed = synth._image_seed(d.seed, synth.ROAD_TYPES.index(c), 0)
+                    seed = synth.image_seed(d.seed, synth.ROAD_TYPES.index(c), 0)
                     found[c] = (generate_scene(c, d.image_size, seed, crop.region) if d.scene else
                                 synth.generate_image(c, d.image_size, seed))
         else:

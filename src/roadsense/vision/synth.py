@@ -111,12 +111,13 @@ def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int,
     images = np.empty((len(roads) * n_per_class, size, size, 3), np.uint8)
     for c, road in enumerate(roads):
         for k in range(n_per_class):
-            images[c * n_per_class + k] = render(road, size, _image_seed(seed, ROAD_TYPES.index(road), k))
+            images[c * n_per_class + k] = render(road, size, image_seed(seed, ROAD_TYPES.index(road), k))
     labels = np.repeat(np.arange(len(roads), dtype=np.int64), n_per_class)
     return images, labels
 
 
-def _image_seed(seed: int, class_index: int, k: int) -> int:
+def image_seed(seed: int, class_index: int, k: int) -> int:
+    """The seed of image k of the road at `class_index` in ROAD_TYPES, drawn from `seed` (data.seed)."""
     return int(np.random.SeedSequence([seed, class_index, k]).generate_state(1, np.uint64)[0])
 
 
