@@ -163,7 +163,7 @@ stages:
     metrics:
     - results/suspension/metrics.json
   images:
-    cmd: ROADSENSE_THREADS=1 roadsense images
+    cmd: ROADSENSE_THREADS= roadsense images
     deps:
     - src/roadsense/config.py
     - src/roadsense/threads.py
@@ -177,11 +177,11 @@ stages:
     params:
     - results/config.yaml: [data.source, data.crop, data.road_region, data.scene, data.class_roads, data.image_size, data.originals_per_class,
         data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels,
-        data.seed]
+        data.seed, stage_threads]
     outs:
     - data/originals
   augment:
-    cmd: ROADSENSE_THREADS=1 roadsense augment
+    cmd: ROADSENSE_THREADS= roadsense augment
     deps:
     - data/originals
     - src/roadsense/config.py
@@ -197,7 +197,7 @@ stages:
     - results/config.yaml: [augment.train_per_class, augment.val_per_class, augment.rotation_deg, augment.crop_angle_deg,
         augment.shift_px, augment.brightness, augment.hflip_p, augment.vflip_p, augment.mode, augment.camera_p, augment.camera_min_scale,
         augment.camera_blur_px, augment.camera_colour, augment.camera_noise, augment.camera_jpeg_quality, augment.shard_size,
-        augment.seed, data.real_weight]
+        augment.seed, data.real_weight, stage_threads]
     outs:
     - results/vision/augmented/train
     - results/vision/augmented/val

@@ -5,9 +5,9 @@
 # they name: `default` (this file as is, laptop scale), `tiny` (tests) and `paper` (full size).
 # Precedence: this file < preset < command-line overrides (Hydra syntax, e.g. ga.population=100).
 preset: default
-# Threads of each parallel stage (autoencoder, decode, classifier, ablation, predict, assumptions, verdict; the
-# others use 1: evaluate, control, camera and response kept ~1 core busy on 2, benchmarks/pipeline_wall.py, so on
-# one thread they leave the other core to another job). Part of the results: a sum split over another count
+# Threads of each parallel stage (images, augment, autoencoder, decode, classifier, ablation, predict, assumptions,
+# verdict; the others use 1: evaluate, control, camera and response kept ~1 core busy on 2, benchmarks/pipeline_wall.py,
+# so on one thread they leave the other core to another job). Part of the results: a sum split over another count
 # rounds differently.
 # Under `snakemake -jN` two such stages run side by side when 2 x this <= N.
 stage_threads: 2

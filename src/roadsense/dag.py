@@ -136,6 +136,10 @@ STAGES.update({s.name: s for s in [
           outs=(paths.ORIGINALS,),
           params=("data",),
           photos="data",
+          # two processes render the generator's images; both cores held through augment too, so that the
+          # 2-thread autoencoder after it starts at once (a 1-thread job on the other core would make it wait
+          # for a moment when both are free: pipeline_wall.py measured 49-224 s)
+          parallel=True,
           mem_mb=2000),
     Stage("augment",
           help="Table 2 augmentation of each split into memory-mapped shards",
@@ -144,6 +148,7 @@ STAGES.update({s.name: s for s in [
           deps=(paths.ORIGINALS,),
           outs=(paths.AUG_TRAIN, paths.AUG_VAL, paths.FIG7_SAMPLES),
           params=("augment", "data.real_weight"),
+          parallel=True,   # holds the second core for the autoencoder (see images); its own work is one thread
           mem_mb=2000,
           runtime_min=30),
     Stage("autoencoder",

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from roadsense.vision import synth
 from roadsense.vision.synth import ISO_CLASS, ROAD_TYPES, generate_image, generate_set
 
 
@@ -140,3 +141,15 @@ def test_bad_size_raises(size):
         generate_image("cement", size, 0)
     with pytest.raises(ValueError, match="size"):
         generate_set(["cement"], 1, size, 0)
+
+
+def test_generate_set_renders_the_same_images_in_two_processes():
+    from functools import partial
+
+    from roadsense.vision.crop import Crop
+    from roadsense.vision.data import scene_crop
+
+    for render in (None, partial(scene_crop, Crop("road"))):
+        one = synth.generate_set(["gravel", "asphalt"], 70, 32, 5, render=render)
+        two = synth.generate_set(["gravel", "asphalt"], 70, 32, 5, render=render, workers=2)
+        assert np.array_equal(one[0], two[0]) and np.array_equal(one[1], two[1])

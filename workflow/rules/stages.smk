@@ -156,7 +156,7 @@ rule images:
         "results/logs/images.log",
     benchmark:
         "results/benchmarks/images.tsv",
-    threads: 1
+    threads: R.threads("images")
     priority: 400
     resources:
         mem_mb=2000,
@@ -182,7 +182,7 @@ rule augment:
         "results/logs/augment.log",
     benchmark:
         "results/benchmarks/augment.tsv",
-    threads: 1
+    threads: R.threads("augment")
     priority: 390
     resources:
         mem_mb=2000,

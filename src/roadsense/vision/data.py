@@ -4,8 +4,11 @@ road from several sources (the generator's and a folder's, or two folders') form
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
+from .. import threads
 from ..io import InputError
 from ..sources import SYNTHETIC, as_list, resolve, road_of
 from . import folder, synth
@@ -29,7 +32,8 @@ def load_originals(cfg, log=print) -> tuple[np.ndarray, np.ndarray, list[str], d
                 raise InputError(f"data.source = synthetic renders {', '.join(synth.ROAD_TYPES)}; roads {unknown} have "
                                  "no generator: point data.source at an image folder")
             images, labels = synth.generate_set(roads, d.originals_per_class, d.image_size, d.seed,
-                                                render=scene_crops(crop) if d.scene else None)
+                                                render=partial(scene_crop, crop) if d.scene else None,
+                                                workers=threads.count(1))
             parts.append((images, np.asarray(roads)[labels]))
             meta_sources.append({"source": SYNTHETIC, "n_images": len(labels), "scene": d.scene,
                                  "iso_class": {c: synth.ISO_CLASS[c] for c in roads}})
@@ -99,8 +103,8 @@ def crop_examples(cfg, classes: list[str], max_width: int = 480) -> dict[str, np
     return out
 
 
-def scene_crops(crop: Crop):
-    """render(road, size, seed) for synth.generate_set: `crop` of the generator's forward-view scene."""
+def scene_crop(crop: Crop, road: str, size: int, seed: int) -> np.ndarray:
+    """`crop` of the generator's forward-view scene (render for synth.generate_set, with the crop bound)."""
     from .scene import generate_scene
 
-    return lambda road, size, seed: crop(generate_scene(road, size, seed, crop.region), size)
+    return crop(generate_scene(road, size, seed, crop.region), size)

@@ -97,11 +97,14 @@ def lit_surface(road: str, size: int, scene: np.random.Generator, camera: np.ran
 
 
 def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int,
-                 render: Callable[[str, int, int], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 render: Callable[[str, int, int], np.ndarray] | None = None,
+                 workers: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """images uint8 (N, size, size, 3) RGB and labels int64 (N,) = index into `roads`, class-major order.
     Image k of class c uses a seed derived with np.random.SeedSequence([seed, c_index_in_ROAD_TYPES, k]) so it does
     not depend on n_per_class or on which other classes are asked for. `render(road, size, seed)` makes each image
-    (default generate_image; the images stage passes a scene's crop when data.scene is set)."""
+    (default generate_image; the images stage passes a scene's crop when data.scene is set: it must pickle when
+    `workers` > 1, processes that render chunks of images; every image has its own seed, so the count changes
+    nothing in the output)."""
     render = render or generate_image
     roads = tuple(roads)
     for road in roads:
@@ -109,11 +112,26 @@ def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int,
     if n_per_class < 0:
         raise ValueError(f"n_per_class must be >= 0, got {n_per_class}")
     images = np.empty((len(roads) * n_per_class, size, size, 3), np.uint8)
-    for c, road in enumerate(roads):
-        for k in range(n_per_class):
-            images[c * n_per_class + k] = render(road, size, image_seed(seed, ROAD_TYPES.index(road), k))
+    chunks = [(render, road, size, [image_seed(seed, ROAD_TYPES.index(road), k) for k in range(lo, min(lo + 64, n_per_class))])
+              for road in roads for lo in range(0, n_per_class, 64)]
+    if workers > 1 and len(chunks) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                 initializer=cv2.setNumThreads, initargs=(1,)) as pool:
+            blocks = list(pool.map(_render_chunk, chunks))
+    else:
+        blocks = [_render_chunk(chunk) for chunk in chunks]
+    if blocks:
+        images[:] = np.concatenate(blocks)
     labels = np.repeat(np.arange(len(roads), dtype=np.int64), n_per_class)
     return images, labels
+
+
+def _render_chunk(chunk) -> np.ndarray:
+    render, road, size, seeds = chunk
+    return np.stack([render(road, size, s) for s in seeds]) if seeds else np.empty((0, size, size, 3), np.uint8)
 
 
 def image_seed(seed: int, class_index: int, k: int) -> int:
