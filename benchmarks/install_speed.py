@@ -3,12 +3,15 @@
 `uv` is the Makefile's step (workflow/scripts/install.sh: venv, uv bootstrapped with pip, the lock with uv, the
 project editable); `pip` is the same done with pip (venv, pip upgraded, the lock, the project editable), the
 Makefile's step before uv. Both with the machine's caches as they are (run it twice for warm caches on both).
-Prints each wall time, the ratio and the installed package count; checks both venvs hold the lock's versions.
+Prints each wall time, the ratio and the installed package count; checks both venvs hold the lock's versions;
+then the time to import the stack a stage imports (best of 3, PYTHONDONTWRITEBYTECODE=1 so that a venv without
+.pyc files pays the compile on every start, as a stage does).
 Run from the repo root: python benchmarks/install_speed.py [--python python3.11] [--rounds 1]
 """
 
 import argparse
 import json
+import os
 import subprocess
 import tempfile
 import time
@@ -37,6 +40,19 @@ def installed(venv: Path) -> dict[str, str]:
     return {p["name"]: p["version"] for p in json.loads(out)}
 
 
+STACK = "import numpy, scipy.signal, pandas, numba, cv2, torch, hydra, mlflow"
+
+
+def import_time(venv: Path) -> float:
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+    walls = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([str(venv / "bin/python"), "-c", STACK], check=True, env=env)
+        walls.append(time.perf_counter() - t0)
+    return min(walls)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--python", default="python3.11")
@@ -52,7 +68,8 @@ def main() -> None:
                 walls[name].append(time.perf_counter() - t0)
                 wrong = lockfile.mismatches(ROOT / "requirements.lock", installed(venv))
                 print(f"{name}: {walls[name][-1]:.1f} s, {len(installed(venv))} packages, "
-                      f"{'all at the lock' if not wrong else 'NOT the lock: ' + '; '.join(wrong)}", flush=True)
+                      f"{'all at the lock' if not wrong else 'NOT the lock: ' + '; '.join(wrong)}; "
+                      f"importing the stack {import_time(venv):.2f} s", flush=True)
     best = {k: min(v) for k, v in walls.items()}
     print(f"install step, best of {args.rounds}: pip {best['pip']:.1f} s, uv {best['uv']:.1f} s, "
           f"uv {best['pip'] / best['uv']:.2f} x faster")

@@ -177,12 +177,13 @@ def test_a_parallel_stage_runs_on_stage_threads_under_both_tools(shared):
     Snakemake (the threads it grants) and under `dvc repro`, whose command leaves the count to the config.
     Last in the module: it changes the shared project."""
     project, env, _, _, _ = shared
-    assert STAGES["evaluate"].parallel and TINY.stage_threads == 1
-    run(["snakemake", "-j2", "evaluate", "--forcerun", "evaluate", "--config", "preset=tiny",
+    assert STAGES["decode"].parallel and TINY.stage_threads == 1
+    run(["snakemake", "-j2", "decode", "--forcerun", "decode", "--config", "preset=tiny",
          'overrides=["stage_threads=2"]'], project, env=env, timeout=LONG)
-    assert thread_counts((project / "results/logs/evaluate.log").read_text()) == {2}
+    assert thread_counts((project / "results/logs/decode.log").read_text()) == {2}
     preset = project / "conf/preset/tiny.yaml"
     preset.write_text(preset.read_text().replace("stage_threads: 1", "stage_threads: 2", 1))
-    out = run(["dvc", "repro", "--single-item", "evaluate"], project, env={**env, "ROADSENSE_THREADS": "1"},
+    # DVC's config stage recomposes results/config.yaml (decode's params file) from the edited preset first
+    out = run(["dvc", "repro", "--single-item", "config", "decode"], project, env={**env, "ROADSENSE_THREADS": "1"},
               timeout=LONG).stdout   # an exported count must not override the config's
-    assert ran_stages(out) == {"evaluate"} and thread_counts(out) == {2}
+    assert ran_stages(out) == {"decode"} and thread_counts(out) == {2}

@@ -18,6 +18,9 @@ find_links=()
 for dir in ${PIP_FIND_LINKS:-} $("$venv/bin/pip" config get global.find-links 2>/dev/null || true); do
   find_links+=(--find-links "$dir")
 done
-# the lock (resolved, so a lock missing a dependency fails here), then the project without its deps
-"$venv/bin/uv" pip install -q --python "$venv/bin/python" "${find_links[@]}" -r "$lock"
+# the lock (resolved, so a lock missing a dependency fails here), then the project without its deps.
+# --compile-bytecode: uv, unlike pip, writes no .pyc, and where PYTHONDONTWRITEBYTECODE is set nothing ever does,
+# so every stage (and snakemake, dvc, the MLflow writer) would compile ~800 modules from source as it starts
+# (benchmarks/install_speed.py --imports: the time to import the stack, without and with)
+"$venv/bin/uv" pip install -q --compile-bytecode --python "$venv/bin/python" "${find_links[@]}" -r "$lock"
 "$venv/bin/uv" pip install -q --python "$venv/bin/python" --no-deps -e .

@@ -51,31 +51,30 @@ class Crop:
 
     def __call__(self, image: np.ndarray, size: int) -> np.ndarray:
         """(size, size, C) uint8 of `image` (H, W, C)."""
-        if self.mode == "center":
-            return square(image, size)
         h, w = image.shape[:2]
-        if self.mode == "box":
-            x0, y0, x1, y1 = self.box
-            return _resize(image[round(y0 * h): max(round(y1 * h), round(y0 * h) + 1),
-                                 round(x0 * w): max(round(x1 * w), round(x0 * w) + 1)], size)
-        r = self.region
-        if not r.rectify:
-            return Crop("box", (r.center_x - r.top_width / 2, r.top, r.center_x + r.top_width / 2, r.bottom))(image, size)
-        return _rectify(image, r.corners(h, w), size)
+        if self.mode == "road" and self.region.rectify:
+            return _rectify(image, self.region.corners(h, w), size)
+        x0, y0, x1, y1 = self._box_px(h, w)
+        return _resize(image[y0:y1, x0:x1], size)
 
     def outline(self, height: int, width: int) -> np.ndarray:
         """(4, 2) float32 pixel corners of what the crop takes from a (height, width) photo (for figures)."""
         if self.mode == "road" and self.region.rectify:
             return self.region.corners(height, width)
-        if self.mode == "center":
-            side = min(height, width)
-            x0, y0, x1, y1 = (width - side) // 2, (height - side) // 2, (width + side) // 2, (height + side) // 2
-        else:
-            r = self.region
-            fx0, fy0, fx1, fy1 = self.box if self.mode == "box" else (
-                r.center_x - r.top_width / 2, r.top, r.center_x + r.top_width / 2, r.bottom)
-            x0, y0, x1, y1 = fx0 * width, fy0 * height, fx1 * width, fy1 * height
+        x0, y0, x1, y1 = self._box_px(height, width)
         return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], np.float32)
+
+    def _box_px(self, h: int, w: int) -> tuple[int, int, int, int]:
+        """The pixel box (x0, y0, x1, y1) of the crops that are boxes: the centred square, a box, or the box
+        inscribed in the road region (its far edge's width, top to bottom); at least 1 px a side."""
+        if self.mode == "center":
+            side = min(h, w)
+            return (w - side) // 2, (h - side) // 2, (w - side) // 2 + side, (h - side) // 2 + side
+        r = self.region
+        fx0, fy0, fx1, fy1 = self.box if self.mode == "box" else (
+            r.center_x - r.top_width / 2, r.top, r.center_x + r.top_width / 2, r.bottom)
+        x0, y0 = round(fx0 * w), round(fy0 * h)
+        return x0, y0, max(round(fx1 * w), x0 + 1), max(round(fy1 * h), y0 + 1)
 
     def describe(self) -> str:
         if self.mode == "box":
@@ -94,15 +93,8 @@ def from_cfg(data) -> Crop:
     return Crop("box", tuple(float(v) for v in crop), region)
 
 
-def square(image: np.ndarray, size: int) -> np.ndarray:
-    """Center-crop to a square, then resize (INTER_AREA when shrinking avoids aliasing)."""
-    h, w = image.shape[:2]
-    side = min(h, w)
-    top, left = (h - side) // 2, (w - side) // 2
-    return _resize(image[top: top + side, left: left + side], size)
-
-
 def _resize(image: np.ndarray, size: int) -> np.ndarray:
+    """Resize to a square (INTER_AREA when shrinking avoids aliasing)."""
     interpolation = cv2.INTER_AREA if min(image.shape[:2]) > size else cv2.INTER_LINEAR
     return cv2.resize(image, (size, size), interpolation=interpolation)
 

@@ -14,7 +14,7 @@ from ..sources import resolve
 def init_files(cfg) -> dict[str, str]:
     """{"autoencoder": file, "classifier": file} of classifier.init (relative to the project as given), or {}."""
     init = cfg.classifier.init
-    return {} if init is None else {k: v.replace("{init}", init.rstrip("/")) for k, v in paths.INIT_MODELS.items()}
+    return {} if init is None else {k: paths.fill(v, init=init.rstrip("/")) for k, v in paths.INIT_MODELS.items()}
 
 
 def init_state(cfg, which: str, device) -> dict | None:

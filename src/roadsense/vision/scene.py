@@ -143,7 +143,4 @@ def _bonnet(rng, image, road_mask, region: RoadRegion, h: int, w: int) -> None:
 def _finish(rng, image: np.ndarray) -> np.ndarray:
     """Sensor noise, 8 bits, and half the time a JPEG."""
     out = np.clip(synth._sensor_noise(rng, image) * 255.0 + 0.5, 0, 255).astype(np.uint8)
-    if rng.random() < 0.5:
-        ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(rng.uniform(40, 95))])
-        out = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
-    return out
+    return synth.jpeg(out, int(rng.uniform(40, 95))) if rng.random() < 0.5 else out

@@ -111,27 +111,31 @@ def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int,
         _check(road, size)
     if n_per_class < 0:
         raise ValueError(f"n_per_class must be >= 0, got {n_per_class}")
-    images = np.empty((len(roads) * n_per_class, size, size, 3), np.uint8)
+    images = np.empty((len(roads) * n_per_class, size, size, 3), np.uint8)  # memory peaks at the output
     chunks = [(render, road, size, [image_seed(seed, ROAD_TYPES.index(road), k) for k in range(lo, min(lo + 64, n_per_class))])
               for road in roads for lo in range(0, n_per_class, 64)]
+    pool = None
     if workers > 1 and len(chunks) > 1:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                 initializer=cv2.setNumThreads, initargs=(1,)) as pool:
-            blocks = list(pool.map(_render_chunk, chunks))
-    else:
-        blocks = [_render_chunk(chunk) for chunk in chunks]
-    if blocks:
-        images[:] = np.concatenate(blocks)
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=cv2.setNumThreads, initargs=(1,))
+    try:
+        offset = 0
+        for block in (pool.map(_render_chunk, chunks) if pool else map(_render_chunk, chunks)):  # in chunk order
+            images[offset: offset + len(block)] = block
+            offset += len(block)
+    finally:
+        if pool:
+            pool.shutdown()
     labels = np.repeat(np.arange(len(roads), dtype=np.int64), n_per_class)
     return images, labels
 
 
 def _render_chunk(chunk) -> np.ndarray:
     render, road, size, seeds = chunk
-    return np.stack([render(road, size, s) for s in seeds]) if seeds else np.empty((0, size, size, 3), np.uint8)
+    return np.stack([render(road, size, s) for s in seeds])
 
 
 def image_seed(seed: int, class_index: int, k: int) -> int:
@@ -613,9 +617,14 @@ def _photo(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
     image = _sensor_noise(rng, image)
     out = np.clip(image * 255.0 + 0.5, 0, 255).astype(np.uint8)
     if quality is not None:
-        ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, quality])
-        out = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+        out = jpeg(out, quality)
     return cv2.resize(out, (size, size), interpolation=cv2.INTER_LINEAR) if native < size else out
+
+
+def jpeg(image_u8: np.ndarray, quality: int) -> np.ndarray:
+    """The image after a JPEG round trip at `quality`."""
+    ok, buf = cv2.imencode(".jpg", image_u8, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
 
 
 def _sensor_noise(rng: np.random.Generator, image: np.ndarray) -> np.ndarray:

@@ -50,8 +50,8 @@ def train_autoencoder(ae_cfg, train: ShardDataset, device, log=print, start=None
 def autoencoder_optimiser(model: TiedAutoencoder, ae_cfg) -> torch.optim.Adam:
     """Adam, J's weight decay on W applied by the optimiser (Adam's weight_decay adds lambda W to the gradient:
     the gradient of lambda/2 ||W||^2, without a W-sized square and its backward in the graph), fused (one kernel
-    over all parameters instead of a chain of element-wise ops over 50 M weights: the step was a fifth of the
-    autoencoder's training time, benchmarks/roofline.py)."""
+    over all parameters instead of a chain of element-wise ops over 50 M weights). Together 2.4x faster a default
+    step (benchmarks/roofline.py, docs/benchmarks.md)."""
     return torch.optim.Adam([{"params": [model.W], "weight_decay": ae_cfg.weight_decay},
                              {"params": [model.p, model.q], "weight_decay": 0.0}], lr=ae_cfg.lr, fused=True)
 
