@@ -324,6 +324,10 @@ camera:                           # how the camera fails (vision/corrupt.py): it
   # validation photos' 0.5-99.5 % range, widened by this share of it each side, gives the recogniser no evidence.
   # 0: the clean photos' own range (0.25 took in nearly every corrupted frame: the synthetic photos' range is wide)
   gate_margin: 0.0
+  # The feature gate (vision/quality.py FeatureGate): a frame whose CNN features lie farther from the nearest road's
+  # training features (Mahalanobis) than this quantile of the clean validation photos' gives no evidence either.
+  # 0.99 refuses about 1 clean frame in 100 by construction; null turns the gate off.
+  feature_gate_quantile: 0.99
   seed: 17
 
 fusion:                           # camera + response along control.route (src/roadsense/fusion/)

@@ -267,6 +267,13 @@ $defs:
         minimum: 0
         title: Gate Margin
         type: number
+      feature_gate_quantile:
+        anyOf:
+        - exclusiveMinimum: 0
+          maximum: 1
+          type: number
+        - type: 'null'
+        title: Feature Gate Quantile
       seed:
         minimum: 0
         title: Seed
@@ -275,6 +282,7 @@ $defs:
     - corruptions
     - severities
     - gate_margin
+    - feature_gate_quantile
     - seed
     title: CameraCfg
     type: object

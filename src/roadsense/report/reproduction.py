@@ -154,14 +154,16 @@ def camera_lines(cfg) -> list[str]:
              f"temperature ({m['temperature']:.2f}) fitted on the clean validation photos ({m['clean.ece_uncalibrated']:.3f} "
              f"before it; on the validation photos {m['val.ece_uncalibrated']:.3f} -> {m['val.ece']:.3f}; the "
              f"reliability diagram is in the figure). Under each corruption "
-             f"(accuracy per severity; [{cfg.verdict.confidence:.0%} interval] at the highest; largest ECE):", "",
-             "| corruption | " + " | ".join(f"severity {s}" for s in sev) + " | interval at the highest | ECE up to |",
-             "|---|" + "---|" * (len(sev) + 2)]
+             f"(accuracy per severity; [{cfg.verdict.confidence:.0%} interval] at the highest; largest ECE; the share of the "
+             f"highest's frames that pass the quality gates, against {m['clean.passes_gate']:.3f} of the clean ones):", "",
+             "| corruption | " + " | ".join(f"severity {s}" for s in sev)
+             + " | interval at the highest | ECE up to | pass the gates |",
+             "|---|" + "---|" * (len(sev) + 3)]
     for kind, g in table.groupby("corruption", sort=False):
         g = g.set_index("severity")
         top = g.loc[sev[-1]]
         lines.append(f"| {kind} | " + " | ".join(f"{g.loc[s, 'accuracy']:.3f}" for s in sev)
-                     + f" | [{top['lo']:.3f}, {top['hi']:.3f}] | {g['ece'].max():.3f} |")
+                     + f" | [{top['lo']:.3f}, {top['hi']:.3f}] | {g['ece'].max():.3f} | {top['passes_gate']:.3f} |")
     return lines + ["", "Chance is 1 / (number of roads). `results/camera/corruption.csv`; "
                         "[the figure](figures/camera_corruption.png).", ""]
 

@@ -1,8 +1,9 @@
 """The `camera` stage: the trained recogniser (autoencoder, then CNN, as in the loop) on the test originals under
 each corruption of vision/corrupt.py at each severity, with its probabilities calibrated by one temperature fitted
-on the clean validation originals, and whether each frame passes the image-quality gate (vision/quality.py: its
-brightness, contrast and sharpness inside the clean validation photos' range). Accuracy intervals are over the
-test photos (each an independent original)."""
+on the clean validation originals, and whether each frame passes the quality gates (vision/quality.py: its
+brightness, contrast and sharpness inside the clean validation photos' range, and, unless
+camera.feature_gate_quantile is null, its CNN features no farther from the nearest road's than that quantile of
+the clean validation photos'). Accuracy intervals are over the test photos (each an independent original)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from ..io import InputError, atomic_path, write_csv, write_json
 from ..run_record import stage_run
 from ..suspension.intervals import share_interval
 from ..vision.corrupt import corrupt
-from ..vision.quality import Gate
+from ..vision.quality import FeatureGate, Gate
 from .vision import read_originals
 
 
@@ -39,22 +40,31 @@ def robustness(cfg) -> None:
         if list(recogniser.classes) != list(meta["classes"]):
             raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} differ from {paths.ORIGINALS}'s "
                              f"{meta['classes']}: rerun the vision stages")
-        val_logp = C.log_probs(recogniser(imgs[val]))
+        val_p, val_f = recogniser.with_features(imgs[val])
+        val_logp = C.log_probs(val_p)
         t = C.temperature(val_logp, labels[val])
         y = labels[test]
-        raw = recogniser(imgs[test])            # clean test photos before the temperature: the reliability diagram
-
-        def calibrated(frames):
-            return C.rescaled(recogniser(frames), t)
-
         gate = Gate.fit(imgs[val], c.gate_margin)
-        probs = {"clean": C.rescaled(raw, t), "ok/clean": gate.ok(imgs[test])}
+        features = None
+        if c.feature_gate_quantile is not None:
+            train = np.asarray(meta["train"], dtype=int)
+            features = FeatureGate.fit(recogniser.with_features(imgs[train])[1], labels[train], val_f,
+                                       c.feature_gate_quantile)
+
+        def seen(frames):
+            """Calibrated probabilities, and whether each frame passes the gates."""
+            p, f = recogniser.with_features(frames)
+            return p, gate.ok(frames) & (features.ok(f) if features else True)
+
+        raw, ok_clean = seen(imgs[test])        # clean test photos before the temperature: the reliability diagram
+        probs = {"clean": C.rescaled(raw, t), "ok/clean": ok_clean}
         clean = scores(probs["clean"], y, conf_level) | {"passes_gate": float(probs["ok/clean"].mean())}
         rows, samples = [], {"clean": imgs[test[0]]}
         for kind in c.corruptions:
             for sev in c.severities:
                 frames = corrupt(imgs[test], kind, sev, c.seed)
-                probs[f"{kind}/{sev}"], probs[f"ok/{kind}/{sev}"] = calibrated(frames), gate.ok(frames)
+                p, probs[f"ok/{kind}/{sev}"] = seen(frames)
+                probs[f"{kind}/{sev}"] = C.rescaled(p, t)
                 rows.append({"corruption": kind, "severity": sev, **scores(probs[f"{kind}/{sev}"], y, conf_level),
                              "passes_gate": float(probs[f"ok/{kind}/{sev}"].mean())})
                 if sev == max(c.severities):

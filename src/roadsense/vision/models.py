@@ -127,3 +127,17 @@ class Recogniser:
 
     def __call__(self, images_u8, progress: bool = False):
         return self.probabilities(self.cnn_inputs(images_u8, progress), progress)
+
+    def with_features(self, images_u8):
+        """(class probabilities, the features the CNN's last layer reads (N, fc_width)) of uint8 images: the
+        probabilities exactly as __call__'s, the features from the same forward passes."""
+        import numpy as np
+
+        head = self.cnn.classifier[-1]
+        feats = [np.zeros((0, head.in_features), np.float32)]
+        hook = head.register_forward_hook(lambda _m, inputs, _out: feats.append(inputs[0].float().cpu().numpy()))
+        try:
+            probs = self(images_u8)
+        finally:
+            hook.remove()
+        return probs, np.concatenate(feats)

@@ -1,8 +1,14 @@
-"""Is the camera's frame like the photos it was trained on? Three image statistics a camera's ISP has at hand —
-brightness (mean grey), contrast (grey std) and sharpness (mean |Laplacian|) — against their range on clean
-reference photos (the validation originals): a frame outside that range, widened by a margin, is one the
-recogniser's probabilities say nothing reliable about (dark, fogged, blurred, clipped, dead). The range comes from
-clean photos only: no corrupted frame sets it."""
+"""Is the camera's frame like the photos it was trained on? Two gates, each fitted on clean photos only (no
+corrupted frame sets either):
+- `Gate`: three image statistics a camera's ISP has at hand — brightness (mean grey), contrast (grey std) and
+  sharpness (mean |Laplacian|) — against their range on clean reference photos (the validation originals). It
+  catches a dark, clipped or dead frame; the synthetic photos' contrast and sharpness vary so widely by road that
+  fog and blur stay inside the range.
+- `FeatureGate`: the recogniser's own view — the Mahalanobis distance of the CNN's penultimate features to the
+  nearest class mean under one shared covariance (Lee et al. 2018, "A simple unified framework for detecting
+  out-of-distribution samples"), fitted on the training originals, against a quantile of the clean validation
+  photos' distances. A frame far from every road the recogniser knows is one whose probabilities say nothing
+  reliable, however confident they are (a corrupted camera is confidently wrong: the camera study's ECE)."""
 
 from __future__ import annotations
 
@@ -39,3 +45,35 @@ class Gate:
     def ok(self, images: np.ndarray) -> np.ndarray:
         s = stats(images)
         return np.all((s >= self.lo) & (s <= self.hi), axis=1)
+
+
+SHRINK = 0.1   # covariance shrinkage toward its mean variance: dead ReLU units make the sample covariance singular
+
+
+@dataclass(frozen=True)
+class FeatureGate:
+    means: np.ndarray       # (K, D) class means of the training features
+    whiten: np.ndarray      # (D, D): |whiten @ (f - mean)| is the Mahalanobis distance
+    threshold: float
+
+    @staticmethod
+    def fit(train: np.ndarray, labels: np.ndarray, reference: np.ndarray, quantile: float) -> "FeatureGate":
+        """Class means and the shared covariance of `train` features (N, D) by `labels`; the threshold is the
+        `quantile` of the clean `reference` features' distances (photos the model was not trained on)."""
+        classes = np.unique(labels)
+        means = np.stack([train[labels == k].mean(axis=0) for k in classes]).astype(np.float64)
+        centred = train - means[np.searchsorted(classes, labels)]
+        cov = centred.T @ centred / max(len(centred) - len(classes), 1)
+        cov = (1 - SHRINK) * cov + SHRINK * np.trace(cov) / len(cov) * np.eye(len(cov))
+        vals, vecs = np.linalg.eigh(cov)
+        whiten = (vecs / np.sqrt(np.maximum(vals, 1e-12 * vals.max()))).T
+        gate = FeatureGate(means, whiten, np.inf)
+        return FeatureGate(means, whiten, float(np.quantile(gate.distance(reference), quantile)))
+
+    def distance(self, features: np.ndarray) -> np.ndarray:
+        """(N,) distance of each feature vector to its nearest class mean."""
+        z = (features[:, None, :] - self.means[None]) @ self.whiten.T      # (N, K, D) whitened offsets
+        return np.sqrt((z ** 2).sum(axis=2).min(axis=1))
+
+    def ok(self, features: np.ndarray) -> np.ndarray:
+        return self.distance(features) <= self.threshold
