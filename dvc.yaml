@@ -270,7 +270,7 @@ stages:
     - results/classifier/model.pt
     - results/classifier/history.csv
   evaluate:
-    cmd: ROADSENSE_THREADS=1 roadsense evaluate
+    cmd: ROADSENSE_THREADS= roadsense evaluate
     deps:
     - results/classifier/model.pt
     - results/vision/augmented/val
@@ -287,7 +287,7 @@ stages:
     params:
     - results/config.yaml: [classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout,
         classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
-        classifier.precision]
+        classifier.precision, stage_threads]
     outs:
     - results/classifier/confusion.csv
     - results/classifier/per_class.csv
@@ -487,7 +487,7 @@ stages:
     metrics:
     - results/suspension/baselines/metrics.json
   assumptions:
-    cmd: ROADSENSE_THREADS= roadsense assumptions
+    cmd: ROADSENSE_THREADS=1 roadsense assumptions
     deps:
     - results/suspension/table4.csv
     - src/roadsense/config.py
@@ -513,7 +513,7 @@ stages:
         roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights, roads.pebble.paper_current_a, car, simulation.dt_s,
         simulation.settle_s, simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness, iso8608.band_cycles_per_m,
         iso8608.gd_n0_m3, ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p, ga.mutation_sigma_a, ga.tournament_size,
-        ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, verdict.confidence, stage_threads]
+        ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, verdict.confidence]
     outs:
     - results/assumptions/optimal.csv
     - results/assumptions/claims.csv

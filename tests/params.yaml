@@ -325,9 +325,10 @@ camera:                           # how the camera fails (vision/corrupt.py): it
   # 0: the clean photos' own range (0.25 took in nearly every corrupted frame: the synthetic photos' range is wide)
   gate_margin: 0.0
   # The feature gate (vision/quality.py FeatureGate): a frame whose CNN features lie farther from the nearest road's
-  # training features (Mahalanobis) than this quantile of the clean validation photos' gives no evidence either.
-  # 0.99 refuses about 1 clean frame in 100 by construction; null turns the gate off.
-  feature_gate_quantile: 0.99
+  # training features (Mahalanobis) than this quantile of the clean validation photos' gives no evidence either
+  # (0.99 refuses about 1 clean frame in 100 by construction). Off (null): at the default preset it let 0.99 of the
+  # fog/5 frames through and changed no fused figure by a point (docs/science.md).
+  feature_gate_quantile: null
   seed: 17
 
 fusion:                           # camera + response along control.route (src/roadsense/fusion/)

@@ -185,7 +185,7 @@ def test_parallel_stages_run_on_stage_threads_and_depend_on_it():
     default, tiny = config.load([]), config.load(["preset=tiny"])
     stages = dag.active_stages(default)
     parallel = {n for n, s in stages.items() if s.parallel}
-    assert {"autoencoder", "classifier", "ablation", "assumptions"} <= parallel and "ga" not in parallel
+    assert {"autoencoder", "classifier", "evaluate", "ablation"} <= parallel and not {"ga", "assumptions"} & parallel
     assert {stages[n].thread_count(default) for n in parallel} == {2} and {stages[n].thread_count(tiny) for n in parallel} == {1}
     assert stages["ga"].thread_count(config.load(["stage_threads=8"])) == 1
     dvc = dag.dvc_yaml(default)["stages"]

@@ -193,6 +193,10 @@ STAGES.update({s.name: s for s in [
           outs=(paths.CONFUSION, paths.PER_CLASS, paths.PREDICTION_SAMPLES),
           params=("classifier",),
           metrics=(paths.CLASSIFIER_METRICS,),
+          # holds the second core (its own work is seconds) so that the 2-thread ablation after it starts at once:
+          # on one thread, the 1-thread jobs that became ready kept one core busy and ablation waited 158 s
+          # (pipeline_wall.py, default preset)
+          parallel=True,
           torch=True,
           mem_mb=4000,
           runtime_min=20),
@@ -277,7 +281,8 @@ STAGES.update({s.name: s for s in [
                                 paths.ASSUMPTIONS_MD, paths.FIG_ASSUMPTIONS_SPEED),
           params=("assumptions", "roads", "car", "simulation", "mr_damper", "iso8608", "ga", "verdict.confidence"),
           metrics=(paths.ASSUMPTIONS_METRICS,),
-          parallel=True,
+          # one thread: on two it used 1.2 cores (110 CPU s in 90 s, alone at the DAG's end); on one it runs
+          # beside another 1-thread job
           runtime_min=30),
     Stage("verdict",
           help="does semi-active control pay? every law tuned and judged with intervals over response time, "

@@ -294,7 +294,7 @@ rule evaluate:
         "results/logs/evaluate.log",
     benchmark:
         "results/benchmarks/evaluate.tsv",
-    threads: 1
+    threads: R.threads("evaluate")
     priority: 150
     resources:
         mem_mb=4000,
@@ -512,7 +512,7 @@ rule assumptions:
         "results/logs/assumptions.log",
     benchmark:
         "results/benchmarks/assumptions.tsv",
-    threads: R.threads("assumptions")
+    threads: 1
     priority: 40
     resources:
         mem_mb=1000,

@@ -1,0 +1,64 @@
+"""The `camera` stage on originals and a model the test writes: the quality gates' masks, with and without the
+feature gate (camera.feature_gate_quantile), as the fused filter reads them."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from roadsense.vision import synth
+from tests.conftest import copy_project, run
+
+OVER = ["preset=tiny", "classifier.input=raw", "classifier.device=cpu", "camera.corruptions=[fog,blackout]",
+        "camera.severities=[1,5]"]
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory):
+    """A project copy with 16 originals per road (train / val / test) and an untrained raw-input CNN saved as the
+    trained one."""
+    import torch
+
+    from roadsense import config
+    from roadsense.vision.models import save_classifier
+    from roadsense.vision.train import build_classifier
+
+    proj = copy_project(tmp_path_factory.mktemp("camera"))
+    images, labels = synth.generate_set(list(synth.ROAD_TYPES), 16, 32, seed=5)
+    idx = np.arange(len(labels))
+    split = {"train": idx[idx % 4 < 2], "val": idx[idx % 4 == 2], "test": idx[idx % 4 == 3]}
+    originals = proj / "data/originals"
+    originals.mkdir(parents=True)
+    np.save(originals / "images.npy", images)
+    np.save(originals / "labels.npy", labels)
+    (originals / "meta.json").write_text(json.dumps({"classes": list(synth.ROAD_TYPES), "image_size": 32,
+                                                     **{k: v.tolist() for k, v in split.items()}}))
+    here = os.getcwd()
+    os.chdir(proj)
+    try:
+        torch.manual_seed(0)
+        save_classifier(build_classifier(config.load(["preset=tiny"]).classifier, 4, 32).eval(),
+                        list(synth.ROAD_TYPES), 32, "raw")
+    finally:
+        os.chdir(here)
+    return proj
+
+
+def _masks(project, quantile: str) -> dict:
+    run(["roadsense", "camera", *OVER, f"camera.feature_gate_quantile={quantile}"], project, env={"ROADSENSE_THREADS": "1"})
+    with np.load(project / "results/camera/probabilities.npz") as data:
+        return {k: data[k] for k in data.files}
+
+
+def test_the_feature_gate_only_ever_refuses_more_frames_and_the_stage_reports_what_passes(project):
+    without, with_gate = _masks(project, "null"), _masks(project, "0.5")   # 0.5: half the clean val photos refused
+    conditions = [k for k in without if k.startswith("ok/")]
+    assert conditions == ["ok/clean", "ok/fog/1", "ok/fog/5", "ok/blackout/1", "ok/blackout/5"]
+    for k in conditions:
+        assert not (with_gate[k] & ~without[k]).any()   # a frame the image gate refuses stays refused
+        np.testing.assert_array_equal(with_gate[k.removeprefix("ok/")], without[k.removeprefix("ok/")])
+    assert with_gate["ok/clean"].sum() < without["ok/clean"].sum()
+    assert not without["ok/blackout/5"].any()
+    metrics = json.loads((project / "results/camera/metrics.json").read_text())
+    assert metrics["clean.passes_gate"] == pytest.approx(with_gate["ok/clean"].mean())
