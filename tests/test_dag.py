@@ -223,4 +223,6 @@ def test_priorities_put_the_longest_chain_first():
         for b in dag.STAGES.values():
             if set(b.deps) & {*a.outs, *a.metrics}:
                 assert levels[a.name] >= levels[b.name] + a.runtime_min, (a.name, b.name)
-    assert "    priority: 390" in smk_rules.render().split("rule augment:")[1].split("rule ")[0]
+    rules = smk_rules.render()
+    assert '    priority: 390 * R.threads("augment")' in rules.split("rule augment:")[1].split("rule ")[0]
+    assert "    priority: 90\n" in rules.split("rule road:")[1].split("rule ")[0]   # a 1-thread stage: its level

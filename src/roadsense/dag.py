@@ -195,7 +195,7 @@ STAGES.update({s.name: s for s in [
           metrics=(paths.CLASSIFIER_METRICS,),
           # holds the second core (its own work is seconds) so that the 2-thread ablation after it starts at once:
           # on one thread, the 1-thread jobs that became ready kept one core busy and ablation waited 158 s
-          # (pipeline_wall.py, default preset)
+          # (pipeline_wall.py, default preset); its priority x threads (smk_rules) puts it before them
           parallel=True,
           torch=True,
           mem_mb=4000,

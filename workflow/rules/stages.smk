@@ -4,7 +4,9 @@
 #   R.extras(stage)           code, conf and params files, photo-folder manifests, a measured road's CSV
 #   R.stage_overrides(stage)  the preset and the --config overrides that touch the stage's params
 #   R.threads(stage)          a parallel stage's threads (stage_threads); R.live(path): [] if no stage makes path
-# A rule's priority is its longest chain of declared runtimes to the end of the DAG (dag.priorities).
+# A rule's priority is its longest chain of declared runtimes to the end of the DAG (dag.priorities), times the
+# threads it holds: Snakemake picks the ready jobs whose priorities sum highest, so two short 1-thread jobs would
+# otherwise outrank one 2-thread job on the critical path and, one freeing a core at a time, keep it waiting.
 # A stage's params are an input file (its params file in R.extras), not a Snakemake param, so that a stage run
 # by DVC is not rerun by Snakemake.
 
@@ -157,7 +159,7 @@ rule images:
     benchmark:
         "results/benchmarks/images.tsv",
     threads: R.threads("images")
-    priority: 400
+    priority: 400 * R.threads("images")
     resources:
         mem_mb=2000,
         runtime=10,
@@ -183,7 +185,7 @@ rule augment:
     benchmark:
         "results/benchmarks/augment.tsv",
     threads: R.threads("augment")
-    priority: 390
+    priority: 390 * R.threads("augment")
     resources:
         mem_mb=2000,
         runtime=30,
@@ -211,7 +213,7 @@ rule autoencoder:
     benchmark:
         "results/benchmarks/autoencoder.tsv",
     threads: R.threads("autoencoder")
-    priority: 360
+    priority: 360 * R.threads("autoencoder")
     resources:
         mem_mb=4000,
         runtime=60,
@@ -238,7 +240,7 @@ rule decode:
     benchmark:
         "results/benchmarks/decode.tsv",
     threads: R.threads("decode")
-    priority: 300
+    priority: 300 * R.threads("decode")
     resources:
         mem_mb=4000,
         runtime=30,
@@ -266,7 +268,7 @@ rule classifier:
     benchmark:
         "results/benchmarks/classifier.tsv",
     threads: R.threads("classifier")
-    priority: 270
+    priority: 270 * R.threads("classifier")
     resources:
         mem_mb=4000,
         runtime=120,
@@ -295,7 +297,7 @@ rule evaluate:
     benchmark:
         "results/benchmarks/evaluate.tsv",
     threads: R.threads("evaluate")
-    priority: 150
+    priority: 150 * R.threads("evaluate")
     resources:
         mem_mb=4000,
         runtime=20,
@@ -366,7 +368,7 @@ rule ablation:
     benchmark:
         "results/benchmarks/ablation.tsv",
     threads: R.threads("ablation")
-    priority: 130
+    priority: 130 * R.threads("ablation")
     resources:
         mem_mb=4000,
         runtime=120,
@@ -430,7 +432,7 @@ if "predict" in R.active:
         benchmark:
             "results/benchmarks/predict.tsv",
         threads: R.threads("predict")
-        priority: 40
+        priority: 40 * R.threads("predict")
         resources:
             mem_mb=2000,
             runtime=10,
@@ -542,7 +544,7 @@ rule verdict:
     benchmark:
         "results/benchmarks/verdict.tsv",
     threads: R.threads("verdict")
-    priority: 60
+    priority: 60 * R.threads("verdict")
     resources:
         mem_mb=1000,
         runtime=30,
