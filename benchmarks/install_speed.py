@@ -5,13 +5,15 @@ project editable); `pip` is the same done with pip (venv, pip upgraded, the lock
 Makefile's step before uv. Both with the machine's caches as they are (run it twice for warm caches on both).
 Prints each wall time, the ratio and the installed package count; checks both venvs hold the lock's versions;
 then the time to import the stack a stage imports (best of 3, PYTHONDONTWRITEBYTECODE=1 so that a venv without
-.pyc files pays the compile on every start, as a stage does).
+.pyc files pays the compile on every start, as a stage does), and for uv's venv again with its site-packages'
+.pyc removed (what an install without --compile-bytecode leaves).
 Run from the repo root: python benchmarks/install_speed.py [--python python3.11] [--rounds 1]
 """
 
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import tempfile
 import time
@@ -70,6 +72,11 @@ def main() -> None:
                 print(f"{name}: {walls[name][-1]:.1f} s, {len(installed(venv))} packages, "
                       f"{'all at the lock' if not wrong else 'NOT the lock: ' + '; '.join(wrong)}; "
                       f"importing the stack {import_time(venv):.2f} s", flush=True)
+                if name == "uv":
+                    for cache in list((venv / "lib").glob("python*/site-packages/**/__pycache__")):
+                        shutil.rmtree(cache)
+                    print(f"uv, its site-packages without .pyc: importing the stack {import_time(venv):.2f} s",
+                          flush=True)
     best = {k: min(v) for k, v in walls.items()}
     print(f"install step, best of {args.rounds}: pip {best['pip']:.1f} s, uv {best['uv']:.1f} s, "
           f"uv {best['pip'] / best['uv']:.2f} x faster")

@@ -370,7 +370,8 @@ def priorities(stages: dict[str, Stage] | None = None) -> dict[str, int]:
     """Each stage's scheduling priority: the longest chain of declared runtimes (runtime_min) from it to the end of
     the DAG, itself included ("highest level first" list scheduling). Under `snakemake -jN` the critical path
     (images -> augment -> autoencoder -> classifier -> ...) then starts as soon as it can, instead of waiting
-    behind shorter side branches that were ready first (docs/benchmarks.md: 239 s lost before autoencoder)."""
+    behind shorter side branches that were ready first (docs/benchmarks.md: 239 s lost before autoencoder).
+    smk_rules multiplies it by the threads a rule holds (Snakemake sums the priorities of the jobs it starts)."""
     stages = STAGES if stages is None else stages
     consumers = {a: [b for b in stages.values() if set(b.deps) & {*stages[a].outs, *stages[a].metrics}]
                  for a in stages}

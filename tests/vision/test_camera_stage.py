@@ -1,8 +1,8 @@
 """The `camera` stage on originals and a model the test writes: the quality gates' masks, with and without the
 feature gate (camera.feature_gate_quantile), as the fused filter reads them."""
 
+import contextlib
 import json
-import os
 
 import numpy as np
 import pytest
@@ -16,8 +16,8 @@ OVER = ["preset=tiny", "classifier.input=raw", "classifier.device=cpu", "camera.
 
 @pytest.fixture(scope="module")
 def project(tmp_path_factory):
-    """A project copy with 16 originals per road (train / val / test) and an untrained raw-input CNN saved as the
-    trained one."""
+    """A project copy with the images stage's originals (16 per road, a quarter of them test photos) and an
+    untrained raw-input CNN saved as the trained one."""
     import torch
 
     from roadsense import config
@@ -25,23 +25,12 @@ def project(tmp_path_factory):
     from roadsense.vision.train import build_classifier
 
     proj = copy_project(tmp_path_factory.mktemp("camera"))
-    images, labels = synth.generate_set(list(synth.ROAD_TYPES), 16, 32, seed=5)
-    idx = np.arange(len(labels))
-    split = {"train": idx[idx % 4 < 2], "val": idx[idx % 4 == 2], "test": idx[idx % 4 == 3]}
-    originals = proj / "data/originals"
-    originals.mkdir(parents=True)
-    np.save(originals / "images.npy", images)
-    np.save(originals / "labels.npy", labels)
-    (originals / "meta.json").write_text(json.dumps({"classes": list(synth.ROAD_TYPES), "image_size": 32,
-                                                     **{k: v.tolist() for k, v in split.items()}}))
-    here = os.getcwd()
-    os.chdir(proj)
-    try:
+    run(["roadsense", "images", "preset=tiny", "data.originals_per_class=16", "data.test_fraction=0.25"], proj,
+        env={"ROADSENSE_THREADS": "1"})
+    with contextlib.chdir(proj):
         torch.manual_seed(0)
         save_classifier(build_classifier(config.load(["preset=tiny"]).classifier, 4, 32).eval(),
                         list(synth.ROAD_TYPES), 32, "raw")
-    finally:
-        os.chdir(here)
     return proj
 
 

@@ -40,21 +40,25 @@ def robustness(cfg) -> None:
         if list(recogniser.classes) != list(meta["classes"]):
             raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} differ from {paths.ORIGINALS}'s "
                              f"{meta['classes']}: rerun the vision stages")
-        val_p, val_f = recogniser.with_features(imgs[val])
+        use_features = c.feature_gate_quantile is not None
+
+        def look(frames):
+            """Probabilities, and the CNN's features only where the feature gate needs them."""
+            return recogniser.with_features(frames) if use_features else (recogniser(frames), None)
+
+        val_p, val_f = look(imgs[val])
         val_logp = C.log_probs(val_p)
         t = C.temperature(val_logp, labels[val])
         y = labels[test]
         gate = Gate.fit(imgs[val], c.gate_margin)
-        features = None
-        if c.feature_gate_quantile is not None:
+        if use_features:
             train = np.asarray(meta["train"], dtype=int)
-            features = FeatureGate.fit(recogniser.with_features(imgs[train])[1], labels[train], val_f,
-                                       c.feature_gate_quantile)
+            features = FeatureGate.fit(look(imgs[train])[1], labels[train], val_f, c.feature_gate_quantile)
 
         def seen(frames):
-            """Calibrated probabilities, and whether each frame passes the gates."""
-            p, f = recogniser.with_features(frames)
-            return p, gate.ok(frames) & (features.ok(f) if features else True)
+            """Probabilities, and whether each frame passes the gates."""
+            p, f = look(frames)
+            return p, gate.ok(frames) & (features.ok(f) if use_features else True)
 
         raw, ok_clean = seen(imgs[test])        # clean test photos before the temperature: the reliability diagram
         probs = {"clean": C.rescaled(raw, t), "ok/clean": ok_clean}
