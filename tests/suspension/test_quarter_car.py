@@ -192,3 +192,23 @@ def test_unilateral_tyre_never_pulls_and_the_tension_share_is_counted():
     assert not np.allclose(lin["rms"], uni["rms"], rtol=0.01)   # capping the tyre force changes the ride
     smooth = qc.ride(0.001 * np.sin(2 * np.pi * 1.0 * t), 0.001, car, qc.Damper.passive(1700.0), 1.0)
     assert smooth["tyre_tension_share"][0] == 0.0
+
+
+def test_the_population_kernel_is_vectorised():
+    """The GA's cost is this kernel's step loop over a block of individuals; it must compile to packed (SIMD)
+    arithmetic. An array expression inside its prange once made it scalar and 3.8x slower with identical results,
+    which no accuracy test sees. Compiled afresh (numba does not disassemble cached code)."""
+    import platform
+    import re
+
+    import numba as nb
+
+    opts = {k: v for k, v in qc._rms_kernel.targetoptions.items() if k not in ("cache", "nopython")}
+    kernel = nb.njit(**opts)(qc._rms_kernel.py_func)
+    road = np.zeros(201)
+    d = qc.Damper.mr(np.linspace(0.0, 2.0, 40))
+    kernel(road, 1e-3, 0, *qc._car_args(CAR), *qc._damper_args(d), np.zeros((len(d), 4)))
+    asm = "".join(kernel.inspect_asm().values())
+    packed = {"x86_64": r"\bv?divpd\b", "AMD64": r"\bv?divpd\b", "aarch64": r"\bfdiv\s+v\d+\.2d", "arm64": r"\bfdiv\s+v\d+\.2d"}
+    assert platform.machine() in packed, f"no packed-divide pattern for {platform.machine()}"
+    assert len(re.findall(packed[platform.machine()], asm)) >= 4, "the step loop over individuals is not vectorised"

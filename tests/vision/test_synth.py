@@ -153,3 +153,30 @@ def test_generate_set_renders_the_same_images_in_two_processes():
         one = synth.generate_set(["gravel", "asphalt"], 70, 32, 5, render=render)
         two = synth.generate_set(["gravel", "asphalt"], 70, 32, 5, render=render, workers=2)
         assert np.array_equal(one[0], two[0]) and np.array_equal(one[1], two[1])
+
+
+def test_two_processes_after_opencv_ran_threaded_here_do_not_hang():
+    """A process that has used OpenCV's thread pool (any earlier stage or test in it) forks the workers; setting
+    their OpenCV threads inside the child hung for good. In a fresh interpreter, with a deadline."""
+    import subprocess
+    import sys
+
+    code = ("import cv2, numpy as np\n"
+            "from roadsense.vision import synth\n"
+            "big = np.random.default_rng(0).integers(0, 255, (1500, 1500, 3), dtype=np.uint8)\n"
+            "for _ in range(3): cv2.GaussianBlur(big, (31, 31), 5)\n"
+            "threads = cv2.getNumThreads()\n"
+            "imgs, _ = synth.generate_set(['gravel', 'asphalt'], 70, 32, 5, workers=2)\n"
+            "assert cv2.getNumThreads() == threads, 'OpenCV threads not restored'\n"
+            "assert imgs.shape == (140, 32, 32, 3)\n")
+    import os
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        _, err = proc.communicate(timeout=90)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)     # the hung workers too
+        proc.communicate()
+        pytest.fail("generate_set(workers=2) hung after OpenCV had run threaded in the process")
+    assert proc.returncode == 0, err[-2000:]

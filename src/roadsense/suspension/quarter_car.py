@@ -174,7 +174,11 @@ def _rms_kernel(road, h, n_skip, mb, mw, ks, kt, cap, c, k, a, beta, delta, inv_
         lo = blk * BLOCK
         hi = min(lo + BLOCK, n_ind)
         m = hi - lo
-        xb = road[0] + x_eq[lo:hi]
+        # An explicit loop: the array expression road[0] + x_eq[lo:hi] here (a parfor nested in the prange)
+        # kept LLVM from vectorising the step loop below, 3x slower (benchmarks/ga_speed.py).
+        xb = np.full(m, road[0])
+        for j in range(m):
+            xb[j] += x_eq[lo + j]
         xw = np.full(m, road[0])
         vb = np.zeros(m)
         vw = np.zeros(m)

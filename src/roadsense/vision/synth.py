@@ -119,11 +119,22 @@ def generate_set(roads: Sequence[str], n_per_class: int, size: int, seed: int,
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                   initializer=cv2.setNumThreads, initargs=(1,))
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"))
     try:
+        if pool:
+            # One OpenCV thread per worker, set in this process around the fork: a child forked while OpenCV's
+            # thread pool exists inherits its locks held, and cv2.setNumThreads there hangs for good. A fork pool
+            # starts all its workers at the first submit, i.e. inside map().
+            threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
+            try:
+                blocks = pool.map(_render_chunk, chunks)
+            finally:
+                cv2.setNumThreads(threads)
+        else:
+            blocks = map(_render_chunk, chunks)
         offset = 0
-        for block in (pool.map(_render_chunk, chunks) if pool else map(_render_chunk, chunks)):  # in chunk order
+        for block in blocks:  # in chunk order
             images[offset: offset + len(block)] = block
             offset += len(block)
     finally:
