@@ -721,22 +721,23 @@ stages:
     params:
     - results/config.yaml: [fusion.route_realisations, fusion.failure_start, fusion.failure_share, fusion.change_rate_per_s,
         fusion.camera_fail_rate_per_s, fusion.response_fail_rate_per_s, fusion.recover_rate_per_s, fusion.camera_evidence,
-        fusion.response_evidence, fusion.response_window_s, fusion.seed0, fusion.seed, control.route, control.frame_rate_hz,
-        control.preview_m, control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px,
-        control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed, response, roads.asphalt.source, roads.asphalt.iso_class,
-        roads.asphalt.speed_m_s, roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg,
-        roads.asphalt.crg_lateral_m, roads.asphalt.weights, roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class,
-        roads.cement.speed_m_s, roads.cement.length_m, roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg,
-        roads.cement.crg_lateral_m, roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class,
-        roads.gravel.speed_m_s, roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg,
-        roads.gravel.crg_lateral_m, roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class,
-        roads.pebble.speed_m_s, roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg,
-        roads.pebble.crg_lateral_m, roads.pebble.weights, roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s,
-        simulation.welch_segment_s, mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3,
-        ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, verdict.confidence]
+        fusion.fit, fusion.response_window_s, fusion.seed0, fusion.seed, control.route, control.frame_rate_hz, control.preview_m,
+        control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px, control.vote_grid,
+        control.delay_grid_s, control.fixed_grid, control.seed, response, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s,
+        roads.asphalt.length_m, roads.asphalt.seed, roads.asphalt.csv, roads.asphalt.repeat, roads.asphalt.crg, roads.asphalt.crg_lateral_m,
+        roads.asphalt.weights, roads.asphalt.paper_current_a, roads.cement.source, roads.cement.iso_class, roads.cement.speed_m_s,
+        roads.cement.length_m, roads.cement.seed, roads.cement.csv, roads.cement.repeat, roads.cement.crg, roads.cement.crg_lateral_m,
+        roads.cement.weights, roads.cement.paper_current_a, roads.gravel.source, roads.gravel.iso_class, roads.gravel.speed_m_s,
+        roads.gravel.length_m, roads.gravel.seed, roads.gravel.csv, roads.gravel.repeat, roads.gravel.crg, roads.gravel.crg_lateral_m,
+        roads.gravel.weights, roads.gravel.paper_current_a, roads.pebble.source, roads.pebble.iso_class, roads.pebble.speed_m_s,
+        roads.pebble.length_m, roads.pebble.seed, roads.pebble.csv, roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m,
+        roads.pebble.weights, roads.pebble.paper_current_a, car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s,
+        mr_damper, iso8608.n0_cycles_per_m, iso8608.waviness, iso8608.band_cycles_per_m, iso8608.gd_n0_m3, ga.current_bounds_a,
+        ga.travel_limit_m, ga.deflection_sigmas, ga.penalty, verdict.confidence]
     outs:
     - results/fusion/route.csv
     - results/fusion/summary.csv
+    - results/fusion/fit.csv
     - reports/figures/fusion_route.png
     metrics:
     - results/fusion/metrics.json
@@ -825,7 +826,7 @@ stages:
         verdict.real_photo_accuracy, predict.images, predict.adapt, predict.adapt_min_images, predict.adapt_max_share, predict.tent_epochs,
         predict.tent_lr, predict.seed, response, camera, fusion.route_realisations, fusion.failure_start, fusion.failure_share,
         fusion.change_rate_per_s, fusion.camera_fail_rate_per_s, fusion.response_fail_rate_per_s, fusion.recover_rate_per_s,
-        fusion.camera_evidence, fusion.response_evidence, fusion.response_window_s, fusion.seed0, fusion.seed]
+        fusion.camera_evidence, fusion.fit, fusion.response_window_s, fusion.seed0, fusion.seed]
     outs:
     - reports/reproduction.md
 plots:

@@ -346,11 +346,23 @@ fusion:                           # camera + response along control.route (src/r
   # the new one, so on this route's 3-4 s segments a 2 s window is wrong half the time (measured: 0.48 on the route
   # against 0.92 on single-road drives); the window grid's shortest (0.5 s) lags least, at 0.86 on one road.
   response_window_s: 0.5
-  # Consecutive frames overlap (a response window of 2 s is 95 % the same 0.1 s later): the share of each frame's
-  # evidence the filter counts as new. 1 treats frames as independent (quick to follow a road change, overconfident);
-  # the overlap's 1 / (frame_rate_hz x window_s) = 0.05 is honest about the information, but the road-change prior
-  # then needs many frames to take a switch (not measured on this route). 1: both branches alike.
+  # A photo the camera shows over several frames is one observation: each of its frames counts 1 / (frames
+  # showing it) of this (src/roadsense/fusion/trust.py).
   camera_evidence: 1.0
-  response_evidence: 1.0
+  # The fused filter's weighting, chosen on validation routes (realisations from 1000, the validation photos) so
+  # that its worst margin is largest: fused - camera with the camera clean (in clean_tolerance units), and fused -
+  # the better branch with the camera failing in three ways no corruption of the camera study makes (a photo's
+  # probabilities replaced by another road's photo's, one other road all along, no frames), in failing_tolerance
+  # units. response_evidence: the share of a response window's evidence counted per frame (consecutive 0.5 s windows
+  # are 80 % the same: 1 counts them as independent); trust_scale: the camera counts fully while its agreement with
+  # the response is above this share of the clean camera's height above chance, and fades to nothing at chance
+  # (null: always fully); agreement_s: the agreement's averaging time.
+  fit:
+    routes: 10
+    response_evidence: [1.0, 0.5, 0.25]
+    trust_scale: [null, 1.0, 0.75]
+    agreement_s: [1.0, 2.0]
+    clean_tolerance: 0.005
+    failing_tolerance: 0.01
   seed0: 7000
   seed: 18

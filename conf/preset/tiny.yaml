@@ -74,3 +74,8 @@ fusion:
   response_window_s: 1.0
   failure_start: 0.5   # the tiny route is 3 s: the failing stretch must reach past the first response window
   failure_share: 0.5
+  fit:                # two validation routes, two candidates
+    routes: 2
+    response_evidence: [1.0]
+    trust_scale: [null, 1.0]
+    agreement_s: [1.0]

@@ -230,16 +230,26 @@ class CameraCfg(Strict):
     seed: Annotated[int, Field(ge=0)]
 
 
+class FusionFitCfg(Strict):
+    """The fused filter's weighting, chosen on validation routes (fusion/route.py fit): every combination."""
+    routes: Annotated[int, Field(ge=1, le=1000)]                      # validation route realisations
+    response_evidence: Annotated[list[Annotated[float, Field(gt=0, le=1)]], Field(min_length=1)]
+    trust_scale: Annotated[list[Annotated[float, Field(gt=0, le=1)] | None], Field(min_length=1)]  # null: no check
+    agreement_s: Annotated[list[Positive], Field(min_length=1)]       # the camera's agreement, averaged over
+    clean_tolerance: Positive     # the margins' units: fused - camera, camera clean
+    failing_tolerance: Positive   # fused - the better branch, camera failing
+
+
 class FusionCfg(Strict):
-    route_realisations: Annotated[int, Field(ge=2)]
+    route_realisations: Annotated[int, Field(ge=2, le=1000)]   # reported realisations 0.. (validation: from 1000)
     failure_start: Annotated[float, Field(ge=0, lt=1)]     # the camera fails from this share of the route ...
     failure_share: Annotated[float, Field(gt=0, le=1)]     # ... for this share of it
     change_rate_per_s: Positive                            # the filter's road-change prior
     camera_fail_rate_per_s: Annotated[float, Field(ge=0)]  # each branch fails (both 0: no failure states,
     response_fail_rate_per_s: Annotated[float, Field(ge=0)]  # the plain product)
     recover_rate_per_s: Positive                           # a failed branch comes back
-    camera_evidence: Annotated[float, Field(gt=0, le=1)]   # share of a camera frame's evidence counted as new
-    response_evidence: Annotated[float, Field(gt=0, le=1)] # ... of a response window's
+    camera_evidence: Annotated[float, Field(gt=0, le=1)]   # share of a photo's evidence counted (over its frames)
+    fit: FusionFitCfg
     response_window_s: Positive                            # the response recogniser's window on the route
     seed0: Annotated[int, Field(ge=0)]
     seed: Annotated[int, Field(ge=0)]

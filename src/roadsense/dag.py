@@ -340,12 +340,13 @@ STAGES.update({s.name: s for s in [
           metrics=(paths.RESPONSE_METRICS,),
           mem_mb=3000),
     Stage("fusion",
-          help="camera and response fused along the route (a filter with failure states) against each alone and "
-          "their average, the camera clean and failing: accuracy, time to switch, route objective",
+          help="camera and response fused along the route (a filter with failure states, its weighting fitted on "
+          "validation routes) against each alone and their average, the camera clean and failing: accuracy, time to "
+          "switch, route objective",
           func="roadsense.stages.fusion:stage",
           per_road=False,
           deps=(paths.RESPONSE_ROUTE_MODEL, paths.CAMERA_PROBABILITIES, paths.GA_RESULT),
-          outs=(paths.FUSION_ROUTE, paths.FUSION_SUMMARY, paths.FIG_FUSION),
+          outs=(paths.FUSION_ROUTE, paths.FUSION_SUMMARY, paths.FUSION_FIT, paths.FIG_FUSION),
           params=("fusion", "control", "response", "roads", "car", "simulation", "mr_damper", "iso8608", *GA_SCORING,
            "verdict.confidence"),
           metrics=(paths.FUSION_METRICS,),

@@ -111,13 +111,14 @@ FIG_RESPONSE = "reports/figures/response_recognition.png"
 # the camera under corruption (vision/corrupt.py)
 CAMERA_CORRUPTION = "results/camera/corruption.csv"     # per corruption x severity: accuracy, interval, ECE
 CAMERA_METRICS = "results/camera/metrics.json"          # clean accuracy and ECE, the camera's temperature
-CAMERA_PROBABILITIES = "results/camera/probabilities.npz"  # per test photo, clean and per corruption x severity
+CAMERA_PROBABILITIES = "results/camera/probabilities.npz"  # per test photo, clean and per corruption x severity; val/: the clean validation photos
 FIG_CAMERA = "reports/figures/camera_corruption.png"
 
 # camera + response fused along the route (fusion/)
 FUSION_ROUTE = "results/fusion/route.csv"          # per realisation x camera condition x strategy
 FUSION_SUMMARY = "results/fusion/summary.csv"      # per camera condition x strategy: means and intervals
 FUSION_METRICS = "results/fusion/metrics.json"
+FUSION_FIT = "results/fusion/fit.csv"              # the fused filter's candidates on the validation routes
 FIG_FUSION = "reports/figures/fusion_route.png"
 
 # every figure of the report, in reading order, with its title (reports/reproduction.md, snakemake --report)

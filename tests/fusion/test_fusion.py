@@ -9,6 +9,7 @@ import pytest
 from roadsense import calibration as C
 from roadsense import config
 from roadsense.fusion import route as fr
+from roadsense.fusion import trust
 from roadsense.fusion.filter import forward
 from roadsense.stages import response as stage
 from roadsense.stages.fusion import summarise
@@ -80,6 +81,75 @@ def test_without_failure_states_one_frame_is_the_normalised_product_and_nan_is_n
     np.testing.assert_allclose(post[0], cam[0])
 
 
+def test_a_zero_weight_frame_is_no_evidence_and_per_frame_weights_equal_scalar_ones():
+    rng = np.random.default_rng(1)
+    cam, resp = rng.dirichlet(np.ones(4), 30), rng.dirichlet(np.ones(4), 30)
+    w = np.ones(30)
+    w[[3, 17]] = 0.0
+    gated = cam.copy()
+    gated[[3, 17]] = np.nan
+    np.testing.assert_allclose(forward(cam, resp, 0.05, 0.01, 0.1, (w, 1.0))[0], forward(gated, resp, 0.05, 0.01, 0.1)[0])
+    np.testing.assert_allclose(forward(cam, resp, 0.05, 0.01, 0.1, (np.full(30, 0.4), np.full(30, 0.7)), lag=2)[0],
+                               forward(cam, resp, 0.05, 0.01, 0.1, (0.4, 0.7), lag=2)[0])
+
+
+def test_a_photo_shown_over_several_frames_counts_once():
+    np.testing.assert_allclose(trust.per_photo(np.array([3, 3, 3, 5, 5, 3, 8])), [1 / 3, 1 / 3, 1 / 3, 0.5, 0.5, 1, 1])
+    assert trust.per_photo(np.array([], int)).size == 0
+
+
+def test_agreement_averages_the_branches_overlap_and_trust_falls_from_the_clean_level_to_chance():
+    ref = _onehot(np.zeros(60, int), 4, 60, 1.0)
+    cam = _onehot(np.r_[np.zeros(30, int), np.full(30, 2)], 4, 60, 1.0)      # agrees, then names another road
+    cam[5] = np.nan                                                           # a gated frame keeps the last value
+    ref[:2] = np.nan                                                          # no response window yet
+    a = trust.agreement(cam, ref, frames=5)
+    assert np.isnan(a[:2]).all() and a[5] == a[4] == 1.0 and a[29] == 1.0
+    assert a[-1] < 0.01 and np.all(np.diff(a[30:]) < 0)
+    t = trust.camera_trust(a, clean_agreement=0.85, k=4, scale=1.0)
+    assert (t[:30] == 1.0).all() and t[-1] == 0.0                             # NaN (no reference yet): trusted
+    half = trust.camera_trust(np.array([0.25 + 0.3]), 0.85, 4, 1.0)
+    np.testing.assert_allclose(half, [0.5])                                   # linear from chance to the clean level
+    assert trust.camera_trust(np.array([0.25 + 0.3]), 0.85, 4, 0.5)[0] == 1.0 # half the height is enough at scale 0.5
+    assert (trust.camera_trust(a, 0.85, 4, None) == 1.0).all()
+
+
+def test_a_camera_confidently_naming_the_wrong_road_loses_its_trust_and_the_response_is_followed():
+    """The camera (0.95, a new photo each frame) names road 0 over a long stretch of road 2 that the response (0.5,
+    weaker) reads right: with its evidence counted whole it outvotes the response, failure states or not; with the
+    trust check its agreement with the response's own filter falls to chance and the fused filter follows the
+    response for most of the stretch. Before the stretch (both right) nothing changes."""
+    n = 200
+    truth = np.r_[np.zeros(50, int), np.full(150, 2)]
+    cam = _onehot(np.zeros(n, int), 4, n, 0.95)
+    resp = _onehot(truth, 4, n, 0.5)
+    photos = np.arange(n)
+    rates = (0.02, (0.002, 0.0002), 0.02)
+    ref = trust.reference(resp, rates, lag=0)
+    blind = trust.Weighting(1.0, None, 1.0).fuse(cam, resp, ref, photos, rates, 0, 10.0, 1.0, clean=0.8)
+    checked = trust.Weighting(1.0, 1.0, 1.0).fuse(cam, resp, ref, photos, rates, 0, 10.0, 1.0, clean=0.8)
+    assert (blind.argmax(1)[50:] == 0).mean() > 0.9
+    assert (checked.argmax(1)[50:] == 2).mean() > 0.8 and (checked.argmax(1)[:50] == 0).all()
+
+
+def test_generic_failures_never_show_the_true_road():
+    rng = np.random.default_rng(0)
+    labels = np.repeat(np.arange(4), 3)
+    probs = np.eye(4)[labels] * 0.9 + 0.025
+    photos = np.repeat(np.arange(12), 2)
+    cam, bad = probs[photos], np.r_[np.zeros(8, bool), np.ones(16, bool)]
+    for kind in ("wrong", "stuck"):
+        out = fr.generic_failure(kind, cam, photos, bad, probs, labels, rng)
+        np.testing.assert_array_equal(out[~bad], cam[~bad])
+        named = out[bad].argmax(1)
+        assert (named != labels[photos[bad]]).all()
+        if kind == "stuck":   # one road wherever it is not the true one
+            true = labels[photos[bad]]
+            assert any((named[true != r] == r).all() for r in range(4))
+    out = fr.generic_failure("blind", cam, photos, bad, probs, labels, rng)
+    assert np.isnan(out[bad]).all() and not np.isnan(out[~bad]).any()
+
+
 @pytest.fixture(scope="module")
 def tiny():
     """The tiny config on a longer route whose roads have one speed each, and a response 'recogniser' that reads
@@ -105,7 +175,12 @@ def test_route_study_scores_every_strategy_and_a_blind_camera_leaves_the_respons
               "blackout/5": _onehot(np.zeros(len(labels), int), 4, len(labels), 0.95),   # black: always "asphalt"
               "ok/blackout/5": np.zeros(len(labels), bool)}                            # ... and the gate sees it
     currents = dict(zip(names, (0.05, 0.1, 0.2, 0.3)))
-    rows = pd.DataFrame(fr.study(cfg, camera, labels, names, recognise, currents))
+    weighting, clean, fit_rows = fr.fit(cfg, {k: camera[k] for k in ("clean", "ok/clean")}, labels, names, recognise,
+                                        currents)
+    assert len(fit_rows) == len(fr.candidates(cfg.fusion.fit)) == 2 and 0.25 < clean <= 1.0
+    assert max(r["criterion"] for r in fit_rows) == next(r["criterion"] for r in fit_rows
+                                                         if r["trust_scale"] == weighting.trust_scale)
+    rows = pd.DataFrame(fr.study(cfg, camera, labels, names, recognise, currents, weighting, clean))
     assert len(rows) == 2 * 2 * len(fr.STRATEGIES)
     oracle = rows[rows["strategy"] == "oracle"]
     assert (oracle["accuracy"] == 1.0).all()

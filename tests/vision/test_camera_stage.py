@@ -49,5 +49,10 @@ def test_the_feature_gate_only_ever_refuses_more_frames_and_the_stage_reports_wh
         np.testing.assert_array_equal(with_gate[k.removeprefix("ok/")], without[k.removeprefix("ok/")])
     assert with_gate["ok/clean"].sum() < without["ok/clean"].sum()
     assert not without["ok/blackout/5"].any()
+    n_val = len(without["val/labels"])   # the clean validation photos, which the fusion stage fits its filter on
+    assert n_val > 0 and without["val/clean"].shape == (n_val, 4) and without["val/ok/clean"].shape == (n_val,)
+    np.testing.assert_allclose(without["val/clean"].sum(axis=1), 1.0)
+    assert not (with_gate["val/ok/clean"] & ~without["val/ok/clean"]).any()
+    assert with_gate["val/ok/clean"].mean() <= 0.5 + 1.0 / n_val   # the threshold is their median distance
     metrics = json.loads((project / "results/camera/metrics.json").read_text())
     assert metrics["clean.passes_gate"] == pytest.approx(with_gate["ok/clean"].mean())

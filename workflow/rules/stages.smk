@@ -671,7 +671,7 @@ rule response:
 
 
 rule fusion:
-    # camera and response fused along the route (a filter with failure states) against each alone and their average, the camera clean and failing: accuracy, time to switch, route objective
+    # camera and response fused along the route (a filter with failure states, its weighting fitted on validation routes) against each alone and their average, the camera clean and failing: accuracy, time to switch, route objective
     input:
         "results/response/model_route.pt",
         "results/camera/probabilities.npz",
@@ -680,6 +680,7 @@ rule fusion:
     output:
         "results/fusion/route.csv",
         "results/fusion/summary.csv",
+        "results/fusion/fit.csv",
         report("reports/figures/fusion_route.png", caption="../report/fusion_route.rst", category="Camera and response fused", labels={"figure": "Camera and response fused on the route, the camera failing over a stretch"}),
         "results/fusion/metrics.json",
     params:

@@ -589,6 +589,7 @@ $defs:
     additionalProperties: false
     properties:
       route_realisations:
+        maximum: 1000
         minimum: 2
         title: Route Realisations
         type: integer
@@ -623,11 +624,8 @@ $defs:
         maximum: 1
         title: Camera Evidence
         type: number
-      response_evidence:
-        exclusiveMinimum: 0
-        maximum: 1
-        title: Response Evidence
-        type: number
+      fit:
+        $ref: '#/$defs/FusionFitCfg'
       response_window_s:
         exclusiveMinimum: 0
         title: Response Window S
@@ -649,11 +647,62 @@ $defs:
     - response_fail_rate_per_s
     - recover_rate_per_s
     - camera_evidence
-    - response_evidence
+    - fit
     - response_window_s
     - seed0
     - seed
     title: FusionCfg
+    type: object
+  FusionFitCfg:
+    additionalProperties: false
+    description: 'The fused filter''s weighting, chosen on validation routes (fusion/route.py fit): every combination.'
+    properties:
+      routes:
+        maximum: 1000
+        minimum: 1
+        title: Routes
+        type: integer
+      response_evidence:
+        items:
+          exclusiveMinimum: 0
+          maximum: 1
+          type: number
+        minItems: 1
+        title: Response Evidence
+        type: array
+      trust_scale:
+        items:
+          anyOf:
+          - exclusiveMinimum: 0
+            maximum: 1
+            type: number
+          - type: 'null'
+        minItems: 1
+        title: Trust Scale
+        type: array
+      agreement_s:
+        items:
+          exclusiveMinimum: 0
+          type: number
+        minItems: 1
+        title: Agreement S
+        type: array
+      clean_tolerance:
+        exclusiveMinimum: 0
+        title: Clean Tolerance
+        type: number
+      failing_tolerance:
+        exclusiveMinimum: 0
+        title: Failing Tolerance
+        type: number
+    required:
+    - routes
+    - response_evidence
+    - trust_scale
+    - agreement_s
+    - clean_tolerance
+    - failing_tolerance
+    title: FusionFitCfg
     type: object
   GaCfg:
     additionalProperties: false

@@ -19,12 +19,14 @@ import numpy as np
 
 
 def forward(cam: np.ndarray, resp: np.ndarray, change_p: float, fail_p, recover_p: float,
-            weights: tuple[float, float] = (1.0, 1.0), lag: int = 0) -> tuple[np.ndarray, np.ndarray]:
+            weights=(1.0, 1.0), lag: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Filtered road posteriors (frames, K) and each branch's probability of working (frames, 2), from the two
     branches' calibrated probabilities per frame (frames, K); a row of NaN is a frame the branch did not see.
-    weights: the exponent on each branch's likelihood (the share of a frame's evidence counted as new);
+    weights: the exponent on each branch's likelihood (the share of a frame's evidence counted as new), one per
+    branch or one per branch and frame ((frames,) arrays; 0 is a frame with no evidence);
     lag: the frames a response window spans (0: it describes the current road at once)."""
     n, k = cam.shape
+    w_cam, w_resp = (np.broadcast_to(np.asarray(w, dtype=float), (n,)) for w in weights)
     fails = np.broadcast_to(np.asarray(fail_p, dtype=float), (2,))    # camera's, response's
     prior, flags = [], []
     for fp in fails:
@@ -46,9 +48,9 @@ def forward(cam: np.ndarray, resp: np.ndarray, change_p: float, fail_p, recover_
             alpha = np.einsum("kgab,ac,bd->kgcd", alpha, flags[0], flags[1])
         like = np.ones_like(alpha)
         if not np.isnan(cam[i]).any():
-            like[:, :, 1, :] *= ((k * cam[i]) ** weights[0])[:, None, None]
+            like[:, :, 1, :] *= ((k * cam[i]) ** w_cam[i])[:, None, None]
         if not np.isnan(resp[i]).any():
-            like[:, lag, :, 1] *= ((k * resp[i]) ** weights[1])[:, None]
+            like[:, lag, :, 1] *= ((k * resp[i]) ** w_resp[i])[:, None]
         alpha = alpha * like
         alpha /= alpha.sum()
         posts[i] = alpha.sum(axis=(1, 2, 3))

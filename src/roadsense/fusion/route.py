@@ -10,12 +10,15 @@ back into what the sensors read); the car's sensors as in response_data. Per cam
 - the response's calibrated probabilities for the latest whole window (fusion.response_window_s) of the sensors
   (results/response/model_route.pt).
 Strategies: the camera, the response (each with the loop's vote, control.vote_frames), their average, and the
-fused filter (filter.py), and the oracle (the true road). Frames are scored against the road under
+fused filter (filter.py, its camera frames weighted by trust.py, the weighting chosen on validation routes by fit()),
+and the oracle (the true road). Frames are scored against the road under
 the wheel, from the first frame with a response window on; the current follows each strategy's road through the
 actuator, and the route objective is eq. 4.1 per segment against the passive car (control.drive), as in the loop.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,7 +30,7 @@ from ..roads import iso8608, profile
 from ..suspension import actuator as act
 from ..suspension import metrics
 from ..suspension import quarter_car as qc
-from .filter import forward
+from . import trust
 
 STRATEGIES = ("camera", "response", "average", "fused", "oracle")
 
@@ -116,49 +119,164 @@ def rates(cfg) -> tuple[float, tuple[float, float], float]:
     return p(f.change_rate_per_s), (p(f.camera_fail_rate_per_s), p(f.response_fail_rate_per_s)), p(f.recover_rate_per_s)
 
 
+VALIDATION = 1000   # validation routes are realisations VALIDATION, VALIDATION + 1, ...: none shared with the reported
+FAILURES = ("wrong", "stuck", "blind")   # the camera failures the fit guards against (no corruption of the study)
+
+
+@dataclass
+class Drive:
+    """One route realisation driven: its sensors' response probabilities per frame, the truth, and what is scored."""
+    route: rt.Route
+    rs: dr.RouteSetup
+    f_t: np.ndarray
+    resp: np.ndarray        # (frames, K) response probabilities (NaN before the first window)
+    ref: np.ndarray         # the response-only filter's posteriors (trust.reference)
+    truth: np.ndarray       # the road under the wheel per frame
+    under: np.ndarray       # the road under the wheel per simulation step
+    scored: np.ndarray      # frames with a response window on
+    bad: np.ndarray         # frames inside the camera's failing stretch
+
+
+def drive(cfg, n: int, classes: list[str], recognise, current_of: np.ndarray, rates, lag: int) -> Drive:
+    f, c = cfg.fusion, cfg.control
+    route = realisation(cfg, n)
+    rs = dr.drive(cfg, route)
+    under = np.array([classes.index(route.roads[j]) for j in rs.segment])
+    f_t = rt.frame_times(route, c.frame_rate_hz)
+    resp, first = response_probabilities(cfg, rs, current_of[under], recognise, f_t, f.seed0 + 500_000 + n)
+    truth = np.array([classes.index(route.roads[j]) for j in route.segment_at(route.position(f_t))])
+    return Drive(route, rs, f_t, resp, trust.reference(resp, rates, lag), truth, under, f_t >= first,
+                 failing(cfg, f_t, route.duration_s))
+
+
+def generic_failure(kind: str, cam: np.ndarray, photos: np.ndarray, bad: np.ndarray, probs: np.ndarray,
+                    labels: np.ndarray, rng) -> np.ndarray:
+    """The camera's frames with a failure of no corruption's making inside the failing stretch: "wrong" shows each
+    photo's probabilities for a photo of another road, "stuck" for photos of one other road all along, "blind"
+    none. cam: the clean frames' probabilities (NaN where gated); probs, labels: the photos'."""
+    out = cam.copy()
+    if kind == "blind":
+        out[bad] = np.nan
+        return out
+    k = probs.shape[1]
+    stuck = int(rng.integers(k))
+    starts = np.flatnonzero(np.r_[True, photos[1:] != photos[:-1]])
+    for lo, hi in zip(starts, np.r_[starts[1:], len(photos)]):
+        if not bad[lo]:
+            continue
+        true = labels[photos[lo]]
+        other = stuck if kind == "stuck" and stuck != true else int(rng.choice([j for j in range(k) if j != true]))
+        out[lo:hi] = probs[int(rng.choice(np.flatnonzero(labels == other)))]
+    return out
+
+
+def _camera(camera: dict, photos: np.ndarray, bad: np.ndarray, cond: str) -> np.ndarray:
+    """Per frame the camera's probabilities under `cond` inside the failing stretch (clean outside), NaN where the
+    quality gate refuses the frame (no evidence from a frame unlike the training photos)."""
+    cam_p, gate = camera["clean"][photos].copy(), camera["ok/clean"][photos].copy()
+    if cond != "clean":
+        cam_p[bad], gate[bad] = camera[cond][photos[bad]], camera[f"ok/{cond}"][photos[bad]]
+    cam_p[~gate] = np.nan
+    return cam_p
+
+
+def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
+        progress=None) -> tuple[trust.Weighting, float, list[dict]]:
+    """The fused filter's weighting chosen on fusion.fit.routes validation routes with the validation photos
+    (camera: "clean" and "ok/clean" of those photos, labels): the candidate of fusion.fit whose worst margin is
+    largest, each margin in units of its tolerance — clean: fused - camera frame accuracy (clean_tolerance);
+    each of FAILURES over the failing stretch: fused - the better branch (failing_tolerance). Returns it, the clean
+    camera's agreement with the response, and a row per candidate."""
+    f, c = cfg.fusion, cfg.control
+    rates, lag = _rates_lag(cfg)
+    current_of = np.array([currents[r] for r in classes])
+    drives, cams, photos = [], [], []
+    for j in range(f.fit.routes):
+        d = drive(cfg, VALIDATION + j, classes, recognise, current_of, rates, lag)
+        ph = camera_frames(cfg, d.route, d.f_t, labels, classes, np.random.default_rng([f.seed, VALIDATION + j, 1]))
+        drives.append(d), photos.append(ph), cams.append(_camera(camera, ph, d.bad, "clean"))
+        if progress:
+            progress()
+    clean = trust.clean_agreement(cams, [d.ref for d in drives])
+    rng = np.random.default_rng([f.seed, VALIDATION])
+    conds = {"clean": cams} | {kind: [generic_failure(kind, cam, ph, d.bad, camera["clean"], labels, rng)
+                                      for cam, ph, d in zip(cams, photos, drives)] for kind in FAILURES}
+
+    def accuracy(pred, d, failing_only):
+        keep = d.scored & d.bad if failing_only else d.scored
+        return float((pred == d.truth)[keep].mean())
+
+    def mean_acc(preds, failing_only):
+        return float(np.mean([accuracy(p, d, failing_only) for p, d in zip(preds, drives)]))
+
+    response = [voted(d.resp, c.vote_frames) for d in drives]
+    branch = {cond: (mean_acc([voted(cam, c.vote_frames) for cam in cams_], cond != "clean"),
+                     mean_acc(response, cond != "clean")) for cond, cams_ in conds.items()}
+    rows, best = [], None
+    for w in candidates(f.fit):
+        row = {"response_evidence": w.response_evidence, "trust_scale": w.trust_scale, "agreement_s": w.agreement_s}
+        margins = []
+        for cond, cams_ in conds.items():
+            fused = mean_acc([w.fuse(cam, d.resp, d.ref, ph, rates, lag, c.frame_rate_hz, f.camera_evidence, clean)
+                              .argmax(axis=1) for cam, d, ph in zip(cams_, drives, photos)], cond != "clean")
+            better = branch[cond][0] if cond == "clean" else max(branch[cond])
+            row[f"{cond}.fused"], row[f"{cond}.vs_better"] = fused, fused - better
+            margins.append((fused - better) / (f.fit.clean_tolerance if cond == "clean" else f.fit.failing_tolerance))
+        row["criterion"] = float(min(margins))
+        rows.append(row)
+        if best is None or row["criterion"] > best[0]:
+            best = (row["criterion"], w)
+    return best[1], clean, rows
+
+
+def candidates(fit_cfg) -> list[trust.Weighting]:
+    """Every combination of fusion.fit's lists (one agreement window when the trust check is off)."""
+    out = []
+    for scale in fit_cfg.trust_scale:
+        for window in (fit_cfg.agreement_s if scale is not None else fit_cfg.agreement_s[:1]):
+            out += [trust.Weighting(float(r), scale, float(window)) for r in fit_cfg.response_evidence]
+    return out
+
+
+def _rates_lag(cfg):
+    return rates(cfg), int(round(cfg.fusion.response_window_s * cfg.control.frame_rate_hz))
+
+
 def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
-          progress=None) -> list[dict]:
+          weighting: trust.Weighting, clean: float, progress=None) -> list[dict]:
     """Rows per realisation x camera condition x strategy: frame accuracy (all scored frames, and inside the
     failing stretch), mean time to switch, the route objective. camera: condition ("clean", or "<corruption>/<severity>")
     -> (photos, K) calibrated probabilities of the test photos (labels), and "ok/<condition>" -> (photos,) whether
     each passes the camera's quality gate (a frame that does not gives no camera evidence to any strategy);
-    recognise(features, raw windows) -> the response's calibrated probabilities; currents: each road's GA current."""
+    recognise(features, raw windows) -> the response's calibrated probabilities; currents: each road's GA current;
+    weighting, clean: the fused filter's (fit())."""
     f, c, dt = cfg.fusion, cfg.control, cfg.simulation.dt_s
     car, actuator = metrics.car_from(cfg), act.Actuator.of(cfg)
     current_of = np.array([currents[r] for r in classes])
-    change_p, fail_p, recover_p = rates(cfg)
-    weights = (f.camera_evidence, f.response_evidence)
-    lag = int(round(f.response_window_s * c.frame_rate_hz))      # frames a response window spans
+    rates_, lag = _rates_lag(cfg)
     rows = []
     for n in range(f.route_realisations):
-        route = realisation(cfg, n)
-        rs = dr.drive(cfg, route)
-        under = np.array([classes.index(route.roads[j]) for j in rs.segment])
-        f_t = rt.frame_times(route, c.frame_rate_hz)
-        resp_p, first = response_probabilities(cfg, rs, current_of[under], recognise, f_t, f.seed0 + 500_000 + n)
-        truth = np.array([classes.index(route.roads[j]) for j in route.segment_at(route.position(f_t))])
-        scored, bad = f_t >= first, failing(cfg, f_t, route.duration_s)
-        photos = camera_frames(cfg, route, f_t, labels, classes, np.random.default_rng([f.seed, n, 1]))
+        d = drive(cfg, n, classes, recognise, current_of, rates_, lag)
+        photos = camera_frames(cfg, d.route, d.f_t, labels, classes, np.random.default_rng([f.seed, n, 1]))
+
         def score(pred: np.ndarray, cmd: np.ndarray) -> dict:
-            tr = qc.trace(rs.road_half, dt, car, metrics.mr_damper_from(cfg, act.apply(cmd, dt, actuator)))
-            right = pred == truth
-            return {"accuracy": float(right[scored].mean()),
-                    "accuracy_failing": float(right[scored & bad].mean()) if (scored & bad).any() else np.nan,
-                    "switch_s": float(np.mean(switch_times(route, f_t, truth, pred))), "objective": rs.score(cfg, tr)[1]}
+            tr = qc.trace(d.rs.road_half, dt, car, metrics.mr_damper_from(cfg, act.apply(cmd, dt, actuator)))
+            right = pred == d.truth
+            inside = d.scored & d.bad
+            return {"accuracy": float(right[d.scored].mean()),
+                    "accuracy_failing": float(right[inside].mean()) if inside.any() else np.nan,
+                    "switch_s": float(np.mean(switch_times(d.route, d.f_t, d.truth, pred))),
+                    "objective": d.rs.score(cfg, tr)[1]}
 
         def by_frames(pred: np.ndarray) -> dict:
-            return score(pred, rt.schedule(rs.t, f_t, current_of[pred]))
+            return score(pred, rt.schedule(d.rs.t, d.f_t, current_of[pred]))
 
         # the response and the oracle never see the camera: driven once, the same row under every condition
-        same = {"response": by_frames(voted(resp_p, c.vote_frames)), "oracle": score(truth, current_of[under])}
+        same = {"response": by_frames(voted(d.resp, c.vote_frames)), "oracle": score(d.truth, current_of[d.under])}
         for cond in (k for k in camera if not k.startswith("ok/")):
-            cam_p = camera["clean"][photos].copy()
-            gate = camera["ok/clean"][photos].copy()
-            if cond != "clean":
-                cam_p[bad], gate[bad] = camera[cond][photos[bad]], camera[f"ok/{cond}"][photos[bad]]
-            cam_p[~gate] = np.nan           # the quality gate: no evidence from a frame unlike the training photos
-            fused, _ = forward(cam_p, resp_p, change_p, fail_p, recover_p, weights, lag)
-            both = np.stack([cam_p, resp_p])
+            cam_p = _camera(camera, photos, d.bad, cond)
+            fused = weighting.fuse(cam_p, d.resp, d.ref, photos, rates_, lag, c.frame_rate_hz, f.camera_evidence, clean)
+            both = np.stack([cam_p, d.resp])
             seen = (~np.isnan(both)).sum(axis=0)
             avg = np.where(seen > 0, np.nansum(both, axis=0) / np.maximum(seen, 1), np.nan)   # one branch if one saw
             results = {"camera": by_frames(voted(cam_p, c.vote_frames)), "response": same["response"],

@@ -182,7 +182,13 @@ def fusion_lines(cfg) -> list[str]:
              f"camera fails from {f.failure_start:.0%} of the route for {f.failure_share:.0%} of it under each "
              f"corruption of the camera study, at each severity. The response reads {f.response_window_s:g} s windows "
              "(`fusion.response_window_s`). Frames are scored against the road under the wheel; "
-             "the route objective is eq. 4.1 per segment against the passive car (oracle = the true road's current).", "",
+             "the route objective is eq. 4.1 per segment against the passive car (oracle = the true road's current). "
+             f"The fused filter's weighting was chosen on {f.fit.routes} validation routes with the validation photos "
+             "and three camera failures of no corruption's making (`fusion.fit`, `results/fusion/fit.csv`): response "
+             f"evidence {m['fit.response_evidence']:g} per frame, the camera's trust "
+             + ("not checked" if m["fit.trust_scale"] is None else
+                f"falling from {m['fit.trust_scale']:g} x the clean camera's agreement with the response "
+                f"({m['fit.clean_agreement']:.3f}) to chance, averaged over {m['fit.agreement_s']:g} s") + ".", "",
              "| camera | strategy | frame accuracy | while failing | − the better branch | time to switch [s] | "
              "objective over the oracle's |", "|---|---|---|---|---|---|---|"]
     shown = s[s["camera"].isin(["clean", *[c for c in s["camera"].unique() if c.endswith(f"/{max(cfg.camera.severities)}")]])]

@@ -73,9 +73,12 @@ def robustness(cfg) -> None:
                              "passes_gate": float(probs[f"ok/{kind}/{sev}"].mean())})
                 if sev == max(c.severities):
                     samples[f"{kind} {sev}"] = frames[0]
+        # the clean validation photos too: the fusion stage fits its filter on them, never on the test photos
+        val_ok = gate.ok(imgs[val]) & (features.ok(val_f) if use_features else True)
         with atomic_path(paths.CAMERA_PROBABILITIES, ".npz") as tmp:
             with open(tmp, "wb") as fh:
-                np.savez(fh, labels=y, classes=np.array(meta["classes"]), **probs)
+                np.savez(fh, labels=y, classes=np.array(meta["classes"]), **probs, **{
+                    "val/labels": labels[val], "val/clean": C.rescaled(val_p, t), "val/ok/clean": val_ok})
         table = pd.DataFrame(rows)
         write_csv(paths.CAMERA_CORRUPTION, table)
         worst = table.loc[table["accuracy"].idxmin()]

@@ -58,22 +58,43 @@ def stage(cfg) -> None:
         if sorted(classes) != sorted(cam_classes) or classes != response_classes(cfg):
             raise InputError(f"{paths.CAMERA_PROBABILITIES}: the camera's roads {cam_classes} are not the response "
                              f"recogniser's {classes}: rerun camera and response")
+        if "val/clean" not in cam.files:
+            raise InputError(f"{paths.CAMERA_PROBABILITIES}: no validation photos' probabilities (val/clean), which the "
+                             "fused filter is fitted on: rerun the camera stage")
         order = [cam_classes.index(c) for c in classes]          # the camera's columns in the response's order
-        probs = {k: cam[k] if k.startswith("ok/") else cam[k][:, order] for k in cam.files if k not in ("labels", "classes")}
-        labels = np.array([classes.index(cam_classes[k]) for k in cam["labels"]])
+
+        def columns(key):
+            return cam[key] if "ok/" in key else cam[key][:, order]
+
+        def relabel(key):
+            return np.array([classes.index(cam_classes[k]) for k in cam[key]])
+
+        probs = {k: columns(k) for k in cam.files if k not in ("labels", "classes") and not k.startswith("val/")}
+        val = {k.removeprefix("val/"): columns(k) for k in ("val/clean", "val/ok/clean")}
+        labels, val_labels = relabel("labels"), relabel("val/labels")
         currents = {r: read_json(paths.fill(paths.GA_RESULT, road=r))["best_current_a"] for r in classes}
-        bar = tqdm(total=cfg.fusion.route_realisations, desc="fusion routes", unit="route", mininterval=1.0)
-        rows = fr.study(cfg, probs, labels, classes, recognise, currents, progress=bar.update)
+        f = cfg.fusion
+        bar = tqdm(total=f.fit.routes + f.route_realisations, desc="fusion routes (validation, then reported)",
+                   unit="route", mininterval=1.0)
+        weighting, clean, fit_rows = fr.fit(cfg, val, val_labels, classes, recognise, currents, progress=bar.update)
+        write_csv(paths.FUSION_FIT, pd.DataFrame(fit_rows))
+        rows = fr.study(cfg, probs, labels, classes, recognise, currents, weighting, clean, progress=bar.update)
         bar.close()
         table = pd.DataFrame(rows)
         write_csv(paths.FUSION_ROUTE, table)
         summary = summarise(table, cfg.verdict.confidence)
         write_csv(paths.FUSION_SUMMARY, summary)
-        result = headline(summary)
+        result = headline(summary) | {
+            "fit.response_evidence": weighting.response_evidence,
+            "fit.trust_scale": weighting.trust_scale,
+            "fit.agreement_s": weighting.agreement_s, "fit.clean_agreement": clean,
+            "fit.criterion": max(r["criterion"] for r in fit_rows)}
         write_json(paths.FUSION_METRICS, result)
         plots.fusion(summary, paths.FIG_FUSION)
-        run_.log_metrics({k: v for k, v in result.items() if not isinstance(v, str)})
-        run_.log_artifact(paths.FUSION_SUMMARY, paths.FIG_FUSION)
+        run_.log_metrics({k: v for k, v in result.items() if isinstance(v, (int, float))})
+        run_.log_artifact(paths.FUSION_SUMMARY, paths.FUSION_FIT, paths.FIG_FUSION)
+        print(f"fusion: weighting fitted on {f.fit.routes} validation routes: response evidence "
+              f"{weighting.response_evidence:g}, trust scale {weighting.trust_scale}, agreement over {weighting.agreement_s:g} s")
         print(f"fusion: camera clean, fused - camera {result['clean.fused_minus_camera']:+.4f}; camera failing, fused - "
               f"better branch at worst {result['failing.worst_vs_better']:+.4f}; objective over the oracle's "
               f"{result['failing.objective_vs_oracle_mean']:+.2%} (camera only {result['failing.camera_objective_vs_oracle_mean']:+.2%})")

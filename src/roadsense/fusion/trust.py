@@ -1,0 +1,89 @@
+"""How much of the camera's evidence the fused filter counts, frame by frame.
+
+Two things the filter's frames do not say by themselves:
+- a photo shown over several frames is one observation, not several: each of its frames carries 1 / (frames showing
+  it) of the camera's evidence (`per_photo`);
+- a camera gone wrong stays confident (fog, dirt: the camera study's ECE), so its probabilities cannot say it has
+  failed. Its agreement with the response can: the expected agreement sum_r cam[r] ref[r] with the response-only
+  filter's posterior `ref`, averaged over the last `agreement_s` (`agreement`), is the clean camera's on validation
+  routes when it works and 1/K (chance) when its roads are unrelated to the road. The camera's weight falls linearly
+  from 1 at `scale` x the clean agreement's height above chance to 0 at chance (`camera_trust`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .filter import forward
+
+
+def per_photo(photos: np.ndarray) -> np.ndarray:
+    """(frames,) 1 / the length of the run of consecutive frames showing each frame's photo."""
+    photos = np.asarray(photos)
+    if photos.size == 0:
+        return np.zeros(0)
+    run = np.cumsum(np.r_[True, photos[1:] != photos[:-1]]) - 1
+    return 1.0 / np.bincount(run)[run]
+
+
+def agreement(cam: np.ndarray, ref: np.ndarray, frames: float) -> np.ndarray:
+    """(frames,) exponential average over ~`frames` frames of sum_r cam[r] ref[r]; frames where either is missing
+    (NaN) keep the last value, NaN before the first."""
+    out = np.full(len(cam), np.nan)
+    seen = ~(np.isnan(cam).any(axis=1) | np.isnan(ref).any(axis=1))
+    g, cur = 1.0 / max(frames, 1.0), np.nan
+    for i in range(len(cam)):
+        if seen[i]:
+            x = float(cam[i] @ ref[i])
+            cur = x if np.isnan(cur) else cur + g * (x - cur)
+        out[i] = cur
+    return out
+
+
+def camera_trust(agree: np.ndarray, clean_agreement: float, k: int, scale: float | None) -> np.ndarray:
+    """(frames,) in [0, 1]: 1 from `scale` x the clean camera's agreement height above chance (1/k), down to 0 at
+    chance; 1 before the first agreement and when scale is None (no check)."""
+    if scale is None:
+        return np.ones(len(agree))
+    height = scale * (clean_agreement - 1.0 / k)
+    if height <= 0:
+        return np.ones(len(agree))   # a camera no better than chance on validation: nothing to fall from
+    return np.clip((np.nan_to_num(agree, nan=clean_agreement) - 1.0 / k) / height, 0.0, 1.0)
+
+
+def reference(resp: np.ndarray, rates, lag: int) -> np.ndarray:
+    """The response-only filter's posteriors (frames, K) that the camera's agreement is measured against (NaN
+    before the first response window). Every frame counted whole: the filter that follows the response best alone."""
+    change_p, fail_p, recover_p = rates
+    ref, _ = forward(np.full_like(resp, np.nan), resp, change_p, fail_p, recover_p, (1.0, 1.0), lag)
+    ref[np.isnan(resp).any(axis=1)] = np.nan
+    return ref
+
+
+def clean_agreement(cams: list[np.ndarray], refs: list[np.ndarray]) -> float:
+    """The mean per-frame agreement sum_r cam[r] ref[r] over routes (frames where both are present)."""
+    x = np.concatenate([(c * r).sum(axis=1) for c, r in zip(cams, refs)])
+    return float(np.nanmean(x)) if np.isfinite(x).any() else float("nan")
+
+
+@dataclass(frozen=True)
+class Weighting:
+    """One choice of the fused filter's evidence weights (fitted on validation routes: fusion.fit)."""
+    response_evidence: float
+    trust_scale: float | None
+    agreement_s: float
+
+    def fuse(self, cam: np.ndarray, resp: np.ndarray, ref: np.ndarray, photos: np.ndarray, rates, lag: int,
+             frame_rate_hz: float, camera_evidence: float, clean: float) -> np.ndarray:
+        """Filtered posteriors (frames, K) of the camera (NaN rows: gated) and the response, the camera's frames
+        weighted per photo and by its trust against `ref` (reference()); `clean`: the clean camera's agreement on
+        validation routes (clean_agreement())."""
+        change_p, fail_p, recover_p = rates
+        w_cam = camera_evidence * per_photo(photos)
+        if self.trust_scale is not None:
+            agree = agreement(cam, ref, self.agreement_s * frame_rate_hz)
+            w_cam = w_cam * camera_trust(agree, clean, cam.shape[1], self.trust_scale)
+        post, _ = forward(cam, resp, change_p, fail_p, recover_p, (w_cam, self.response_evidence), lag)
+        return post
