@@ -112,6 +112,7 @@ def test_agreement_averages_the_branches_overlap_and_trust_falls_from_the_clean_
     np.testing.assert_allclose(half, [0.5])                                   # linear from chance to the clean level
     assert trust.camera_trust(np.array([0.25 + 0.3]), 0.85, 4, 0.5)[0] == 1.0 # half the height is enough at scale 0.5
     assert (trust.camera_trust(a, 0.85, 4, None) == 1.0).all()
+    assert (trust.camera_trust(a, float("nan"), 4, 1.0) == 1.0).all() and (trust.camera_trust(a, 0.2, 4, 1.0) == 1.0).all()
 
 
 def test_a_camera_confidently_naming_the_wrong_road_loses_its_trust_and_the_response_is_followed():

@@ -194,7 +194,9 @@ def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, cu
     for j in range(f.fit.routes):
         d = drive(cfg, VALIDATION + j, classes, recognise, current_of, rates, lag)
         ph = camera_frames(cfg, d.route, d.f_t, labels, classes, np.random.default_rng([f.seed, VALIDATION + j, 1]))
-        drives.append(d), photos.append(ph), cams.append(_camera(camera, ph, d.bad, "clean"))
+        drives.append(d)
+        photos.append(ph)
+        cams.append(_camera(camera, ph, d.bad, "clean"))
         if progress:
             progress()
     clean = trust.clean_agreement(cams, [d.ref for d in drives])

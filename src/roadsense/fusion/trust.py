@@ -48,8 +48,8 @@ def camera_trust(agree: np.ndarray, clean_agreement: float, k: int, scale: float
     if scale is None:
         return np.ones(len(agree))
     height = scale * (clean_agreement - 1.0 / k)
-    if height <= 0:
-        return np.ones(len(agree))   # a camera no better than chance on validation: nothing to fall from
+    if not height > 0:   # no better than chance on validation (or never seen there): nothing to fall from
+        return np.ones(len(agree))
     return np.clip((np.nan_to_num(agree, nan=clean_agreement) - 1.0 / k) / height, 0.0, 1.0)
 
 
