@@ -137,7 +137,7 @@ class Drive:
     bad: np.ndarray         # frames inside the camera's failing stretch
 
 
-def drive(cfg, n: int, classes: list[str], recognise, current_of: np.ndarray, rates, lag: int) -> Drive:
+def drive(cfg, n: int, classes: list[str], recognise, current_of: np.ndarray) -> Drive:
     f, c = cfg.fusion, cfg.control
     route = realisation(cfg, n)
     rs = dr.drive(cfg, route)
@@ -145,28 +145,28 @@ def drive(cfg, n: int, classes: list[str], recognise, current_of: np.ndarray, ra
     f_t = rt.frame_times(route, c.frame_rate_hz)
     resp, first = response_probabilities(cfg, rs, current_of[under], recognise, f_t, f.seed0 + 500_000 + n)
     truth = np.array([classes.index(route.roads[j]) for j in route.segment_at(route.position(f_t))])
-    return Drive(route, rs, f_t, resp, trust.reference(resp, rates, lag), truth, under, f_t >= first,
+    return Drive(route, rs, f_t, resp, trust.reference(resp, *_rates_lag(cfg)), truth, under, f_t >= first,
                  failing(cfg, f_t, route.duration_s))
 
 
 def generic_failure(kind: str, cam: np.ndarray, photos: np.ndarray, bad: np.ndarray, probs: np.ndarray,
                     labels: np.ndarray, rng) -> np.ndarray:
     """The camera's frames with a failure of no corruption's making inside the failing stretch: "wrong" shows each
-    photo's probabilities for a photo of another road, "stuck" for photos of one other road all along, "blind"
-    none. cam: the clean frames' probabilities (NaN where gated); probs, labels: the photos'."""
+    photo's probabilities for a photo of another road, "stuck" for photos of one other road all along (a photo whose
+    first frame is inside, all its frames), "blind" none. cam: the clean frames' probabilities (NaN where gated); probs, labels: the photos'."""
     out = cam.copy()
     if kind == "blind":
         out[bad] = np.nan
         return out
     k = probs.shape[1]
     stuck = int(rng.integers(k))
-    starts = np.flatnonzero(np.r_[True, photos[1:] != photos[:-1]])
-    for lo, hi in zip(starts, np.r_[starts[1:], len(photos)]):
-        if not bad[lo]:
-            continue
-        true = labels[photos[lo]]
+    runs = trust.photo_runs(photos)
+    first = np.r_[True, runs[1:] != runs[:-1]]
+    for run in runs[first & bad]:     # a photo fails whole when its first frame is inside the stretch
+        frames = runs == run
+        true = labels[photos[frames][0]]
         other = stuck if kind == "stuck" and stuck != true else int(rng.choice([j for j in range(k) if j != true]))
-        out[lo:hi] = probs[int(rng.choice(np.flatnonzero(labels == other)))]
+        out[frames] = probs[int(rng.choice(np.flatnonzero(labels == other)))]
     return out
 
 
@@ -188,11 +188,10 @@ def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, cu
     each of FAILURES over the failing stretch: fused - the better branch (failing_tolerance). Returns it, the clean
     camera's agreement with the response, and a row per candidate."""
     f, c = cfg.fusion, cfg.control
-    rates, lag = _rates_lag(cfg)
     current_of = np.array([currents[r] for r in classes])
     drives, cams, photos = [], [], []
     for j in range(f.fit.routes):
-        d = drive(cfg, VALIDATION + j, classes, recognise, current_of, rates, lag)
+        d = drive(cfg, VALIDATION + j, classes, recognise, current_of)
         ph = camera_frames(cfg, d.route, d.f_t, labels, classes, np.random.default_rng([f.seed, VALIDATION + j, 1]))
         drives.append(d)
         photos.append(ph)
@@ -219,11 +218,11 @@ def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, cu
         row = {"response_evidence": w.response_evidence, "trust_scale": w.trust_scale, "agreement_s": w.agreement_s}
         margins = []
         for cond, cams_ in conds.items():
-            fused = mean_acc([w.fuse(cam, d.resp, d.ref, ph, rates, lag, c.frame_rate_hz, f.camera_evidence, clean)
-                              .argmax(axis=1) for cam, d, ph in zip(cams_, drives, photos)], cond != "clean")
+            acc = mean_acc([fused(cfg, w, cam, d, ph, clean) for cam, d, ph in zip(cams_, drives, photos)],
+                           cond != "clean")
             better = branch[cond][0] if cond == "clean" else max(branch[cond])
-            row[f"{cond}.fused"], row[f"{cond}.vs_better"] = fused, fused - better
-            margins.append((fused - better) / (f.fit.clean_tolerance if cond == "clean" else f.fit.failing_tolerance))
+            row[f"{cond}.fused"], row[f"{cond}.vs_better"] = acc, acc - better
+            margins.append((acc - better) / (f.fit.clean_tolerance if cond == "clean" else f.fit.failing_tolerance))
         row["criterion"] = float(min(margins))
         rows.append(row)
         if best is None or row["criterion"] > best[0]:
@@ -244,6 +243,13 @@ def _rates_lag(cfg):
     return rates(cfg), int(round(cfg.fusion.response_window_s * cfg.control.frame_rate_hz))
 
 
+def fused(cfg, weighting: trust.Weighting, cam: np.ndarray, d: Drive, photos: np.ndarray, clean: float) -> np.ndarray:
+    """The fused filter's road per frame on drive d, the camera's frames `cam` (NaN: gated) showing `photos`."""
+    rates_, lag = _rates_lag(cfg)
+    return weighting.fuse(cam, d.resp, d.ref, photos, rates_, lag, cfg.control.frame_rate_hz, cfg.fusion.camera_evidence,
+                          clean).argmax(axis=1)
+
+
 def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
           weighting: trust.Weighting, clean: float, progress=None) -> list[dict]:
     """Rows per realisation x camera condition x strategy: frame accuracy (all scored frames, and inside the
@@ -255,10 +261,9 @@ def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, 
     f, c, dt = cfg.fusion, cfg.control, cfg.simulation.dt_s
     car, actuator = metrics.car_from(cfg), act.Actuator.of(cfg)
     current_of = np.array([currents[r] for r in classes])
-    rates_, lag = _rates_lag(cfg)
     rows = []
     for n in range(f.route_realisations):
-        d = drive(cfg, n, classes, recognise, current_of, rates_, lag)
+        d = drive(cfg, n, classes, recognise, current_of)
         photos = camera_frames(cfg, d.route, d.f_t, labels, classes, np.random.default_rng([f.seed, n, 1]))
 
         def score(pred: np.ndarray, cmd: np.ndarray) -> dict:
@@ -277,12 +282,11 @@ def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, 
         same = {"response": by_frames(voted(d.resp, c.vote_frames)), "oracle": score(d.truth, current_of[d.under])}
         for cond in (k for k in camera if not k.startswith("ok/")):
             cam_p = _camera(camera, photos, d.bad, cond)
-            fused = weighting.fuse(cam_p, d.resp, d.ref, photos, rates_, lag, c.frame_rate_hz, f.camera_evidence, clean)
             both = np.stack([cam_p, d.resp])
             seen = (~np.isnan(both)).sum(axis=0)
             avg = np.where(seen > 0, np.nansum(both, axis=0) / np.maximum(seen, 1), np.nan)   # one branch if one saw
             results = {"camera": by_frames(voted(cam_p, c.vote_frames)), "response": same["response"],
-                       "average": by_frames(voted(avg, c.vote_frames)), "fused": by_frames(fused.argmax(axis=1)),
+                       "average": by_frames(voted(avg, c.vote_frames)), "fused": by_frames(fused(cfg, weighting, cam_p, d, photos, clean)),
                        "oracle": same["oracle"]}
             rows += [{"realisation": n, "camera": cond, "strategy": name, **r} for name, r in results.items()]
         if progress:

@@ -19,13 +19,16 @@ import numpy as np
 from .filter import forward
 
 
+def photo_runs(photos: np.ndarray) -> np.ndarray:
+    """(frames,) the index of each frame's run of consecutive frames showing one photo: 0, 0, 0, 1, 1, 2, ..."""
+    photos = np.asarray(photos)
+    return np.cumsum(np.r_[True, photos[1:] != photos[:-1]]) - 1 if photos.size else np.zeros(0, int)
+
+
 def per_photo(photos: np.ndarray) -> np.ndarray:
     """(frames,) 1 / the length of the run of consecutive frames showing each frame's photo."""
-    photos = np.asarray(photos)
-    if photos.size == 0:
-        return np.zeros(0)
-    run = np.cumsum(np.r_[True, photos[1:] != photos[:-1]]) - 1
-    return 1.0 / np.bincount(run)[run]
+    run = photo_runs(photos)
+    return 1.0 / np.bincount(run)[run] if run.size else np.zeros(0)
 
 
 def agreement(cam: np.ndarray, ref: np.ndarray, frames: float) -> np.ndarray:

@@ -55,10 +55,13 @@ def robustness(cfg) -> None:
             train = np.asarray(meta["train"], dtype=int)
             features = FeatureGate.fit(look(imgs[train])[1], labels[train], val_f, c.feature_gate_quantile)
 
+        def passes(frames, feats):
+            return gate.ok(frames) & (features.ok(feats) if use_features else True)
+
         def seen(frames):
             """Probabilities, and whether each frame passes the gates."""
             p, f = look(frames)
-            return p, gate.ok(frames) & (features.ok(f) if use_features else True)
+            return p, passes(frames, f)
 
         raw, ok_clean = seen(imgs[test])        # clean test photos before the temperature: the reliability diagram
         probs = {"clean": C.rescaled(raw, t), "ok/clean": ok_clean}
@@ -74,11 +77,11 @@ def robustness(cfg) -> None:
                 if sev == max(c.severities):
                     samples[f"{kind} {sev}"] = frames[0]
         # the clean validation photos too: the fusion stage fits its filter on them, never on the test photos
-        val_ok = gate.ok(imgs[val]) & (features.ok(val_f) if use_features else True)
+        val_cal = C.softmax(val_logp, t)
         with atomic_path(paths.CAMERA_PROBABILITIES, ".npz") as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, labels=y, classes=np.array(meta["classes"]), **probs, **{
-                    "val/labels": labels[val], "val/clean": C.rescaled(val_p, t), "val/ok/clean": val_ok})
+                    "val/labels": labels[val], "val/clean": val_cal, "val/ok/clean": passes(imgs[val], val_f)})
         table = pd.DataFrame(rows)
         write_csv(paths.CAMERA_CORRUPTION, table)
         worst = table.loc[table["accuracy"].idxmin()]
@@ -89,7 +92,7 @@ def robustness(cfg) -> None:
         ece_raw, bins_raw = C.reliability(raw, y)
         _, bins_cal = C.reliability(probs["clean"], y)
         result |= {"clean.ece_uncalibrated": ece_raw,
-                   "val.ece": C.reliability(C.softmax(val_logp, t), labels[val])[0],
+                   "val.ece": C.reliability(val_cal, labels[val])[0],
                    "val.ece_uncalibrated": C.reliability(np.exp(val_logp), labels[val])[0]}
         write_json(paths.CAMERA_METRICS, result)
         reliability = pd.DataFrame([{"probabilities": "softmax", **b} for b in bins_raw]
