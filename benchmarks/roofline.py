@@ -9,6 +9,7 @@ own loop bodies; `+cl` puts the CNN's weights in channels_last as well (its acti
 
     python benchmarks/roofline.py                                   # default preset
     python benchmarks/roofline.py --presets default,paper --cnn-batch 16 --iterations 1
+    python benchmarks/roofline.py autoencoder.batch_size=128 classifier.batch_size=128   # params overrides
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2, help="torch.set_num_threads")
     ap.add_argument("--matmul-n", type=int, default=2048, help="side of the peak's square matmul")
     ap.add_argument("--cnn-batch", type=int, default=0, help="CNN batch (0 = the preset's)")
+    ap.add_argument("overrides", nargs="*", help="params overrides (key=value), e.g. autoencoder.batch_size=128")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     flags = cpu_flags()
@@ -73,7 +75,7 @@ def main() -> None:
     device, sync = torch.device("cpu"), (lambda: None)
     rows = []
     for preset in args.presets.split(","):
-        cfg = config.load([f"preset={preset}"])
+        cfg = config.load([f"preset={preset}", *args.overrides])
         for p in precisions:
             for variant in (p, f"{p}+cl"):
                 for name, (batch, step) in steps(cfg, variant, device, args.cnn_batch).items():

@@ -169,7 +169,10 @@ autoencoder:                      # section 3.1: dense, tied weights, sigmoid en
                                   # preset (synthetic: 2048 gave 0.5 dB lower val PSNR than 4096)
   weight_decay: 1.0e-06           # lambda of J(W, b)
   epochs: 2                       # the staircase start does most of the work (hidden 1024: 5 epochs 22.65 dB val, 2 epochs 22.58)
-  batch_size: 64
+  # 128 as in the paper preset: one step's two 12 288 x 4 096 matmuls (forward and back, tied) reach half the CPU's
+  # matmul peak where 64 reached a third, the optimiser's pass over the 50 M weights shared by twice the images
+  # (benchmarks/roofline.py; docs/benchmarks.md)
+  batch_size: 128
   # Adam (the paper is silent), kept small so training fine-tunes the staircase start instead of undoing it:
   # Adam moves every weight by ~lr a step, and the start's weights are ~0.04. On real photos (seed 7) the start
   # alone: 25.15 dB, CNN on its output 0.78; 2 epochs at 1e-3: 23.64 dB, 0.69; at 1e-4: 25.45 dB, 0.72

@@ -74,3 +74,12 @@ def test_the_headline_set_is_always_studied(cfg):
     sets = A.assumption_sets(c)
     assert A.headline_set(c) in sets and A.headline_set(c).spring_n_per_m == 15000.0
     assert len(sets) == 1 + 3 * 2 * 2 * 2
+
+
+def test_the_claim_counts_read_as_english():
+    from roadsense.report.assumptions import claim_counts
+
+    def counts(h, f, u):
+        return claim_counts({"headline_claims_holds": h, "headline_claims_fails": f, "headline_claims_undecided": u})
+    assert counts(5, 2, 1) == "5 claims hold, 2 fail and 1 is undecided"
+    assert counts(1, 1, 0) == "1 claim holds, 1 fails and 0 are undecided"

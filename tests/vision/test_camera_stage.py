@@ -5,6 +5,7 @@ import contextlib
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from roadsense.vision import synth
@@ -56,3 +57,10 @@ def test_the_feature_gate_only_ever_refuses_more_frames_and_the_stage_reports_wh
     assert with_gate["val/ok/clean"].mean() <= 0.5 + 1.0 / n_val   # the threshold is their median distance
     metrics = json.loads((project / "results/camera/metrics.json").read_text())
     assert metrics["clean.passes_gate"] == pytest.approx(with_gate["ok/clean"].mean())
+    # a frame the gates refuse reaches the fusion as uniform probabilities: the dead camera's ECE as fused is that
+    # of a uniform guess (its argmax the first road), whatever its confident probabilities said
+    table = pd.read_csv(project / "results/camera/corruption.csv").set_index(["corruption", "severity"])
+    dead = table.loc[("blackout", 5)]
+    assert dead["passes_gate"] == 0.0
+    assert dead["ece_gated"] == pytest.approx(abs((without["labels"] == 0).mean() - 0.25))
+    assert metrics["max_ece_gated"] == pytest.approx(table["ece_gated"].max())

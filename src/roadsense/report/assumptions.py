@@ -58,9 +58,15 @@ def markdown(cfg, table: pd.DataFrame, verdicts: pd.DataFrame, result: dict) -> 
     lines += ["", "Under params.yaml's set, each quantity's mean [interval]:", ""]
     for r in verdicts[verdicts["headline"]].itertuples():
         lines.append(f"{r.claim + 1}. {mark[r.verdict]}: {r.intervals}")
-    lines += ["", f"Under params.yaml's set {result['headline_claims_holds']} claims hold, {result['headline_claims_fails']} "
-              f"fail and {result['headline_claims_undecided']} are undecided. {result['n_sets_all_paper_inside']} of "
+    lines += ["", f"Under params.yaml's set {claim_counts(result)}. {result['n_sets_all_paper_inside']} of "
               f"{result['n_sets']} sets put all four paper currents inside.", "",
               "Optimal current against speed (params.yaml's set): figures/assumptions_speed.png; every row: "
               f"`{paths.ASSUMPTIONS_OPTIMAL}`, `{paths.ASSUMPTIONS_CLAIMS}`, `{paths.ASSUMPTIONS_CLAIM_VERDICTS}`."]
     return "\n".join(lines) + "\n"
+
+
+def claim_counts(study: dict) -> str:
+    """"5 claims hold, 2 fail and 1 is undecided" from the assumption study's metrics."""
+    n = {v: study[f"headline_claims_{v}"] for v in ("holds", "fails", "undecided")}
+    return (f"{n['holds']} claim{'s hold' if n['holds'] != 1 else ' holds'}, {n['fails']} fail{'s' if n['fails'] == 1 else ''} "
+            f"and {n['undecided']} {'is' if n['undecided'] == 1 else 'are'} undecided")

@@ -16,6 +16,7 @@ from ..plots.suspension import LAW_LABEL
 from ..suspension.metrics import band_ratio
 from ..suspension.semi_active import GAIN_UNIT
 from . import verdict as verdict_report
+from .assumptions import claim_counts
 from .. import git_commit
 
 PAPER_ACCURACY = "close to 1 (Fig. 9; converged after ~300 iterations)"
@@ -154,16 +155,19 @@ def camera_lines(cfg) -> list[str]:
              f"temperature ({m['temperature']:.2f}) fitted on the clean validation photos ({m['clean.ece_uncalibrated']:.3f} "
              f"before it; on the validation photos {m['val.ece_uncalibrated']:.3f} -> {m['val.ece']:.3f}; the "
              f"reliability diagram is in the figure). Under each corruption "
-             f"(accuracy per severity; [{cfg.verdict.confidence:.0%} interval] at the highest; largest ECE; the share of the "
-             f"highest's frames that pass the quality gates, against {m['clean.passes_gate']:.3f} of the clean ones):", "",
+             f"(accuracy per severity; [{cfg.verdict.confidence:.0%} interval] at the highest; largest ECE, of the "
+             f"probabilities and of what the fusion receives: a frame the quality gates refuse carries no evidence, "
+             f"uniform probabilities, clean {m['clean.ece_gated']:.3f}; the share of the highest's frames that pass the "
+             f"gates, against {m['clean.passes_gate']:.3f} of the clean ones):", "",
              "| corruption | " + " | ".join(f"severity {s}" for s in sev)
-             + " | interval at the highest | ECE up to | pass the gates |",
-             "|---|" + "---|" * (len(sev) + 3)]
+             + " | interval at the highest | ECE up to | ECE as fused, up to | pass the gates |",
+             "|---|" + "---|" * (len(sev) + 4)]
     for kind, g in table.groupby("corruption", sort=False):
         g = g.set_index("severity")
         top = g.loc[sev[-1]]
         lines.append(f"| {kind} | " + " | ".join(f"{g.loc[s, 'accuracy']:.3f}" for s in sev)
-                     + f" | [{top['lo']:.3f}, {top['hi']:.3f}] | {g['ece'].max():.3f} | {top['passes_gate']:.3f} |")
+                     + f" | [{top['lo']:.3f}, {top['hi']:.3f}] | {g['ece'].max():.3f} | {g['ece_gated'].max():.3f} "
+                     f"| {top['passes_gate']:.3f} |")
     return lines + ["", "Chance is 1 / (number of roads). `results/camera/corruption.csv`; "
                         "[the figure](figures/camera_corruption.png).", ""]
 
@@ -266,9 +270,8 @@ def markdown(cfg) -> str:
               f"Under the paper's unstated assumptions ([assumptions.md](assumptions.md): road realisations, speed, "
               f"roughness within the class, eq. 2.2's k·x, the spring, the passive reference), "
               f"{study['n_sets_all_paper_inside']} of {study['n_sets']} assumption sets put all four paper currents "
-              f"inside their 5–95 % bands over {cfg.assumptions.seeds} realisations; under params.yaml's set "
-              f"{study['headline_claims_holds']} claims of section 4.2 hold, {study['headline_claims_fails']} fail and "
-              f"{study['headline_claims_undecided']} are undecided.", "",
+              f"inside their 5–95 % bands over {cfg.assumptions.seeds} realisations; of section 4.2's claims under "
+              f"params.yaml's set, {claim_counts(study)}.", "",
               "## Road recognition", "",
               "| | ours | paper |", "|---|---|---|",
               f"| validation accuracy ({cls['input']} input, {cls['n_val']} images) | {cls['accuracy']:.4f} | "

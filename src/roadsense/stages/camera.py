@@ -20,10 +20,14 @@ from ..vision.quality import FeatureGate, Gate
 from .vision import read_originals
 
 
-def scores(prob: np.ndarray, y: np.ndarray, confidence: float) -> dict:
+def scores(prob: np.ndarray, y: np.ndarray, ok: np.ndarray, confidence: float) -> dict:
+    """Accuracy with its interval, ECE, and ece_gated: the ECE of what the fusion receives, a frame the quality gates
+    refuse carrying no evidence (uniform probabilities) instead of its confident guess."""
     m, lo, hi = share_interval((prob.argmax(1) == y).astype(float), confidence)
+    gated = np.where(ok[:, None], prob, 1.0 / prob.shape[1])
     return {"accuracy": m, "lo": lo, "hi": hi, "ece": C.reliability(prob, y)[0],
-            "mean_confidence": float(prob.max(1).mean()), "n": int(len(y))}
+            "ece_gated": C.reliability(gated, y)[0], "mean_confidence": float(prob.max(1).mean()),
+            "passes_gate": float(ok.mean()), "n": int(len(y))}
 
 
 def robustness(cfg) -> None:
@@ -65,15 +69,15 @@ def robustness(cfg) -> None:
 
         raw, ok_clean = seen(imgs[test])        # clean test photos before the temperature: the reliability diagram
         probs = {"clean": C.rescaled(raw, t), "ok/clean": ok_clean}
-        clean = scores(probs["clean"], y, conf_level) | {"passes_gate": float(probs["ok/clean"].mean())}
+        clean = scores(probs["clean"], y, ok_clean, conf_level)
         rows, samples = [], {"clean": imgs[test[0]]}
         for kind in c.corruptions:
             for sev in c.severities:
                 frames = corrupt(imgs[test], kind, sev, c.seed)
                 p, probs[f"ok/{kind}/{sev}"] = seen(frames)
                 probs[f"{kind}/{sev}"] = C.rescaled(p, t)
-                rows.append({"corruption": kind, "severity": sev, **scores(probs[f"{kind}/{sev}"], y, conf_level),
-                             "passes_gate": float(probs[f"ok/{kind}/{sev}"].mean())})
+                rows.append({"corruption": kind, "severity": sev,
+                             **scores(probs[f"{kind}/{sev}"], y, probs[f"ok/{kind}/{sev}"], conf_level)})
                 if sev == max(c.severities):
                     samples[f"{kind} {sev}"] = frames[0]
         # the clean validation photos too: the fusion stage fits its filter on them, never on the test photos
@@ -88,7 +92,8 @@ def robustness(cfg) -> None:
         result = {"temperature": t, "clean.accuracy": clean["accuracy"], "clean.lo": clean["lo"], "clean.hi": clean["hi"],
                   "clean.ece": clean["ece"], "clean.passes_gate": clean["passes_gate"], "n_test": clean["n"],
                   "worst.corruption": worst["corruption"], "worst.severity": int(worst["severity"]),
-                  "worst.accuracy": float(worst["accuracy"]), "max_ece": float(table["ece"].max())}
+                  "worst.accuracy": float(worst["accuracy"]), "max_ece": float(table["ece"].max()),
+                  "clean.ece_gated": clean["ece_gated"], "max_ece_gated": float(table["ece_gated"].max())}
         ece_raw, bins_raw = C.reliability(raw, y)
         _, bins_cal = C.reliability(probs["clean"], y)
         result |= {"clean.ece_uncalibrated": ece_raw,
