@@ -154,7 +154,8 @@ def confusion_frame(cm: pd.DataFrame, out, title: str) -> None:
 
 
 def camera_corruption(table: pd.DataFrame, clean: dict, samples: dict, reliability: pd.DataFrame, out) -> None:
-    """Accuracy (with its interval) and ECE against severity per corruption, the clean test photos' reliability
+    """Accuracy (with its interval) and ECE against severity per corruption (dotted: as the fusion receives the
+    frames, those the quality gates refuse uniform), the clean test photos' reliability
     diagram before and after the temperature, and one test photo under each corruption."""
     fig = plt.figure(figsize=(15, 6.2))
     rows = fig.add_gridspec(2, 1)
@@ -163,7 +164,11 @@ def camera_corruption(table: pd.DataFrame, clean: dict, samples: dict, reliabili
     for kind, g in table.groupby("corruption", sort=False):
         line, = acc.plot(g["severity"], g["accuracy"], marker="o", label=kind)
         acc.fill_between(g["severity"], g["lo"], g["hi"], color=line.get_color(), alpha=0.12)
-        ece.plot(g["severity"], g["ece"], marker="o", label=kind)
+        ece.plot(g["severity"], g["ece"], marker="o", color=line.get_color(), label=kind)
+        if "ece_gated" in g:   # what the fusion receives: a frame the quality gates refuse is uniform
+            ece.plot(g["severity"], g["ece_gated"], ls=":", color=line.get_color())
+    ece.plot([], [], ls=":", color="0.3", label="as fused (refused frames uniform)")
+    ece.legend(fontsize=7)
     acc.axhline(clean["accuracy"], color="0.3", ls="--", lw=0.8, label="clean")
     acc.set(xlabel="severity", ylabel="test accuracy", title="Camera accuracy under corruption", ylim=(0, 1.02))
     ece.axhline(clean["ece"], color="0.3", ls="--", lw=0.8, label="clean")
