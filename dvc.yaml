@@ -644,6 +644,7 @@ stages:
     - src/roadsense/roads
     - src/roadsense/stages/response.py
     - src/roadsense/suspension
+    - src/roadsense/vision
     - src/roadsense/welch.py
     params:
     - results/config.yaml: [response, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
@@ -672,6 +673,7 @@ stages:
     - src/roadsense/roads
     - src/roadsense/stages/response.py
     - src/roadsense/suspension
+    - src/roadsense/vision
     - src/roadsense/welch.py
     params:
     - results/config.yaml: [response, roads.asphalt.source, roads.asphalt.iso_class, roads.asphalt.speed_m_s, roads.asphalt.length_m,
@@ -717,6 +719,7 @@ stages:
     - src/roadsense/stages/predict_response.py
     - src/roadsense/stages/response.py
     - src/roadsense/suspension
+    - src/roadsense/vision
     - src/roadsense/welch.py
     params:
     - results/config.yaml: [fusion.route_realisations, fusion.failure_start, fusion.failure_share, fusion.change_rate_per_s,

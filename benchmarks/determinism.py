@@ -73,7 +73,8 @@ def main() -> None:
     args = ap.parse_args()
     (da, ma, wa), (db, mb, wb) = (one_run(args.preset, args.targets, label) for label in ("a", "b"))
     changed = sorted(k for k in set(da) | set(db) if da.get(k) != db.get(k))
-    real = {k: beyond_wall_clock(k, ma[k], mb[k]) if k in ma and k in mb else ["in one run only"] for k in changed}
+    real = {k: beyond_wall_clock(k, ma[k], mb[k]) if k in ma and k in mb
+            else ["bytes differ"] if k in da and k in db else ["in one run only"] for k in changed}
     differ = [k for k in changed if real[k]]
     print(f"preset {args.preset}, targets {' '.join(args.targets)}: run a {wa:.0f} s, run b {wb:.0f} s")
     print(f"{len(set(da) | set(db)) - len(changed)} results files identical, {len(changed) - len(differ)} differ "

@@ -67,3 +67,15 @@ def test_each_stage_depends_on_every_module_python_loads_for_it():
         missing = [f for f in (str(Path(p).resolve().relative_to(root)) for p in loaded)
                    if f not in deps and not f.endswith((*recorders, "roadsense/__init__.py", "stages/__init__.py"))]
         assert not missing, (module, missing)
+
+
+def test_models_are_saved_one_way():
+    """torch.save names its zip's root folder after the file it writes, and atomic writes use random temp names, so
+    a model saved by path differs byte for byte run to run (DVC sees a change): vision.torch_utils.save is the one
+    way to save, through a file object."""
+    from pathlib import Path
+
+    src = Path(imports.__file__).parent
+    direct = [str(p.relative_to(src)) for p in src.rglob("*.py")
+              if "torch.save(" in p.read_text() and p.name != "torch_utils.py"]
+    assert direct == []

@@ -58,9 +58,8 @@ def checkpoint(cfg, chosen: study.Scored, train: study.Windows, names: list[str]
 
 
 def recogniser(cfg) -> None:
-    import torch
-
     from ..plots import response as plots  # lazy: matplotlib
+    from ..vision.torch_utils import save   # lazy: torch
 
     r, conf_level = cfg.response, cfg.verdict.confidence
     names = classes(cfg)
@@ -103,8 +102,7 @@ def recogniser(cfg) -> None:
             rel += [{"probabilities": label, **row} for row in C.reliability(prob, chosen.test.label)[1]]
         write_csv(paths.RESPONSE_RELIABILITY, pd.DataFrame(rel))
         for path, w in ((paths.RESPONSE_MODEL, r.window_s), (paths.RESPONSE_ROUTE_MODEL, route_w)):
-            with atomic_path(path, ".pt") as tmp:
-                torch.save(checkpoint(cfg, at[w][1], at[w][0]["train"], names, w), tmp)
+            save(checkpoint(cfg, at[w][1], at[w][0]["train"], names, w), path)   # bytes that depend on it only
         diff = study.paired_difference(scored["linear"], scored["cnn"], conf_level)
         result = {"model": r.model, **{f"{k}.{key}": v for k, m in metrics.items() for key, v in m.items()},
                   **dict(zip(("linear_minus_cnn", "linear_minus_cnn_lo", "linear_minus_cnn_hi"), diff))}
