@@ -73,8 +73,11 @@ def main() -> None:
     args = ap.parse_args()
     (da, ma, wa), (db, mb, wb) = (one_run(args.preset, args.targets, label) for label in ("a", "b"))
     changed = sorted(k for k in set(da) | set(db) if da.get(k) != db.get(k))
-    real = {k: beyond_wall_clock(k, ma[k], mb[k]) if k in ma and k in mb
-            else ["bytes differ"] if k in da and k in db else ["in one run only"] for k in changed}
+    def why(k):   # ma / mb hold the JSON and CSV texts only: any other file is compared by its digest
+        if k not in da or k not in db:
+            return ["in one run only"]
+        return beyond_wall_clock(k, ma[k], mb[k]) if k in ma else ["bytes differ"]
+    real = {k: why(k) for k in changed}
     differ = [k for k in changed if real[k]]
     print(f"preset {args.preset}, targets {' '.join(args.targets)}: run a {wa:.0f} s, run b {wb:.0f} s")
     print(f"{len(set(da) | set(db)) - len(changed)} results files identical, {len(changed) - len(differ)} differ "

@@ -169,9 +169,9 @@ autoencoder:                      # section 3.1: dense, tied weights, sigmoid en
                                   # preset (synthetic: 2048 gave 0.5 dB lower val PSNR than 4096)
   weight_decay: 1.0e-06           # lambda of J(W, b)
   epochs: 2                       # the staircase start does most of the work (hidden 1024: 5 epochs 22.65 dB val, 2 epochs 22.58)
-  # 128 as in the paper preset: one step's two 12 288 x 4 096 matmuls (forward and back, tied) reach half the CPU's
-  # matmul peak where 64 reached a third, the optimiser's pass over the 50 M weights shared by twice the images
-  # (benchmarks/roofline.py; docs/benchmarks.md)
+  # 128 as in the paper preset: the step (two 12 288 x 4 096 matmuls forward and back, tied, and the optimiser's
+  # pass over the 50 M weights, shared by twice the images) reached 49.5-53.2 % of the fp32 matmul peak, 64 reached
+  # 36.1-49.5 % (benchmarks/roofline.py autoencoder.batch_size=..., docs/benchmarks.md)
   batch_size: 128
   # Adam (the paper is silent), kept small so training fine-tunes the staircase start instead of undoing it:
   # Adam moves every weight by ~lr a step, and the start's weights are ~0.04. On real photos (seed 7) the start

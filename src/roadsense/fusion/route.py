@@ -153,7 +153,8 @@ def generic_failure(kind: str, cam: np.ndarray, photos: np.ndarray, bad: np.ndar
                     labels: np.ndarray, rng) -> np.ndarray:
     """The camera's frames with a failure of no corruption's making inside the failing stretch: "wrong" shows each
     photo's probabilities for a photo of another road, "stuck" for photos of one other road all along (a photo whose
-    first frame is inside, all its frames), "blind" none. cam: the clean frames' probabilities (NaN where gated); probs, labels: the photos'."""
+    first frame is inside, all its frames), "blind" none. cam: the clean frames' probabilities (NaN where gated);
+    probs, labels: the photos'."""
     out = cam.copy()
     if kind == "blind":
         out[bad] = np.nan
@@ -286,7 +287,8 @@ def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, 
             seen = (~np.isnan(both)).sum(axis=0)
             avg = np.where(seen > 0, np.nansum(both, axis=0) / np.maximum(seen, 1), np.nan)   # one branch if one saw
             results = {"camera": by_frames(voted(cam_p, c.vote_frames)), "response": same["response"],
-                       "average": by_frames(voted(avg, c.vote_frames)), "fused": by_frames(fused(cfg, weighting, cam_p, d, photos, clean)),
+                       "average": by_frames(voted(avg, c.vote_frames)),
+                       "fused": by_frames(fused(cfg, weighting, cam_p, d, photos, clean)),
                        "oracle": same["oracle"]}
             rows += [{"realisation": n, "camera": cond, "strategy": name, **r} for name, r in results.items()]
         if progress:

@@ -165,8 +165,7 @@ def camera_corruption(table: pd.DataFrame, clean: dict, samples: dict, reliabili
         line, = acc.plot(g["severity"], g["accuracy"], marker="o", label=kind)
         acc.fill_between(g["severity"], g["lo"], g["hi"], color=line.get_color(), alpha=0.12)
         ece.plot(g["severity"], g["ece"], marker="o", color=line.get_color(), label=kind)
-        if "ece_gated" in g:   # what the fusion receives: a frame the quality gates refuse is uniform
-            ece.plot(g["severity"], g["ece_gated"], ls=":", color=line.get_color())
+        ece.plot(g["severity"], g["ece_gated"], ls=":", color=line.get_color())   # refused frames uniform
     ece.plot([], [], ls=":", color="0.3", label="as fused (refused frames uniform)")
     ece.legend(fontsize=7)
     acc.axhline(clean["accuracy"], color="0.3", ls="--", lw=0.8, label="clean")

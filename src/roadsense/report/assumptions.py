@@ -68,5 +68,6 @@ def markdown(cfg, table: pd.DataFrame, verdicts: pd.DataFrame, result: dict) -> 
 def claim_counts(study: dict) -> str:
     """"5 claims hold, 2 fail and 1 is undecided" from the assumption study's metrics."""
     n = {v: study[f"headline_claims_{v}"] for v in ("holds", "fails", "undecided")}
-    return (f"{n['holds']} claim{'s hold' if n['holds'] != 1 else ' holds'}, {n['fails']} fail{'s' if n['fails'] == 1 else ''} "
-            f"and {n['undecided']} {'is' if n['undecided'] == 1 else 'are'} undecided")
+    one = {k: v == 1 for k, v in n.items()}
+    return (f"{n['holds']} claim{' holds' if one['holds'] else 's hold'}, {n['fails']} fail{'s' if one['fails'] else ''} "
+            f"and {n['undecided']} {'is' if one['undecided'] else 'are'} undecided")
