@@ -133,6 +133,22 @@ def test_a_camera_confidently_naming_the_wrong_road_loses_its_trust_and_the_resp
     assert (checked.argmax(1)[50:] == 2).mean() > 0.8 and (checked.argmax(1)[:50] == 0).all()
 
 
+def test_with_the_camera_gated_the_response_counts_whole():
+    """The response's discount (response_evidence < 1) keeps a working camera from being outvoted by the response's
+    overlapping windows; on frames the camera's gate refuses there is nothing to outvote, so the fused filter there
+    is the response-only filter (its evidence counted whole), not a sluggish quarter of it; beside a seen frame the
+    discount holds."""
+    n = 60
+    truth = np.r_[np.zeros(20, int), np.full(20, 2), np.full(20, 1)]
+    resp = _onehot(truth, 4, n, 0.6)
+    rates = (0.05, (0.002, 0.0002), 0.02)
+    ref = trust.reference(resp, rates, lag=0)
+    blind = np.full_like(resp, np.nan)
+    fused = trust.Weighting(0.25, 1.0, 1.0).fuse(blind, resp, ref, np.arange(n), rates, 0, 10.0, 1.0, clean=0.8)
+    np.testing.assert_allclose(fused, forward(blind, resp, *rates, (1.0, 1.0))[0])
+    np.testing.assert_allclose(trust.response_weight(0.25, np.array([False, True])), [1.0, 0.25])
+
+
 def test_generic_failures_never_show_the_true_road():
     rng = np.random.default_rng(0)
     labels = np.repeat(np.arange(4), 3)

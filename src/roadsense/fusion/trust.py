@@ -1,13 +1,15 @@
 """How much of the camera's evidence the fused filter counts, frame by frame.
 
-Two things the filter's frames do not say by themselves:
+Three things the filter's frames do not say by themselves:
 - a photo shown over several frames is one observation, not several: each of its frames carries 1 / (frames showing
   it) of the camera's evidence (`per_photo`);
 - a camera gone wrong stays confident (fog, dirt: the camera study's ECE), so its probabilities cannot say it has
   failed. Its agreement with the response can: the expected agreement sum_r cam[r] ref[r] with the response-only
   filter's posterior `ref`, averaged over the last `agreement_s` (`agreement`), is the clean camera's on validation
   routes when it works and 1/K (chance) when its roads are unrelated to the road. The camera's weight falls linearly
-  from 1 at `scale` x the clean agreement's height above chance to 0 at chance (`camera_trust`).
+  from 1 at `scale` x the clean agreement's height above chance to 0 at chance (`camera_trust`);
+- the response's windows overlap, so each frame counts a share of one (`response_evidence`) beside a camera frame,
+  and the whole where the camera's gate refused the frame (`response_weight`).
 """
 
 from __future__ import annotations
@@ -56,6 +58,15 @@ def camera_trust(agree: np.ndarray, clean_agreement: float, k: int, scale: float
     return np.clip((np.nan_to_num(agree, nan=clean_agreement) - 1.0 / k) / height, 0.0, 1.0)
 
 
+def response_weight(evidence: float, seen: np.ndarray) -> np.ndarray:
+    """(frames,) the response's exponent: `evidence` on frames the camera sees, the whole window (1) on frames it
+    gives nothing (gated). The discount keeps a working camera from being outvoted by the response's overlapping
+    windows; with the camera out the response is the only evidence and counts as in the response-only filter
+    (reference()). Counting it whole also where the trust check distrusts the camera was tried: the fit's criterion
+    preferred this (on the clean camera the trust dips whenever the response errs, and the response took over)."""
+    return np.where(seen, evidence, 1.0)
+
+
 def reference(resp: np.ndarray, rates, lag: int) -> np.ndarray:
     """The response-only filter's posteriors (frames, K) that the camera's agreement is measured against (NaN
     before the first response window). Every frame counted whole: the filter that follows the response best alone."""
@@ -84,9 +95,11 @@ class Weighting:
         weighted per photo and by its trust against `ref` (reference()); `clean`: the clean camera's agreement on
         validation routes (clean_agreement())."""
         change_p, fail_p, recover_p = rates
-        w_cam = camera_evidence * per_photo(photos)
+        seen = ~np.isnan(cam).any(axis=1)   # a gated frame: no camera evidence
+        w_cam = camera_evidence * per_photo(photos) * seen
         if self.trust_scale is not None:
             agree = agreement(cam, ref, self.agreement_s * frame_rate_hz)
             w_cam = w_cam * camera_trust(agree, clean, cam.shape[1], self.trust_scale)
-        post, _ = forward(cam, resp, change_p, fail_p, recover_p, (w_cam, self.response_evidence), lag)
+        post, _ = forward(cam, resp, change_p, fail_p, recover_p, (w_cam, response_weight(self.response_evidence, seen)),
+                          lag)
         return post
