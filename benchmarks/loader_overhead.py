@@ -9,12 +9,11 @@ import argparse
 import time
 
 import torch
-import torch.nn.functional as F
 
 from roadsense import config, paths
 from roadsense.vision.shards import ShardDataset
 from roadsense.vision.torch_utils import setup, to_tensor
-from roadsense.vision.train import build_classifier
+from roadsense.vision.train import build_classifier, classifier_optimiser, classifier_step
 
 
 def main() -> None:
@@ -26,13 +25,10 @@ def main() -> None:
     device = setup(cc.seed, cc.device)
     train = ShardDataset(paths.DEC_TRAIN if cc.input == "decoded" else paths.AUG_TRAIN)
     model = build_classifier(cc, len(train.classes), train.image_shape[0]).to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=cc.lr)
+    opt = classifier_optimiser(model, cc)
 
     def step(x, y):
-        loss = F.cross_entropy(model(x), y)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
+        classifier_step(model, opt, x, y, cc.precision)
 
     xb, yb = next(train.batches(cc.batch_size, shuffle=True, seed=0, epoch=0))
     x_mem, y_mem = to_tensor(xb, device), torch.from_numpy(yb).to(device)

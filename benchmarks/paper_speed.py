@@ -26,12 +26,12 @@ import time
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from roadsense import config
 from roadsense.vision.autoencoder import TiedAutoencoder
 from roadsense.vision.torch_utils import autocast, describe, to_tensor
-from roadsense.vision.train import autoencoder_optimiser, autoencoder_step, build_classifier, decode_uint8
+from roadsense.vision.train import (autoencoder_optimiser, autoencoder_step, build_classifier, classifier_optimiser,
+                                    classifier_step, decode_uint8)
 
 DECODE_BATCH = 256  # vision.stages.decode
 
@@ -81,17 +81,11 @@ def steps(cfg, variant: str, device: torch.device, cnn_batch: int = 0) -> dict[s
     net = build_classifier(cc, n_classes, side).to(device)
     if channels_last:
         net = net.to(memory_format=torch.channels_last)
-    opt = torch.optim.Adam(net.parameters(), lr=cc.lr)
+    opt = classifier_optimiser(net, cc)
     cnn_batch_u8, labels = images(cnn_batch), torch.from_numpy(rng.integers(0, n_classes, cnn_batch)).to(device)
 
     def cnn_step():  # train.train_classifier's loop body
-        net.train()
-        x = to_tensor(cnn_batch_u8, device)
-        with autocast(device, precision):
-            loss = F.cross_entropy(net(x).float(), labels)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
+        classifier_step(net, opt, to_tensor(cnn_batch_u8, device), labels, precision)
 
     @torch.no_grad()
     def eval_step():  # train.predict's loop body

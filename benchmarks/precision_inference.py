@@ -16,7 +16,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from roadsense import config, paths
 from roadsense.vision.shards import ShardDataset

@@ -11,8 +11,13 @@ switch, i.e. x is measured from the loaded ride height; kept, the equilibrium mo
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numba as nb
 import numpy as np
+
+if TYPE_CHECKING:   # pandas is imported where the loops are built: the simulation stages never load it
+    import pandas
 
 I_MAX_A = 2.0  # the RD-8041-1 accepts at most 2 A
 
@@ -50,7 +55,7 @@ def force(x, xdot, current_a, include_f0: bool = True, sign_smoothing_m: float =
 
 
 def sinusoid_loops(currents, frequencies_hz, amplitude_m: float, sign_smoothing_m: float = 0.0,
-                   n_points: int = 400) -> "pandas.DataFrame":
+                   n_points: int = 400) -> pandas.DataFrame:
     """Test-rig loops of Fig. 3: x = A sin(2 pi f t) over one period, for every current and frequency."""
     import pandas as pd
 

@@ -10,6 +10,7 @@ from typing import Callable
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
 from tqdm import tqdm
 
 from ..io import remove_stale_temps
@@ -110,6 +111,24 @@ def _val_point(model, val, batch_size, device, precision) -> tuple[float, float]
     return loss, float((probs.argmax(1) == labels).mean())
 
 
+def classifier_optimiser(model: nn.Module, cc) -> torch.optim.Adam:
+    """Adam, torch's default loop: the CNN's 0.36 M weights (default preset) make its step 3.5 ms of a 193 ms
+    training step, and the fused kernel saves 2.5 ms of it, not worth a change of the trained numbers."""
+    return torch.optim.Adam(model.parameters(), lr=cc.lr)
+
+
+def classifier_step(model: nn.Module, opt, x, y, precision: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """One training step on batch (x, y): the loss and the logits, both before the step."""
+    model.train()
+    with autocast(x.device, precision):
+        logits = model(x)
+        loss = F.cross_entropy(logits.float(), y)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+    return loss.detach(), logits.detach()
+
+
 def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpoint: Path,
                      log: Callable[[str], None] = print, start=None) -> tuple[VGG16BN, list[dict]]:
     """Adam with cosine decay on cross-entropy; history rows per iteration (train loss/acc) with val loss/acc every
@@ -118,7 +137,7 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
     model = build_classifier(cc, len(train.classes), train.image_shape[0]).to(device)
     if start is not None and not checkpoint.exists():
         start(model)
-    opt = torch.optim.Adam(model.parameters(), lr=cc.lr)
+    opt = classifier_optimiser(model, cc)
     per_epoch = -(-len(train) // cc.batch_size)
     # cosine decay to zero over the run: without it the last epochs' BN/Adam noise swings validation
     # accuracy by tens of points between checks
@@ -139,14 +158,8 @@ def train_classifier(cc, train: ShardDataset, val: ShardDataset, device, checkpo
     for epoch in range(start_epoch, cc.epochs):
         t0 = time.time()
         for xb, yb in train.batches(cc.batch_size, shuffle=True, seed=cc.seed, epoch=epoch):
-            model.train()
             x, y = to_tensor(xb, device), torch.from_numpy(yb).to(device)
-            with autocast(device, cc.precision):
-                logits = model(x)
-                loss = F.cross_entropy(logits.float(), y)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
+            loss, logits = classifier_step(model, opt, x, y, cc.precision)
             sched.step()
             iteration += 1
             row = {"iteration": iteration, "epoch": epoch + 1, "train_loss": loss.item(),
