@@ -323,10 +323,13 @@ response:                         # recognition from the car's own response (src
 camera:                           # how the camera fails (vision/corrupt.py): its test photos under each corruption
   corruptions: [dark, fog, motion_blur, dirt, overexposure, blackout]
   severities: [1, 2, 3, 4, 5]
-  # The image-quality gate (vision/quality.py): a frame whose brightness, contrast or sharpness leaves the clean
-  # validation photos' 0.5-99.5 % range, widened by this share of it each side, gives the recogniser no evidence.
-  # 0: the clean photos' own range (0.25 took in nearly every corrupted frame: the synthetic photos' range is wide)
+  # The image-quality gate (vision/quality.py): a frame whose statistics (gate_stats: brightness, contrast,
+  # sharpness, anisotropy: the lean of its gradients toward the frame's vertical, where the car's motion smears it)
+  # leave the clean validation photos' 0.5-99.5 % range, widened by gate_margin of it each side, gives the
+  # recogniser no evidence. 0: the clean photos' own range (0.25 took in nearly every corrupted frame: the synthetic
+  # photos' range is wide). Drop anisotropy for a camera whose clean roads have a strong directional texture.
   gate_margin: 0.0
+  gate_stats: [brightness, contrast, sharpness, anisotropy]
   # The feature gate (vision/quality.py FeatureGate): a frame whose CNN features lie farther from the nearest road's
   # training features (Mahalanobis) than this quantile of the clean validation photos' gives no evidence either
   # (0.99 refuses about 1 clean frame in 100 by construction). Off (null): at the default preset it let 0.99 of the

@@ -226,6 +226,7 @@ class CameraCfg(Strict):
     corruptions: list[Literal["dark", "fog", "motion_blur", "dirt", "overexposure", "blackout"]] = Field(min_length=1)
     severities: list[Annotated[int, Field(ge=1, le=5)]] = Field(min_length=1)
     gate_margin: Annotated[float, Field(ge=0)]   # the quality gate's range: clean photos' 0.5-99.5 % +- this x it
+    gate_stats: list[Literal["brightness", "contrast", "sharpness", "anisotropy"]] = Field(min_length=1)
     feature_gate_quantile: Annotated[float, Field(gt=0, le=1)] | None   # the feature gate's threshold; null: off
     seed: Annotated[int, Field(ge=0)]
 

@@ -5,7 +5,7 @@ import torch
 
 from roadsense import config
 from roadsense.vision.corrupt import corrupt
-from roadsense.vision.quality import SHRINK, FeatureGate, Gate
+from roadsense.vision.quality import SHRINK, FeatureGate, Gate, stats
 
 
 MIX = np.random.default_rng(9).normal(size=(12, 12)) / np.sqrt(12)
@@ -80,3 +80,29 @@ def test_recogniser_features_are_what_its_last_layer_reads(tmp_path, monkeypatch
     with torch.no_grad():
         again = torch.softmax(recognise.cnn.classifier[-1](torch.from_numpy(feats)), dim=1).numpy()
     np.testing.assert_allclose(again, probs, atol=1e-6)
+
+
+def _textures(rng, n, level, size=32):
+    """Isotropic grey textures (smoothed noise) around a brightness `level`, contrast varying photo to photo."""
+    import cv2
+    out = np.empty((n, size, size, 3), np.uint8)
+    for j in range(n):
+        noise = cv2.GaussianBlur(rng.normal(size=(size, size)).astype(np.float32), (0, 0), 1.0)
+        grey = level + rng.uniform(0.05, 0.2) * noise / noise.std()
+        out[j] = (np.clip(grey, 0, 1) * 255 + 0.5).astype(np.uint8)[..., None]
+    return out
+
+
+def test_anisotropy_is_zero_for_an_isotropic_texture_and_catches_blur_along_the_frame():
+    rng = np.random.default_rng(5)
+    clean = _textures(rng, 300, 0.5)
+    aniso = stats(clean, ("anisotropy",))[:, 0]
+    assert abs(np.median(aniso)) < 0.1
+    stripes = np.zeros((1, 32, 32, 3), np.uint8)
+    stripes[:, ::4] = 255                       # horizontal lines: all the gradient is vertical
+    assert stats(stripes, ("anisotropy",))[0, 0] > 2
+    gate = Gate.fit(clean, 0.0)
+    blurred = corrupt(clean, "motion_blur", 3, 0)
+    assert gate.ok(clean).mean() >= 0.95 and gate.ok(blurred).mean() < 0.05
+    # the three other statistics do not see it: blur lowers contrast and sharpness within the clean photos' spread
+    assert Gate.fit(clean, 0.0, ("brightness", "contrast", "sharpness")).ok(blurred).mean() > 0.5

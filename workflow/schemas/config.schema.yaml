@@ -267,6 +267,17 @@ $defs:
         minimum: 0
         title: Gate Margin
         type: number
+      gate_stats:
+        items:
+          enum:
+          - brightness
+          - contrast
+          - sharpness
+          - anisotropy
+          type: string
+        minItems: 1
+        title: Gate Stats
+        type: array
       feature_gate_quantile:
         anyOf:
         - exclusiveMinimum: 0
@@ -282,6 +293,7 @@ $defs:
     - corruptions
     - severities
     - gate_margin
+    - gate_stats
     - feature_gate_quantile
     - seed
     title: CameraCfg

@@ -1,7 +1,7 @@
 """The `camera` stage: the trained recogniser (autoencoder, then CNN, as in the loop) on the test originals under
 each corruption of vision/corrupt.py at each severity, with its probabilities calibrated by one temperature fitted
 on the clean validation originals, and whether each frame passes the quality gates (vision/quality.py: its
-brightness, contrast and sharpness inside the clean validation photos' range, and, unless
+statistics of camera.gate_stats inside the clean validation photos' range, and, unless
 camera.feature_gate_quantile is null, its CNN features no farther from the nearest road's than that quantile of
 the clean validation photos'). Accuracy intervals are over the test photos (each an independent original)."""
 
@@ -54,7 +54,7 @@ def robustness(cfg) -> None:
         val_logp = C.log_probs(val_p)
         t = C.temperature(val_logp, labels[val])
         y = labels[test]
-        gate = Gate.fit(imgs[val], c.gate_margin)
+        gate = Gate.fit(imgs[val], c.gate_margin, c.gate_stats)
         if use_features:
             train = np.asarray(meta["train"], dtype=int)
             features = FeatureGate.fit(look(imgs[train])[1], labels[train], val_f, c.feature_gate_quantile)

@@ -1,9 +1,11 @@
 """Is the camera's frame like the photos it was trained on? Two gates, each fitted on clean photos only (no
 corrupted frame sets either):
-- `Gate`: three image statistics a camera's ISP has at hand — brightness (mean grey), contrast (grey std) and
-  sharpness (mean |Laplacian|) — against their range on clean reference photos (the validation originals). It
-  catches a dark, clipped or dead frame; the synthetic photos' contrast and sharpness vary so widely by road that
-  fog and blur stay inside the range.
+- `Gate`: image statistics a camera's ISP has at hand — brightness (mean grey), contrast (grey std), sharpness
+  (mean |Laplacian|) and, where asked, anisotropy (log of the vertical over the horizontal gradient energy: a car's
+  motion smears the road along the frame's vertical, a clean surface's texture has no such lean) — against their
+  range on clean reference photos (the validation originals). It catches a dark, clipped or dead frame, and a frame
+  smeared along the driving direction; the synthetic photos' contrast and sharpness vary so widely by road that fog
+  stays inside the range.
 - `FeatureGate`: the recogniser's own view — the Mahalanobis distance of the CNN's penultimate features to the
   nearest class mean under one shared covariance (Lee et al. 2018, "A simple unified framework for detecting
   out-of-distribution samples"), fitted on the training originals, against a quantile of the clean validation
@@ -17,33 +19,39 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-STATS = ("brightness", "contrast", "sharpness")
+STATS = ("brightness", "contrast", "sharpness", "anisotropy")
 QUANTILES = (0.005, 0.995)
+_EPS = 1e-4   # gradient energy of a flat frame: a dead sensor's anisotropy is 0, not nan
 
 
-def stats(images: np.ndarray) -> np.ndarray:
-    """(N, 3): brightness, contrast, sharpness of uint8 RGB frames (N, H, W, 3), each in [0, 1] units."""
+def stats(images: np.ndarray, names=STATS) -> np.ndarray:
+    """(N, len(names)) statistics of uint8 RGB frames (N, H, W, 3): brightness, contrast, sharpness in [0, 1]
+    units, anisotropy a log ratio (0: no lean)."""
     out = np.empty((len(images), len(STATS)))
     for j, img in enumerate(images):
         grey = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
-        out[j] = grey.mean(), grey.std(), np.abs(cv2.Laplacian(grey, cv2.CV_32F)).mean()
-    return out
+        gy = np.abs(cv2.Sobel(grey, cv2.CV_32F, 0, 1)).mean()
+        gx = np.abs(cv2.Sobel(grey, cv2.CV_32F, 1, 0)).mean()
+        out[j] = (grey.mean(), grey.std(), np.abs(cv2.Laplacian(grey, cv2.CV_32F)).mean(),
+                  np.log((gy + _EPS) / (gx + _EPS)))
+    return out[:, [STATS.index(k) for k in names]]
 
 
 @dataclass(frozen=True)
 class Gate:
     lo: np.ndarray
     hi: np.ndarray
+    names: tuple[str, ...] = STATS
 
     @staticmethod
-    def fit(reference: np.ndarray, margin: float) -> "Gate":
+    def fit(reference: np.ndarray, margin: float, names=STATS) -> "Gate":
         """The reference frames' 0.5-99.5 % range of each statistic, widened by `margin` x that range each side."""
-        q = np.quantile(stats(reference), QUANTILES, axis=0)
+        q = np.quantile(stats(reference, names), QUANTILES, axis=0)
         width = q[1] - q[0]
-        return Gate(q[0] - margin * width, q[1] + margin * width)
+        return Gate(q[0] - margin * width, q[1] + margin * width, tuple(names))
 
     def ok(self, images: np.ndarray) -> np.ndarray:
-        s = stats(images)
+        s = stats(images, self.names)
         return np.all((s >= self.lo) & (s <= self.hi), axis=1)
 
 
