@@ -10,6 +10,7 @@ own loop bodies; `+cl` puts the CNN's weights in channels_last as well (its acti
     python benchmarks/roofline.py                                   # default preset
     python benchmarks/roofline.py --presets default,paper --cnn-batch 16 --iterations 1
     python benchmarks/roofline.py autoencoder.batch_size=128 classifier.batch_size=128   # params overrides
+    python benchmarks/roofline.py --profile 5      # and where the CNN train step's time goes, Adam plain vs fused
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from paper_speed import steps, timed
 from roadsense import config
+from roadsense.vision.torch_utils import to_tensor
+from roadsense.vision.train import build_classifier, classifier_step
 
 DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16}
 BF16_FLAGS = ("amx_bf16", "avx512_bf16")
@@ -52,6 +55,35 @@ def step_flops(step) -> int:
     return counter.get_total_flops()
 
 
+def profile_cnn(cfg, n_steps: int, top: int = 8) -> None:
+    """Where the CNN train step's time goes (torch.profiler, self CPU time per operator over `n_steps` steps), and
+    the optimiser's step alone, torch's default Adam against its fused kernel, on the CNN's own gradients."""
+    from torch.profiler import ProfilerActivity, profile
+
+    _, step = steps(cfg, "fp32", torch.device("cpu"))["CNN train"]
+    step()
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(n_steps):
+            step()
+    events = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)
+    total = sum(e.self_cpu_time_total for e in events)
+    print(f"\nCNN train step, self CPU time per operator over {n_steps} steps ({total / n_steps / 1e3:.1f} ms a step):")
+    for e in events[:top]:
+        print(f"  {e.key:44} {e.self_cpu_time_total / total:6.1%}")
+    cc, side = cfg.classifier, cfg.data.image_size
+    net = build_classifier(cc, len(cfg.roads), side)
+    rng = torch.Generator().manual_seed(0)
+    x = to_tensor(torch.randint(0, 256, (cc.batch_size, side, side, 3), dtype=torch.uint8, generator=rng).numpy(),
+                  torch.device("cpu"))
+    y = torch.randint(0, len(cfg.roads), (cc.batch_size,), generator=rng)
+    classifier_step(net, torch.optim.SGD(net.parameters(), lr=0.0), x, y, "fp32")   # gradients to step on
+    weights = sum(p.numel() for p in net.parameters())
+    for fused in (False, True):
+        opt = torch.optim.Adam(net.parameters(), lr=cc.lr, fused=fused)
+        wall, _ = timed(opt.step, max(n_steps, 3), 1, lambda: None)
+        print(f"  Adam step alone, {'fused' if fused else 'default'}: {wall * 1e3:.2f} ms ({weights / 1e6:.2f} M weights)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--presets", default="default", help="comma-separated conf/preset names")
@@ -62,6 +94,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2, help="torch.set_num_threads")
     ap.add_argument("--matmul-n", type=int, default=2048, help="side of the peak's square matmul")
     ap.add_argument("--cnn-batch", type=int, default=0, help="CNN batch (0 = the preset's)")
+    ap.add_argument("--profile", type=int, default=0, help="profile this many CNN train steps (first preset)")
     ap.add_argument("overrides", nargs="*", help="params overrides (key=value), e.g. autoencoder.batch_size=128")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -92,6 +125,8 @@ def main() -> None:
     for preset, name, variant, batch, flops, wall, share in rows:
         print(f"| {preset} | {name} | {variant} | {batch} | {flops / 1e9:.2f} | {wall * 1e3:.1f} | "
               f"{flops / wall / 1e9:.1f} | {share:.1%} |")
+    if args.profile:
+        profile_cnn(config.load([f"preset={args.presets.split(',')[0]}", *args.overrides]), args.profile)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """The camera's quality gates (vision/quality.py) and the features the feature gate reads."""
 
+import cv2
 import numpy as np
 import torch
 
@@ -84,7 +85,6 @@ def test_recogniser_features_are_what_its_last_layer_reads(tmp_path, monkeypatch
 
 def _textures(rng, n, level, size=32):
     """Isotropic grey textures (smoothed noise) around a brightness `level`, contrast varying photo to photo."""
-    import cv2
     out = np.empty((n, size, size, 3), np.uint8)
     for j in range(n):
         noise = cv2.GaussianBlur(rng.normal(size=(size, size)).astype(np.float32), (0, 0), 1.0)

@@ -112,8 +112,9 @@ def _val_point(model, val, batch_size, device, precision) -> tuple[float, float]
 
 
 def classifier_optimiser(model: nn.Module, cc) -> torch.optim.Adam:
-    """Adam, torch's default loop: the CNN's 0.36 M weights (default preset) make its step 3.5 ms of a 193 ms
-    training step, and the fused kernel saves 2.5 ms of it, not worth a change of the trained numbers."""
+    """Adam, torch's default loop: at the default preset (0.36 M weights) its step takes 3.0 ms of a ~125 ms training
+    step and the fused kernel 0.6 ms (`benchmarks/roofline.py --profile 5`): 2 %, not worth a change of the trained
+    numbers."""
     return torch.optim.Adam(model.parameters(), lr=cc.lr)
 
 
