@@ -184,3 +184,27 @@ def test_predict_reads_the_road_crop_of_each_scene(project):
     run(["roadsense", "predict", "--images", "scenes", "--out", "results/scenes_centre", *OVER], project)
     centre = pd.read_csv(project / "results/scenes_centre/predictions.csv")
     assert not centre.drop(columns="file").equals(a.drop(columns="file"))        # the centre square is another input
+
+
+def test_predict_reads_a_folder_of_another_kind_and_scores_only_the_known_roads(project):
+    """A surface the recogniser never saw (a class folder of no road it knows) is predicted and counted per road
+    it is read as, and kept out of the accuracy; the known roads' photos are scored as without it."""
+    import shutil
+
+    import pandas as pd
+
+    mixed = project / "photos_mixed"
+    shutil.copytree(project / "photos", mixed)
+    shutil.copytree(project / "photos" / "gravel", mixed / "snow")
+    run(["roadsense", "predict", "--images", "photos", "--out", "results/known", *OVER], project)
+    proc = run(["roadsense", "predict", "--images", "photos_mixed", "--out", "results/mixed", *OVER], project)
+    known = json.loads((project / "results/known/metrics.json").read_text())
+    m = json.loads((project / "results/mixed/metrics.json").read_text())
+    assert m["n_images"] == 30 and m["n_labelled"] == known["n_labelled"] == 24
+    assert m["accuracy"] == known["accuracy"] and m["confusion"] == known["confusion"]
+    assert list(m["other_folders"]) == ["snow"] and sum(m["other_folders"]["snow"].values()) == 6
+    frame = pd.read_csv(project / "results/mixed/predictions.csv", keep_default_na=False)
+    snow = frame[frame["file"].str.startswith("snow/")]
+    assert len(snow) == 6 and set(snow["true"]) == {""}
+    assert snow["predicted"].value_counts().to_dict() == {k: v for k, v in m["other_folders"]["snow"].items() if v}
+    assert "snow of no road the recogniser knows" in proc.stdout + proc.stderr and "not scored" in proc.stdout

@@ -1,9 +1,12 @@
 """`roadsense predict --images DIR --out OUT`: the trained recogniser on any folder of photos.
 
 DIR is flat (photos directly in it) or has class folders (mapped to roads through data.class_roads),
-or both. Writes OUT/predictions.csv (file, predicted road, one probability column per road, and the
-road's Table 4 current when the GA results exist), OUT/metrics.json (counts; with class folders also
-accuracy, macro F1 and the confusion matrix) and OUT/confusion.png. Photos go through the same reader
+or both. A class folder of no road the recogniser knows (a surface it was never trained on) is predicted
+but not scored: what the car would do there is worth seeing, and it has no right answer among the
+roads. Writes OUT/predictions.csv (file under DIR, true road (empty where none), predicted road, one
+probability column per road, and the road's Table 4 current when the GA results exist), OUT/metrics.json (counts;
+with class folders of known roads also accuracy, macro F1 and the confusion matrix; per other folder
+its predicted counts) and OUT/confusion.png. Photos go through the same reader
 as data.source folders (same bad-file checks and data.skip_bad_files switch) and then exactly the
 training input path (models.recognise). As a DAG stage it runs on predict.images into results/predict/.
 """
@@ -20,11 +23,13 @@ from ..io import InputError, read_json, write_csv, write_json
 from ..sources import IMAGE_EXTS, class_dirs, listing, resolve, road_of
 
 UNLABELLED = "(no class folder)"
+OTHER = "other:"   # the true-road mark of a class folder that maps to no road the recogniser knows
 ADAPTED_MODEL = "model_adapted.pt"   # beside the predictions: --adapt never writes over the trained model
 
 
 def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str]) -> tuple[list[Path], list[str | None]]:
-    """Every photo of `root` and its true road (None for loose photos at the top)."""
+    """Every photo of `root` and its true road: None for loose photos at the top, OTHER + the folder's name for
+    a class folder of no road in `known`."""
     files = listing(root)
     truth: list[str | None] = []
     for p in files:
@@ -32,10 +37,7 @@ def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str]) -
             truth.append(None)
             continue
         road = road_of(p.parent.name, class_roads)
-        if road not in known:
-            raise InputError(f"{p.parent}: class folder '{p.parent.name}' maps to no road the recogniser knows "
-                             f"({', '.join(known)}); map it with data.class_roads: {{{p.parent.name}: <road>}}")
-        truth.append(road)
+        truth.append(road if road in known else OTHER + p.parent.name)
     if not files:
         empty = [d.name for d in class_dirs(root)]
         raise InputError(f"{root}: no photos ({', '.join(IMAGE_EXTS)}) in it"
@@ -80,8 +82,12 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         before = probs
         probs = _adapted(cfg, recogniser, inputs, probs, method, out, log)
     pred = probs.argmax(1)
+    other = {t.removeprefix(OTHER) for t in truth if t and t.startswith(OTHER)}
+    if other:
+        log(f"predict: class folder(s) {', '.join(sorted(other))} of no road the recogniser knows "
+            f"({', '.join(classes)}): predicted, not scored (map one with data.class_roads: {{<folder>: <road>}})")
     frame = pd.DataFrame({"file": [p.relative_to(root).as_posix() for p in files],
-                          "true": [t or "" for t in truth], "predicted": [classes[k] for k in pred]})
+                          "true": [_known(t) or "" for t in truth], "predicted": [classes[k] for k in pred]})
     for k, c in enumerate(classes):
         frame[f"p_{c}"] = probs[:, k].round(6)
     currents = _table4_currents(classes)
@@ -89,10 +95,14 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         frame["current_a"] = [currents[classes[k]] for k in pred]
     write_csv(out / "predictions.csv", frame)
 
-    labelled = np.array([t is not None for t in truth], bool)
+    labelled = np.array([_known(t) is not None for t in truth], bool)
     y = np.array([classes.index(t) for t in np.asarray(truth, object)[labelled]], int)
     metrics: dict = {"n_images": len(files), "n_skipped": len(skipped), "skipped": skipped, "classes": classes,
                      "adapt": method, **_scores(pred, labelled, y, classes), **_calibration(probs[labelled], y)}
+    if other:   # per folder of another kind: how many photos the recogniser reads as each road
+        marks = np.asarray(truth, object)
+        metrics["other_folders"] = {name: {c: int(((marks == OTHER + name) & (pred == k)).sum())
+                                           for k, c in enumerate(classes)} for name in sorted(other)}
     figure = Path(figure or out / "confusion.png")
     title = f"Predictions on {root.name}"
     if before is not None:
@@ -105,12 +115,22 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     return metrics
 
 
+def _known(t: str | None) -> str | None:
+    """The true road of a photo's mark, None for a loose photo and a folder of another kind."""
+    return None if t is None or t.startswith(OTHER) else t
+
+
+def _row(t: str | None) -> str:
+    return UNLABELLED if t is None else f"{t.removeprefix(OTHER)} (not a road it knows)" if t.startswith(OTHER) else t
+
+
 def _counts(pred, truth: list[str | None], classes: list[str]) -> pd.DataFrame:
-    """Photos per (true road or UNLABELLED, predicted road)."""
-    rows = [c for c in classes if c in set(truth)] + ([UNLABELLED] if None in truth else [])
-    counts = pd.DataFrame(0, index=rows, columns=classes)
+    """Photos per (true road, a folder of another kind, or UNLABELLED; predicted road)."""
+    marks = set(truth)
+    rows = [c for c in classes if c in marks] + [_row(t) for t in sorted(m for m in marks if m and m.startswith(OTHER))]
+    counts = pd.DataFrame(0, index=rows + ([UNLABELLED] if None in marks else []), columns=classes)
     for t, k in zip(truth, pred):
-        counts.loc[t or UNLABELLED, classes[k]] += 1
+        counts.loc[_row(t), classes[k]] += 1
     return counts
 
 
@@ -180,6 +200,9 @@ def summary(metrics: dict) -> str:
             head += f", ECE {metrics['ece']:.3f} ({metrics['ece_calibrated']:.3f} at the camera's temperature)"
         if "before_adapt" in metrics:
             head += f" (adapted: {metrics['adapt']}; unadapted {metrics['before_adapt']['accuracy']:.4f})"
+    if "other_folders" in metrics:
+        n = sum(sum(c.values()) for c in metrics["other_folders"].values())
+        head += f"; {n} in folders of no road it knows ({', '.join(metrics['other_folders'])}), not scored"
     return head + (f"; {metrics['n_skipped']} skipped" if metrics["n_skipped"] else "")
 
 
