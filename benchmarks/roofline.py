@@ -11,6 +11,13 @@ own loop bodies; `+cl` puts the CNN's weights in channels_last as well (its acti
     python benchmarks/roofline.py --presets default,paper --cnn-batch 16 --iterations 1
     python benchmarks/roofline.py autoencoder.batch_size=128 classifier.batch_size=128   # params overrides
     python benchmarks/roofline.py --profile 5      # and where the CNN train step's time goes, Adam plain vs fused
+    python benchmarks/roofline.py --paired 15      # and the training steps' shares of the peak, paired per round
+
+On a machine shared with other tenants the peak and a step's wall move by tens of percent within minutes, so one
+share read from one peak and one step time can land on either side of a target. `--paired N` times each training
+step N times, each between two fresh peaks, and takes the higher peak of the two (the machine at its freest around
+that step: a conservative share); it prints the mean share over the N rounds with its 95 % t-interval and says
+whether the interval lies above or below --target, or straddles it.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from paper_speed import steps, timed
 from roadsense import config
+from roadsense.suspension.intervals import interval
 from roadsense.vision.torch_utils import to_tensor
 from roadsense.vision.train import build_classifier, classifier_step
 
@@ -53,6 +61,28 @@ def step_flops(step) -> int:
     with FlopCounterMode(display=False) as counter:
         step()
     return counter.get_total_flops()
+
+
+def paired_shares(cfg, precision: str, rounds: int, matmul_n: int, names=("autoencoder train", "CNN train")):
+    """Per training step, `rounds` shares of the peak: the step's FLOP/s over the higher of the peaks timed just
+    before and just after it (one step call, after one untimed)."""
+    all_steps = steps(cfg, precision, torch.device("cpu"))
+    flops = {name: step_flops(all_steps[name][1]) for name in names}
+    shares = {name: [] for name in names}
+    for _ in range(rounds):
+        for name in names:
+            step = all_steps[name][1]
+            before = matmul_peak(DTYPES[precision], matmul_n, 2)
+            wall, _ = timed(step, 1, 1, lambda: None)
+            after = matmul_peak(DTYPES[precision], matmul_n, 2)
+            shares[name].append(flops[name] / wall / max(before, after))
+    return shares
+
+
+def paired_verdict(shares: list[float], target: float, confidence: float = 0.95) -> str:
+    m, lo, hi = interval(shares, confidence)
+    where = "above" if lo >= target else "below" if hi < target else "not shown above or below"
+    return f"{m:.1%} [{lo:.1%}, {hi:.1%}] of the peak over {len(shares)} rounds: {where} the {target:.0%} target"
 
 
 def profile_cnn(cfg, n_steps: int, top: int = 8) -> None:
@@ -95,6 +125,9 @@ def main() -> None:
     ap.add_argument("--matmul-n", type=int, default=2048, help="side of the peak's square matmul")
     ap.add_argument("--cnn-batch", type=int, default=0, help="CNN batch (0 = the preset's)")
     ap.add_argument("--profile", type=int, default=0, help="profile this many CNN train steps (first preset)")
+    ap.add_argument("--paired", type=int, default=0, help="rounds of each training step between two peaks "
+                                                         "(first preset, fp32)")
+    ap.add_argument("--target", type=float, default=0.4, help="--paired: the share of the peak to judge against")
     ap.add_argument("overrides", nargs="*", help="params overrides (key=value), e.g. autoencoder.batch_size=128")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -125,6 +158,11 @@ def main() -> None:
     for preset, name, variant, batch, flops, wall, share in rows:
         print(f"| {preset} | {name} | {variant} | {batch} | {flops / 1e9:.2f} | {wall * 1e3:.1f} | "
               f"{flops / wall / 1e9:.1f} | {share:.1%} |")
+    if args.paired:
+        cfg = config.load([f"preset={args.presets.split(',')[0]}", *args.overrides])
+        print(f"\nPaired: each training step between two fp32 peaks, {args.paired} rounds")
+        for name, shares in paired_shares(cfg, "fp32", args.paired, args.matmul_n).items():
+            print(f"  {name:18} {paired_verdict(shares, args.target)}")
     if args.profile:
         profile_cnn(config.load([f"preset={args.presets.split(',')[0]}", *args.overrides]), args.profile)
 

@@ -6,7 +6,8 @@
            half is the one levers were chosen on, the second was not looked at while choosing)
   few      --few 0,10,50: k real photos per class drawn from --folder added to the synthetic ones
            (data.source = [synthetic, <k photos>]) at each --real-weights (data.real_weight), accuracy on the
-           folder's photos not drawn for any k of that split; --splits seeds, mean over them
+           folder's photos not drawn for any k of that split; --splits seeds, mean over them; --few-init synthetic:
+           the CNN and autoencoder start from the synthetic-only run's (classifier.init)
   adapt    the synthetic-trained recogniser adapted to --folder without labels (`roadsense predict --adapt
            none|bn|tent`): accuracy, class recall and confusion before and after, on all of it and its halves;
            then each class folder alone, adapted anyway (predict.adapt_max_share=1), and whether the guard
@@ -107,28 +108,34 @@ def part_adapt(project, env, folder, tmp):
               flush=True)
 
 
-def part_few(project, env, folder, preset, ks, splits, tmp, weights=(1.0,), kmax=None):
+def part_few(project, env, folder, preset, ks, splits, tmp, weights=(1.0,), kmax=None, inits=("scratch",)):
+    """inits: "scratch" and/or "synthetic" (the CNN and autoencoder start from the k = 0 run's, classifier.init)."""
+    if "synthetic" in inits and 0 not in ks:
+        ks = [0, *ks]   # the synthetic-only run is the start
     classes = {d.name: image_files(d) for d in class_dirs(folder)}
     kmax = kmax or max(ks)   # the first kmax photos of each class's permutation are never scored
     drawn = [{c: random.Random(split).sample(files, len(files)) for c, files in classes.items()}  # a permutation
              for split in range(splits)]                                                         # per class and split
     held = [_links(tmp / f"held-{split}", {c: f[kmax:] for c, f in d.items()}) for split, d in enumerate(drawn)]
-    runs = [(0, 1.0)] * (0 in ks) + [(k, w) for k in sorted(ks) if k for w in weights]
+    runs = [(0, 1.0, "scratch")] * (0 in ks) + [(k, w, i) for k in sorted(ks) if k for w in weights for i in inits]
     results = {run: [] for run in runs}
-    for k, w in runs:   # k = 0: the synthetic-only model, trained once and scored on every split's held-out photos
+    start = tmp / "few-synthetic"
+    for k, w, init in runs:   # k = 0: the synthetic-only model, trained once and scored on every split's held-out photos
         for split in range(splits) if k else [None]:
             overrides = [] if k == 0 else [
                 f"data.source=[synthetic,{_links(tmp / f'few-{split}-{k}', {c: f[:k] for c, f in drawn[split].items()})}]",
-                f"data.real_weight={w}"]
+                f"data.real_weight={w}", f"classifier.init={start if init == 'synthetic' else 'null'}"]
             wall = _smk(project, env, preset, overrides)
+            if k == 0 and "synthetic" in inits:
+                run(["roadsense", "export-recogniser", "--out", str(start)], project, env=env)
             for s in range(splits) if k == 0 else [split]:
-                acc = _acc(_predict(project, env, held[s], f"results/few-{s}-{k}-{w}"))
-                results[(k, w)].append(acc)
-                print(f"[few] split {s}, {k:3d} real photos per class added, real_weight {w:g}: accuracy {acc:.4f} on "
-                      f"{sum(len(f) - kmax for f in drawn[s].values())} held-out photos ({wall:.0f} s of stages)",
-                      flush=True)
-    for (k, w), accs in results.items():
-        print(f"[few] {k:3d} per class, real_weight {w:g}: mean accuracy {sum(accs) / len(accs):.4f} over "
+                acc = _acc(_predict(project, env, held[s], f"results/few-{s}-{k}-{w}-{init}"))
+                results[(k, w, init)].append(acc)
+                print(f"[few] split {s}, {k:3d} real photos per class added, real_weight {w:g}, from {init}: accuracy "
+                      f"{acc:.4f} on {sum(len(f) - kmax for f in drawn[s].values())} held-out photos ({wall:.0f} s of "
+                      "stages)", flush=True)
+    for (k, w, init), accs in results.items():
+        print(f"[few] {k:3d} per class, real_weight {w:g}, from {init}: mean accuracy {sum(accs) / len(accs):.4f} over "
               f"{len(accs)} split(s) ({', '.join(f'{a:.4f}' for a in accs)})", flush=True)
 
 
@@ -177,6 +184,8 @@ def main() -> None:
     ap.add_argument("--few", default="0,10,50", help="real photos per class added, for the few part")
     ap.add_argument("--splits", type=int, default=2, help="random draws of the few part's photos")
     ap.add_argument("--real-weights", default="1", help="few: data.real_weight values, comma-separated")
+    ap.add_argument("--few-init", default="scratch", help="few: scratch and/or synthetic (classifier.init: the "
+                                                           "synthetic-only run's models), comma-separated")
     ap.add_argument("--kmax", type=int, help="few: photos per class held out of scoring (default: the largest of "
                                              "--few; give the same value to compare runs with different --few)")
     ap.add_argument("--curve", default="25,50,75", help="curve: real photos per class")
@@ -205,7 +214,8 @@ def main() -> None:
             part_adapt(project, env, folder, project.parent)
         if "few" in parts:
             part_few(project, env, folder, args.preset, [int(k) for k in args.few.split(",")], args.splits,
-                     project.parent, [float(w) for w in args.real_weights.split(",")], args.kmax)
+                     project.parent, [float(w) for w in args.real_weights.split(",")], args.kmax,
+                     args.few_init.split(","))
         if "curve" in parts:
             part_curve(project, env, folder, args.preset, [int(k) for k in args.curve.split(",")],
                        args.inputs.split(","), project.parent)
