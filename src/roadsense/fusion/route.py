@@ -181,16 +181,13 @@ def _camera(camera: dict, photos: np.ndarray, bad: np.ndarray, cond: str) -> np.
     return cam_p
 
 
-def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
-        progress=None) -> tuple[trust.Weighting, float, list[dict]]:
-    """The fused filter's weighting chosen on fusion.fit.routes validation routes with the validation photos
-    (camera: "clean" and "ok/clean" of those photos, labels): the candidate of fusion.fit whose worst margin is
-    largest, each margin in units of its tolerance — clean: fused - camera frame accuracy (clean_tolerance);
-    each of FAILURES over the failing stretch: fused - the better branch (failing_tolerance). Returns it, the clean
-    camera's agreement with the response, and a row per candidate."""
-    f, c = cfg.fusion, cfg.control
+def validation_drives(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
+                      progress=None) -> tuple[list[Drive], list[np.ndarray], list[np.ndarray]]:
+    """The fusion.fit.routes validation routes driven, the validation photo each frame shows, and the clean camera's
+    probabilities per frame (NaN where gated)."""
+    f = cfg.fusion
     current_of = np.array([currents[r] for r in classes])
-    drives, cams, photos = [], [], []
+    drives, photos, cams = [], [], []
     for j in range(f.fit.routes):
         d = drive(cfg, VALIDATION + j, classes, recognise, current_of)
         ph = camera_frames(cfg, d.route, d.f_t, labels, classes, np.random.default_rng([f.seed, VALIDATION + j, 1]))
@@ -199,6 +196,18 @@ def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, cu
         cams.append(_camera(camera, ph, d.bad, "clean"))
         if progress:
             progress()
+    return drives, photos, cams
+
+
+def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
+        progress=None, factor=None) -> tuple[trust.Weighting, float, list[dict]]:
+    """The fused filter's weighting chosen on fusion.fit.routes validation routes with the validation photos
+    (camera: "clean" and "ok/clean" of those photos, labels): the candidate of fusion.fit whose worst margin is
+    largest, each margin in units of its tolerance — clean: fused - camera frame accuracy (clean_tolerance);
+    each of FAILURES over the failing stretch: fused - the better branch (failing_tolerance). Returns it, the clean
+    camera's agreement with the response, and a row per candidate. factor: as in fused()."""
+    f, c = cfg.fusion, cfg.control
+    drives, photos, cams = validation_drives(cfg, camera, labels, classes, recognise, currents, progress)
     clean = trust.clean_agreement(cams, [d.ref for d in drives])
     rng = np.random.default_rng([f.seed, VALIDATION])
     conds = {"clean": cams} | {kind: [generic_failure(kind, cam, ph, d.bad, camera["clean"], labels, rng)
@@ -219,7 +228,7 @@ def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, cu
         row = {"response_evidence": w.response_evidence, "trust_scale": w.trust_scale, "agreement_s": w.agreement_s}
         margins = []
         for cond, cams_ in conds.items():
-            acc = mean_acc([fused(cfg, w, cam, d, ph, clean) for cam, d, ph in zip(cams_, drives, photos)],
+            acc = mean_acc([fused(cfg, w, cam, d, ph, clean, factor) for cam, d, ph in zip(cams_, drives, photos)],
                            cond != "clean")
             better = branch[cond][0] if cond == "clean" else max(branch[cond])
             row[f"{cond}.fused"], row[f"{cond}.vs_better"] = acc, acc - better
@@ -244,21 +253,23 @@ def _rates_lag(cfg):
     return rates(cfg), int(round(cfg.fusion.response_window_s * cfg.control.frame_rate_hz))
 
 
-def fused(cfg, weighting: trust.Weighting, cam: np.ndarray, d: Drive, photos: np.ndarray, clean: float) -> np.ndarray:
-    """The fused filter's road per frame on drive d, the camera's frames `cam` (NaN: gated) showing `photos`."""
+def fused(cfg, weighting: trust.Weighting, cam: np.ndarray, d: Drive, photos: np.ndarray, clean: float,
+          factor=None) -> np.ndarray:
+    """The fused filter's road per frame on drive d, the camera's frames `cam` (NaN: gated) showing `photos`;
+    factor(cam, d, photos) -> an extra weight per camera frame (trust.Weighting.fuse's camera_factor), or None."""
     rates_, lag = _rates_lag(cfg)
     return weighting.fuse(cam, d.resp, d.ref, photos, rates_, lag, cfg.control.frame_rate_hz, cfg.fusion.camera_evidence,
-                          clean).argmax(axis=1)
+                          clean, factor(cam, d, photos) if factor else None).argmax(axis=1)
 
 
 def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
-          weighting: trust.Weighting, clean: float, progress=None) -> list[dict]:
+          weighting: trust.Weighting, clean: float, progress=None, factor=None) -> list[dict]:
     """Rows per realisation x camera condition x strategy: frame accuracy (all scored frames, and inside the
     failing stretch), mean time to switch, the route objective. camera: condition ("clean", or "<corruption>/<severity>")
     -> (photos, K) calibrated probabilities of the test photos (labels), and "ok/<condition>" -> (photos,) whether
     each passes the camera's quality gate (a frame that does not gives no camera evidence to any strategy);
     recognise(features, raw windows) -> the response's calibrated probabilities; currents: each road's GA current;
-    weighting, clean: the fused filter's (fit())."""
+    weighting, clean: the fused filter's (fit()); factor: as in fused()."""
     f, c, dt = cfg.fusion, cfg.control, cfg.simulation.dt_s
     car, actuator = metrics.car_from(cfg), act.Actuator.of(cfg)
     current_of = np.array([currents[r] for r in classes])
@@ -288,7 +299,7 @@ def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, 
             avg = np.where(seen > 0, np.nansum(both, axis=0) / np.maximum(seen, 1), np.nan)   # one branch if one saw
             results = {"camera": by_frames(voted(cam_p, c.vote_frames)), "response": same["response"],
                        "average": by_frames(voted(avg, c.vote_frames)),
-                       "fused": by_frames(fused(cfg, weighting, cam_p, d, photos, clean)),
+                       "fused": by_frames(fused(cfg, weighting, cam_p, d, photos, clean, factor)),
                        "oracle": same["oracle"]}
             rows += [{"realisation": n, "camera": cond, "strategy": name, **r} for name, r in results.items()]
         if progress:

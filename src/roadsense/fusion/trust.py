@@ -90,13 +90,16 @@ class Weighting:
     agreement_s: float
 
     def fuse(self, cam: np.ndarray, resp: np.ndarray, ref: np.ndarray, photos: np.ndarray, rates, lag: int,
-             frame_rate_hz: float, camera_evidence: float, clean: float) -> np.ndarray:
+             frame_rate_hz: float, camera_evidence: float, clean: float, camera_factor=None) -> np.ndarray:
         """Filtered posteriors (frames, K) of the camera (NaN rows: gated) and the response, the camera's frames
         weighted per photo and by its trust against `ref` (reference()); `clean`: the clean camera's agreement on
-        validation routes (clean_agreement())."""
+        validation routes (clean_agreement()). camera_factor: an extra (frames,) weight in [0, 1] on the camera's
+        frames (0: as if gated), for what-if studies of other failure checks (benchmarks/fusion_gap.py)."""
         change_p, fail_p, recover_p = rates
         seen = ~np.isnan(cam).any(axis=1)   # a gated frame: no camera evidence
-        w_cam = camera_evidence * per_photo(photos) * seen
+        if camera_factor is not None:
+            seen &= camera_factor > 0
+        w_cam = camera_evidence * per_photo(photos) * seen * (1.0 if camera_factor is None else camera_factor)
         if self.trust_scale is not None:
             agree = agreement(cam, ref, self.agreement_s * frame_rate_hz)
             w_cam = w_cam * camera_trust(agree, clean, cam.shape[1], self.trust_scale)

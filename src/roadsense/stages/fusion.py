@@ -42,37 +42,45 @@ def summarise(rows: pd.DataFrame, confidence: float) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def stage(cfg) -> None:
-    from ..plots import control as plots  # lazy: matplotlib
+def inputs(cfg):
+    """What the fused filter reads, from the camera, response and GA stages' results: the test photos' camera
+    probabilities and gates per condition, the validation photos' (clean), their labels, the roads, the response
+    recogniser recognise(features, raw windows) -> calibrated probabilities, and each road's GA current."""
     from ..response import models as M
 
+    ckpt = load(paths.RESPONSE_ROUTE_MODEL)
+    model = M.from_checkpoint(ckpt)
+
+    def recognise(feats, raw):
+        return C.softmax(M.logits(model, feats if ckpt["kind"] == "linear" else raw), ckpt["temperature"])
+
+    cam = np.load(paths.CAMERA_PROBABILITIES)
+    classes, cam_classes = list(ckpt["classes"]), [str(c) for c in cam["classes"]]
+    if sorted(classes) != sorted(cam_classes) or classes != response_classes(cfg):
+        raise InputError(f"{paths.CAMERA_PROBABILITIES}: the camera's roads {cam_classes} are not the response "
+                         f"recogniser's {classes}: rerun camera and response")
+    if "val/clean" not in cam.files:
+        raise InputError(f"{paths.CAMERA_PROBABILITIES}: no validation photos' probabilities (val/clean), which the "
+                         "fused filter is fitted on: rerun the camera stage")
+    order = [cam_classes.index(c) for c in classes]          # the camera's columns in the response's order
+
+    def columns(key):
+        return cam[key] if "ok/" in key else cam[key][:, order]
+
+    def relabel(key):
+        return np.array([classes.index(cam_classes[k]) for k in cam[key]])
+
+    probs = {k: columns(k) for k in cam.files if k not in ("labels", "classes") and not k.startswith("val/")}
+    val = {k.removeprefix("val/"): columns(k) for k in ("val/clean", "val/ok/clean")}
+    currents = {r: read_json(paths.fill(paths.GA_RESULT, road=r))["best_current_a"] for r in classes}
+    return probs, val, relabel("labels"), relabel("val/labels"), classes, recognise, currents
+
+
+def stage(cfg) -> None:
+    from ..plots import control as plots  # lazy: matplotlib
+
     with stage_run("fusion", cfg) as run_:
-        ckpt = load(paths.RESPONSE_ROUTE_MODEL)
-        model = M.from_checkpoint(ckpt)
-
-        def recognise(feats, raw):
-            return C.softmax(M.logits(model, feats if ckpt["kind"] == "linear" else raw), ckpt["temperature"])
-
-        cam = np.load(paths.CAMERA_PROBABILITIES)
-        classes, cam_classes = list(ckpt["classes"]), [str(c) for c in cam["classes"]]
-        if sorted(classes) != sorted(cam_classes) or classes != response_classes(cfg):
-            raise InputError(f"{paths.CAMERA_PROBABILITIES}: the camera's roads {cam_classes} are not the response "
-                             f"recogniser's {classes}: rerun camera and response")
-        if "val/clean" not in cam.files:
-            raise InputError(f"{paths.CAMERA_PROBABILITIES}: no validation photos' probabilities (val/clean), which the "
-                             "fused filter is fitted on: rerun the camera stage")
-        order = [cam_classes.index(c) for c in classes]          # the camera's columns in the response's order
-
-        def columns(key):
-            return cam[key] if "ok/" in key else cam[key][:, order]
-
-        def relabel(key):
-            return np.array([classes.index(cam_classes[k]) for k in cam[key]])
-
-        probs = {k: columns(k) for k in cam.files if k not in ("labels", "classes") and not k.startswith("val/")}
-        val = {k.removeprefix("val/"): columns(k) for k in ("val/clean", "val/ok/clean")}
-        labels, val_labels = relabel("labels"), relabel("val/labels")
-        currents = {r: read_json(paths.fill(paths.GA_RESULT, road=r))["best_current_a"] for r in classes}
+        probs, val, labels, val_labels, classes, recognise, currents = inputs(cfg)
         f = cfg.fusion
         bar = tqdm(total=f.fit.routes + f.route_realisations, desc="fusion routes (validation, then reported)",
                    unit="route", mininterval=1.0)

@@ -1,0 +1,81 @@
+"""Where the fused filter's gap under a gate-passing corruption comes from: the `fusion` stage's weighting (read from
+results/fusion/metrics.json, not refitted) rerun with an extra weight on the camera's frames from another failure
+check, on the same validation routes (the fit's criterion of that one weighting) and reported routes:
+
+  fitted      the stage's own filter (should reproduce results/fusion/summary.csv)
+  oracle      told where the camera fails: its weight 0 inside the failing stretch (the response counted whole
+              there), 1 elsewhere, under every condition: what a perfect failure check would give where the camera
+              is the worse branch (its clean and mild-corruption rows drop a camera that still works)
+  conf@Q      the camera's own confidence: its running mean of the top probability over 2 s, full weight above the
+              clean validation routes' Q quantile of it, falling linearly to 0 at their lowest (Q = --quantiles)
+
+    python benchmarks/fusion_gap.py --project /tmp/r        # after `snakemake -j2 results/fusion/metrics.json` there
+
+Prints per variant the fit's criterion, clean fused - camera, and fused - the better branch at its worst and at
+--conditions. Reads only the project's results; writes nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from roadsense import config, paths
+from roadsense.fusion import route as fr
+from roadsense.stages.fusion import inputs, summarise
+
+
+def running_confidence(cam: np.ndarray, frames: float) -> np.ndarray:
+    """(frames,) exponential average over ~`frames` frames of the camera's top probability (gated frames keep it)."""
+    top = np.where(np.isnan(cam).any(axis=1), np.nan, np.nan_to_num(cam).max(axis=1))
+    out, cur, g = np.full(len(top), np.nan), np.nan, 1.0 / max(frames, 1.0)
+    for i, x in enumerate(top):
+        if not np.isnan(x):
+            cur = x if np.isnan(cur) else cur + g * (x - cur)
+        out[i] = cur
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--project", type=Path, default=Path("."), help="a project where the fusion stage has run")
+    ap.add_argument("--quantiles", default="0.10,0.05", help="conf@Q variants")
+    ap.add_argument("--conditions", default="fog/2,fog/5,dirt/5,motion_blur/3,overexposure/1")
+    ap.add_argument("overrides", nargs="*", help="the params overrides the project's run used")
+    args = ap.parse_args()
+    os.chdir(args.project)
+    fitted = json.loads(Path(paths.FUSION_METRICS).read_text())
+    cfg = config.load([*args.overrides, f"fusion.fit.response_evidence=[{fitted['fit.response_evidence']}]",
+                       f"fusion.fit.trust_scale=[{fitted['fit.trust_scale'] if fitted['fit.trust_scale'] is not None else 'null'}]",
+                       f"fusion.fit.agreement_s=[{fitted['fit.agreement_s']}]"])
+    probs, val, labels, val_labels, classes, recognise, currents = inputs(cfg)
+    window = 2.0 * cfg.control.frame_rate_hz
+    drives, _, cams = fr.validation_drives(cfg, val, val_labels, classes, recognise, currents)
+    clean_conf = np.concatenate([running_confidence(c, window)[d.scored] for c, d in zip(cams, drives)])
+
+    def confidence(q):
+        hi, lo = float(np.nanquantile(clean_conf, q)), float(np.nanmin(clean_conf))
+        return lambda cam, d, photos: np.clip((np.nan_to_num(running_confidence(cam, window), nan=hi) - lo) / (hi - lo),
+                                              0.0, 1.0)
+
+    variants = {"fitted": None, "oracle": lambda cam, d, photos: (~d.bad).astype(float)}
+    variants |= {f"conf@{q}": confidence(float(q)) for q in args.quantiles.split(",")}
+    wanted = args.conditions.split(",")
+    for name, factor in variants.items():
+        weighting, clean, rows = fr.fit(cfg, val, val_labels, classes, recognise, currents, factor=factor)
+        summary = summarise(pd.DataFrame(fr.study(cfg, probs, labels, classes, recognise, currents, weighting, clean,
+                                                  factor=factor)), cfg.verdict.confidence)
+        fused = summary[summary["strategy"] == "fused"].set_index("camera")["vs_better"]
+        failing = fused.drop("clean")
+        shown = ", ".join(f"{c} {fused[c]:+.3f}" for c in wanted if c in fused.index)
+        print(f"{name:10} fit criterion {rows[0]['criterion']:+.2f}; clean fused - camera {fused['clean']:+.4f}; "
+              f"fused - better at worst {failing.min():+.3f} ({failing.idxmin()}); {shown}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
