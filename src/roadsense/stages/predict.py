@@ -23,26 +23,25 @@ from ..io import InputError, read_json, write_csv, write_json
 from ..sources import IMAGE_EXTS, class_dirs, listing, resolve, road_of
 
 UNLABELLED = "(no class folder)"
-OTHER = "other:"   # the true-road mark of a class folder that maps to no road the recogniser knows
 ADAPTED_MODEL = "model_adapted.pt"   # beside the predictions: --adapt never writes over the trained model
 
 
-def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str]) -> tuple[list[Path], list[str | None]]:
-    """Every photo of `root` and its true road: None for loose photos at the top, OTHER + the folder's name for
-    a class folder of no road in `known`."""
+def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str]
+                    ) -> tuple[list[Path], list[str | None], list[str | None]]:
+    """Every photo of `root`, its true road (None for loose photos at the top and in a class folder of no road in
+    `known`) and the name of such a folder of another kind (None elsewhere)."""
     files = listing(root)
     truth: list[str | None] = []
+    other: list[str | None] = []
     for p in files:
-        if p.parent == root:
-            truth.append(None)
-            continue
-        road = road_of(p.parent.name, class_roads)
-        truth.append(road if road in known else OTHER + p.parent.name)
+        road = None if p.parent == root else road_of(p.parent.name, class_roads)
+        truth.append(road if road in known else None)
+        other.append(p.parent.name if road is not None and road not in known else None)
     if not files:
         empty = [d.name for d in class_dirs(root)]
         raise InputError(f"{root}: no photos ({', '.join(IMAGE_EXTS)}) in it"
                          + (f" or its class folders ({', '.join(empty)})" if empty else ""))
-    return files, truth
+    return files, truth, other
 
 
 def _table4_currents(classes: list[str]) -> dict[str, float] | None:
@@ -68,10 +67,10 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         raise InputError(f"{images_dir}: not a folder of photos")
     recogniser = Recogniser(cfg, cfg.classifier.seed)
     classes = recogniser.classes
-    files, truth = _labelled_files(root, cfg.data.class_roads, classes)
+    files, truth, other = _labelled_files(root, cfg.data.class_roads, classes)
     images, ok, skipped = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
                                       desc=f"reading {root.name}", crop=from_cfg(cfg.data))
-    files, truth = [files[k] for k in ok], [truth[k] for k in ok]
+    files, truth, other = [files[k] for k in ok], [truth[k] for k in ok], [other[k] for k in ok]
     if method != "none" and len(files) < cfg.predict.adapt_min_images:
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
                          f"{cfg.predict.adapt_min_images} photos for BatchNorm statistics, got {len(files)}")
@@ -82,12 +81,12 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         before = probs
         probs = _adapted(cfg, recogniser, inputs, probs, method, out, log)
     pred = probs.argmax(1)
-    other = {t.removeprefix(OTHER) for t in truth if t and t.startswith(OTHER)}
-    if other:
-        log(f"predict: class folder(s) {', '.join(sorted(other))} of no road the recogniser knows "
+    kinds = sorted({o for o in other if o is not None})
+    if kinds:
+        log(f"predict: class folder(s) {', '.join(kinds)} of no road the recogniser knows "
             f"({', '.join(classes)}): predicted, not scored (map one with data.class_roads: {{<folder>: <road>}})")
     frame = pd.DataFrame({"file": [p.relative_to(root).as_posix() for p in files],
-                          "true": [_known(t) or "" for t in truth], "predicted": [classes[k] for k in pred]})
+                          "true": [t or "" for t in truth], "predicted": [classes[k] for k in pred]})
     for k, c in enumerate(classes):
         frame[f"p_{c}"] = probs[:, k].round(6)
     currents = _table4_currents(classes)
@@ -95,42 +94,34 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         frame["current_a"] = [currents[classes[k]] for k in pred]
     write_csv(out / "predictions.csv", frame)
 
-    labelled = np.array([_known(t) is not None for t in truth], bool)
+    labelled = np.array([t is not None for t in truth], bool)
     y = np.array([classes.index(t) for t in np.asarray(truth, object)[labelled]], int)
     metrics: dict = {"n_images": len(files), "n_skipped": len(skipped), "skipped": skipped, "classes": classes,
                      "adapt": method, **_scores(pred, labelled, y, classes), **_calibration(probs[labelled], y)}
-    if other:   # per folder of another kind: how many photos the recogniser reads as each road
-        marks = np.asarray(truth, object)
-        metrics["other_folders"] = {name: {c: int(((marks == OTHER + name) & (pred == k)).sum())
-                                           for k, c in enumerate(classes)} for name in sorted(other)}
+    if kinds:   # per folder of another kind: how many photos the recogniser reads as each road
+        folder = np.asarray(other, object)
+        metrics["other_folders"] = {name: {c: int(((folder == name) & (pred == k)).sum()) for k, c in enumerate(classes)}
+                                    for name in kinds}
     figure = Path(figure or out / "confusion.png")
     title = f"Predictions on {root.name}"
     if before is not None:
         metrics["before_adapt"] = _scores(before.argmax(1), labelled, y, classes)
-        plots.confusion_frame(_counts(before.argmax(1), truth, classes), out / "confusion_unadapted.png",
+        plots.confusion_frame(_counts(before.argmax(1), truth, other, classes), out / "confusion_unadapted.png",
                               title=title + ", unadapted")
         title += f", adapted ({method})"
     write_json(out / "metrics.json", metrics)
-    plots.confusion_frame(_counts(pred, truth, classes), figure, title=title)
+    plots.confusion_frame(_counts(pred, truth, other, classes), figure, title=title)
     return metrics
 
 
-def _known(t: str | None) -> str | None:
-    """The true road of a photo's mark, None for a loose photo and a folder of another kind."""
-    return None if t is None or t.startswith(OTHER) else t
-
-
-def _row(t: str | None) -> str:
-    return UNLABELLED if t is None else f"{t.removeprefix(OTHER)} (not a road it knows)" if t.startswith(OTHER) else t
-
-
-def _counts(pred, truth: list[str | None], classes: list[str]) -> pd.DataFrame:
+def _counts(pred, truth: list[str | None], other: list[str | None], classes: list[str]) -> pd.DataFrame:
     """Photos per (true road, a folder of another kind, or UNLABELLED; predicted road)."""
-    marks = set(truth)
-    rows = [c for c in classes if c in marks] + [_row(t) for t in sorted(m for m in marks if m and m.startswith(OTHER))]
-    counts = pd.DataFrame(0, index=rows + ([UNLABELLED] if None in marks else []), columns=classes)
-    for t, k in zip(truth, pred):
-        counts.loc[_row(t), classes[k]] += 1
+    rows = [t if t else f"{o} (not a road it knows)" if o else UNLABELLED for t, o in zip(truth, other)]
+    kinds = sorted({r for r, o in zip(rows, other) if o})
+    order = [c for c in classes if c in set(truth)] + kinds + ([UNLABELLED] if UNLABELLED in rows else [])
+    counts = pd.DataFrame(0, index=order, columns=classes)
+    for r, k in zip(rows, pred):
+        counts.loc[r, classes[k]] += 1
     return counts
 
 
