@@ -86,6 +86,7 @@ def steps(cfg, variant: str, device: torch.device, cnn_batch: int = 0) -> dict[s
 
     def cnn_step():  # train.train_classifier's loop body
         classifier_step(net, opt, to_tensor(cnn_batch_u8, device), labels, precision)
+    cnn_step.net = net   # (its gradients after a call: what roofline.py's optimiser timing steps on)
 
     @torch.no_grad()
     def eval_step():  # train.predict's loop body

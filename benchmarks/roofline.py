@@ -31,8 +31,6 @@ from torch.utils.flop_counter import FlopCounterMode
 from paper_speed import steps, timed
 from roadsense import config
 from roadsense.suspension.intervals import interval
-from roadsense.vision.torch_utils import to_tensor
-from roadsense.vision.train import build_classifier, classifier_step
 
 DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16}
 BF16_FLAGS = ("amx_bf16", "avx512_bf16")
@@ -100,16 +98,10 @@ def profile_cnn(cfg, n_steps: int, top: int = 8) -> None:
     print(f"\nCNN train step, self CPU time per operator over {n_steps} steps ({total / n_steps / 1e3:.1f} ms a step):")
     for e in events[:top]:
         print(f"  {e.key:44} {e.self_cpu_time_total / total:6.1%}")
-    cc, side = cfg.classifier, cfg.data.image_size
-    net = build_classifier(cc, len(cfg.roads), side)
-    rng = torch.Generator().manual_seed(0)
-    x = to_tensor(torch.randint(0, 256, (cc.batch_size, side, side, 3), dtype=torch.uint8, generator=rng).numpy(),
-                  torch.device("cpu"))
-    y = torch.randint(0, len(cfg.roads), (cc.batch_size,), generator=rng)
-    classifier_step(net, torch.optim.SGD(net.parameters(), lr=0.0), x, y, "fp32")   # gradients to step on
+    net = step.net   # its gradients from the profiled steps are what the optimiser steps on
     weights = sum(p.numel() for p in net.parameters())
     for fused in (False, True):
-        opt = torch.optim.Adam(net.parameters(), lr=cc.lr, fused=fused)
+        opt = torch.optim.Adam(net.parameters(), lr=cfg.classifier.lr, fused=fused)
         wall, _ = timed(opt.step, max(n_steps, 3), 1, lambda: None)
         print(f"  Adam step alone, {'fused' if fused else 'default'}: {wall * 1e3:.2f} ms ({weights / 1e6:.2f} M weights)")
 
@@ -158,13 +150,13 @@ def main() -> None:
     for preset, name, variant, batch, flops, wall, share in rows:
         print(f"| {preset} | {name} | {variant} | {batch} | {flops / 1e9:.2f} | {wall * 1e3:.1f} | "
               f"{flops / wall / 1e9:.1f} | {share:.1%} |")
+    first = config.load([f"preset={args.presets.split(',')[0]}", *args.overrides]) if args.paired or args.profile else None
     if args.paired:
-        cfg = config.load([f"preset={args.presets.split(',')[0]}", *args.overrides])
         print(f"\nPaired: each training step between two fp32 peaks, {args.paired} rounds")
-        for name, shares in paired_shares(cfg, "fp32", args.paired, args.matmul_n).items():
+        for name, shares in paired_shares(first, "fp32", args.paired, args.matmul_n).items():
             print(f"  {name:18} {paired_verdict(shares, args.target)}")
     if args.profile:
-        profile_cnn(config.load([f"preset={args.presets.split(',')[0]}", *args.overrides]), args.profile)
+        profile_cnn(first, args.profile)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """Is the camera's frame like the photos it was trained on? Two gates, each fitted on clean photos only (no
 corrupted frame sets either):
 - `Gate`: image statistics a camera's ISP has at hand — brightness (mean grey), contrast (grey std), sharpness
-  (mean |Laplacian|) and, where asked, anisotropy (log of the vertical over the horizontal gradient energy: a car's
+  (mean |Laplacian|) and, where asked, anisotropy (log of the mean |vertical| over the mean |horizontal| Sobel
+  gradient: a car's
   motion smears the road along the frame's vertical, a clean surface's texture has no such lean) — against their
   range on clean reference photos (the validation originals). It catches a dark, clipped or dead frame, and a frame
   smeared along the driving direction; the synthetic photos' contrast and sharpness vary so widely by road that fog
@@ -24,17 +25,25 @@ QUANTILES = (0.005, 0.995)
 _EPS = 1e-4   # gradient energy of a flat frame: a dead sensor's anisotropy is 0, not nan
 
 
+def _anisotropy(grey: np.ndarray) -> float:
+    gy = np.abs(cv2.Sobel(grey, cv2.CV_32F, 0, 1)).mean()
+    gx = np.abs(cv2.Sobel(grey, cv2.CV_32F, 1, 0)).mean()
+    return float(np.log((gy + _EPS) / (gx + _EPS)))
+
+
+_STAT = {"brightness": lambda g: g.mean(), "contrast": lambda g: g.std(),
+         "sharpness": lambda g: np.abs(cv2.Laplacian(g, cv2.CV_32F)).mean(), "anisotropy": _anisotropy}
+
+
 def stats(images: np.ndarray, names=STATS) -> np.ndarray:
-    """(N, len(names)) statistics of uint8 RGB frames (N, H, W, 3): brightness, contrast, sharpness in [0, 1]
-    units, anisotropy a log ratio (0: no lean)."""
-    out = np.empty((len(images), len(STATS)))
+    """(N, len(names)) statistics of uint8 RGB frames (N, H, W, 3), only those named: brightness, contrast,
+    sharpness in [0, 1] units, anisotropy a log ratio (0: no lean)."""
+    fns = [_STAT[k] for k in names]
+    out = np.empty((len(images), len(fns)))
     for j, img in enumerate(images):
         grey = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
-        gy = np.abs(cv2.Sobel(grey, cv2.CV_32F, 0, 1)).mean()
-        gx = np.abs(cv2.Sobel(grey, cv2.CV_32F, 1, 0)).mean()
-        out[j] = (grey.mean(), grey.std(), np.abs(cv2.Laplacian(grey, cv2.CV_32F)).mean(),
-                  np.log((gy + _EPS) / (gx + _EPS)))
-    return out[:, [STATS.index(k) for k in names]]
+        out[j] = [f(grey) for f in fns]
+    return out
 
 
 @dataclass(frozen=True)
