@@ -29,7 +29,7 @@ import torch
 
 from roadsense import config
 from roadsense.vision.autoencoder import TiedAutoencoder
-from roadsense.vision.torch_utils import autocast, describe, to_tensor
+from roadsense.vision.torch_utils import autocast, describe, retain_freed_memory, to_tensor
 from roadsense.vision.train import (autoencoder_optimiser, autoencoder_step, build_classifier, classifier_optimiser,
                                     classifier_step, decode_uint8)
 
@@ -55,6 +55,7 @@ def steps(cfg, variant: str, device: torch.device, cnn_batch: int = 0) -> dict[s
     """The vision code's inner steps at `variant` (a precision; '+cl' = the CNN's weights in channels_last too: its
     activations already are, to_tensor's layout), on random uint8 images: name -> (images per call, step())."""
     precision, channels_last = variant.removesuffix("+cl"), variant.endswith("+cl")
+    retain_freed_memory()   # as torch_utils.setup does in every vision stage
     rng = np.random.default_rng(0)
     side, n_classes = cfg.data.image_size, len(cfg.roads)
     ae_cfg, cc = cfg.autoencoder, cfg.classifier

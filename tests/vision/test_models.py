@@ -235,6 +235,33 @@ def test_setup_turns_deterministic_algorithms_on_without_loading_inductor():
     assert proc.returncode == 0, proc.stderr
 
 
+def test_setup_keeps_freed_memory_for_the_next_step():
+    """A step's multi-megabyte tensors come from the heap, which keeps them when freed for the next step, instead
+    of fresh mmap pages the kernel faults in and takes back: glibc's own accounting (mallinfo2) of a 24 MiB block
+    malloc'd and freed in a fresh process, with glibc's defaults and after setup."""
+    import subprocess
+    import sys
+
+    code = ("import ctypes, sys\nfrom roadsense.vision.torch_utils import setup\n"
+            "if sys.argv[1] == 'setup':\n    setup(0, 'cpu')\n"
+            "class Info(ctypes.Structure):\n"
+            "    _fields_ = [(n, ctypes.c_size_t) for n in ('arena', 'ordblks', 'smblks', 'hblks', 'hblkhd',"
+            " 'usmblks', 'fsmblks', 'uordblks', 'fordblks', 'keepcost')]\n"
+            "libc = ctypes.CDLL('libc.so.6')\nlibc.mallinfo2.restype = Info\n"
+            "libc.malloc.restype = ctypes.c_void_p\nlibc.free.argtypes = [ctypes.c_void_p]\n"
+            "def info():\n    m = libc.mallinfo2()\n    return m.hblkhd, m.arena\n"
+            "h0, a0 = info()\np = libc.malloc(24 << 20)\nh1, a1 = info()\nlibc.free(p)\nh2, a2 = info()\n"
+            "print(h1 - h0, h2 - h0, a2 - a1)\n")
+    mib = {}
+    for mode in ("defaults", "setup"):
+        proc = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        mib[mode] = [int(v) >> 20 for v in proc.stdout.split()]
+    # (mmapped while held, mmapped after the free, heap change at the free), MiB
+    assert mib["defaults"][0] >= 24 and mib["defaults"][1] == 0, mib
+    assert mib["setup"] == [0, 0, 0], mib   # served from the heap, which keeps all of it after the free
+
+
 def test_the_training_step_descends_J_with_its_weight_decay_in_the_optimiser():
     """train.autoencoder_step (J's decay applied by fused Adam) takes the steps plain Adam takes on J itself, and
     reports J before each step."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import os
 import random
 
@@ -11,9 +12,30 @@ import torch
 from ..io import atomic_path
 
 
+def retain_freed_memory() -> None:
+    """Have glibc keep freed heap memory for the next allocation instead of handing it back to the kernel.
+
+    By default it serves a block above a moving threshold (at most 32 MiB) by mmap, and trims the heap's free top,
+    so a training step's multi-megabyte activations and gradients come as fresh pages, each faulted in and zeroed
+    by the kernel, every step: about 8 000 page faults a default-preset CNN step. Kept, a step's memory is reused
+    from the step before (`benchmarks/roofline.py --paired`: the CNN training step's share of the matmul peak with
+    and without). The process's peak memory is unchanged; it is not given back until the stage ends. No effect
+    where the C library is not glibc."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return
+    M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3
+    mallopt(M_MMAP_THRESHOLD, 32 << 20)    # glibc's largest: blocks above it (paper-size activations) still mmap
+    mallopt(M_TRIM_THRESHOLD, 1 << 30)
+    mallopt(M_TOP_PAD, 64 << 20)
+
+
 def setup(seed: int, device: str = "auto") -> torch.device:
     """Seed everything, pin torch to ROADSENSE_THREADS (threads.pin sets it for every stage, under both tools) and
     pick the device: CUDA when present (device=auto), else CPU, where runs are deterministic."""
+    retain_freed_memory()
     threads = os.environ.get("ROADSENSE_THREADS")
     if threads:
         torch.set_num_threads(int(threads))

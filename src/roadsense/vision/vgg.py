@@ -9,6 +9,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from roadsense.vision.batchnorm import BatchNorm2d
+
 # Table 1 conv channels per block at width 1.0.
 BLOCKS: tuple[tuple[int, ...], ...] = ((64, 64), (128, 128), (256, 256, 256), (512, 512, 512), (512, 512, 512))
 N_POOLS = len(BLOCKS)
@@ -39,7 +41,7 @@ class VGG16BN(nn.Module):
             for c in block:
                 c_out = _scaled(c, width)
                 # Conv bias kept (as in the standard VGG16-BN) so the count matches the usual 14.7 M.
-                layers += [nn.Conv2d(c_in, c_out, 3, padding=1), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)]
+                layers += [nn.Conv2d(c_in, c_out, 3, padding=1), BatchNorm2d(c_out), nn.ReLU(inplace=True)]
                 c_in = c_out
             layers.append(nn.MaxPool2d(2, 2))
         self.features = nn.Sequential(*layers)
@@ -84,9 +86,9 @@ class VGG16BN(nn.Module):
 def count_parameters(model: nn.Module) -> dict:
     """Trainable parameter counts: total and split into conv / fc / bn (BN affine only, no buffers)."""
     counts = {"total": 0, "conv": 0, "fc": 0, "bn": 0}
-    kinds = {nn.Conv2d: "conv", nn.Linear: "fc", nn.BatchNorm2d: "bn"}
+    kinds = ((nn.Conv2d, "conv"), (nn.Linear, "fc"), (nn.BatchNorm2d, "bn"))
     for m in model.modules():
-        kind = kinds.get(type(m))
+        kind = next((k for t, k in kinds if isinstance(m, t)), None)
         if kind:
             counts[kind] += sum(p.numel() for p in m.parameters(recurse=False))
     counts["total"] = sum(p.numel() for p in model.parameters())
