@@ -3,10 +3,10 @@
 For each BatchNorm layer shape of the classifier at the preset (batch, channels, side; channels_last float32,
 as the CNN trains), times forward + backward of torch's nn.BatchNorm2d and of the project's own narrow-channel
 pass, alternated over `--rounds` rounds (the median of `--iterations` calls each), and prints the median
-milliseconds of each with their ratio. This is where vision/batchnorm.py's FAST_BELOW comes from; the whole
+milliseconds of each with their ratio. This is where vision/batchnorm.py's own_pass_width comes from; the whole
 training step's share of the matmul peak is benchmarks/roofline.py --paired.
 
-    python benchmarks/batchnorm_speed.py                      # default preset's layers, plus 4-32 channels at 64 x 64
+    python benchmarks/batchnorm_speed.py                      # default preset's layers, plus 4-48 channels at 64 x 64
     python benchmarks/batchnorm_speed.py --preset tiny
 """
 
@@ -21,7 +21,7 @@ from torch import nn
 
 from paper_speed import timed
 from roadsense import config
-from roadsense.vision.batchnorm import FAST_BELOW, BatchNorm2d
+from roadsense.vision.batchnorm import BatchNorm2d, own_pass_width
 from roadsense.vision.vgg import BLOCKS, _scaled
 
 
@@ -54,9 +54,9 @@ def main() -> None:
     cfg = config.load([f"preset={args.preset}"])
     shapes = layer_shapes(cfg)
     b, side = cfg.classifier.batch_size, cfg.data.image_size
-    shapes += [(b, c, side) for c in (4, 8, 12, 16, 24, 32) if (b, c, side) not in shapes]
+    shapes += [(b, c, side) for c in (4, 8, 12, 16, 20, 24, 32, 48) if (b, c, side) not in shapes]
     print(f"{args.threads} threads; torch {torch.__version__}, CPU capability {torch.backends.cpu.get_cpu_capability()}; "
-          f"own pass below {FAST_BELOW} channels")
+          "own pass on the widths vision/batchnorm.own_pass_width picks")
     print(f"{'batch x channels x side':>24} {'torch ms':>9} {'own ms':>8} {'torch/own':>9}  used")
     gen = torch.Generator().manual_seed(0)
     for b, c, s in shapes:
@@ -70,7 +70,7 @@ def main() -> None:
             for k, run in runs.items():
                 ms[k].append(timed(run, args.iterations, 2, lambda: None)[0] * 1e3)
         t, o = float(np.median(ms["torch"])), float(np.median(ms["own"]))
-        print(f"{f'{b} x {c} x {s}²':>24} {t:9.2f} {o:8.2f} {t / o:8.2f}x  {'own' if c < FAST_BELOW else 'torch'}")
+        print(f"{f'{b} x {c} x {s}²':>24} {t:9.2f} {o:8.2f} {t / o:8.2f}x  {'own' if own_pass_width(c) else 'torch'}")
 
 
 if __name__ == "__main__":

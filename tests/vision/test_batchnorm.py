@@ -25,7 +25,7 @@ def _pair(c, dtype=torch.float32):
     return ref, own
 
 
-@pytest.mark.parametrize("c,side,shift", [(8, 16, 0.0), (4, 12, 3.0), (3, 9, 0.0), (12, 8, 40.0)])
+@pytest.mark.parametrize("c,side,shift", [(8, 16, 0.0), (4, 12, 3.0), (3, 9, 0.0), (12, 8, 40.0), (24, 6, 1.0)])
 def test_own_pass_matches_torch_in_float64(c, side, shift):
     """Output, input/weight/bias gradients and both running statistics, two steps (momentum applied twice);
     odd shapes whose element count is not a multiple of 64 lanes, and a channel mean far above its spread."""
@@ -81,9 +81,9 @@ def test_momentum_none_is_the_mean_of_the_batches_statistics():
     torch.testing.assert_close(own.running_var, ref.running_var, rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("case", ["eval", "nchw", "wide", "bf16", "one value"])
+@pytest.mark.parametrize("case", ["eval", "nchw", "16 channels", "32 channels", "bf16", "one value"])
 def test_everything_else_is_torchs_own_kernel(case):
-    c = batchnorm.FAST_BELOW if case == "wide" else 8
+    c = int(case.split()[0]) if case.endswith("channels") else 8
     bn = BatchNorm2d(c)
     x = torch.randn(2, c, 4, 4).to(memory_format=torch.channels_last)
     if case == "eval":

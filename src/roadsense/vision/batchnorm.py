@@ -1,24 +1,31 @@
 """BatchNorm2d whose training pass on a narrow channels_last CPU tensor avoids torch's slow kernel.
 
 The CNN's activations are channels_last (to_tensor's layout, kept by the convs). On the CPU, torch's
-channels_last batch-norm kernel is several times slower than its NCHW one when a layer has fewer than 16
-channels, and the default preset's first block has 8 at 64 x 64: those two layers took about a fifth of a
-training step (`python benchmarks/batchnorm_speed.py` prints both per layer shape). Here such a layer's
+channels_last batch-norm kernel is several times slower than its NCHW one when a layer's channels are not a
+multiple of 16 (8, 12, 20, 24 measured), and the default preset's first block has 8 at 64 x 64: those two layers
+took about a fifth of a training step (`python benchmarks/batchnorm_speed.py` prints both per layer shape). Here such a layer's
 batch statistics and gradients are computed on the storage viewed as rows of the channel vector tiled to
 64 lanes: plain column sums and multiply-adds, which vectorise whatever the channel count.
 
 Numerically it is the two-pass form (mean first, then the variance of the centred values, and the centred
 values saved for the backward), so it stays accurate where a channel's mean is large against its spread.
-Everything else — eval mode, other dtypes (bf16 autocast), NCHW inputs, GPUs, 16 channels and more —
-is torch's own BatchNorm2d, and the state dict is the same, so checkpoints load either way."""
+Everything else — eval mode, other dtypes (bf16 autocast), NCHW inputs, GPUs, 16 channels, 32 and more (where the
+own pass's reductions are the slower) — is torch's own BatchNorm2d, and the state dict is the same, so checkpoints load either way."""
 
 from __future__ import annotations
 
 import torch
 from torch import nn
 
-FAST_BELOW = 16   # channels: from this width up torch's kernel is as fast or faster (benchmarks/batchnorm_speed.py)
+# benchmarks/batchnorm_speed.py: torch's kernel is the faster at 16 channels and from 32 up, the own pass below 32
+# on widths that are not a multiple of 16
+OWN_BELOW, TORCH_FAST_MULTIPLE = 32, 16
 LANES = 64        # row length of the reduction view: the channel vector tiled to fill wide vector registers
+
+
+def own_pass_width(channels: int) -> bool:
+    """Whether a layer of this many channels trains on the own pass (where it was measured the faster)."""
+    return channels < OWN_BELOW and channels % TORCH_FAST_MULTIPLE != 0
 
 
 def _rows(x: torch.Tensor) -> tuple[torch.Tensor, int]:
@@ -77,7 +84,7 @@ class BatchNorm2d(nn.BatchNorm2d):
     """nn.BatchNorm2d with the narrow channels_last training pass above; the same parameters and buffers."""
 
     def _own_pass(self, x: torch.Tensor) -> bool:
-        return (self.training and self.track_running_stats and self.affine and self.num_features < FAST_BELOW
+        return (self.training and self.track_running_stats and self.affine and own_pass_width(self.num_features)
                 and x.device.type == "cpu" and x.dtype == torch.float32 and x.dim() == 4
                 and x.is_contiguous(memory_format=torch.channels_last) and not x.is_contiguous()
                 and x.numel() > x.shape[1])   # one value per channel: torch's own error
