@@ -2,8 +2,9 @@
 the up-to-date check that follows (nothing changed: nothing may rerun).
 
 With snakemake (default) it prints the total wall time, then the schedule from Snakemake's benchmark files: each
-job's start and end (its benchmark file is written as it ends; start = end - its wall), wall, CPU time and peak
-RSS; the critical path (the longest chain of jobs through the stage registry's inputs and outputs, by their walls);
+job's start and end (its benchmark file is written as it ends; start = end - its wall), wall, CPU time (the
+stage's own, the last line of its log: Snakemake's benchmark samples it and misses what ran after its last
+sample) and peak RSS; the critical path (the longest chain of jobs through the stage registry's inputs and outputs, by their walls);
 the wall against that path; and the cores busy on average (the jobs' CPU time over wall x cores). Run from the repo
 root with the venv active:
 

@@ -43,6 +43,11 @@ def test_schedule_takes_each_jobs_times_from_its_benchmark_file_and_its_deps_fro
     assert jobs["ga/asphalt"]["deps"] == {"road/asphalt"} and jobs["damper"]["deps"] == set()
     assert (jobs["ga/asphalt"]["start"], jobs["ga/asphalt"]["end"], jobs["ga/asphalt"]["cpu"]) == (1005.0, 1010.0, 4.0)
     assert critical_path(jobs) == (7.0, ["road/asphalt", "ga/asphalt"])
+    # the stage's own CPU figure, its log's last line, over the benchmark file's sampled one
+    log = tmp_path / "results/logs/ga/asphalt.log"
+    log.parent.mkdir(parents=True)
+    log.write_text("GA asphalt: ...\nthreads: numba 1\ncpu: 4.75 s (process and children)\n")
+    assert schedule(tmp_path, config.load(["preset=tiny"]))["ga/asphalt"]["cpu"] == 4.75
 
 
 def _call_kernel(root):

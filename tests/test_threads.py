@@ -35,3 +35,15 @@ def test_count_reads_roadsense_threads_else_the_declared(monkeypatch):
     monkeypatch.setenv("ROADSENSE_THREADS", "two")
     with pytest.raises(InputError, match="ROADSENSE_THREADS = 'two': expected a positive integer"):
         threads.count(2)
+
+
+def test_cpu_report_counts_all_of_the_stage_and_its_children():
+    """What Snakemake's sampling loses: CPU run after its last sample, and in a child the stage waited for."""
+    code = ("import subprocess, sys, time\nfrom roadsense import threads\n"
+            "def burn(s):\n    t = time.process_time()\n    while time.process_time() - t < s:\n        pass\n"
+            "burn(0.6)\nsubprocess.run([sys.executable, '-c', 'import time\\nt = time.process_time()\\n"
+            "while time.process_time() - t < 0.6: pass'], check=True)\nprint(threads.cpu_report())\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    cpu = threads.logged_cpu("threads: numba 1\n" + out)
+    assert cpu is not None and 1.2 <= cpu < 5, out
+    assert threads.logged_cpu("threads: numba 1\n") is None

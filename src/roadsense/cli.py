@@ -168,6 +168,7 @@ def _run_stage(args) -> int:
     if os.environ.get("DVC_STAGE"):
         dag.drop_benchmark(stage, road)
     print(threads.report())
+    print(threads.cpu_report())
     return 0
 
 

@@ -172,8 +172,10 @@ def _benchmark(tsv: Path) -> dict[str, str]:
 
 def schedule(project: Path, cfg) -> dict[str, dict]:
     """{job: start, end, wall, cpu, rss, deps} for every job with a benchmark file; job names as the files' paths
-    under results/benchmarks (`ga/gravel`); deps: the jobs whose outputs it reads (the registry's deps)."""
-    from . import dag
+    under results/benchmarks (`ga/gravel`); deps: the jobs whose outputs it reads (the registry's deps). cpu is
+    the stage's own figure from its log (results/logs/<job>.log, threads.cpu_report) where it wrote one, else
+    the benchmark file's sampled one, which misses what ran after its last sample."""
+    from . import dag, threads
 
     roads, stages = list(cfg.roads), dag.active_stages(cfg)
     items = [(s, r, s.name + (f"/{r}" if r else "")) for s in stages.values() for r in (roads if s.per_road else [None])]
@@ -185,7 +187,10 @@ def schedule(project: Path, cfg) -> dict[str, dict]:
             continue
         rec = _benchmark(tsv)
         end, wall = tsv.stat().st_mtime, float(rec["s"])
-        jobs[job] = {"start": end - wall, "end": end, "wall": wall, "cpu": float(rec["cpu_time"]),
+        log = project / "results/logs" / f"{job}.log"
+        cpu = threads.logged_cpu(log.read_text(errors="replace")) if log.is_file() else None
+        jobs[job] = {"start": end - wall, "end": end, "wall": wall,
+                     "cpu": float(rec["cpu_time"]) if cpu is None else cpu,
                      "rss": rec["max_rss"], "deps": {maker[d] for d in dag._expand(s.deps, roads, r) if d in maker}}
     for job in jobs.values():
         job["deps"] &= set(jobs)
