@@ -212,9 +212,10 @@ def test_dvc_param_keys_are_prefix_free_and_cover_what_each_stage_reads():
 
 
 def test_priorities_put_the_longest_chain_first():
-    """Each stage's priority is its longest chain of declared runtimes to the end: the vision chain outranks the
-    side branches that are ready as early (so -j2 starts the critical path first), and every stage outranks the
-    stages that read its outputs."""
+    """Each stage's priority is its longest chain of job walls to the end: the vision chain outranks the side
+    branches that are ready as early (so -j2 starts the critical path first), the 2-thread verdict outranks the
+    1-thread jobs ready beside it (two of them together), and every stage outranks the stages that read its
+    outputs."""
     levels = dag.priorities()
     assert levels["augment"] > levels["autoencoder"] > levels["decode"] > levels["classifier"] > levels["ablation"]
     assert min(levels[s] for s in ("augment", "autoencoder")) > max(levels[s] for s in ("assumptions", "verdict",
@@ -222,7 +223,9 @@ def test_priorities_put_the_longest_chain_first():
     for a in dag.STAGES.values():
         for b in dag.STAGES.values():
             if set(b.deps) & {*a.outs, *a.metrics}:
-                assert levels[a.name] >= levels[b.name] + a.runtime_min, (a.name, b.name)
+                assert levels[a.name] >= levels[b.name] + dag.WALL_S.get(a.name, dag.WALL_S_DEFAULT), (a.name, b.name)
+    assert 2 * levels["verdict"] > levels["camera"] + levels["response_data"]
+    assert set(dag.WALL_S) <= set(dag.STAGES)
     rules = smk_rules.render()
-    assert '    priority: 390 * R.threads("augment")' in rules.split("rule augment:")[1].split("rule ")[0]
-    assert "    priority: 90\n" in rules.split("rule road:")[1].split("rule ")[0]   # a 1-thread stage: its level
+    assert f'    priority: {levels["augment"]} * R.threads("augment")' in rules.split("rule augment:")[1].split("rule ")[0]
+    assert f"    priority: {levels['road']}\n" in rules.split("rule road:")[1].split("rule ")[0]   # 1 thread: its level

@@ -367,9 +367,21 @@ STAGES.update({s.name: s for s in [
 ]})
 
 
+# A job's wall in seconds at the default preset (one job of a per-road stage), the weights of the scheduling
+# priorities: `python benchmarks/pipeline_wall.py --project <a clean-clone make reproduce>` on a 2-core AMD EPYC
+# (no AMX), rounded. Only their ratios matter; runtime_min, an upper bound for SLURM, weighted a 100 s stage like
+# a 10 s one (verdict 30 min, camera 10), and the 2-thread verdict ran last, alone, with the 1-thread chain
+# response -> fusion after it. A stage not listed weighs WALL_S_DEFAULT.
+WALL_S = {"road": 3, "damper": 2, "ga": 10, "simulate": 3, "suspension_report": 6, "images": 14, "augment": 4,
+          "autoencoder": 91, "decode": 15, "classifier": 113, "evaluate": 4, "vision_report": 5, "ablation": 110,
+          "control": 9, "baselines": 11, "baselines_report": 5, "assumptions": 36, "verdict": 100,
+          "verdict_route": 11, "camera": 47, "response_data": 15, "response": 48, "fusion": 39, "reproduction": 3}
+WALL_S_DEFAULT = 10
+
+
 def priorities(stages: dict[str, Stage] | None = None) -> dict[str, int]:
-    """Each stage's scheduling priority: the longest chain of declared runtimes (runtime_min) from it to the end of
-    the DAG, itself included ("highest level first" list scheduling). Under `snakemake -jN` the critical path
+    """Each stage's scheduling priority: the longest chain of job walls (WALL_S) from it to the end of the DAG,
+    itself included ("highest level first" list scheduling). Under `snakemake -jN` the critical path
     (images -> augment -> autoencoder -> classifier -> ...) then starts as soon as it can, instead of waiting
     behind shorter side branches that were ready first (docs/benchmarks.md: 239 s lost before autoencoder).
     smk_rules multiplies it by the threads a rule holds (Snakemake sums the priorities of the jobs it starts)."""
@@ -380,7 +392,7 @@ def priorities(stages: dict[str, Stage] | None = None) -> dict[str, int]:
 
     def level(name: str) -> int:
         if name not in memo:
-            memo[name] = stages[name].runtime_min + max((level(b.name) for b in consumers[name]), default=0)
+            memo[name] = WALL_S.get(name, WALL_S_DEFAULT) + max((level(b.name) for b in consumers[name]), default=0)
         return memo[name]
 
     return {name: level(name) for name in stages}

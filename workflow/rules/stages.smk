@@ -4,7 +4,7 @@
 #   R.extras(stage)           code, conf and params files, photo-folder manifests, a measured road's CSV
 #   R.stage_overrides(stage)  the preset and the --config overrides that touch the stage's params
 #   R.threads(stage)          a parallel stage's threads (stage_threads); R.live(path): [] if no stage makes path
-# A rule's priority is its longest chain of declared runtimes to the end of the DAG (dag.priorities), times the
+# A rule's priority is its longest chain of job walls (dag.WALL_S) to the end of the DAG (dag.priorities), times the
 # threads it holds: Snakemake picks the ready jobs whose priorities sum highest, so two short 1-thread jobs would
 # otherwise outrank one 2-thread job on the critical path and, one freeing a core at a time, keep it waiting.
 # A stage's params are an input file (its params file in R.extras), not a Snakemake param, so that a stage run
@@ -25,7 +25,7 @@ rule road:
     benchmark:
         "results/benchmarks/road/{road}.tsv",
     threads: 1
-    priority: 90
+    priority: 118
     resources:
         mem_mb=1000,
         runtime=10,
@@ -48,7 +48,7 @@ rule damper:
     benchmark:
         "results/benchmarks/damper.tsv",
     threads: 1
-    priority: 60
+    priority: 47
     resources:
         mem_mb=1000,
         runtime=10,
@@ -73,7 +73,7 @@ rule ga:
     benchmark:
         "results/benchmarks/ga/{road}.tsv",
     threads: 1
-    priority: 80
+    priority: 115
     resources:
         mem_mb=1000,
         runtime=20,
@@ -100,7 +100,7 @@ rule simulate:
     benchmark:
         "results/benchmarks/simulate/{road}.tsv",
     threads: 1
-    priority: 60
+    priority: 48
     resources:
         mem_mb=1000,
         runtime=10,
@@ -136,7 +136,7 @@ rule suspension_report:
     benchmark:
         "results/benchmarks/suspension_report.tsv",
     threads: 1
-    priority: 50
+    priority: 45
     resources:
         mem_mb=1000,
         runtime=10,
@@ -159,7 +159,7 @@ rule images:
     benchmark:
         "results/benchmarks/images.tsv",
     threads: R.threads("images")
-    priority: 400 * R.threads("images")
+    priority: 354 * R.threads("images")
     resources:
         mem_mb=2000,
         runtime=10,
@@ -185,7 +185,7 @@ rule augment:
     benchmark:
         "results/benchmarks/augment.tsv",
     threads: R.threads("augment")
-    priority: 390 * R.threads("augment")
+    priority: 340 * R.threads("augment")
     resources:
         mem_mb=2000,
         runtime=30,
@@ -213,7 +213,7 @@ rule autoencoder:
     benchmark:
         "results/benchmarks/autoencoder.tsv",
     threads: R.threads("autoencoder")
-    priority: 360 * R.threads("autoencoder")
+    priority: 336 * R.threads("autoencoder")
     resources:
         mem_mb=4000,
         runtime=60,
@@ -240,7 +240,7 @@ rule decode:
     benchmark:
         "results/benchmarks/decode.tsv",
     threads: R.threads("decode")
-    priority: 300 * R.threads("decode")
+    priority: 245 * R.threads("decode")
     resources:
         mem_mb=4000,
         runtime=30,
@@ -268,7 +268,7 @@ rule classifier:
     benchmark:
         "results/benchmarks/classifier.tsv",
     threads: R.threads("classifier")
-    priority: 270 * R.threads("classifier")
+    priority: 230 * R.threads("classifier")
     resources:
         mem_mb=4000,
         runtime=120,
@@ -297,7 +297,7 @@ rule evaluate:
     benchmark:
         "results/benchmarks/evaluate.tsv",
     threads: R.threads("evaluate")
-    priority: 150 * R.threads("evaluate")
+    priority: 117 * R.threads("evaluate")
     resources:
         mem_mb=4000,
         runtime=20,
@@ -336,7 +336,7 @@ rule vision_report:
     benchmark:
         "results/benchmarks/vision_report.tsv",
     threads: 1
-    priority: 20
+    priority: 8
     resources:
         mem_mb=1000,
         runtime=10,
@@ -368,7 +368,7 @@ rule ablation:
     benchmark:
         "results/benchmarks/ablation.tsv",
     threads: R.threads("ablation")
-    priority: 130 * R.threads("ablation")
+    priority: 113 * R.threads("ablation")
     resources:
         mem_mb=4000,
         runtime=120,
@@ -401,7 +401,7 @@ rule control:
     benchmark:
         "results/benchmarks/control.tsv",
     threads: 1
-    priority: 30
+    priority: 12
     resources:
         mem_mb=2000,
         runtime=20,
@@ -432,7 +432,7 @@ if "predict" in R.active:
         benchmark:
             "results/benchmarks/predict.tsv",
         threads: R.threads("predict")
-        priority: 40 * R.threads("predict")
+        priority: 24 * R.threads("predict")
         resources:
             mem_mb=2000,
             runtime=10,
@@ -457,7 +457,7 @@ rule baselines:
     benchmark:
         "results/benchmarks/baselines/{road}.tsv",
     threads: 1
-    priority: 30
+    priority: 19
     resources:
         mem_mb=1000,
         runtime=10,
@@ -486,7 +486,7 @@ rule baselines_report:
     benchmark:
         "results/benchmarks/baselines_report.tsv",
     threads: 1
-    priority: 20
+    priority: 8
     resources:
         mem_mb=1000,
         runtime=10,
@@ -515,7 +515,7 @@ rule assumptions:
     benchmark:
         "results/benchmarks/assumptions.tsv",
     threads: 1
-    priority: 40
+    priority: 39
     resources:
         mem_mb=1000,
         runtime=30,
@@ -544,7 +544,7 @@ rule verdict:
     benchmark:
         "results/benchmarks/verdict.tsv",
     threads: R.threads("verdict")
-    priority: 60 * R.threads("verdict")
+    priority: 114 * R.threads("verdict")
     resources:
         mem_mb=1000,
         runtime=30,
@@ -575,7 +575,7 @@ rule verdict_route:
     benchmark:
         "results/benchmarks/verdict_route.tsv",
     threads: 1
-    priority: 30
+    priority: 14
     resources:
         mem_mb=1000,
         runtime=20,
@@ -604,7 +604,7 @@ rule camera:
     benchmark:
         "results/benchmarks/camera.tsv",
     threads: 1
-    priority: 50
+    priority: 89
     resources:
         mem_mb=2000,
         runtime=10,
@@ -628,7 +628,7 @@ rule response_data:
     benchmark:
         "results/benchmarks/response_data.tsv",
     threads: 1
-    priority: 40
+    priority: 105
     resources:
         mem_mb=2000,
         runtime=10,
@@ -660,7 +660,7 @@ rule response:
     benchmark:
         "results/benchmarks/response.tsv",
     threads: 1
-    priority: 30
+    priority: 90
     resources:
         mem_mb=3000,
         runtime=10,
@@ -690,7 +690,7 @@ rule fusion:
     benchmark:
         "results/benchmarks/fusion.tsv",
     threads: 1
-    priority: 20
+    priority: 42
     resources:
         mem_mb=2000,
         runtime=10,
@@ -755,7 +755,7 @@ rule reproduction:
     benchmark:
         "results/benchmarks/reproduction.tsv",
     threads: 1
-    priority: 10
+    priority: 3
     resources:
         mem_mb=1000,
         runtime=10,
