@@ -285,7 +285,15 @@ predict:                          # `roadsense predict` as a DAG stage: the trai
   adapt_max_share: 0.8
   tent_epochs: 1
   tent_lr: 0.001                  # Adam on the BN affine parameters (TENT's value)
-  seed: 16                        # TENT's batch order
+  seed: 16                        # TENT's batch order; the head's cross-validation folds
+  # A few labelled photos of the same camera (<class>/ folders, none of them among `images`): a linear read-out
+  # of the trained CNN's texture statistics (each conv block's channel means and deviations) is fitted on them
+  # and replaces the CNN's own last layers for `images` (vision/head.py; saved as head.json beside the
+  # predictions). The block and the L2 strength (head_c: scikit-learn's C) are chosen by head_folds-fold
+  # cross-validation on these photos alone. An alternative to `adapt`; null = the CNN's own read-out.
+  labelled: null
+  head_c: [0.1, 1.0, 10.0]       # a decade each side of scikit-learn's default, not tuned
+  head_folds: 5
 
 response:                         # recognition from the car's own response (src/roadsense/response/)
   # Drives: fresh ISO 8608 realisations of each road's class (seeds seed0, seed0 + 1, ..., none shared between

@@ -12,6 +12,9 @@
            none|bn|tent`): accuracy, class recall and confusion before and after, on all of it and its halves;
            then each class folder alone, adapted anyway (predict.adapt_max_share=1), and whether the guard
            (params.yaml's adapt_max_share) refuses it. After `sim`, or on --models-from's trained models
+  head     --few 10,50: k labelled photos per class (the few part's draws) fit `roadsense predict --labelled`'s
+           read-out of the synthetic-trained recogniser (vision/head.py); accuracy on the same held-out photos as
+           few, beside the CNN's own read-out. After `sim`, or on --models-from's trained models; --splits draws
   curve    --curve 25,50,75: k real photos per class of --folder alone, the autoencoder and CNN from scratch or
            from the synthetic-trained ones (classifier.init: `roadsense export-recogniser` after a synthetic run),
            --inputs decoded,raw; accuracy on the folder's photos no k draws (one split)
@@ -21,6 +24,7 @@
     python benchmarks/sim_to_real.py                          # sim only, on ../shared/data/pavement-photos-dev
     python benchmarks/sim_to_real.py --parts sim,few,folder --few 0,10,50 --splits 2
     python benchmarks/sim_to_real.py --parts adapt --models-from /tmp/r   # a default-preset run's trained models
+    python benchmarks/sim_to_real.py --parts head --few 10,50 --kmax 50 --splits 5 --models-from /tmp/r
     python benchmarks/sim_to_real.py --parts curve --curve 25,50,75 --inputs decoded
 
 Never trains on the photos it reports `sim` accuracy on. Prints one block per part.
@@ -108,15 +112,44 @@ def part_adapt(project, env, folder, tmp):
               flush=True)
 
 
+def _draws(folder, splits, kmax, tmp):
+    """Per split a permutation of each class's photos, and a folder of the photos after its first `kmax` (the
+    first kmax photos of each class's permutation are drawn from, never scored)."""
+    classes = {d.name: image_files(d) for d in class_dirs(folder)}
+    drawn = [{c: random.Random(split).sample(files, len(files)) for c, files in classes.items()}
+             for split in range(splits)]
+    held = [_links(tmp / f"held-{split}-{kmax}", {c: f[kmax:] for c, f in d.items()}) for split, d in enumerate(drawn)]
+    return drawn, held
+
+
+def part_head(project, env, folder, ks, splits, tmp, kmax=None):
+    """k labelled photos per class (the few part's draws) fit `roadsense predict --labelled`'s read-out of the
+    trained recogniser; scored on the same held-out photos, beside the CNN's own read-out."""
+    kmax = kmax or max(ks)
+    drawn, held = _draws(folder, splits, kmax, tmp)
+    for k in ks:
+        accs, own = [], []
+        for split in range(splits):
+            labelled = _links(tmp / f"few-{split}-{k}", {c: f[:k] for c, f in drawn[split].items()})
+            out = f"results/head-{split}-{k}"
+            frame = _predict(project, env, held[split], out, ["--labelled", str(labelled)])
+            m = json.loads((project / out / "metrics.json").read_text())
+            accs.append(_acc(frame))
+            own.append(m["before_head"]["accuracy"])
+            print(f"[head] split {split}, {k:3d} labelled photos per class: accuracy {accs[-1]:.4f} on {len(frame)} "
+                  f"held-out photos (block {m['head']['block']}, C {m['head']['c']:g}, cross-validated "
+                  f"{m['head']['cv_accuracy']:.3f}); the CNN's own read-out {own[-1]:.4f}; recall {_recall(frame)}",
+                  flush=True)
+        print(f"[head] {k:3d} per class: mean accuracy {sum(accs) / splits:.4f} over {splits} split(s) (range "
+              f"{min(accs):.4f}-{max(accs):.4f}); the CNN's own {sum(own) / splits:.4f}", flush=True)
+
+
 def part_few(project, env, folder, preset, ks, splits, tmp, weights=(1.0,), kmax=None, inits=("scratch",)):
     """inits: "scratch" and/or "synthetic" (the CNN and autoencoder start from the k = 0 run's, classifier.init)."""
     if "synthetic" in inits and 0 not in ks:
         ks = [0, *ks]   # the synthetic-only run is the start
-    classes = {d.name: image_files(d) for d in class_dirs(folder)}
-    kmax = kmax or max(ks)   # the first kmax photos of each class's permutation are never scored
-    drawn = [{c: random.Random(split).sample(files, len(files)) for c, files in classes.items()}  # a permutation
-             for split in range(splits)]                                                         # per class and split
-    held = [_links(tmp / f"held-{split}", {c: f[kmax:] for c, f in d.items()}) for split, d in enumerate(drawn)]
+    kmax = kmax or max(ks)
+    drawn, held = _draws(folder, splits, kmax, tmp)
     runs = [(0, 1.0, "scratch")] * (0 in ks) + [(k, w, i) for k in sorted(ks) if k for w in weights for i in inits]
     results = {run: [] for run in runs}
     start = tmp / "few-synthetic"
@@ -180,7 +213,7 @@ def part_folder(project, env, folder, preset):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--folder", type=Path, default=DEV, help="photo folder <class>/<photo> (default: %(default)s)")
-    ap.add_argument("--parts", default="sim", help="comma-separated: sim, few, folder")
+    ap.add_argument("--parts", default="sim", help="comma-separated: sim, adapt, head, few, curve, folder")
     ap.add_argument("--few", default="0,10,50", help="real photos per class added, for the few part")
     ap.add_argument("--splits", type=int, default=2, help="random draws of the few part's photos")
     ap.add_argument("--real-weights", default="1", help="few: data.real_weight values, comma-separated")
@@ -192,7 +225,7 @@ def main() -> None:
     ap.add_argument("--inputs", default="decoded,raw", help="curve: classifier.input values")
     ap.add_argument("--preset", default="default")
     ap.add_argument("--keep", action="store_true", help="keep the temp copy")
-    ap.add_argument("--models-from", type=Path, help="adapt: a project whose trained models (and GA results) to use "
+    ap.add_argument("--models-from", type=Path, help="adapt, head: a project whose trained models (and GA results) to use "
                                                      "instead of training (sim)")
     args = ap.parse_args()
     folder = args.folder.resolve()
@@ -202,7 +235,7 @@ def main() -> None:
     with temp_project("roadsense-sim2real-", args.keep) as (project, env):
         if "sim" in parts:
             part_sim(project, env, folder, args.preset)
-        if "adapt" in parts:
+        if {"adapt", "head"} & set(parts):
             if args.models_from:
                 ga = (args.models_from / paths.GA_RESULT).parent
                 for rel in (paths.AE_MODEL, paths.CNN_MODEL,
@@ -210,8 +243,12 @@ def main() -> None:
                     (project / rel).parent.mkdir(parents=True, exist_ok=True)
                     shutil.copy2(args.models_from / rel, project / rel)
             elif "sim" not in parts:
-                raise SystemExit("adapt: run it after sim (--parts sim,adapt) or pass --models-from")
+                raise SystemExit("adapt, head: run them after sim (--parts sim,adapt) or pass --models-from")
+        if "adapt" in parts:
             part_adapt(project, env, folder, project.parent)
+        if "head" in parts:
+            part_head(project, env, folder, [int(k) for k in args.few.split(",") if int(k)], args.splits,
+                      project.parent, args.kmax)
         if "few" in parts:
             part_few(project, env, folder, args.preset, [int(k) for k in args.few.split(",")], args.splits,
                      project.parent, [float(w) for w in args.real_weights.split(",")], args.kmax,

@@ -285,7 +285,10 @@ predict:                          # `roadsense predict` as a DAG stage: the trai
   adapt_max_share: 0.8
   tent_epochs: 1
   tent_lr: 0.001                  # Adam on the BN affine parameters (TENT's value)
-  seed: 16                        # TENT's batch order
+  seed: 16                        # TENT's batch order; the head's cross-validation folds
+  labelled: null                  # labelled photos of the same camera: a read-out of the CNN fitted on them
+  head_c: [0.1, 1.0, 10.0]
+  head_folds: 5
 
 response:                         # recognition from the car's own response (src/roadsense/response/)
   # Drives: fresh ISO 8608 realisations of each road's class (seeds seed0, seed0 + 1, ..., none shared between

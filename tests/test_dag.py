@@ -97,6 +97,10 @@ def test_predict_stage_only_when_predict_images_is_set(tmp_path):
     assert str(photos) in on["predict"]["deps"] and paths.PREDICT_METRICS in on["predict"]["metrics"]
     assert paths.PREDICT_METRICS in on["reproduction"]["deps"]
     assert [k for k in on["reproduction"]["params"][0][paths.CONFIG] if k.split(".")[0] == "predict"]
+    labelled = write_photo_folder(tmp_path / "labelled", per_class=2, seed=7)
+    over = ["preset=tiny", f"predict.images={photos}", f"predict.labelled={labelled}"]
+    assert str(labelled) in dag.dvc_yaml(config.load(over))["stages"]["predict"]["deps"]
+    assert dag.photo_folders(config.load(over)) == [str(photos), str(labelled)]   # each gets a manifest (Snakefile)
 
 
 def test_a_measured_road_csv_is_a_dep_of_that_road_only(tmp_path):

@@ -219,7 +219,10 @@ class PredictCfg(Strict):
     adapt_max_share: Annotated[float, Field(gt=0, le=1)]  # one road predicted for more than this share: refused
     tent_epochs: Annotated[int, Field(ge=1)]
     tent_lr: Positive
-    seed: Annotated[int, Field(ge=0)]           # TENT's batch order
+    seed: Annotated[int, Field(ge=0)]           # TENT's batch order, the head's cross-validation folds
+    labelled: str | None          # <class>/ folders of the same camera: a head fitted on them reads images out
+    head_c: list[Positive] = Field(min_length=1)  # the head's inverse L2 strengths, chosen by cross-validation
+    head_folds: Annotated[int, Field(ge=2)]     # its folds (fewer where a road has fewer photos)
 
 
 class CameraCfg(Strict):

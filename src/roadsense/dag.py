@@ -38,7 +38,7 @@ class Stage:
     torch: bool = False            # runs torch on classifier.device (the SLURM profile gives it a GPU)
     mem_mb: int = 1000
     runtime_min: int = 10
-    photos: str = ""               # "data": data.source's photo folders are inputs; "predict": predict.images is
+    photos: str = ""               # "data": data.source's photo folders are inputs; "predict": predict.images, .labelled
     enabled: Callable | None = None  # cfg -> bool: the stage is in the DAG only when this holds (default: always)
 
     def __post_init__(self):
@@ -410,7 +410,7 @@ def stage_photo_folders(cfg, stage: Stage) -> list[str]:
     if stage.photos == "data":
         return folders(cfg.data.source)
     if stage.photos == "predict" and cfg.predict.images:
-        return [cfg.predict.images]
+        return [cfg.predict.images] + ([cfg.predict.labelled] if cfg.predict.labelled else [])
     return []
 
 

@@ -208,3 +208,54 @@ def test_predict_reads_a_folder_of_another_kind_and_scores_only_the_known_roads(
     assert len(snow) == 6 and set(snow["true"]) == {""}
     assert snow["predicted"].value_counts().to_dict() == {k: v for k, v in m["other_folders"]["snow"].items() if v}
     assert "snow of no road the recogniser knows" in proc.stdout + proc.stderr and "not scored" in proc.stdout
+
+
+def test_predict_labelled_fits_a_head_on_other_photos_and_reads_out_the_images_with_it(project):
+    """--labelled: the read-out fitted on a second folder (other generator seeds) is saved beside the predictions,
+    reads the photos better than chance (the untrained CNN's texture statistics still tell the roads apart), the
+    CNN's own reading is kept beside it, and the trained model is untouched."""
+    import pandas as pd
+
+    from roadsense.testing import write_photo_folder
+    from roadsense.vision.head import Head
+
+    write_photo_folder(project / "labelled", per_class=6, seed=300)
+    trained = (project / "results/classifier/model.pt").read_bytes()
+    proc = run(["roadsense", "predict", "--images", "photos", "--labelled", "labelled", "--out", "results/head", *OVER],
+               project)
+    out = project / "results/head"
+    m = json.loads((out / "metrics.json").read_text())
+    h = Head.load(out / "head.json")
+    assert m["head"]["block"] == h.block and m["head"]["cv_accuracy"] == max(r["accuracy"] for r in h.cv)
+    assert m["n_labelled"] == 24 and m["accuracy"] > 0.5 and "ece_calibrated" not in m
+    assert 0 <= m["before_head"]["accuracy"] <= 1 and (out / "confusion_cnn.png").stat().st_size > 5000
+    frame = pd.read_csv(out / "predictions.csv")
+    assert (frame["true"] == frame["predicted"]).mean() == pytest.approx(m["accuracy"])
+    assert (project / "results/classifier/model.pt").read_bytes() == trained
+    assert "head on block" in proc.stdout
+    run(["roadsense", "predict", "--images", "photos", "--labelled", "labelled", "--out", "results/head", *OVER],
+        project)
+    assert Head.load(out / "head.json") == h                                        # the same, run to run
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--labelled", "photos"], "24 of its photos are also among the photos predicted; the read-out must not be "
+                               "fitted on the photos it is scored on"),
+    (["--labelled", "labelled", "--adapt", "bn"], "--adapt bn and --labelled are alternatives"),
+    (["--labelled", "loose"], "--labelled loose: x.png is not in a class folder of a road the recogniser knows"),
+    (["--labelled", "nothing"], "--labelled nothing: not a folder of photos"),
+])
+def test_predict_labelled_refuses_the_scored_photos_loose_photos_and_adaptation(project, args, expect):
+    import shutil
+
+    from roadsense.testing import write_photo_folder
+
+    write_photo_folder(project / "labelled", per_class=6, seed=300)
+    if not (project / "loose").exists():
+        shutil.copytree(project / "labelled", project / "loose")
+        shutil.copy(project / "labelled/asphalt/0.png", project / "loose/x.png")
+    proc = run(["roadsense", "predict", "--images", "photos", "--out", "results/refused_head", *args, *OVER], project,
+               check=False)
+    errors = [line for line in proc.stderr.splitlines() if "%|" not in line and line.strip()]
+    assert proc.returncode == 2 and len(errors) == 1 and expect in errors[0], proc.stderr
+    assert not (project / "results/refused_head/head.json").exists()

@@ -882,6 +882,22 @@ $defs:
         minimum: 0
         title: Seed
         type: integer
+      labelled:
+        anyOf:
+        - type: string
+        - type: 'null'
+        title: Labelled
+      head_c:
+        items:
+          exclusiveMinimum: 0
+          type: number
+        minItems: 1
+        title: Head C
+        type: array
+      head_folds:
+        minimum: 2
+        title: Head Folds
+        type: integer
     required:
     - images
     - adapt
@@ -890,6 +906,9 @@ $defs:
     - tent_epochs
     - tent_lr
     - seed
+    - labelled
+    - head_c
+    - head_folds
     title: PredictCfg
     type: object
   ResponseCfg:

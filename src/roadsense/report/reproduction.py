@@ -109,6 +109,10 @@ def _external(cfg) -> list[str]:
     recall = ", ".join(f"{k} {v:.3f}" for k, v in m["recall"].items())
     adapted = (f" after adaptation (`predict.adapt` = {m['adapt']}; unadapted {m['before_adapt']['accuracy']:.4f})"
                if "before_adapt" in m else "")
+    if "before_head" in m:
+        adapted = (f" read out by a head fitted on `predict.labelled` = `{m['head']['labelled']}` (block "
+                   f"{m['head']['block']}, cross-validated {m['head']['cv_accuracy']:.3f}; the CNN's own read-out "
+                   f"{m['before_head']['accuracy']:.4f})")
     ece = (f" ECE {m['ece']:.3f}, {m['ece_calibrated']:.3f} at the camera's temperature ({m['temperature']:.2f}, fitted "
            "on synthetic validation photos)." if "ece_calibrated" in m else "")
     return head + [f"Accuracy **{m['accuracy']:.4f}**{adapted}, macro F1 {m['macro_f1']:.4f} on {m['n_labelled']} photos "

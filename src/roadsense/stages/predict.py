@@ -14,6 +14,7 @@ training input path (models.recognise). As a DAG stage it runs on predict.images
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -22,8 +23,12 @@ from .. import paths
 from ..io import InputError, read_json, write_csv, write_json
 from ..sources import IMAGE_EXTS, class_dirs, listing, resolve, road_of
 
+if TYPE_CHECKING:
+    from ..vision.head import Head
+
 UNLABELLED = "(no class folder)"
 ADAPTED_MODEL = "model_adapted.pt"   # beside the predictions: --adapt never writes over the trained model
+HEAD = "head.json"                   # beside the predictions: the read-out --labelled fitted
 
 
 def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str]
@@ -53,13 +58,15 @@ def _table4_currents(classes: list[str]) -> dict[str, float] | None:
 
 
 def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | Path | None = None, log=print,
-                method: str = "none") -> dict:
+                method: str = "none", labelled_dir: str | Path | None = None) -> dict:
     """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png),
-    the CNN adapted to them first when `method` (vision/adapt.py) is not none; returns the metrics written."""
+    the CNN adapted to them first when `method` (vision/adapt.py) is not none, or read out by a head fitted on the
+    photos of `labelled_dir` (vision/head.py); returns the metrics written."""
     from ..plots import vision as plots
     from ..vision.crop import from_cfg
     from ..vision.data import limits
     from ..vision.folder import read_images
+    from ..vision.head import block_stats
     from ..vision.models import Recogniser
 
     root, out = resolve(images_dir), Path(out_dir)
@@ -71,6 +78,9 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     images, ok, skipped = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
                                       desc=f"reading {root.name}", crop=from_cfg(cfg.data))
     files, truth, other = [files[k] for k in ok], [truth[k] for k in ok], [other[k] for k in ok]
+    if method != "none" and labelled_dir is not None:
+        raise InputError(f"predict: --adapt {method} and --labelled are alternatives (a head is fitted on the "
+                         "trained CNN's statistics); give one")
     if method != "none" and len(files) < cfg.predict.adapt_min_images:
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
                          f"{cfg.predict.adapt_min_images} photos for BatchNorm statistics, got {len(files)}")
@@ -80,6 +90,11 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     if method != "none":
         before = probs
         probs = _adapted(cfg, recogniser, inputs, probs, method, out, log)
+    head = None
+    if labelled_dir is not None:
+        before = probs
+        head = _fitted_head(cfg, recogniser, labelled_dir, files, out, log)
+        probs = head.probabilities(block_stats(recogniser, inputs))
     pred = probs.argmax(1)
     kinds = sorted({o for o in other if o is not None})
     if kinds:
@@ -97,18 +112,23 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     labelled = np.array([t is not None for t in truth], bool)
     y = np.array([classes.index(t) for t in np.asarray(truth, object)[labelled]], int)
     metrics: dict = {"n_images": len(files), "n_skipped": len(skipped), "skipped": skipped, "classes": classes,
-                     "adapt": method, **_scores(pred, labelled, y, classes), **_calibration(probs[labelled], y)}
+                     "adapt": method, **_scores(pred, labelled, y, classes),
+                     **_calibration(probs[labelled], y, camera_temperature=head is None)}
+    if head is not None:
+        metrics["head"] = {"labelled": str(labelled_dir), "file": str(out / HEAD), "block": head.block, "c": head.c,
+                           "cv_accuracy": max(r["accuracy"] for r in head.cv)}
     if kinds:   # per folder of another kind: how many photos the recogniser reads as each road
         folder = np.asarray(other, object)
         metrics["other_folders"] = {name: {c: int(((folder == name) & (pred == k)).sum()) for k, c in enumerate(classes)}
                                     for name in kinds}
     figure = Path(figure or out / "confusion.png")
     title = f"Predictions on {root.name}"
-    if before is not None:
-        metrics["before_adapt"] = _scores(before.argmax(1), labelled, y, classes)
-        plots.confusion_frame(_counts(before.argmax(1), truth, other, classes), out / "confusion_unadapted.png",
-                              title=title + ", unadapted")
-        title += f", adapted ({method})"
+    if before is not None:   # the trained recogniser's own reading, beside the adapted one or the head's
+        key, name, label = (("before_head", "confusion_cnn.png", "the CNN's own read-out") if head is not None
+                            else ("before_adapt", "confusion_unadapted.png", "unadapted"))
+        metrics[key] = _scores(before.argmax(1), labelled, y, classes)
+        plots.confusion_frame(_counts(before.argmax(1), truth, other, classes), out / name, title=f"{title}, {label}")
+        title += f", head fitted on {Path(labelled_dir).name}" if head is not None else f", adapted ({method})"
     write_json(out / "metrics.json", metrics)
     plots.confusion_frame(_counts(pred, truth, other, classes), figure, title=title)
     return metrics
@@ -142,16 +162,16 @@ def _scores(pred, labelled: np.ndarray, y: np.ndarray, classes: list[str]) -> di
     return out
 
 
-def _calibration(probs: np.ndarray, y: np.ndarray) -> dict:
+def _calibration(probs: np.ndarray, y: np.ndarray, camera_temperature: bool = True) -> dict:
     """With class folders (the labelled photos' probabilities, their true classes): the ECE of the softmax, and
-    after the camera stage's temperature (fitted on the synthetic validation photos) when that stage has run: how
-    far its calibration carries to these photos."""
+    after the camera stage's temperature (fitted on the synthetic validation photos) when that stage has run and
+    the probabilities are the CNN's (`camera_temperature`): how far its calibration carries to these photos."""
     from .. import calibration as C
 
     if not len(y):
         return {}
     out = {"ece": C.reliability(probs, y)[0]}
-    if Path(paths.CAMERA_METRICS).is_file():
+    if camera_temperature and Path(paths.CAMERA_METRICS).is_file():
         t = float(read_json(paths.CAMERA_METRICS)["temperature"])
         out |= {"temperature": t, "ece_calibrated": C.reliability(C.rescaled(probs, t), y)[0]}
     return out
@@ -183,6 +203,46 @@ def _adapted(cfg, recogniser, inputs, probs, method: str, out: Path, log) -> np.
     return recogniser.probabilities(inputs, progress=True)
 
 
+def _digest(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], out: Path, log) -> Head:
+    """The head (vision/head.py) fitted on the class folders of `labelled_dir`, saved as out/HEAD; refuses photos
+    outside class folders of known roads, and any photo also among the `scored` ones (by content)."""
+    from ..vision.crop import from_cfg
+    from ..vision.data import limits
+    from ..vision.folder import read_images
+    from ..vision.head import block_stats, fit
+
+    root = resolve(labelled_dir)
+    if not root.is_dir():
+        raise InputError(f"predict: --labelled {labelled_dir}: not a folder of photos")
+    classes = recogniser.classes
+    files, truth, _ = _labelled_files(root, cfg.data.class_roads, classes)
+    loose = [f for f, t in zip(files, truth) if t is None]
+    if loose:
+        raise InputError(f"predict: --labelled {labelled_dir}: {loose[0].relative_to(root)} is not in a class folder "
+                         f"of a road the recogniser knows ({', '.join(classes)}; data.class_roads maps folder names)")
+    shared = {_digest(f) for f in files} & {_digest(f) for f in scored}
+    if shared:
+        raise InputError(f"predict: --labelled {labelled_dir}: {len(shared)} of its photos are also among the photos "
+                         "predicted; the read-out must not be fitted on the photos it is scored on")
+    images, ok, _ = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
+                                desc=f"reading {root.name}", crop=from_cfg(cfg.data))
+    y = np.array([classes.index(truth[k]) for k in ok], int)
+    pc = cfg.predict
+    head = fit(block_stats(recogniser, recogniser.cnn_inputs(images)), y, classes, pc.head_c, pc.head_folds, pc.seed,
+               source=f"predict: --labelled {labelled_dir}")
+    head.save(out / HEAD)
+    best = max(r["accuracy"] for r in head.cv)
+    log(f"predict: head fitted on {len(y)} labelled photos: block {head.block}, C {head.c:g}, cross-validated "
+        f"accuracy {best:.3f} -> {out / HEAD}")
+    return head
+
+
 def summary(metrics: dict) -> str:
     head = f"{metrics['n_images']} photos"
     if "accuracy" in metrics:
@@ -191,15 +251,20 @@ def summary(metrics: dict) -> str:
             head += f", ECE {metrics['ece']:.3f} ({metrics['ece_calibrated']:.3f} at the camera's temperature)"
         if "before_adapt" in metrics:
             head += f" (adapted: {metrics['adapt']}; unadapted {metrics['before_adapt']['accuracy']:.4f})"
+        if "before_head" in metrics:
+            head += (f" (head on block {metrics['head']['block']}; the CNN's own read-out "
+                     f"{metrics['before_head']['accuracy']:.4f})")
     if "other_folders" in metrics:
         n = sum(sum(c.values()) for c in metrics["other_folders"].values())
         head += f"; {n} in folders of no road it knows ({', '.join(metrics['other_folders'])}), not scored"
     return head + (f"; {metrics['n_skipped']} skipped" if metrics["n_skipped"] else "")
 
 
-def cli(cfg, images: str | None = None, out: str | None = None, adapt: str | None = None) -> None:
-    """`roadsense predict`: --images/--out/--adapt, by default predict.images into results/predict/ (the DAG stage,
-    whose figure goes to reports/figures/) adapted as predict.adapt says; logged as a `predict` MLflow run."""
+def cli(cfg, images: str | None = None, out: str | None = None, adapt: str | None = None,
+        labelled: str | None = None) -> None:
+    """`roadsense predict`: --images/--out/--adapt/--labelled, by default predict.images into results/predict/ (the
+    DAG stage, whose figure goes to reports/figures/) adapted as predict.adapt says, read out by a head on
+    predict.labelled when set; logged as a `predict` MLflow run."""
     from ..run_record import stage_run
 
     images = images or cfg.predict.images
@@ -208,11 +273,17 @@ def cli(cfg, images: str | None = None, out: str | None = None, adapt: str | Non
     figure = None if out else paths.FIG_PREDICT_CONFUSION
     out = out or str(Path(paths.PREDICTIONS).parent)
     adapt = adapt or cfg.predict.adapt
-    params = {**cfg.subtree("predict", "data.class_roads"), "images": images, "predict.adapt": adapt}
+    labelled = labelled or cfg.predict.labelled
+    params = {**cfg.subtree("predict", "data.class_roads"), "images": images, "predict.adapt": adapt,
+              "predict.labelled": labelled}
     with stage_run("predict", cfg, None, params) as run:
-        metrics = run_predict(cfg, images, out, figure, method=adapt)
+        metrics = run_predict(cfg, images, out, figure, method=adapt, labelled_dir=labelled)
         run.log_metrics({k: metrics[k] for k in ("n_images", "n_skipped", "accuracy", "macro_f1", "ece",
                                                  "ece_calibrated") if k in metrics})
         before = metrics.get("before_adapt", {})
         run.log_metrics({f"unadapted_{k}": before[k] for k in ("accuracy", "macro_f1") if k in before})
+        cnn = metrics.get("before_head", {})
+        run.log_metrics({f"cnn_head_{k}": cnn[k] for k in ("accuracy", "macro_f1") if k in cnn})
+        if "head" in metrics:
+            run.log_metrics({"head_block": metrics["head"]["block"], "head_cv_accuracy": metrics["head"]["cv_accuracy"]})
     print(f"predict: {summary(metrics)} -> {out}/predictions.csv")

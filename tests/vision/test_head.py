@@ -1,0 +1,83 @@
+"""The few-shot read-out (vision/head.py): the block and C chosen by cross-validation on the labelled photos alone,
+its probabilities as scikit-learn's, saved and loaded unchanged, and the texture statistics it reads."""
+
+import numpy as np
+import pytest
+import torch
+
+from roadsense import config
+from roadsense.io import InputError
+from roadsense.vision import head
+from roadsense.vision.train import build_classifier
+
+CLASSES = ["asphalt", "cement", "gravel", "pebble"]
+
+
+def _blocks(n_per_class, seed, informative=1, k=4):
+    """Three blocks of statistics; only block `informative` (0-based) tells the classes apart."""
+    rng = np.random.default_rng(seed)
+    y = np.repeat(np.arange(k), n_per_class)
+    blocks = [rng.normal(size=(len(y), 6)) for _ in range(3)]
+    blocks[informative][:, :k] += 4.0 * np.eye(k)[y]
+    return blocks, y
+
+
+def test_fit_chooses_the_block_that_tells_the_roads_apart_and_reads_new_photos():
+    train, y = _blocks(10, seed=0)
+    h = head.fit(train, y, CLASSES, cs=[0.1, 1.0, 10.0], folds=5, seed=3)
+    assert h.block == 2 and len(h.cv) == 9
+    best = max(r["accuracy"] for r in h.cv if r["block"] == 2)
+    assert best > max(r["accuracy"] for r in h.cv if r["block"] != 2) and best >= 0.9
+    test, yt = _blocks(25, seed=1)
+    p = h.probabilities(test)
+    assert p.shape == (100, 4) and np.allclose(p.sum(1), 1, atol=1e-5)
+    assert (p.argmax(1) == yt).mean() >= 0.9
+    again = head.fit(train, y, CLASSES, cs=[0.1, 1.0, 10.0], folds=5, seed=3)
+    assert again == h                                      # deterministic
+
+
+def test_probabilities_are_scikit_learns_for_two_classes_and_four(tmp_path):
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    for k in (2, 4):
+        train, y = _blocks(8, seed=k, informative=0, k=k)
+        h = head.fit(train, y, CLASSES[:k], cs=[1.0], folds=4, seed=0)
+        ref = make_pipeline(StandardScaler(), LogisticRegression(C=1.0, max_iter=5000)).fit(train[h.block - 1], y)
+        test, _ = _blocks(5, seed=9, informative=0, k=k)
+        np.testing.assert_allclose(h.probabilities(test), ref.predict_proba(test[h.block - 1]), atol=1e-5)
+        h.save(tmp_path / "head.json")
+        assert head.Head.load(tmp_path / "head.json") == h
+
+
+def test_a_road_with_fewer_than_two_labelled_photos_is_refused():
+    train, y = _blocks(3, seed=0)
+    keep = (y != 2) | (np.arange(len(y)) == 6)            # one gravel photo only
+    with pytest.raises(InputError, match="at least 2 photos per road are needed to fit the read-out, gravel has 1"):
+        head.fit([b[keep] for b in train], y[keep], CLASSES, [1.0], 5, 0, source="labelled")
+
+
+def test_block_stats_are_each_pooled_blocks_channel_mean_and_deviation():
+    class Rec:   # what block_stats needs of a Recogniser
+        cnn = build_classifier(config.load(["preset=tiny"]).classifier, 4, 32).eval()
+        device = torch.device("cpu")
+
+        def batches(self, inputs):
+            return lambda: (torch.from_numpy(inputs[lo: lo + 3]).permute(0, 3, 1, 2).float() / 255
+                            for lo in range(0, len(inputs), 3))
+
+        def autocast(self):
+            return torch.autocast("cpu", enabled=False)
+
+    rec = Rec()
+    images = np.random.default_rng(0).integers(0, 256, (5, 32, 32, 3), dtype=np.uint8)
+    stats = head.block_stats(rec, images)
+    pools = [i for i, m in enumerate(rec.cnn.features) if isinstance(m, torch.nn.MaxPool2d)]
+    assert len(stats) == len(pools) == 5
+    with torch.no_grad():
+        x = torch.from_numpy(images).permute(0, 3, 1, 2).float() / 255
+        second = rec.cnn.features[: pools[1] + 1](x)
+    expect = torch.cat([second.mean((2, 3)), second.std((2, 3), correction=0)], 1).numpy()
+    np.testing.assert_allclose(stats[1], expect, rtol=1e-5, atol=1e-6)
+    assert stats[0].shape == (5, 2 * rec.cnn.features[0].out_channels)
