@@ -827,9 +827,10 @@ stages:
         assumptions.scan_coarse, assumptions.scan_fine, verdict.realisations, verdict.tune_realisations, verdict.seed0, verdict.response_times_s,
         verdict.references, verdict.stiffness_term, verdict.travel_limits_m, verdict.refine_rounds, verdict.confidence, verdict.route_realisations,
         verdict.real_photo_accuracy, predict.images, predict.adapt, predict.adapt_min_images, predict.adapt_max_share, predict.tent_epochs,
-        predict.tent_lr, predict.seed, predict.labelled, predict.head_c, predict.head_folds, response, camera, fusion.route_realisations,
-        fusion.failure_start, fusion.failure_share, fusion.change_rate_per_s, fusion.camera_fail_rate_per_s, fusion.response_fail_rate_per_s,
-        fusion.recover_rate_per_s, fusion.camera_evidence, fusion.fit, fusion.response_window_s, fusion.seed0, fusion.seed]
+        predict.tent_lr, predict.seed, predict.labelled, predict.head_c, predict.head_folds, predict.head_views, response,
+        camera, fusion.route_realisations, fusion.failure_start, fusion.failure_share, fusion.change_rate_per_s, fusion.camera_fail_rate_per_s,
+        fusion.response_fail_rate_per_s, fusion.recover_rate_per_s, fusion.camera_evidence, fusion.fit, fusion.response_window_s,
+        fusion.seed0, fusion.seed]
     outs:
     - reports/reproduction.md
 plots:

@@ -294,6 +294,10 @@ predict:                          # `roadsense predict` as a DAG stage: the trai
   labelled: null
   head_c: [0.1, 1.0, 10.0]       # a decade each side of scikit-learn's default, not tuned
   head_folds: 5
+  # Each photo also read as its mirror images and quarter turns (Table 2's flips and rotations: a surface has no
+  # preferred orientation in a square crop): every view of a labelled photo trains the head, and a photo's
+  # probabilities are the mean over its views. [identity] = the photo alone.
+  head_views: [identity, hflip, vflip, rot90, rot270]
 
 response:                         # recognition from the car's own response (src/roadsense/response/)
   # Drives: fresh ISO 8608 realisations of each road's class (seeds seed0, seed0 + 1, ..., none shared between

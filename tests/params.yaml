@@ -289,6 +289,7 @@ predict:                          # `roadsense predict` as a DAG stage: the trai
   labelled: null                  # labelled photos of the same camera: a read-out of the CNN fitted on them
   head_c: [0.1, 1.0, 10.0]
   head_folds: 5
+  head_views: [identity, hflip, vflip, rot90, rot270]
 
 response:                         # recognition from the car's own response (src/roadsense/response/)
   # Drives: fresh ISO 8608 realisations of each road's class (seeds seed0, seed0 + 1, ..., none shared between

@@ -24,38 +24,54 @@ def _blocks(n_per_class, seed, informative=1, k=4):
 
 def test_fit_chooses_the_block_that_tells_the_roads_apart_and_reads_new_photos():
     train, y = _blocks(10, seed=0)
-    h = head.fit(train, y, CLASSES, cs=[0.1, 1.0, 10.0], folds=5, seed=3)
+    h = head.fit([train], y, CLASSES, ["identity"], cs=[0.1, 1.0, 10.0], folds=5, seed=3)
     assert h.block == 2 and len(h.cv) == 9
     best = max(r["accuracy"] for r in h.cv if r["block"] == 2)
     assert best > max(r["accuracy"] for r in h.cv if r["block"] != 2) and best >= 0.9
     test, yt = _blocks(25, seed=1)
-    p = h.probabilities(test)
+    p = h.probabilities([test])
     assert p.shape == (100, 4) and np.allclose(p.sum(1), 1, atol=1e-5)
     assert (p.argmax(1) == yt).mean() >= 0.9
-    again = head.fit(train, y, CLASSES, cs=[0.1, 1.0, 10.0], folds=5, seed=3)
+    again = head.fit([train], y, CLASSES, ["identity"], cs=[0.1, 1.0, 10.0], folds=5, seed=3)
     assert again == h                                      # deterministic
 
 
-def test_probabilities_are_scikit_learns_for_two_classes_and_four(tmp_path):
+def test_probabilities_are_scikit_learns_on_every_views_rows_averaged_over_the_views(tmp_path):
+    """Two classes and four; two views of each photo: one logistic regression on both views' rows, a photo's
+    probabilities the mean of its views'."""
     from sklearn.linear_model import LogisticRegression
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
     for k in (2, 4):
         train, y = _blocks(8, seed=k, informative=0, k=k)
-        h = head.fit(train, y, CLASSES[:k], cs=[1.0], folds=4, seed=0)
-        ref = make_pipeline(StandardScaler(), LogisticRegression(C=1.0, max_iter=5000)).fit(train[h.block - 1], y)
+        mirror = [b + np.random.default_rng(5).normal(scale=0.3, size=b.shape) for b in train]
+        h = head.fit([train, mirror], y, CLASSES[:k], ["identity", "hflip"], cs=[1.0], folds=4, seed=0)
+        b = h.block - 1
+        ref = make_pipeline(StandardScaler(), LogisticRegression(C=1.0, max_iter=5000)).fit(
+            np.concatenate([train[b], mirror[b]]), np.tile(y, 2))
         test, _ = _blocks(5, seed=9, informative=0, k=k)
-        np.testing.assert_allclose(h.probabilities(test), ref.predict_proba(test[h.block - 1]), atol=1e-5)
+        test2 = [t[::-1] for t in test]
+        expect = (ref.predict_proba(test[b]) + ref.predict_proba(test2[b])) / 2
+        np.testing.assert_allclose(h.probabilities([test, test2]), expect, atol=1e-5)
+        with pytest.raises(ValueError, match="the head reads 2 views"):
+            h.probabilities([test])
         h.save(tmp_path / "head.json")
         assert head.Head.load(tmp_path / "head.json") == h
+
+
+def test_the_views_are_the_flips_and_quarter_turns_of_each_photo():
+    a = np.arange(2 * 3 * 3 * 3).reshape(2, 3, 3, 3)
+    v = head.VIEWS
+    assert np.array_equal(v["hflip"](a)[1, 0, 0], a[1, 0, 2]) and np.array_equal(v["vflip"](a)[1, 0, 0], a[1, 2, 0])
+    assert np.array_equal(v["rot90"](a)[0], np.rot90(a[0])) and np.array_equal(v["rot270"](v["rot90"](a)), a)
 
 
 def test_a_road_with_fewer_than_two_labelled_photos_is_refused():
     train, y = _blocks(3, seed=0)
     keep = (y != 2) | (np.arange(len(y)) == 6)            # one gravel photo only
     with pytest.raises(InputError, match="at least 2 photos per road are needed to fit the read-out, gravel has 1"):
-        head.fit([b[keep] for b in train], y[keep], CLASSES, [1.0], 5, 0, source="labelled")
+        head.fit([[b[keep] for b in train]], y[keep], CLASSES, ["identity"], [1.0], 5, 0, source="labelled")
 
 
 def test_block_stats_are_each_pooled_blocks_channel_mean_and_deviation():

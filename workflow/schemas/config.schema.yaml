@@ -898,6 +898,18 @@ $defs:
         minimum: 2
         title: Head Folds
         type: integer
+      head_views:
+        items:
+          enum:
+          - identity
+          - hflip
+          - vflip
+          - rot90
+          - rot270
+          type: string
+        minItems: 1
+        title: Head Views
+        type: array
     required:
     - images
     - adapt
@@ -909,6 +921,7 @@ $defs:
     - labelled
     - head_c
     - head_folds
+    - head_views
     title: PredictCfg
     type: object
   ResponseCfg:

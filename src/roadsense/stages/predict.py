@@ -66,7 +66,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     from ..vision.crop import from_cfg
     from ..vision.data import limits
     from ..vision.folder import read_images
-    from ..vision.head import block_stats
+    from ..vision.head import view_stats
     from ..vision.models import Recogniser
 
     root, out = resolve(images_dir), Path(out_dir)
@@ -94,7 +94,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     if labelled_dir is not None:
         before = probs
         head = _fitted_head(cfg, recogniser, labelled_dir, files, out, log)
-        probs = head.probabilities(block_stats(recogniser, inputs))
+        probs = head.probabilities(view_stats(recogniser, images, head.views))
     pred = probs.argmax(1)
     kinds = sorted({o for o in other if o is not None})
     if kinds:
@@ -215,7 +215,7 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
     from ..vision.crop import from_cfg
     from ..vision.data import limits
     from ..vision.folder import read_images
-    from ..vision.head import block_stats, fit
+    from ..vision.head import fit, view_stats
 
     root = resolve(labelled_dir)
     if not root.is_dir():
@@ -234,8 +234,8 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
                                 desc=f"reading {root.name}", crop=from_cfg(cfg.data))
     y = np.array([classes.index(truth[k]) for k in ok], int)
     pc = cfg.predict
-    head = fit(block_stats(recogniser, recogniser.cnn_inputs(images)), y, classes, pc.head_c, pc.head_folds, pc.seed,
-               source=f"predict: --labelled {labelled_dir}")
+    head = fit(view_stats(recogniser, images, pc.head_views), y, classes, pc.head_views, pc.head_c, pc.head_folds,
+               pc.seed, source=f"predict: --labelled {labelled_dir}")
     head.save(out / HEAD)
     best = max(r["accuracy"] for r in head.cv)
     log(f"predict: head fitted on {len(y)} labelled photos: block {head.block}, C {head.c:g}, cross-validated "

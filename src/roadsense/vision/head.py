@@ -7,7 +7,12 @@ carry from the generator's images to photos better than the features the CNN's l
 model on them needs few photos: on the dev photos (docs/benchmarks.md, "Real photos that count") 10 photos per
 class read 0.74 against 0.58 for the same model on the last layer's features and 0.66 for the whole recogniser
 retrained with them. Which block, and the L2 strength, are chosen by stratified k-fold cross-validation on the
-labelled photos alone: the photos scored choose nothing. Deterministic (lbfgs, seeded folds)."""
+labelled photos alone: the photos scored choose nothing. Deterministic (lbfgs, seeded folds).
+
+Views (predict.head_views): each photo is also read as its mirror images and quarter turns (the flips and
+rotations of Table 2's augmentation; a road surface has no preferred orientation in a square crop): every view of a
+labelled photo is a training sample, and a photo's probabilities are the mean over its views (in the
+cross-validation too, whose folds split photos, never one photo's views)."""
 
 from __future__ import annotations
 
@@ -42,6 +47,15 @@ def block_stats(recogniser, inputs_u8) -> list[np.ndarray]:
     return [np.concatenate(o) if o else np.zeros((0, 0), np.float32) for o in out]
 
 
+VIEWS = {"identity": lambda a: a, "hflip": lambda a: a[:, :, ::-1], "vflip": lambda a: a[:, ::-1],
+         "rot90": lambda a: np.rot90(a, 1, (1, 2)), "rot270": lambda a: np.rot90(a, 3, (1, 2))}
+
+
+def view_stats(recogniser, images_u8, views: list[str]) -> list[list[np.ndarray]]:
+    """block_stats of each view of uint8 photos (N, S, S, 3) of the model's size, through cnn_inputs: [view][block]."""
+    return [block_stats(recogniser, recogniser.cnn_inputs(np.ascontiguousarray(VIEWS[v](images_u8)))) for v in views]
+
+
 @dataclass
 class Head:
     """Multinomial logistic regression on one block's standardised statistics."""
@@ -53,13 +67,21 @@ class Head:
     coef: list[list[float]]      # (classes, features)
     intercept: list[float]
     cv: list[dict]               # every candidate: block, c, cross-validated accuracy
+    views: list[str]
 
-    def probabilities(self, stats: list[np.ndarray]) -> np.ndarray:
-        x = (stats[self.block - 1] - np.asarray(self.mean)) / np.asarray(self.scale)
-        z = x @ np.asarray(self.coef).T + np.asarray(self.intercept)
-        z -= z.max(1, keepdims=True)
-        p = np.exp(z)
-        return (p / p.sum(1, keepdims=True)).astype(np.float32)
+    def probabilities(self, stats: list[list[np.ndarray]]) -> np.ndarray:
+        """Class probabilities from view_stats(..., self.views): the mean over the views."""
+        if len(stats) != len(self.views):
+            raise ValueError(f"the head reads {len(self.views)} views ({', '.join(self.views)}), given {len(stats)}")
+        return self.read([s[self.block - 1] for s in stats])
+
+    def read(self, xs: list[np.ndarray]) -> np.ndarray:
+        """The mean over views of the logistic regression's probabilities; xs: [view] (N, D) of the head's block."""
+        def one(x):
+            z = ((x - np.asarray(self.mean)) / np.asarray(self.scale)) @ np.asarray(self.coef).T + np.asarray(self.intercept)
+            p = np.exp(z - z.max(1, keepdims=True))
+            return p / p.sum(1, keepdims=True)
+        return np.mean([one(x) for x in xs], axis=0).astype(np.float32)
 
     def save(self, path: Path) -> None:
         write_json(path, asdict(self))
@@ -69,33 +91,43 @@ class Head:
         return Head(**read_json(path))
 
 
-def fit(stats: list[np.ndarray], y: np.ndarray, classes: list[str], cs: list[float], folds: int, seed: int,
-        source: str = "the labelled photos") -> Head:
-    """The block and C with the best `folds`-fold stratified cross-validated accuracy on (stats, y) (ties: the
-    earlier block, then the smaller C: the simpler read-out), refitted on all of them."""
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.model_selection import StratifiedKFold, cross_val_score
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
+def fit(stats: list[list[np.ndarray]], y: np.ndarray, classes: list[str], views: list[str], cs: list[float],
+        folds: int, seed: int, source: str = "the labelled photos") -> Head:
+    """The block and C with the best `folds`-fold stratified cross-validated accuracy on (stats, y) (stats:
+    view_stats' [view][block]; ties: the earlier block, then the smaller C: the simpler read-out), refitted on all."""
+    from sklearn.model_selection import StratifiedKFold
 
     counts = np.bincount(y, minlength=len(classes))
     if counts.min() < 2:
         missing = [c for c, n in zip(classes, counts) if n < 2]
         raise InputError(f"{source}: at least 2 photos per road are needed to fit the read-out, "
                          f"{', '.join(f'{c} has {counts[classes.index(c)]}' for c in missing)}")
-    k = int(min(folds, counts.min()))
-    split = StratifiedKFold(k, shuffle=True, random_state=seed)
+    split = list(StratifiedKFold(int(min(folds, counts.min())), shuffle=True, random_state=seed).split(y, y))
 
-    def model(c):
-        return make_pipeline(StandardScaler(), LogisticRegression(C=c, max_iter=5000))
+    def accuracy(b, c):
+        right = 0
+        for tr, va in split:
+            head = _fitted([s[b][tr] for s in stats], y[tr], classes, b, c, views)
+            right += int((head.read([s[b][va] for s in stats]).argmax(1) == y[va]).sum())
+        return right / len(y)
 
-    cv = [{"block": b + 1, "c": float(c), "accuracy": float(cross_val_score(model(c), stats[b], y, cv=split).mean())}
-          for b in range(len(stats)) for c in sorted(cs)]
+    cv = [{"block": b + 1, "c": float(c), "accuracy": accuracy(b, c)} for b in range(len(stats[0])) for c in sorted(cs)]
     best = max(cv, key=lambda r: r["accuracy"])      # max keeps the first of equals: earlier block, smaller C
-    pipe = model(best["c"]).fit(stats[best["block"] - 1], y)
-    scaler, lr = pipe[0], pipe[1]
+    head = _fitted([s[best["block"] - 1] for s in stats], y, classes, best["block"] - 1, best["c"], views)
+    head.cv = cv
+    return head
+
+
+def _fitted(xs: list[np.ndarray], y: np.ndarray, classes: list[str], block: int, c: float, views: list[str]) -> Head:
+    """Standardiser and logistic regression on every view's rows of one block (xs: [view] (N, D))."""
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.preprocessing import StandardScaler
+
+    x, labels = np.concatenate(xs), np.tile(y, len(xs))
+    scaler = StandardScaler().fit(x)
+    lr = LogisticRegression(C=c, max_iter=5000).fit(scaler.transform(x), labels)
     coef, intercept = lr.coef_, lr.intercept_
     if len(classes) == 2:   # scikit-learn keeps one row for two classes: as logits, p(second) = sigmoid(z)
         coef, intercept = np.concatenate([-coef, coef]) / 2, np.concatenate([-intercept, intercept]) / 2
-    return Head(classes=list(classes), block=best["block"], c=best["c"], mean=scaler.mean_.tolist(),
-                scale=scaler.scale_.tolist(), coef=coef.tolist(), intercept=intercept.tolist(), cv=cv)
+    return Head(classes=list(classes), block=block + 1, c=float(c), mean=scaler.mean_.tolist(),
+                scale=scaler.scale_.tolist(), coef=coef.tolist(), intercept=intercept.tolist(), cv=[], views=list(views))
