@@ -161,6 +161,20 @@ def test_predict_stage_in_the_dag_reports_external_accuracy(dvc_own):
     assert (project / "reports/figures/predict_confusion.png").stat().st_size > 5000
     report = (project / "reports/reproduction.md").read_text()
     assert "Photos it never saw" in report and f"{m['accuracy']:.4f}" in report
+    # labelled photos of the same camera: a head reads the photos out, and its folder is one of the stage's deps
+    write_photo_folder(project / "data/photos/labelled", per_class=3, seed=950)
+    params.write_text(text.replace("  images: null", "  images: data/photos/holdout", 1)
+                      .replace("  labelled: null", "  labelled: data/photos/labelled", 1))
+    run(["roadsense", "dvc-yaml"], project, env=env)
+    ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
+    assert "predict" in ran and not ran & {"images", "classifier", "ga@gravel"}
+    m = json.loads((project / "results/predict/metrics.json").read_text())
+    assert m["head"]["labelled"] == "data/photos/labelled" and "before_head" in m
+    assert (project / "results/predict/head.json").is_file()
+    report = (project / "reports/reproduction.md").read_text()
+    assert f"read out by a head fitted on `predict.labelled` = `data/photos/labelled` (block {m['head']['block']}" in report
+    shutil.copy(project / "data/photos/labelled/gravel/0.png", project / "data/photos/labelled/asphalt/0.png")
+    assert "predict" in ran_stages(run(["dvc", "repro"], project, env=env).stdout)     # a labelled photo changed
     params.write_text(text)
     run(["roadsense", "dvc-yaml"], project, env=env)
     assert ran_stages(run(["dvc", "repro"], project, env=env).stdout) <= {"reproduction"}   # without the predict stage
