@@ -5,9 +5,10 @@ The channel means and standard deviations of a conv block's output are a texture
 moments of its feature maps, as in style transfer's Gram statistics, Gatys et al. 2015). Those of the early blocks
 carry from the generator's images to photos better than the features the CNN's last layer reads, and a linear
 model on them needs few photos: on the dev photos (docs/benchmarks.md, "Real photos that count") 10 photos per
-class read 0.74 against 0.58 for the same model on the last layer's features and 0.66 for the whole recogniser
-retrained with them. Which block, and the L2 strength, are chosen by stratified k-fold cross-validation on the
-labelled photos alone: the photos scored choose nothing. Deterministic (lbfgs, seeded folds).
+class read the rest 0.765 (0.716 without the views below), against 0.58 for the same model on the last layer's
+features and 0.645-0.66 for the whole recogniser retrained with them. Which block, and the L2 strength, are
+chosen by stratified k-fold cross-validation on the labelled photos alone: the photos scored choose nothing.
+Deterministic (lbfgs, seeded folds).
 
 Views (predict.head_views): each photo is also read as its mirror images and quarter turns (the flips and
 rotations of Table 2's augmentation; a road surface has no preferred orientation in a square crop): every view of a
@@ -33,8 +34,10 @@ def block_stats(recogniser, inputs_u8) -> list[np.ndarray]:
     out: list[list[np.ndarray]] = [[] for _ in pools]
 
     def keep(i):
-        return lambda _m, _inp, o: out[i].append(torch.cat([o.float().mean((2, 3)), o.float().std((2, 3), correction=0)], 1)
-                                                 .cpu().numpy())
+        def hook(_m, _inp, o):
+            o = o.float()
+            out[i].append(torch.cat([o.mean((2, 3)), o.std((2, 3), correction=0)], 1).cpu().numpy())
+        return hook
     hooks = [p.register_forward_hook(keep(i)) for i, p in enumerate(pools)]
     recogniser.cnn.eval()
     try:
@@ -78,7 +81,8 @@ class Head:
     def read(self, xs: list[np.ndarray]) -> np.ndarray:
         """The mean over views of the logistic regression's probabilities; xs: [view] (N, D) of the head's block."""
         def one(x):
-            z = ((x - np.asarray(self.mean)) / np.asarray(self.scale)) @ np.asarray(self.coef).T + np.asarray(self.intercept)
+            z = (x - np.asarray(self.mean)) / np.asarray(self.scale)
+            z = z @ np.asarray(self.coef).T + np.asarray(self.intercept)
             p = np.exp(z - z.max(1, keepdims=True))
             return p / p.sum(1, keepdims=True)
         return np.mean([one(x) for x in xs], axis=0).astype(np.float32)
@@ -130,4 +134,5 @@ def _fitted(xs: list[np.ndarray], y: np.ndarray, classes: list[str], block: int,
     if len(classes) == 2:   # scikit-learn keeps one row for two classes: as logits, p(second) = sigmoid(z)
         coef, intercept = np.concatenate([-coef, coef]) / 2, np.concatenate([-intercept, intercept]) / 2
     return Head(classes=list(classes), block=block + 1, c=float(c), mean=scaler.mean_.tolist(),
-                scale=scaler.scale_.tolist(), coef=coef.tolist(), intercept=intercept.tolist(), cv=[], views=list(views))
+                scale=scaler.scale_.tolist(), coef=coef.tolist(), intercept=intercept.tolist(), cv=[],
+                views=list(views))
