@@ -126,6 +126,8 @@ def part_head(project, env, folder, ks, splits, tmp, kmax=None):
     """k labelled photos per class (the few part's draws) fit `roadsense predict --labelled`'s read-out of the
     trained recogniser; scored on the same held-out photos, beside the CNN's own read-out."""
     kmax = kmax or max(ks)
+    if max(ks) > kmax:
+        raise SystemExit(f"head: --few {max(ks)} is more than --kmax {kmax}: the labelled photos would be scored")
     drawn, held = _draws(folder, splits, kmax, tmp)
     for k in ks:
         accs, own = [], []

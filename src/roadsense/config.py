@@ -225,6 +225,13 @@ class PredictCfg(Strict):
     head_folds: Annotated[int, Field(ge=2)]     # its folds (fewer where a road has fewer photos)
     head_views: list[Literal["identity", "hflip", "vflip", "rot90", "rot270"]] = Field(min_length=1)
 
+    @model_validator(mode="after")
+    def _check(self):
+        if self.labelled is not None and self.adapt != "none":
+            raise ValueError(f"adapt is {self.adapt} and labelled is set: they are alternatives (a head is fitted on "
+                             "the trained CNN's statistics); set adapt: none or labelled: null")
+        return self
+
 
 class CameraCfg(Strict):
     corruptions: list[Literal["dark", "fog", "motion_blur", "dirt", "overexposure", "blackout"]] = Field(min_length=1)

@@ -233,27 +233,36 @@ def test_predict_labelled_fits_a_head_on_other_photos_and_reads_out_the_images_w
     assert (frame["true"] == frame["predicted"]).mean() == pytest.approx(m["accuracy"])
     assert (project / "results/classifier/model.pt").read_bytes() == trained
     assert "head on block" in proc.stdout
-    run(["roadsense", "predict", "--images", "photos", "--labelled", "labelled", "--out", "results/head", *OVER],
+    run(["roadsense", "predict", "--images", "photos", "--out", "results/head", *OVER, "predict.labelled=labelled"],
         project)
-    assert Head.load(out / "head.json") == h                                        # the same, run to run
+    assert Head.load(out / "head.json") == h                       # the same, run to run (and from the param)
+    run(["roadsense", "predict", "--images", "photos", "--out", "results/head", *OVER], project)
+    assert not (out / "head.json").exists() and not (out / "confusion_cnn.png").exists()   # not this run's
 
 
 @pytest.mark.parametrize("args, expect", [
-    (["--labelled", "photos"], "24 of its photos are also among the photos predicted; the read-out must not be "
+    (["--labelled", "photos"], "24 of the photos predicted are also among its photos; the read-out must not be "
                                "fitted on the photos it is scored on"),
+    (["--labelled", "overlap"], "1 of the photos predicted are also among its photos"),      # renamed, other class
+    (["--labelled", "twice"], "twice: concrete/x.png and asphalt/0.png are the same photo; keep one"),
     (["--labelled", "labelled", "--adapt", "bn"], "--adapt bn and --labelled are alternatives"),
     (["--labelled", "loose"], "--labelled loose: x.png is not in a class folder of a road the recogniser knows"),
     (["--labelled", "nothing"], "--labelled nothing: not a folder of photos"),
+    (["predict.labelled=labelled", "predict.adapt=bn"], "predict: adapt is bn and labelled is set: they are "
+                                                        "alternatives"),
 ])
-def test_predict_labelled_refuses_the_scored_photos_loose_photos_and_adaptation(project, args, expect):
+def test_predict_labelled_refuses_the_scored_photos_twins_loose_photos_and_adaptation(project, args, expect):
     import shutil
 
     from roadsense.testing import write_photo_folder
 
     write_photo_folder(project / "labelled", per_class=6, seed=300)
     if not (project / "loose").exists():
-        shutil.copytree(project / "labelled", project / "loose")
-        shutil.copy(project / "labelled/asphalt/0.png", project / "loose/x.png")
+        for name, extra, dest in (("loose", "labelled/asphalt/0.png", "x.png"),
+                                  ("overlap", "photos/gravel/3.jpg", "asphalt/z.jpg"),
+                                  ("twice", "labelled/asphalt/0.png", "concrete/x.png")):
+            shutil.copytree(project / "labelled", project / name)
+            shutil.copy(project / extra, project / name / dest)
     proc = run(["roadsense", "predict", "--images", "photos", "--out", "results/refused_head", *args, *OVER], project,
                check=False)
     errors = [line for line in proc.stderr.splitlines() if "%|" not in line and line.strip()]

@@ -51,7 +51,7 @@ def test_probabilities_are_scikit_learns_on_every_views_rows_averaged_over_the_v
         ref = make_pipeline(StandardScaler(), LogisticRegression(C=1.0, max_iter=5000)).fit(
             np.concatenate([train[b], mirror[b]]), np.tile(y, 2))
         test, _ = _blocks(5, seed=9, informative=0, k=k)
-        test2 = [t[::-1] for t in test]
+        test2 = [t + 0.2 for t in test]                        # each photo's second view
         expect = (ref.predict_proba(test[b]) + ref.predict_proba(test2[b])) / 2
         np.testing.assert_allclose(h.probabilities([test, test2]), expect, atol=1e-5)
         with pytest.raises(ValueError, match="the head reads 2 views"):
@@ -97,3 +97,5 @@ def test_block_stats_are_each_pooled_blocks_channel_mean_and_deviation():
     expect = torch.cat([second.mean((2, 3)), second.std((2, 3), correction=0)], 1).numpy()
     np.testing.assert_allclose(stats[1], expect, rtol=1e-5, atol=1e-6)
     assert stats[0].shape == (5, 2 * rec.cnn.features[0].out_channels)
+    none = head.block_stats(rec, images[:0])                   # no photos (every one skipped): no rows, same widths
+    assert [s.shape for s in none] == [(0, s.shape[1]) for s in stats]

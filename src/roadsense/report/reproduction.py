@@ -111,7 +111,8 @@ def _external(cfg) -> list[str]:
                if "before_adapt" in m else "")
     if "before_head" in m:
         adapted = (f" read out by a head fitted on `predict.labelled` = `{m['head']['labelled']}` (block "
-                   f"{m['head']['block']}, cross-validated {m['head']['cv_accuracy']:.3f}; the CNN's own read-out "
+                   f"{m['head']['block']}, the best candidate's cross-validated accuracy {m['head']['cv_accuracy']:.3f}; the "
+                   "CNN's own read-out "
                    f"{m['before_head']['accuracy']:.4f})")
     ece = (f" ECE {m['ece']:.3f}, {m['ece_calibrated']:.3f} at the camera's temperature ({m['temperature']:.2f}, fitted "
            "on synthetic validation photos)." if "ece_calibrated" in m else "")

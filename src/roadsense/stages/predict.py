@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 UNLABELLED = "(no class folder)"
 ADAPTED_MODEL = "model_adapted.pt"   # beside the predictions: --adapt never writes over the trained model
 HEAD = "head.json"                   # beside the predictions: the read-out --labelled fitted
+CONFUSION_UNADAPTED, CONFUSION_CNN = "confusion_unadapted.png", "confusion_cnn.png"   # the trained CNN's own reading
 
 
 def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str]
@@ -72,15 +73,19 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     root, out = resolve(images_dir), Path(out_dir)
     if not root.is_dir():
         raise InputError(f"{images_dir}: not a folder of photos")
+    if method != "none" and labelled_dir is not None:
+        raise InputError(f"predict: --adapt {method} and --labelled are alternatives (a head is fitted on the "
+                         "trained CNN's statistics); give one")
+    stale = ((ADAPTED_MODEL, CONFUSION_UNADAPTED) if method == "none" else ()) + (
+        (HEAD, CONFUSION_CNN) if labelled_dir is None else ())
+    for name in stale:                           # an earlier run's into this folder: not this run's result
+        (out / name).unlink(missing_ok=True)
     recogniser = Recogniser(cfg, cfg.classifier.seed)
     classes = recogniser.classes
     files, truth, other = _labelled_files(root, cfg.data.class_roads, classes)
     images, ok, skipped = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
                                       desc=f"reading {root.name}", crop=from_cfg(cfg.data))
     files, truth, other = [files[k] for k in ok], [truth[k] for k in ok], [other[k] for k in ok]
-    if method != "none" and labelled_dir is not None:
-        raise InputError(f"predict: --adapt {method} and --labelled are alternatives (a head is fitted on the "
-                         "trained CNN's statistics); give one")
     if method != "none" and len(files) < cfg.predict.adapt_min_images:
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
                          f"{cfg.predict.adapt_min_images} photos for BatchNorm statistics, got {len(files)}")
@@ -93,7 +98,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     head = None
     if labelled_dir is not None:
         before = probs
-        head = _fitted_head(cfg, recogniser, labelled_dir, files, out, log)
+        head = _fitted_head(cfg, recogniser, labelled_dir, files, images, out, log)
         probs = head.probabilities(view_stats(recogniser, images, head.views))
     pred = probs.argmax(1)
     kinds = sorted({o for o in other if o is not None})
@@ -124,8 +129,8 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     figure = Path(figure or out / "confusion.png")
     title = f"Predictions on {root.name}"
     if before is not None:   # the trained recogniser's own reading, beside the adapted one or the head's
-        key, name, label = (("before_head", "confusion_cnn.png", "the CNN's own read-out") if head is not None
-                            else ("before_adapt", "confusion_unadapted.png", "unadapted"))
+        key, name, label = (("before_head", CONFUSION_CNN, "the CNN's own read-out") if head is not None
+                            else ("before_adapt", CONFUSION_UNADAPTED, "unadapted"))
         metrics[key] = _scores(before.argmax(1), labelled, y, classes)
         plots.confusion_frame(_counts(before.argmax(1), truth, other, classes), out / name, title=f"{title}, {label}")
         title += f", head fitted on {Path(labelled_dir).name}" if head is not None else f", adapted ({method})"
@@ -203,15 +208,20 @@ def _adapted(cfg, recogniser, inputs, probs, method: str, out: Path, log) -> np.
     return recogniser.probabilities(inputs, progress=True)
 
 
-def _digest(path: Path) -> str:
+def _digests(files: list[Path], images: np.ndarray) -> list[set[str]]:
+    """Per photo, the digests of its file and of its pixels as the recogniser reads them (the same photo saved in
+    another lossless format, or without its metadata, has other bytes and the same pixels)."""
     import hashlib
 
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    return [{hashlib.sha256(f.read_bytes()).hexdigest(), hashlib.sha256(img.tobytes()).hexdigest()}
+            for f, img in zip(files, images)]
 
 
-def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], out: Path, log) -> Head:
+def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], scored_images: np.ndarray, out: Path,
+                 log) -> Head:
     """The head (vision/head.py) fitted on the class folders of `labelled_dir`, saved as out/HEAD; refuses photos
-    outside class folders of known roads, and any photo also among the `scored` ones (by content)."""
+    outside class folders of known roads, a photo twice among them (it would sit on both sides of a fold), and any
+    photo also among the `scored` ones (by content)."""
     from ..vision.crop import from_cfg
     from ..vision.data import limits
     from ..vision.folder import read_images
@@ -226,20 +236,28 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
     if loose:
         raise InputError(f"predict: --labelled {labelled_dir}: {loose[0].relative_to(root)} is not in a class folder "
                          f"of a road the recogniser knows ({', '.join(classes)}; data.class_roads maps folder names)")
-    shared = {_digest(f) for f in files} & {_digest(f) for f in scored}
-    if shared:
-        raise InputError(f"predict: --labelled {labelled_dir}: {len(shared)} of its photos are also among the photos "
-                         "predicted; the read-out must not be fitted on the photos it is scored on")
     images, ok, _ = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
                                 desc=f"reading {root.name}", crop=from_cfg(cfg.data))
+    files = [files[k] for k in ok]
     y = np.array([classes.index(truth[k]) for k in ok], int)
+    seen: dict[str, Path] = {}
+    for f, digests in zip(files, _digests(files, images)):
+        twin = next((seen[d] for d in digests if d in seen), None)
+        if twin is not None:
+            raise InputError(f"predict: --labelled {labelled_dir}: {f.relative_to(root)} and {twin.relative_to(root)} "
+                             "are the same photo; keep one (a photo twice would sit on both sides of a fold)")
+        seen |= dict.fromkeys(digests, f)
+    shared = sum(bool(d & seen.keys()) for d in _digests(scored, scored_images))
+    if shared:
+        raise InputError(f"predict: --labelled {labelled_dir}: {shared} of the photos predicted are also among its "
+                         "photos; the read-out must not be fitted on the photos it is scored on")
     pc = cfg.predict
     head = fit(view_stats(recogniser, images, pc.head_views), y, classes, pc.head_views, pc.head_c, pc.head_folds,
                pc.seed, source=f"predict: --labelled {labelled_dir}")
     head.save(out / HEAD)
     best = max(r["accuracy"] for r in head.cv)
-    log(f"predict: head fitted on {len(y)} labelled photos: block {head.block}, C {head.c:g}, cross-validated "
-        f"accuracy {best:.3f} -> {out / HEAD}")
+    log(f"predict: head fitted on {len(y)} labelled photos: block {head.block}, C {head.c:g}, its cross-validated "
+        f"accuracy {best:.3f} (the best of {len(head.cv)} candidates: optimistic) -> {out / HEAD}")
     return head
 
 

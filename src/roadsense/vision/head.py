@@ -30,8 +30,10 @@ from ..io import InputError, read_json, write_json
 def block_stats(recogniser, inputs_u8) -> list[np.ndarray]:
     """Per conv block (after its pool), the channel means and standard deviations over the feature map of each
     CNN input (cnn_inputs' output): a list of (N, 2 × channels) arrays, block 1 first."""
-    pools = [m for m in recogniser.cnn.features if isinstance(m, torch.nn.MaxPool2d)]
-    out: list[list[np.ndarray]] = [[] for _ in pools]
+    layers = list(recogniser.cnn.features)
+    pools = [m for m in layers if isinstance(m, torch.nn.MaxPool2d)]
+    widths = [[m.out_channels for m in layers[:layers.index(p)] if isinstance(m, torch.nn.Conv2d)][-1] for p in pools]
+    out: list[list[np.ndarray]] = [[np.zeros((0, 2 * w), np.float32)] for w in widths]   # no photos: no rows
 
     def keep(i):
         def hook(_m, _inp, o):
@@ -47,7 +49,7 @@ def block_stats(recogniser, inputs_u8) -> list[np.ndarray]:
     finally:
         for h in hooks:
             h.remove()
-    return [np.concatenate(o) if o else np.zeros((0, 0), np.float32) for o in out]
+    return [np.concatenate(o) for o in out]
 
 
 VIEWS = {"identity": lambda a: a, "hflip": lambda a: a[:, :, ::-1], "vflip": lambda a: a[:, ::-1],
