@@ -173,8 +173,8 @@ def test_predict_stage_in_the_dag_reports_external_accuracy(dvc_own):
     assert (project / "results/predict/head.json").is_file()
     report = (project / "reports/reproduction.md").read_text()
     assert f"read out by a head fitted on `predict.labelled` = `data/photos/labelled` (block {m['head']['block']}" in report
-    shutil.copy(project / "data/photos/labelled/gravel/0.png", project / "data/photos/labelled/asphalt/0.png")
-    assert "predict" in ran_stages(run(["dvc", "repro"], project, env=env).stdout)     # a labelled photo changed
+    write_photo_folder(project / "data/photos/labelled", per_class=3, seed=960)          # the labelled photos changed
+    assert "predict" in ran_stages(run(["dvc", "repro"], project, env=env).stdout)
     params.write_text(text)
     run(["roadsense", "dvc-yaml"], project, env=env)
     assert ran_stages(run(["dvc", "repro"], project, env=env).stdout) <= {"reproduction"}   # without the predict stage
