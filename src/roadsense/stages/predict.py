@@ -64,9 +64,6 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     the CNN adapted to them first when `method` (vision/adapt.py) is not none, or read out by a head fitted on the
     photos of `labelled_dir` (vision/head.py); returns the metrics written."""
     from ..plots import vision as plots
-    from ..vision.crop import from_cfg
-    from ..vision.data import limits
-    from ..vision.folder import read_images
     from ..vision.head import view_stats
     from ..vision.models import Recogniser
 
@@ -83,8 +80,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     recogniser = Recogniser(cfg, cfg.classifier.seed)
     classes = recogniser.classes
     files, truth, other = _labelled_files(root, cfg.data.class_roads, classes)
-    images, ok, skipped = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
-                                      desc=f"reading {root.name}", crop=from_cfg(cfg.data))
+    images, ok, skipped = _read(cfg, recogniser, files, root, log)
     files, truth, other = [files[k] for k in ok], [truth[k] for k in ok], [other[k] for k in ok]
     if method != "none" and len(files) < cfg.predict.adapt_min_images:
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
@@ -99,7 +95,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     if labelled_dir is not None:
         before = probs
         head = _fitted_head(cfg, recogniser, labelled_dir, files, images, out, log)
-        probs = head.probabilities(view_stats(recogniser, images, head.views))
+        probs = head.probabilities(view_stats(recogniser, images, head.views, inputs))
     pred = probs.argmax(1)
     kinds = sorted({o for o in other if o is not None})
     if kinds:
@@ -121,7 +117,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
                      **_calibration(probs[labelled], y, camera_temperature=head is None)}
     if head is not None:
         metrics["head"] = {"labelled": str(labelled_dir), "file": str(out / HEAD), "block": head.block, "c": head.c,
-                           "cv_accuracy": max(r["accuracy"] for r in head.cv)}
+                           "cv_accuracy": head.cv_accuracy}
     if kinds:   # per folder of another kind: how many photos the recogniser reads as each road
         folder = np.asarray(other, object)
         metrics["other_folders"] = {name: {c: int(((folder == name) & (pred == k)).sum()) for k, c in enumerate(classes)}
@@ -208,6 +204,16 @@ def _adapted(cfg, recogniser, inputs, probs, method: str, out: Path, log) -> np.
     return recogniser.probabilities(inputs, progress=True)
 
 
+def _read(cfg, recogniser, files: list[Path], root: Path, log):
+    """The photos as the recogniser reads them (data.source's reader, bad-file rules and crop): read_images' result."""
+    from ..vision.crop import from_cfg
+    from ..vision.data import limits
+    from ..vision.folder import read_images
+
+    return read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
+                       desc=f"reading {root.name}", crop=from_cfg(cfg.data))
+
+
 def _digests(files: list[Path], images: np.ndarray) -> list[set[str]]:
     """Per photo, the digests of its file and of its pixels as the recogniser reads them (the same photo saved in
     another lossless format, or without its metadata, has other bytes and the same pixels)."""
@@ -222,9 +228,6 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
     """The head (vision/head.py) fitted on the class folders of `labelled_dir`, saved as out/HEAD; refuses photos
     outside class folders of known roads, a photo twice among them (it would sit on both sides of a fold), and any
     photo also among the `scored` ones (by content)."""
-    from ..vision.crop import from_cfg
-    from ..vision.data import limits
-    from ..vision.folder import read_images
     from ..vision.head import fit, view_stats
 
     root = resolve(labelled_dir)
@@ -236,8 +239,7 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
     if loose:
         raise InputError(f"predict: --labelled {labelled_dir}: {loose[0].relative_to(root)} is not in a class folder "
                          f"of a road the recogniser knows ({', '.join(classes)}; data.class_roads maps folder names)")
-    images, ok, _ = read_images(files, recogniser.image_size, limits(cfg), cfg.data.skip_bad_files, log,
-                                desc=f"reading {root.name}", crop=from_cfg(cfg.data))
+    images, ok, _ = _read(cfg, recogniser, files, root, log)
     files = [files[k] for k in ok]
     y = np.array([classes.index(truth[k]) for k in ok], int)
     seen: dict[str, Path] = {}
@@ -255,9 +257,8 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
     head = fit(view_stats(recogniser, images, pc.head_views), y, classes, pc.head_views, pc.head_c, pc.head_folds,
                pc.seed, source=f"predict: --labelled {labelled_dir}")
     head.save(out / HEAD)
-    best = max(r["accuracy"] for r in head.cv)
     log(f"predict: head fitted on {len(y)} labelled photos: block {head.block}, C {head.c:g}, its cross-validated "
-        f"accuracy {best:.3f} (the best of {len(head.cv)} candidates: optimistic) -> {out / HEAD}")
+        f"accuracy {head.cv_accuracy:.3f} (the best of {len(head.cv)} candidates: optimistic) -> {out / HEAD}")
     return head
 
 

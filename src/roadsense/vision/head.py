@@ -56,9 +56,14 @@ VIEWS = {"identity": lambda a: a, "hflip": lambda a: a[:, :, ::-1], "vflip": lam
          "rot90": lambda a: np.rot90(a, 1, (1, 2)), "rot270": lambda a: np.rot90(a, 3, (1, 2))}
 
 
-def view_stats(recogniser, images_u8, views: list[str]) -> list[list[np.ndarray]]:
-    """block_stats of each view of uint8 photos (N, S, S, 3) of the model's size, through cnn_inputs: [view][block]."""
-    return [block_stats(recogniser, recogniser.cnn_inputs(np.ascontiguousarray(VIEWS[v](images_u8)))) for v in views]
+def view_stats(recogniser, images_u8, views: list[str], inputs_u8=None) -> list[list[np.ndarray]]:
+    """block_stats of each view of uint8 photos (N, S, S, 3) of the model's size, through cnn_inputs: [view][block].
+    `inputs_u8`: the photos' cnn_inputs when the caller has them (the identity view is not decoded again)."""
+    def inputs(v):
+        if v == "identity" and inputs_u8 is not None:
+            return inputs_u8
+        return recogniser.cnn_inputs(np.ascontiguousarray(VIEWS[v](images_u8)))
+    return [block_stats(recogniser, inputs(v)) for v in views]
 
 
 @dataclass
@@ -73,6 +78,11 @@ class Head:
     intercept: list[float]
     cv: list[dict]               # every candidate: block, c, cross-validated accuracy
     views: list[str]
+
+    @property
+    def cv_accuracy(self) -> float:
+        """The chosen candidate's cross-validated accuracy (the best of the candidates: optimistic)."""
+        return max(r["accuracy"] for r in self.cv)
 
     def probabilities(self, stats: list[list[np.ndarray]]) -> np.ndarray:
         """Class probabilities from view_stats(..., self.views): the mean over the views."""
