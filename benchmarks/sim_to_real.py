@@ -9,8 +9,9 @@
            folder's photos not drawn for any k of that split; --splits seeds, mean over them; --few-init synthetic:
            the CNN and autoencoder start from the synthetic-only run's (classifier.init)
   adapt    the synthetic-trained recogniser adapted to --folder without labels (`roadsense predict --adapt
-           none|bn|tent`): accuracy, class recall and confusion before and after, on all of it and its halves;
-           then each class folder alone, adapted anyway (predict.adapt_max_share=1), and whether the guard
+           none|bn|tent|stats`): accuracy, class recall and confusion before and after, on all of it and its
+           halves; then each class folder alone, adapted anyway (bn and stats, predict.adapt_max_share=1), and
+           whether the guard
            (params.yaml's adapt_max_share) refuses it. After `sim`, or on --models-from's trained models
   head     --few 10,50: k labelled photos per class (the few part's draws) fit `roadsense predict --labelled`'s
            read-out of the synthetic-trained recogniser (vision/head.py); accuracy on the same held-out photos as
@@ -95,7 +96,7 @@ def _recall(frame: pd.DataFrame) -> str:
 
 
 def part_adapt(project, env, folder, tmp):
-    for method in ("none", "bn", "tent"):
+    for method in ("none", "bn", "tent", "stats"):
         frame = _predict(project, env, folder, f"results/adapt-{method}", ["--adapt", method])
         first = frame["file"].str.split("/").str[-1].str[0].isin(list("01234567"))
         print(f"[adapt] --adapt {method}: accuracy {_acc(frame):.4f} on {len(frame)} (half 0-7: {_acc(frame[first]):.4f}, "
@@ -103,13 +104,16 @@ def part_adapt(project, env, folder, tmp):
         print(_confusion(frame), flush=True)
     for d in class_dirs(folder):
         one = _links(tmp / f"one-{d.name}", {d.name: image_files(d)})
-        frame = _predict(project, env, one, f"results/one-{d.name}", ["--adapt", "bn", "predict.adapt_max_share=1.0"])
-        m = json.loads((project / f"results/one-{d.name}/metrics.json").read_text())
+        scores = {}
+        for method in ("bn", "stats"):
+            frame = _predict(project, env, one, f"results/one-{d.name}-{method}",
+                             ["--adapt", method, "predict.adapt_max_share=1.0"])
+            m = json.loads((project / f"results/one-{d.name}-{method}/metrics.json").read_text())
+            scores |= {"unadapted": m["before_adapt"]["accuracy"], method: m["accuracy"]}
         guard = run(["roadsense", "predict", "--images", str(one), "--out", f"results/guard-{d.name}", "--adapt", "bn"],
                     project, env=env, check=False, timeout=3600)
-        print(f"[adapt] {d.name} alone ({len(frame)} photos): unadapted {m['before_adapt']['accuracy']:.4f}, "
-              f"bn {m['accuracy']:.4f}; the guard {'refuses it' if guard.returncode == 2 else 'lets it through'}",
-              flush=True)
+        print(f"[adapt] {d.name} alone ({len(frame)} photos): " + ", ".join(f"{k} {v:.4f}" for k, v in scores.items())
+              + f"; the guard {'refuses it' if guard.returncode == 2 else 'lets it through'}", flush=True)
 
 
 def _draws(folder, splits, kmax, tmp):
@@ -227,7 +231,7 @@ def main() -> None:
     ap.add_argument("--inputs", default="decoded,raw", help="curve: classifier.input values")
     ap.add_argument("--preset", default="default")
     ap.add_argument("--keep", action="store_true", help="keep the temp copy")
-    ap.add_argument("--models-from", type=Path, help="adapt, head: a project whose trained models (and GA results) to use "
+    ap.add_argument("--models-from", type=Path, help="adapt, head: a project whose trained models (GA results, originals) to use "
                                                      "instead of training (sim)")
     args = ap.parse_args()
     folder = args.folder.resolve()
@@ -244,6 +248,7 @@ def main() -> None:
                             *sorted(str(p.relative_to(args.models_from)) for p in ga.glob("*.json"))):
                     (project / rel).parent.mkdir(parents=True, exist_ok=True)
                     shutil.copy2(args.models_from / rel, project / rel)
+                shutil.copytree(args.models_from / paths.ORIGINALS, project / paths.ORIGINALS)   # --adapt stats
             elif "sim" not in parts:
                 raise SystemExit("adapt, head: run them after sim (--parts sim,adapt) or pass --models-from")
         if "adapt" in parts:

@@ -95,6 +95,7 @@ def test_predict_stage_only_when_predict_images_is_set(tmp_path):
     photos = write_photo_folder(tmp_path / "new", per_class=1)
     on = dag.dvc_yaml(config.load(["preset=tiny", f"predict.images={photos}"]))["stages"]
     assert str(photos) in on["predict"]["deps"] and paths.PREDICT_METRICS in on["predict"]["metrics"]
+    assert paths.ORIGINALS in on["predict"]["deps"]                  # --adapt stats fits on the training originals
     assert paths.PREDICT_METRICS in on["reproduction"]["deps"]
     assert [k for k in on["reproduction"]["params"][0][paths.CONFIG] if k.split(".")[0] == "predict"]
     labelled = write_photo_folder(tmp_path / "labelled", per_class=2, seed=7)

@@ -27,8 +27,9 @@ def main(argv: list[str] | None = None) -> int:
         if stage.name == "predict":
             p.add_argument("--images", help="folder of photos, flat or <class>/ folders (default: predict.images)")
             p.add_argument("--out", help="output folder (default: results/predict)")
-            p.add_argument("--adapt", choices=["none", "bn", "tent"],
-                           help="adapt the CNN to the photos without labels first (default: predict.adapt)")
+            p.add_argument("--adapt", choices=["none", "bn", "tent", "stats"],
+                           help="adapt to the photos without labels first: bn / tent the CNN's BatchNorm layers, stats "
+                                "a read-out of its texture statistics (default: predict.adapt)")
             p.add_argument("--labelled", help="<class>/ folders of a few labelled photos of the same camera: a "
                                               "read-out fitted on them replaces the CNN's (default: predict.labelled)")
         p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. preset=tiny ga.population=50")

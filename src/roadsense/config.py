@@ -214,8 +214,8 @@ class VerdictCfg(Strict):
 
 class PredictCfg(Strict):
     images: str | None            # a photo folder (flat or <class>/ folders): the DAG's predict stage runs on it
-    adapt: Literal["none", "bn", "tent"]        # label-free adaptation to the photos (vision/adapt.py)
-    adapt_min_images: Annotated[int, Field(ge=1)]  # fewer photos than this: too few for BN statistics, refused
+    adapt: Literal["none", "bn", "tent", "stats"]  # label-free adaptation (vision/adapt.py; stats: vision/head.py)
+    adapt_min_images: Annotated[int, Field(ge=1)]  # fewer photos: too few for their statistics, refused
     adapt_max_share: Annotated[float, Field(gt=0, le=1)]  # one road predicted for more than this share: refused
     tent_epochs: Annotated[int, Field(ge=1)]
     tent_lr: Positive

@@ -245,7 +245,7 @@ STAGES.update({s.name: s for s in [
           help="the trained recogniser on photos it never saw (predict.images): predictions, accuracy, confusion",
           func="roadsense.stages.predict:cli",
           per_road=False,
-          deps=(paths.AE_MODEL, paths.CNN_MODEL, paths.GA_RESULT, paths.CAMERA_METRICS),
+          deps=(paths.AE_MODEL, paths.CNN_MODEL, paths.GA_RESULT, paths.CAMERA_METRICS, paths.ORIGINALS),
           outs=(paths.PREDICTIONS, paths.FIG_PREDICT_CONFUSION),
           params=("predict", "data.class_roads", "data.crop", "data.road_region", "data.skip_bad_files", "data.min_side_px",
                   "data.max_megapixels", "classifier", "autoencoder.precision"),

@@ -121,8 +121,38 @@ def test_predict_adapt_bn_writes_the_adapted_model_beside_the_predictions(projec
     assert hashlib.sha256((out / "model_adapted.pt").read_bytes()).hexdigest() == digest   # the same, run to run
 
 
+def test_predict_adapt_stats_fits_the_readout_on_the_originals_and_standardises_it_by_the_photos(project):
+    """--adapt stats: one head per block fitted on the training originals, each standardised by the photos' own
+    statistics, saved beside the predictions; it reads the photos better than chance (the untrained CNN's texture
+    statistics tell the generator's roads apart), the same run to run, the trained model untouched; without the
+    originals a one-line refusal; a later run without it removes the file."""
+    from roadsense.vision.head import Head
+
+    args = ["roadsense", "predict", "--images", "photos", "--out", "results/stats", "--adapt", "stats", *OVER,
+            "predict.adapt_max_share=1.0"]
+    proc = run(args, project, check=False)
+    assert proc.returncode == 2 and "--adapt stats reads the training originals (data/originals); run the images " \
+        "stage first" in proc.stderr.strip().splitlines()[-1], proc.stderr
+    run(["roadsense", "images", "preset=tiny"], project)
+    trained = (project / "results/classifier/model.pt").read_bytes()
+    run(args, project)
+    out = project / "results/stats"
+    m = json.loads((out / "metrics.json").read_text())
+    heads = [Head(**h) for h in json.loads((out / "readout_adapted.json").read_text())["heads"]]
+    assert m["adapt"] == "stats" and m["n_labelled"] == 24 and m["accuracy"] > 0.5 and "ece_calibrated" not in m
+    assert [h.block for h in heads] == list(range(1, len(heads) + 1)) and len(heads) >= 2
+    assert all(h.views == ["identity", "hflip", "vflip", "rot90", "rot270"] and len(h.cv) == 3 for h in heads)
+    assert (out / "confusion_unadapted.png").stat().st_size > 5000 and not (out / "model_adapted.pt").exists()
+    assert (project / "results/classifier/model.pt").read_bytes() == trained
+    digest = hashlib.sha256((out / "readout_adapted.json").read_bytes()).hexdigest()
+    run(args, project)
+    assert hashlib.sha256((out / "readout_adapted.json").read_bytes()).hexdigest() == digest
+    run(args[:6] + OVER, project)
+    assert not (out / "readout_adapted.json").exists() and not (out / "confusion_unadapted.png").exists()
+
+
 @pytest.mark.parametrize("over, expect", [
-    (["predict.adapt_min_images=100"], "needs at least predict.adapt_min_images = 100 photos for BatchNorm "
+    (["predict.adapt_min_images=100"], "needs at least predict.adapt_min_images = 100 photos for their "
                                        "statistics, got 24"),
     (["predict.adapt_max_share=0.2"], "(more than predict.adapt_max_share = 0.2); adaptation needs a mix of roads"),
 ])

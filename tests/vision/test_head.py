@@ -60,6 +60,30 @@ def test_probabilities_are_scikit_learns_on_every_views_rows_averaged_over_the_v
         assert head.Head.load(tmp_path / "head.json") == h
 
 
+def test_aligned_reads_a_shifted_and_rescaled_domain_that_the_sources_standardisation_misreads():
+    """Without labels: a target whose every statistic is shifted and rescaled (another camera's gain and offset) is
+    read by the source's heads once each is standardised by the target's own mean and deviation; with the source's
+    standardisation the same heads read it as one road. C is the one best on the source's validation rows."""
+    source, y = _blocks(30, seed=0)
+    val, yv = _blocks(10, seed=1)
+    target, yt = _blocks(20, seed=2)
+    gain, offset = np.linspace(0.3, 3.0, 6), np.linspace(-8.0, 8.0, 6)
+    shifted = [t * gain + offset for t in target]
+    heads = head.aligned(source, y, val, yv, [shifted], CLASSES, ["identity"], cs=[0.01, 1.0])
+    assert [h.block for h in heads] == [1, 2, 3] and all(h.views == ["identity"] for h in heads)
+    for h, s in zip(heads, shifted):
+        np.testing.assert_allclose(h.mean, s.mean(0))
+        np.testing.assert_allclose(h.scale, s.std(0))
+        accs = [r["val_accuracy"] for r in h.cv]
+        assert [r["c"] for r in h.cv] == [0.01, 1.0] and h.c == h.cv[int(np.argmax(accs))]["c"]
+    assert (heads[1].probabilities([shifted]).argmax(1) == yt).mean() >= 0.9       # the block that tells them apart
+    p = head.ensemble(heads, [shifted])
+    assert p.shape == (80, 4) and np.allclose(p.sum(1), 1, atol=1e-5) and (p.argmax(1) == yt).mean() >= 0.6
+    plain = head.aligned(source, y, val, yv, [source], CLASSES, ["identity"], cs=[0.01, 1.0])[1]
+    plain.mean, plain.scale = np.mean(source[1], 0).tolist(), np.std(source[1], 0).tolist()   # the source's
+    assert (plain.probabilities([shifted]).argmax(1) == yt).mean() <= 0.5
+
+
 def test_the_views_are_the_flips_and_quarter_turns_of_each_photo():
     a = np.arange(2 * 3 * 3 * 3).reshape(2, 3, 3, 3)
     v = head.VIEWS

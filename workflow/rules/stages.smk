@@ -420,6 +420,7 @@ if "predict" in R.active:
             "results/classifier/model.pt",
             expand("results/suspension/ga/{road}.json", road=R.roads),
             "results/camera/metrics.json",
+            "data/originals",
             R.extras("predict"),
         output:
             "results/predict/predictions.csv",

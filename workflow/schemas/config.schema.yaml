@@ -859,6 +859,7 @@ $defs:
         - none
         - bn
         - tent
+        - stats
         title: Adapt
         type: string
       adapt_min_images:

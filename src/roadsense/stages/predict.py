@@ -27,7 +27,8 @@ if TYPE_CHECKING:
     from ..vision.head import Head
 
 UNLABELLED = "(no class folder)"
-ADAPTED_MODEL = "model_adapted.pt"   # beside the predictions: --adapt never writes over the trained model
+ADAPTED_MODEL = "model_adapted.pt"   # beside the predictions: --adapt bn / tent never write over the trained model
+ADAPTED_READOUT = "readout_adapted.json"   # beside the predictions: --adapt stats's heads (vision/head.py aligned)
 HEAD = "head.json"                   # beside the predictions: the read-out --labelled fitted
 CONFUSION_UNADAPTED, CONFUSION_CNN = "confusion_unadapted.png", "confusion_cnn.png"   # the trained CNN's own reading
 
@@ -73,7 +74,11 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     if method != "none" and labelled_dir is not None:
         raise InputError(f"predict: --adapt {method} and --labelled are alternatives (a head is fitted on the "
                          "trained CNN's statistics); give one")
-    stale = ((ADAPTED_MODEL, CONFUSION_UNADAPTED) if method == "none" else ()) + (
+    if method == "stats" and not Path(paths.ORIGINALS, "meta.json").is_file():
+        raise InputError(f"predict: --adapt stats reads the training originals ({paths.ORIGINALS}); run the images "
+                         "stage first")
+    stale = ((CONFUSION_UNADAPTED,) if method == "none" else ()) + (
+        (ADAPTED_MODEL,) if method not in ("bn", "tent") else ()) + ((ADAPTED_READOUT,) if method != "stats" else ()) + (
         (HEAD, CONFUSION_CNN) if labelled_dir is None else ())
     for name in stale:                           # an earlier run's into this folder: not this run's result
         (out / name).unlink(missing_ok=True)
@@ -84,13 +89,15 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     files, truth, other = [files[k] for k in ok], [truth[k] for k in ok], [other[k] for k in ok]
     if method != "none" and len(files) < cfg.predict.adapt_min_images:
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
-                         f"{cfg.predict.adapt_min_images} photos for BatchNorm statistics, got {len(files)}")
+                         f"{cfg.predict.adapt_min_images} photos for their statistics, got {len(files)}")
     inputs = recogniser.cnn_inputs(images, progress=True)
     probs = recogniser.probabilities(inputs, progress=True)
     before = None
     if method != "none":
         before = probs
-        probs = _adapted(cfg, recogniser, inputs, probs, method, out, log)
+        _refuse_one_road(cfg, probs, recogniser.classes, method)
+        probs = (_aligned(cfg, recogniser, images, inputs, out, log) if method == "stats"
+                 else _adapted(cfg, recogniser, inputs, method, out, log))
     head = None
     if labelled_dir is not None:
         before = probs
@@ -114,7 +121,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     y = np.array([classes.index(t) for t in np.asarray(truth, object)[labelled]], int)
     metrics: dict = {"n_images": len(files), "n_skipped": len(skipped), "skipped": skipped, "classes": classes,
                      "adapt": method, **_scores(pred, labelled, y, classes),
-                     **_calibration(probs[labelled], y, camera_temperature=head is None)}
+                     **_calibration(probs[labelled], y, camera_temperature=head is None and method != "stats")}
     if head is not None:
         metrics["head"] = {"labelled": str(labelled_dir), "file": str(out / HEAD), "block": head.block, "c": head.c,
                            "cv_accuracy": head.cv_accuracy}
@@ -178,20 +185,48 @@ def _calibration(probs: np.ndarray, y: np.ndarray, camera_temperature: bool = Tr
     return out
 
 
-def _adapted(cfg, recogniser, inputs, probs, method: str, out: Path, log) -> np.ndarray:
+def _refuse_one_road(cfg, probs: np.ndarray, classes: list[str], method: str) -> None:
+    """Refuses a folder the trained model reads as mostly one road (run_predict refuses too few): statistics of one
+    road normalise that road's look away, and adaptation then hurts (docs/own-data.md)."""
+    share = np.bincount(probs.argmax(1), minlength=len(classes)) / len(probs)
+    top, limit = int(share.argmax()), cfg.predict.adapt_max_share
+    if share[top] > limit:
+        raise InputError(f"predict: --adapt {method} refused: the trained model reads {share[top]:.0%} of the photos "
+                         f"as {classes[top]} (more than predict.adapt_max_share = {limit}); "
+                         f"adaptation needs a mix of roads (a folder of one road is normalised into another)")
+
+
+def _aligned(cfg, recogniser, images: np.ndarray, inputs: np.ndarray, out: Path, log) -> np.ndarray:
+    """--adapt stats: the label-free read-out (vision/head.py aligned) fitted on the project's training originals
+    (C chosen on its validation originals), standardised by these photos' statistics, saved as out/ADAPTED_READOUT;
+    its probabilities."""
+    from dataclasses import asdict
+
+    from ..vision.head import aligned, block_stats, ensemble, view_stats
+    from .vision import read_originals
+
+    originals, labels, meta = read_originals()
+    if list(meta["classes"]) != list(recogniser.classes):
+        raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} differ from {paths.ORIGINALS}'s "
+                         f"{meta['classes']}: rerun the vision stages")
+    train, val = (np.asarray(meta[k], dtype=int) for k in ("train", "val"))
+    source, held = (block_stats(recogniser, recogniser.cnn_inputs(originals[i], progress=True)) for i in (train, val))
+    pc = cfg.predict
+    stats = view_stats(recogniser, images, pc.head_views, inputs)
+    heads = aligned(source, labels[train], held, labels[val], stats, recogniser.classes, pc.head_views, pc.head_c)
+    write_json(out / ADAPTED_READOUT, {"heads": [asdict(h) for h in heads]})
+    log(f"predict: read-out fitted on {len(train)} training originals, each block standardised by these "
+        f"{len(images)} photos' statistics -> {out / ADAPTED_READOUT}")
+    return ensemble(heads, stats)
+
+
+def _adapted(cfg, recogniser, inputs, method: str, out: Path, log) -> np.ndarray:
     """The recogniser adapted to `inputs` without labels (vision/adapt.py), saved as out/model_adapted.pt; its
-    probabilities. Refuses a folder the trained model reads as mostly one road (run_predict refuses too few): BN
-    statistics of one road normalise that road's look away, and adaptation then hurts (docs/own-data.md)."""
+    probabilities."""
     from ..vision import adapt
     from ..vision.models import save_classifier
 
     pc = cfg.predict
-    share = np.bincount(probs.argmax(1), minlength=len(recogniser.classes)) / len(probs)
-    top = int(share.argmax())
-    if share[top] > pc.adapt_max_share:
-        raise InputError(f"predict: --adapt {method} refused: the trained model reads {share[top]:.0%} of the photos "
-                         f"as {recogniser.classes[top]} (more than predict.adapt_max_share = {pc.adapt_max_share}); "
-                         f"adaptation needs a mix of roads (a folder of one road is normalised into another)")
     model = recogniser.cnn
     if method == "bn":
         adapt.adabn(model, recogniser.batches(inputs), recogniser.autocast)

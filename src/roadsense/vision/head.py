@@ -13,7 +13,12 @@ Deterministic (lbfgs, seeded folds).
 Views (predict.head_views): each photo is also read as its mirror images and quarter turns (the flips and
 rotations of Table 2's augmentation; a road surface has no preferred orientation in a square crop): every view of a
 labelled photo is a training sample, and a photo's probabilities are the mean over its views (in the
-cross-validation too, whose folds split photos, never one photo's views)."""
+cross-validation too, whose folds split photos, never one photo's views).
+
+Without labels (`predict --adapt stats`, aligned()): one head per block fitted on the generator's training
+originals, each with the target photos' own mean and deviation in place of the originals' (each domain
+standardised by itself, as AdaBN does inside the network, here on the read-out's inputs); a photo's probabilities
+the mean over the blocks' heads. It assumes the target photos hold a mix of roads like the training's."""
 
 from __future__ import annotations
 
@@ -132,6 +137,29 @@ def fit(stats: list[list[np.ndarray]], y: np.ndarray, classes: list[str], views:
     head = _fitted([s[best["block"] - 1] for s in stats], y, classes, best["block"] - 1, best["c"], views)
     head.cv = cv
     return head
+
+
+def aligned(source: list[np.ndarray], y: np.ndarray, val: list[np.ndarray], y_val: np.ndarray,
+            target: list[list[np.ndarray]], classes: list[str], views: list[str], cs: list[float]) -> list[Head]:
+    """Label-free read-out: per block, the head fitted on the `source` originals' statistics (block_stats'
+    [block]) with the C of the best accuracy on the `val` originals (ties: the smaller), then standardised by the
+    `target` photos' own statistics (view_stats' [view][block], every view's rows)."""
+    heads = []
+    for b in range(len(source)):
+        cands = [_fitted([source[b]], y, classes, b, c, ["identity"]) for c in sorted(cs)]
+        accs = [float((h.read([val[b]]).argmax(1) == y_val).mean()) for h in cands]
+        head = cands[int(np.argmax(accs))]            # argmax keeps the first of equals: the smaller C
+        x = np.concatenate([s[b] for s in target])
+        scale = x.std(0)
+        head.mean, head.scale = x.mean(0).tolist(), np.where(scale > 0, scale, 1.0).tolist()   # as StandardScaler
+        head.views, head.cv = list(views), [{"block": b + 1, "c": h.c, "val_accuracy": a} for h, a in zip(cands, accs)]
+        heads.append(head)
+    return heads
+
+
+def ensemble(heads: list[Head], stats: list[list[np.ndarray]]) -> np.ndarray:
+    """The mean of the heads' probabilities (each head reads its own block of view_stats' [view][block])."""
+    return np.mean([h.probabilities(stats) for h in heads], axis=0).astype(np.float32)
 
 
 def _fitted(xs: list[np.ndarray], y: np.ndarray, classes: list[str], block: int, c: float, views: list[str]) -> Head:
