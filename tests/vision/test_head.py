@@ -98,7 +98,7 @@ def test_a_road_with_fewer_than_two_labelled_photos_is_refused():
         head.fit([[b[keep] for b in train]], y[keep], CLASSES, ["identity"], [1.0], 5, 0, source="labelled")
 
 
-def test_block_stats_are_each_pooled_blocks_channel_mean_and_deviation():
+def test_block_stats_are_each_pooled_blocks_channel_mean_and_deviation_beside_the_cnns_probabilities():
     class Rec:   # what block_stats needs of a Recogniser
         cnn = build_classifier(config.load(["preset=tiny"]).classifier, 4, 32).eval()
         device = torch.device("cpu")
@@ -123,3 +123,8 @@ def test_block_stats_are_each_pooled_blocks_channel_mean_and_deviation():
     assert stats[0].shape == (5, 2 * rec.cnn.features[0].out_channels)
     none = head.block_stats(rec, images[:0])                   # no photos (every one skipped): no rows, same widths
     assert [s.shape for s in none] == [(0, s.shape[1]) for s in stats]
+    again, probs = head.stats_and_probabilities(rec, images)   # the same pass gives the CNN's probabilities
+    assert all(np.array_equal(a, b) for a, b in zip(again, stats))
+    with torch.no_grad():
+        np.testing.assert_allclose(probs, torch.softmax(rec.cnn(x), 1).numpy(), rtol=1e-5, atol=1e-6)
+    assert head.stats_and_probabilities(rec, images[:0])[1].shape == (0, 4)

@@ -65,7 +65,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     the CNN adapted to them first when `method` (vision/adapt.py) is not none, or read out by a head fitted on the
     photos of `labelled_dir` (vision/head.py); returns the metrics written."""
     from ..plots import vision as plots
-    from ..vision.head import view_stats
+    from ..vision.head import stats_and_probabilities, view_stats
     from ..vision.models import Recogniser
 
     root, out = resolve(images_dir), Path(out_dir)
@@ -91,18 +91,22 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
                          f"{cfg.predict.adapt_min_images} photos for their statistics, got {len(files)}")
     inputs = recogniser.cnn_inputs(images, progress=True)
-    probs = recogniser.probabilities(inputs, progress=True)
+    identity = None   # the trained CNN's block statistics of the photos, for the read-outs on them
+    if method == "stats" or labelled_dir is not None:
+        identity, probs = stats_and_probabilities(recogniser, inputs, progress=True)
+    else:
+        probs = recogniser.probabilities(inputs, progress=True)
     before = None
     if method != "none":
         before = probs
         _refuse_one_road(cfg, probs, recogniser.classes, method)
-        probs = (_aligned(cfg, recogniser, images, inputs, out, log) if method == "stats"
+        probs = (_aligned(cfg, recogniser, images, identity, out, log) if method == "stats"
                  else _adapted(cfg, recogniser, inputs, method, out, log))
     head = None
     if labelled_dir is not None:
         before = probs
         head = _fitted_head(cfg, recogniser, labelled_dir, files, images, out, log)
-        probs = head.probabilities(view_stats(recogniser, images, head.views, inputs))
+        probs = head.probabilities(view_stats(recogniser, images, head.views, identity))
     pred = probs.argmax(1)
     kinds = sorted({o for o in other if o is not None})
     if kinds:
@@ -196,7 +200,7 @@ def _refuse_one_road(cfg, probs: np.ndarray, classes: list[str], method: str) ->
                          f"adaptation needs a mix of roads (a folder of one road is normalised into another)")
 
 
-def _aligned(cfg, recogniser, images: np.ndarray, inputs: np.ndarray, out: Path, log) -> np.ndarray:
+def _aligned(cfg, recogniser, images: np.ndarray, identity: list[np.ndarray], out: Path, log) -> np.ndarray:
     """--adapt stats: the label-free read-out (vision/head.py aligned) fitted on the project's training originals
     (C chosen on its validation originals), standardised by these photos' statistics, saved as out/ADAPTED_READOUT;
     its probabilities."""
@@ -210,9 +214,10 @@ def _aligned(cfg, recogniser, images: np.ndarray, inputs: np.ndarray, out: Path,
         raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} differ from {paths.ORIGINALS}'s "
                          f"{meta['classes']}: rerun the vision stages")
     train, val = (np.asarray(meta[k], dtype=int) for k in ("train", "val"))
-    source, held = (block_stats(recogniser, recogniser.cnn_inputs(originals[i], progress=True)) for i in (train, val))
+    source, held = (block_stats(recogniser, recogniser.cnn_inputs(originals[i], progress=True), progress=True)
+                    for i in (train, val))
     pc = cfg.predict
-    stats = view_stats(recogniser, images, pc.head_views, inputs)
+    stats = view_stats(recogniser, images, pc.head_views, identity)
     heads = aligned(source, labels[train], held, labels[val], stats, recogniser.classes, pc.head_views, pc.head_c)
     write_json(out / ADAPTED_READOUT, {"heads": [asdict(h) for h in heads]})
     log(f"predict: read-out fitted on {len(train)} training originals, each block standardised by these "

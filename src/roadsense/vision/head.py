@@ -32,13 +32,20 @@ from ..io import InputError, read_json, write_json
 
 
 @torch.no_grad()
-def block_stats(recogniser, inputs_u8) -> list[np.ndarray]:
+def stats_and_probabilities(recogniser, inputs_u8, progress: bool = False) -> tuple[list[np.ndarray], np.ndarray]:
     """Per conv block (after its pool), the channel means and standard deviations over the feature map of each
-    CNN input (cnn_inputs' output): a list of (N, 2 × channels) arrays, block 1 first."""
+    CNN input (cnn_inputs' output): a list of (N, 2 × channels) arrays, block 1 first; and the CNN's class
+    probabilities of the same pass (as Recogniser.probabilities gives them)."""
+    from tqdm import tqdm
+
+    from .models import BATCH
+
     layers = list(recogniser.cnn.features)
     pools = [m for m in layers if isinstance(m, torch.nn.MaxPool2d)]
     widths = [[m.out_channels for m in layers[:layers.index(p)] if isinstance(m, torch.nn.Conv2d)][-1] for p in pools]
     out: list[list[np.ndarray]] = [[np.zeros((0, 2 * w), np.float32)] for w in widths]   # no photos: no rows
+    n_classes = [m for m in recogniser.cnn.modules() if isinstance(m, torch.nn.Linear)][-1].out_features
+    probs = [np.zeros((0, n_classes), np.float32)]
 
     def keep(i):
         def hook(_m, _inp, o):
@@ -48,27 +55,34 @@ def block_stats(recogniser, inputs_u8) -> list[np.ndarray]:
     hooks = [p.register_forward_hook(keep(i)) for i, p in enumerate(pools)]
     recogniser.cnn.eval()
     try:
-        for x in recogniser.batches(inputs_u8)():
+        for x in tqdm(recogniser.batches(inputs_u8)(), desc="texture statistics", unit="batch", disable=not progress,
+                      total=-(-len(inputs_u8) // BATCH), mininterval=2.0):
             with recogniser.autocast():
-                recogniser.cnn(x)
+                logits = recogniser.cnn(x)
+            probs.append(torch.softmax(logits.float(), dim=1).cpu().numpy())
     finally:
         for h in hooks:
             h.remove()
-    return [np.concatenate(o) for o in out]
+    return [np.concatenate(o) for o in out], np.concatenate(probs)
+
+
+def block_stats(recogniser, inputs_u8, progress: bool = False) -> list[np.ndarray]:
+    """stats_and_probabilities' statistics alone."""
+    return stats_and_probabilities(recogniser, inputs_u8, progress)[0]
 
 
 VIEWS = {"identity": lambda a: a, "hflip": lambda a: a[:, :, ::-1], "vflip": lambda a: a[:, ::-1],
          "rot90": lambda a: np.rot90(a, 1, (1, 2)), "rot270": lambda a: np.rot90(a, 3, (1, 2))}
 
 
-def view_stats(recogniser, images_u8, views: list[str], inputs_u8=None) -> list[list[np.ndarray]]:
+def view_stats(recogniser, images_u8, views: list[str], identity=None) -> list[list[np.ndarray]]:
     """block_stats of each view of uint8 photos (N, S, S, 3) of the model's size, through cnn_inputs: [view][block].
-    `inputs_u8`: the photos' cnn_inputs when the caller has them (the identity view is not decoded again)."""
-    def inputs(v):
-        if v == "identity" and inputs_u8 is not None:
-            return inputs_u8
-        return recogniser.cnn_inputs(np.ascontiguousarray(VIEWS[v](images_u8)))
-    return [block_stats(recogniser, inputs(v)) for v in views]
+    `identity`: the photos' own block_stats when the caller has them (that view is not read again)."""
+    def stats(v):
+        if v == "identity" and identity is not None:
+            return identity
+        return block_stats(recogniser, recogniser.cnn_inputs(np.ascontiguousarray(VIEWS[v](images_u8))))
+    return [stats(v) for v in views]
 
 
 @dataclass
