@@ -175,6 +175,17 @@ def test_predict_stage_in_the_dag_reports_external_accuracy(dvc_own):
     assert f"read out by a head fitted on `predict.labelled` = `data/photos/labelled` (block {m['head']['block']}" in report
     write_photo_folder(project / "data/photos/labelled", per_class=3, seed=960)          # the labelled photos changed
     assert "predict" in ran_stages(run(["dvc", "repro"], project, env=env).stdout)
+    # label-free: the read-out fitted on the training originals (a dep of the stage), standardised by the photos
+    params.write_text(text.replace("  images: null", "  images: data/photos/holdout", 1)
+                      .replace("  adapt: none", "  adapt: stats", 1).replace("  adapt_min_images: 64", "  adapt_min_images: 8", 1)
+                      .replace("  adapt_max_share: 0.8", "  adapt_max_share: 1.0", 1))
+    run(["roadsense", "dvc-yaml"], project, env=env)
+    ran = ran_stages(run(["dvc", "repro"], project, env=env).stdout)
+    assert "predict" in ran and not ran & {"images", "classifier", "ga@gravel"}
+    m = json.loads((project / "results/predict/metrics.json").read_text())
+    assert m["adapt"] == "stats" and "before_adapt" in m and "head" not in m
+    assert (project / "results/predict/readout_adapted.json").is_file() and not (project / "results/predict/head.json").exists()
+    assert "after adaptation (`predict.adapt` = stats" in (project / "reports/reproduction.md").read_text()
     params.write_text(text)
     run(["roadsense", "dvc-yaml"], project, env=env)
     assert ran_stages(run(["dvc", "repro"], project, env=env).stdout) <= {"reproduction"}   # without the predict stage
