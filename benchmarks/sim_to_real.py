@@ -134,7 +134,7 @@ def part_head(project, env, folder, ks, splits, tmp, kmax=None):
         raise SystemExit(f"head: --few {max(ks)} is more than --kmax {kmax}: the labelled photos would be scored")
     drawn, held = _draws(folder, splits, kmax, tmp)
     for k in ks:
-        accs, own = [], []
+        accs, own, eces, raw = [], [], [], []
         for split in range(splits):
             labelled = _links(tmp / f"few-{split}-{k}", {c: f[:k] for c, f in drawn[split].items()})
             out = f"results/head-{split}-{k}"
@@ -142,12 +142,17 @@ def part_head(project, env, folder, ks, splits, tmp, kmax=None):
             m = json.loads((project / out / "metrics.json").read_text())
             accs.append(_acc(frame))
             own.append(m["before_head"]["accuracy"])
+            eces.append(m["ece"])
+            raw.append(m["head"]["ece_uncalibrated"])
             print(f"[head] split {split}, {k:3d} labelled photos per class: accuracy {accs[-1]:.4f} on {len(frame)} "
                   f"held-out photos (block {m['head']['block']}, C {m['head']['c']:g}, cross-validated "
-                  f"{m['head']['cv_accuracy']:.3f}); the CNN's own read-out {own[-1]:.4f}; recall {_recall(frame)}",
-                  flush=True)
+                  f"{m['head']['cv_accuracy']:.3f}, temperature {m['head']['temperature']:.2f}, ECE {raw[-1]:.3f} -> "
+                  f"{eces[-1]:.3f}); "
+                  f"the CNN's own read-out {own[-1]:.4f}; recall {_recall(frame)}", flush=True)
         print(f"[head] {k:3d} per class: mean accuracy {sum(accs) / splits:.4f} over {splits} split(s) (range "
-              f"{min(accs):.4f}-{max(accs):.4f}); the CNN's own {sum(own) / splits:.4f}", flush=True)
+              f"{min(accs):.4f}-{max(accs):.4f}); ECE {sum(raw) / splits:.3f} at T = 1, {sum(eces) / splits:.3f} at the "
+              f"head's temperature (range {min(eces):.3f}-{max(eces):.3f}); "
+              f"the CNN's own {sum(own) / splits:.4f}", flush=True)
 
 
 def part_few(project, env, folder, preset, ks, splits, tmp, weights=(1.0,), kmax=None, inits=("scratch",)):

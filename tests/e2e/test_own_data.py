@@ -173,6 +173,7 @@ def test_predict_stage_in_the_dag_reports_external_accuracy(dvc_own):
     assert (project / "results/predict/head.json").is_file()
     report = (project / "reports/reproduction.md").read_text()
     assert f"read out by a head fitted on `predict.labelled` = `data/photos/labelled` (block {m['head']['block']}" in report
+    assert f"at the head's temperature ({m['head']['temperature']:.2f}, fitted on its out-of-fold" in report
     write_photo_folder(project / "data/photos/labelled", per_class=3, seed=960)          # the labelled photos changed
     assert "predict" in ran_stages(run(["dvc", "repro"], project, env=env).stdout)
     # label-free: the read-out fitted on the training originals (a dep of the stage), standardised by the photos

@@ -257,6 +257,7 @@ def test_predict_labelled_fits_a_head_on_other_photos_and_reads_out_the_images_w
     m = json.loads((out / "metrics.json").read_text())
     h = Head.load(out / "head.json")
     assert m["head"]["block"] == h.block and m["head"]["cv_accuracy"] == max(r["accuracy"] for r in h.cv)
+    assert m["head"]["temperature"] == h.temperature >= 1 and 0 <= m["ece"] <= 1 and 0 <= m["head"]["ece_uncalibrated"] <= 1
     assert m["n_labelled"] == 24 and m["accuracy"] > 0.5 and "ece_calibrated" not in m
     assert 0 <= m["before_head"]["accuracy"] <= 1 and (out / "confusion_cnn.png").stat().st_size > 5000
     frame = pd.read_csv(out / "predictions.csv")

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from roadsense import config
+from roadsense.calibration import log_probs, rescaled, temperature
 from roadsense.io import InputError
 from roadsense.vision import head
 from roadsense.vision.train import build_classifier
@@ -36,6 +37,28 @@ def test_fit_chooses_the_block_that_tells_the_roads_apart_and_reads_new_photos()
     assert again == h                                      # deterministic
 
 
+def test_the_temperature_is_the_one_that_fits_the_chosen_candidates_out_of_fold_probabilities():
+    """Calibration without photos to spare: each labelled photo's probabilities from the folds it was held out of
+    (the chosen block and C), one temperature fitted on them, never below 1 (where every held-out photo is right
+    the NLL's optimum is T -> 0)."""
+    from sklearn.model_selection import StratifiedKFold
+
+    rng = np.random.default_rng(0)
+    y = np.repeat(np.arange(4), 8)
+    x = rng.normal(size=(32, 20))
+    x[:, :4] += 2.0 * np.eye(4)[y]             # a weak signal in 20 dimensions: a weakly regularised fit is too sure
+    train = [x]
+    h = head.fit([train], y, CLASSES, ["identity"], cs=[10.0], folds=4, seed=2)
+    b, oof = h.block - 1, np.zeros((len(y), 4))
+    for tr, va in StratifiedKFold(4, shuffle=True, random_state=2).split(y, y):
+        oof[va] = head._fitted([train[b][tr]], y[tr], CLASSES, b, h.c, ["identity"]).read([train[b][va]])
+    assert h.temperature == pytest.approx(temperature(log_probs(oof), y), rel=1e-9) and h.temperature > 1.0
+    clean, y_clean = _blocks(8, seed=4)       # every held-out photo right: the NLL would sharpen without limit
+    assert head.fit([clean], y_clean, CLASSES, ["identity"], cs=[1.0], folds=4, seed=2).temperature == 1.0
+    raw = head.Head(**{**h.__dict__, "temperature": 1.0}).probabilities([train])
+    np.testing.assert_allclose(h.probabilities([train]), rescaled(raw, h.temperature), atol=1e-6)
+
+
 def test_probabilities_are_scikit_learns_on_every_views_rows_averaged_over_the_views(tmp_path):
     """Two classes and four; two views of each photo: one logistic regression on both views' rows, a photo's
     probabilities the mean of its views'."""
@@ -52,7 +75,7 @@ def test_probabilities_are_scikit_learns_on_every_views_rows_averaged_over_the_v
             np.concatenate([train[b], mirror[b]]), np.tile(y, 2))
         test, _ = _blocks(5, seed=9, informative=0, k=k)
         test2 = [t + 0.2 for t in test]                        # each photo's second view
-        expect = (ref.predict_proba(test[b]) + ref.predict_proba(test2[b])) / 2
+        expect = rescaled((ref.predict_proba(test[b]) + ref.predict_proba(test2[b])) / 2, h.temperature)
         np.testing.assert_allclose(h.probabilities([test, test2]), expect, atol=1e-5)
         with pytest.raises(ValueError, match="the head reads 2 views"):
             h.probabilities([test])

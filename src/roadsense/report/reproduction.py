@@ -115,7 +115,9 @@ def _external(cfg) -> list[str]:
                    "CNN's own read-out "
                    f"{m['before_head']['accuracy']:.4f})")
     ece = (f" ECE {m['ece']:.3f}, {m['ece_calibrated']:.3f} at the camera's temperature ({m['temperature']:.2f}, fitted "
-           "on synthetic validation photos)." if "ece_calibrated" in m else "")
+           "on synthetic validation photos)." if "ece_calibrated" in m else
+           f" ECE {m['ece']:.3f} at the head's temperature ({m['head']['temperature']:.2f}, fitted on its out-of-fold "
+           "probabilities)." if "head" in m else f" ECE {m['ece']:.3f}." if "ece" in m else "")
     return head + [f"Accuracy **{m['accuracy']:.4f}**{adapted}, macro F1 {m['macro_f1']:.4f} on {m['n_labelled']} photos "
                    f"in class folders ({m['n_skipped']} skipped); recall per road: {recall}.{ece} Per photo: "
                    f"`{paths.PREDICTIONS}`; confusion: figures/predict_confusion.png.", ""]

@@ -13,6 +13,7 @@ training input path (models.recognise). As a DAG stage it runs on predict.images
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -106,7 +107,9 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     if labelled_dir is not None:
         before = probs
         head = _fitted_head(cfg, recogniser, labelled_dir, files, images, out, log)
-        probs = head.probabilities(view_stats(recogniser, images, head.views, identity))
+        stats = view_stats(recogniser, images, head.views, identity)
+        probs = head.probabilities(stats)
+        uncalibrated = replace(head, temperature=1.0).probabilities(stats)
     pred = probs.argmax(1)
     kinds = sorted({o for o in other if o is not None})
     if kinds:
@@ -128,7 +131,9 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
                      **_calibration(probs[labelled], y, camera_temperature=head is None and method != "stats")}
     if head is not None:
         metrics["head"] = {"labelled": str(labelled_dir), "file": str(out / HEAD), "block": head.block, "c": head.c,
-                           "cv_accuracy": head.cv_accuracy}
+                           "cv_accuracy": head.cv_accuracy, "temperature": head.temperature}
+        if labelled.any():
+            metrics["head"]["ece_uncalibrated"] = _calibration(uncalibrated[labelled], y, False)["ece"]
     if kinds:   # per folder of another kind: how many photos the recogniser reads as each road
         folder = np.asarray(other, object)
         metrics["other_folders"] = {name: {c: int(((folder == name) & (pred == k)).sum()) for k, c in enumerate(classes)}
@@ -298,7 +303,8 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
                pc.seed, source=f"predict: --labelled {labelled_dir}")
     head.save(out / HEAD)
     log(f"predict: head fitted on {len(y)} labelled photos: block {head.block}, C {head.c:g}, its cross-validated "
-        f"accuracy {head.cv_accuracy:.3f} (the best of {len(head.cv)} candidates: optimistic) -> {out / HEAD}")
+        f"accuracy {head.cv_accuracy:.3f} (the best of {len(head.cv)} candidates: optimistic), temperature "
+        f"{head.temperature:.2f} (fitted on its out-of-fold probabilities) -> {out / HEAD}")
     return head
 
 

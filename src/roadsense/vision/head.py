@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..calibration import log_probs, rescaled, temperature
 from ..io import InputError, read_json, write_json
 
 
@@ -97,6 +98,7 @@ class Head:
     intercept: list[float]
     cv: list[dict]               # every candidate: block, c, cross-validated accuracy
     views: list[str]
+    temperature: float = 1.0     # >= 1, fitted on the chosen candidate's out-of-fold probabilities (fit)
 
     @property
     def cv_accuracy(self) -> float:
@@ -110,13 +112,15 @@ class Head:
         return self.read([s[self.block - 1] for s in stats])
 
     def read(self, xs: list[np.ndarray]) -> np.ndarray:
-        """The mean over views of the logistic regression's probabilities; xs: [view] (N, D) of the head's block."""
+        """The mean over views of the logistic regression's probabilities, at the head's temperature; xs: [view]
+        (N, D) of the head's block."""
         def one(x):
             z = (x - np.asarray(self.mean)) / np.asarray(self.scale)
             z = z @ np.asarray(self.coef).T + np.asarray(self.intercept)
             p = np.exp(z - z.max(1, keepdims=True))
             return p / p.sum(1, keepdims=True)
-        return np.mean([one(x) for x in xs], axis=0).astype(np.float32)
+        p = np.mean([one(x) for x in xs], axis=0)
+        return (p if self.temperature == 1.0 else rescaled(p, self.temperature)).astype(np.float32)
 
     def save(self, path: Path) -> None:
         write_json(path, asdict(self))
@@ -129,7 +133,9 @@ class Head:
 def fit(stats: list[list[np.ndarray]], y: np.ndarray, classes: list[str], views: list[str], cs: list[float],
         folds: int, seed: int, source: str = "the labelled photos") -> Head:
     """The block and C with the best `folds`-fold stratified cross-validated accuracy on (stats, y) (stats:
-    view_stats' [view][block]; ties: the earlier block, then the smaller C: the simpler read-out), refitted on all."""
+    view_stats' [view][block]; ties: the earlier block, then the smaller C: the simpler read-out), refitted on all,
+    its probabilities softened by the temperature (>= 1) that fits its out-of-fold probabilities best (a logistic
+    regression on a few photos is overconfident on the next ones; the folds are photos it was not fitted on)."""
     from sklearn.model_selection import StratifiedKFold
 
     counts = np.bincount(y, minlength=len(classes))
@@ -139,17 +145,20 @@ def fit(stats: list[list[np.ndarray]], y: np.ndarray, classes: list[str], views:
                          f"{', '.join(f'{c} has {counts[classes.index(c)]}' for c in missing)}")
     split = list(StratifiedKFold(int(min(folds, counts.min())), shuffle=True, random_state=seed).split(y, y))
 
-    def accuracy(b, c):
-        right = 0
+    def out_of_fold(b, c):
+        p = np.zeros((len(y), len(classes)))
         for tr, va in split:
-            head = _fitted([s[b][tr] for s in stats], y[tr], classes, b, c, views)
-            right += int((head.read([s[b][va] for s in stats]).argmax(1) == y[va]).sum())
-        return right / len(y)
+            p[va] = _fitted([s[b][tr] for s in stats], y[tr], classes, b, c, views).read([s[b][va] for s in stats])
+        return p
 
-    cv = [{"block": b + 1, "c": float(c), "accuracy": accuracy(b, c)} for b in range(len(stats[0])) for c in sorted(cs)]
+    oof = {(b, float(c)): out_of_fold(b, c) for b in range(len(stats[0])) for c in sorted(cs)}
+    cv = [{"block": b + 1, "c": c, "accuracy": float((p.argmax(1) == y).mean())} for (b, c), p in oof.items()]
     best = max(cv, key=lambda r: r["accuracy"])      # max keeps the first of equals: earlier block, smaller C
     head = _fitted([s[best["block"] - 1] for s in stats], y, classes, best["block"] - 1, best["c"], views)
     head.cv = cv
+    # Softened only: where every held-out photo is right, the out-of-fold NLL falls without limit as T -> 0, and a
+    # few photos cannot say how much sharper the head should be.
+    head.temperature = max(1.0, temperature(log_probs(oof[best["block"] - 1, best["c"]]), y))
     return head
 
 
