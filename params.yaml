@@ -280,8 +280,9 @@ predict:                          # `roadsense predict` as a DAG stage: the trai
   # photos) | tent (TENT: BN scale and shift moved to minimise the predictions' entropy, then AdaBN). It assumes
   # a mix of roads: on a folder of one road it normalises that road's look away (docs/own-data.md), so the
   # command refuses a folder the trained model reads as one road for more than adapt_max_share of the photos.
-  # | stats: a read-out of the CNN's texture statistics (vision/head.py) fitted on the training originals, each
-  # block standardised by these photos' own statistics (the same assumption and guard; readout_adapted.json).
+  # | stats: the CNN left as trained, its read-out replaced by one of its texture statistics (vision/head.py)
+  # fitted on the training originals, each block standardised by these photos' own statistics (the same
+  # assumption and guard; saved as readout_adapted.json instead).
   adapt: none
   adapt_min_images: 64            # fewer photos: refused (assumed, not measured: one batch of the recogniser)
   adapt_max_share: 0.8
@@ -292,7 +293,8 @@ predict:                          # `roadsense predict` as a DAG stage: the trai
   # of the trained CNN's texture statistics (each conv block's channel means and deviations) is fitted on them
   # and replaces the CNN's own last layers for `images` (vision/head.py; saved as head.json beside the
   # predictions). The block and the L2 strength (head_c: scikit-learn's C) are chosen by head_folds-fold
-  # cross-validation on these photos alone. An alternative to `adapt`; null = the CNN's own read-out.
+  # cross-validation on these photos alone (adapt: stats picks each block's C from head_c on the validation
+  # originals). An alternative to `adapt`; null = the CNN's own read-out.
   labelled: null
   head_c: [0.1, 1.0, 10.0]       # a decade each side of scikit-learn's default, not tuned
   head_folds: 5

@@ -253,7 +253,8 @@ def main() -> None:
                             *sorted(str(p.relative_to(args.models_from)) for p in ga.glob("*.json"))):
                     (project / rel).parent.mkdir(parents=True, exist_ok=True)
                     shutil.copy2(args.models_from / rel, project / rel)
-                shutil.copytree(args.models_from / paths.ORIGINALS, project / paths.ORIGINALS)   # --adapt stats
+                if "adapt" in parts:   # --adapt stats fits on the originals
+                    shutil.copytree(args.models_from / paths.ORIGINALS, project / paths.ORIGINALS, dirs_exist_ok=True)
             elif "sim" not in parts:
                 raise SystemExit("adapt, head: run them after sim (--parts sim,adapt) or pass --models-from")
         if "adapt" in parts:

@@ -221,7 +221,7 @@ class PredictCfg(Strict):
     tent_lr: Positive
     seed: Annotated[int, Field(ge=0)]           # TENT's batch order, the head's cross-validation folds
     labelled: str | None          # <class>/ folders of the same camera: a head fitted on them reads images out
-    head_c: list[Positive] = Field(min_length=1)  # the head's inverse L2 strengths, chosen by cross-validation
+    head_c: list[Positive] = Field(min_length=1)  # the heads' inverse L2 strengths (cross-validated; stats: on val)
     head_folds: Annotated[int, Field(ge=2)]     # its folds (fewer where a road has fewer photos)
     head_views: list[Literal["identity", "hflip", "vflip", "rot90", "rot270"]] = Field(min_length=1)
 

@@ -135,6 +135,8 @@ def test_predict_adapt_stats_fits_the_readout_on_the_originals_and_standardises_
         "stage first" in proc.stderr.strip().splitlines()[-1], proc.stderr
     run(["roadsense", "images", "preset=tiny"], project)
     trained = (project / "results/classifier/model.pt").read_bytes()
+    run(args[:6] + ["--adapt", "bn", *OVER, "predict.adapt_max_share=1.0"], project)   # an earlier run's adapted model
+    assert (project / "results/stats/model_adapted.pt").is_file()
     run(args, project)
     out = project / "results/stats"
     m = json.loads((out / "metrics.json").read_text())

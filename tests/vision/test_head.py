@@ -55,6 +55,16 @@ def test_the_temperature_is_the_one_that_fits_the_chosen_candidates_out_of_fold_
     assert h.temperature == pytest.approx(temperature(log_probs(oof), y), rel=1e-9) and h.temperature > 1.0
     clean, y_clean = _blocks(8, seed=4)       # every held-out photo right: the NLL would sharpen without limit
     assert head.fit([clean], y_clean, CLASSES, ["identity"], cs=[1.0], folds=4, seed=2).temperature == 1.0
+
+
+def test_a_runaway_temperature_is_capped_and_keeps_every_photos_road(monkeypatch):
+    """Nearly every held-out photo wrong would soften without limit; at the cap the probabilities still rank."""
+    monkeypatch.setattr(head, "temperature", lambda logits, y: 1.3e7)
+    train, y = _blocks(8, seed=4)
+    h = head.fit([train], y, CLASSES, ["identity"], cs=[1.0], folds=4, seed=2)
+    assert h.temperature == head.MAX_TEMPERATURE
+    raw = head.Head(**{**h.__dict__, "temperature": 1.0}).probabilities([train])
+    assert (h.probabilities([train]).argmax(1) == raw.argmax(1)).all()
     raw = head.Head(**{**h.__dict__, "temperature": 1.0}).probabilities([train])
     np.testing.assert_allclose(h.probabilities([train]), rescaled(raw, h.temperature), atol=1e-6)
 
@@ -86,7 +96,7 @@ def test_probabilities_are_scikit_learns_on_every_views_rows_averaged_over_the_v
 def test_aligned_reads_a_shifted_and_rescaled_domain_that_the_sources_standardisation_misreads():
     """Without labels: a target whose every statistic is shifted and rescaled (another camera's gain and offset) is
     read by the source's heads once each is standardised by the target's own mean and deviation; with the source's
-    standardisation the same heads read it as one road. C is the one best on the source's validation rows."""
+    standardisation the same heads misread it. C is the one best on the source's validation rows."""
     source, y = _blocks(30, seed=0)
     val, yv = _blocks(10, seed=1)
     target, yt = _blocks(20, seed=2)
@@ -97,7 +107,7 @@ def test_aligned_reads_a_shifted_and_rescaled_domain_that_the_sources_standardis
     for h, s in zip(heads, shifted):
         np.testing.assert_allclose(h.mean, s.mean(0))
         np.testing.assert_allclose(h.scale, s.std(0))
-        accs = [r["val_accuracy"] for r in h.cv]
+        accs = [r["accuracy"] for r in h.cv]
         assert [r["c"] for r in h.cv] == [0.01, 1.0] and h.c == h.cv[int(np.argmax(accs))]["c"]
     assert (heads[1].probabilities([shifted]).argmax(1) == yt).mean() >= 0.9       # the block that tells them apart
     p = head.ensemble(heads, [shifted])

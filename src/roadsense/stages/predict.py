@@ -75,7 +75,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     if method != "none" and labelled_dir is not None:
         raise InputError(f"predict: --adapt {method} and --labelled are alternatives (a head is fitted on the "
                          "trained CNN's statistics); give one")
-    if method == "stats" and not Path(paths.ORIGINALS, "meta.json").is_file():
+    if method == "stats" and not all(Path(paths.ORIGINALS, f).is_file() for f in ("images.npy", "labels.npy", "meta.json")):
         raise InputError(f"predict: --adapt stats reads the training originals ({paths.ORIGINALS}); run the images "
                          "stage first")
     stale = ((CONFUSION_UNADAPTED,) if method == "none" else ()) + (
@@ -94,7 +94,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     inputs = recogniser.cnn_inputs(images, progress=True)
     identity = None   # the trained CNN's block statistics of the photos, for the read-outs on them
     if method == "stats" or labelled_dir is not None:
-        identity, probs = stats_and_probabilities(recogniser, inputs, progress=True)
+        identity, probs = stats_and_probabilities(recogniser, inputs, progress=True, desc="recognising")
     else:
         probs = recogniser.probabilities(inputs, progress=True)
     before = None
@@ -215,9 +215,9 @@ def _aligned(cfg, recogniser, images: np.ndarray, identity: list[np.ndarray], ou
     from .vision import read_originals
 
     originals, labels, meta = read_originals()
-    if list(meta["classes"]) != list(recogniser.classes):
-        raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} differ from {paths.ORIGINALS}'s "
-                         f"{meta['classes']}: rerun the vision stages")
+    if list(meta["classes"]) != list(recogniser.classes) or int(meta["image_size"]) != recogniser.image_size:
+        raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} at {recogniser.image_size} px differ from "
+                         f"{paths.ORIGINALS}'s {meta['classes']} at {meta['image_size']} px: rerun the vision stages")
     train, val = (np.asarray(meta[k], dtype=int) for k in ("train", "val"))
     source, held = (block_stats(recogniser, recogniser.cnn_inputs(originals[i], progress=True), progress=True)
                     for i in (train, val))
@@ -225,8 +225,9 @@ def _aligned(cfg, recogniser, images: np.ndarray, identity: list[np.ndarray], ou
     stats = view_stats(recogniser, images, pc.head_views, identity)
     heads = aligned(source, labels[train], held, labels[val], stats, recogniser.classes, pc.head_views, pc.head_c)
     write_json(out / ADAPTED_READOUT, {"heads": [asdict(h) for h in heads]})
-    log(f"predict: read-out fitted on {len(train)} training originals, each block standardised by these "
-        f"{len(images)} photos' statistics -> {out / ADAPTED_READOUT}")
+    log(f"predict: read-out fitted on {len(train)} training originals (C per block "
+        f"{', '.join(f'{h.c:g}' for h in heads)}, chosen on {len(val)} validation originals), each block standardised "
+        f"by these {len(images)} photos' statistics -> {out / ADAPTED_READOUT}")
     return ensemble(heads, stats)
 
 
@@ -350,5 +351,6 @@ def cli(cfg, images: str | None = None, out: str | None = None, adapt: str | Non
         cnn = metrics.get("before_head", {})
         run.log_metrics({f"cnn_head_{k}": cnn[k] for k in ("accuracy", "macro_f1") if k in cnn})
         if "head" in metrics:
-            run.log_metrics({"head_block": metrics["head"]["block"], "head_cv_accuracy": metrics["head"]["cv_accuracy"]})
+            run.log_metrics({f"head_{k}": metrics["head"][k] for k in ("block", "cv_accuracy", "temperature",
+                                                                       "ece_uncalibrated") if k in metrics["head"]})
     print(f"predict: {summary(metrics)} -> {out}/predictions.csv")

@@ -33,7 +33,8 @@ from ..io import InputError, read_json, write_json
 
 
 @torch.no_grad()
-def stats_and_probabilities(recogniser, inputs_u8, progress: bool = False) -> tuple[list[np.ndarray], np.ndarray]:
+def stats_and_probabilities(recogniser, inputs_u8, progress: bool = False, desc: str = "texture statistics"
+                            ) -> tuple[list[np.ndarray], np.ndarray]:
     """Per conv block (after its pool), the channel means and standard deviations over the feature map of each
     CNN input (cnn_inputs' output): a list of (N, 2 × channels) arrays, block 1 first; and the CNN's class
     probabilities of the same pass (as Recogniser.probabilities gives them)."""
@@ -56,7 +57,7 @@ def stats_and_probabilities(recogniser, inputs_u8, progress: bool = False) -> tu
     hooks = [p.register_forward_hook(keep(i)) for i, p in enumerate(pools)]
     recogniser.cnn.eval()
     try:
-        for x in tqdm(recogniser.batches(inputs_u8)(), desc="texture statistics", unit="batch", disable=not progress,
+        for x in tqdm(recogniser.batches(inputs_u8)(), desc=desc, unit="batch", disable=not progress,
                       total=-(-len(inputs_u8) // BATCH), mininterval=2.0):
             with recogniser.autocast():
                 logits = recogniser.cnn(x)
@@ -86,6 +87,9 @@ def view_stats(recogniser, images_u8, views: list[str], identity=None) -> list[l
     return [stats(v) for v in views]
 
 
+MAX_TEMPERATURE = 100.0   # softer than this is uniform to float32's precision
+
+
 @dataclass
 class Head:
     """Multinomial logistic regression on one block's standardised statistics."""
@@ -96,7 +100,7 @@ class Head:
     scale: list[float]
     coef: list[list[float]]      # (classes, features)
     intercept: list[float]
-    cv: list[dict]               # every candidate: block, c, cross-validated accuracy
+    cv: list[dict]               # every candidate: block, c, accuracy (cross-validated; aligned(): on validation)
     views: list[str]
     temperature: float = 1.0     # >= 1, fitted on the chosen candidate's out-of-fold probabilities (fit)
 
@@ -157,8 +161,10 @@ def fit(stats: list[list[np.ndarray]], y: np.ndarray, classes: list[str], views:
     head = _fitted([s[best["block"] - 1] for s in stats], y, classes, best["block"] - 1, best["c"], views)
     head.cv = cv
     # Softened only: where every held-out photo is right, the out-of-fold NLL falls without limit as T -> 0, and a
-    # few photos cannot say how much sharper the head should be.
-    head.temperature = max(1.0, temperature(log_probs(oof[best["block"] - 1, best["c"]]), y))
+    # few photos cannot say how much sharper the head should be. At most MAX_TEMPERATURE: where nearly all are
+    # wrong it grows without limit too, and float32 probabilities that near uniform would tie.
+    t = temperature(log_probs(oof[best["block"] - 1, best["c"]]), y)
+    head.temperature = float(np.clip(t, 1.0, MAX_TEMPERATURE))
     return head
 
 
@@ -175,7 +181,7 @@ def aligned(source: list[np.ndarray], y: np.ndarray, val: list[np.ndarray], y_va
         x = np.concatenate([s[b] for s in target])
         scale = x.std(0)
         head.mean, head.scale = x.mean(0).tolist(), np.where(scale > 0, scale, 1.0).tolist()   # as StandardScaler
-        head.views, head.cv = list(views), [{"block": b + 1, "c": h.c, "val_accuracy": a} for h, a in zip(cands, accs)]
+        head.views, head.cv = list(views), [{"block": b + 1, "c": h.c, "accuracy": a} for h, a in zip(cands, accs)]
         heads.append(head)
     return heads
 
