@@ -32,6 +32,8 @@ def main(argv: list[str] | None = None) -> int:
                                 "a read-out of its texture statistics (default: predict.adapt)")
             p.add_argument("--labelled", help="<class>/ folders of a few labelled photos of the same camera: a "
                                               "read-out fitted on them replaces the CNN's (default: predict.labelled)")
+            p.add_argument("--readout", help="a read-out an earlier run fitted (its head.json or readout_adapted.json), "
+                                             "applied as it is to these photos of the same camera")
         p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. preset=tiny ga.population=50")
     p = sub.add_parser("dvc-yaml", help="write dvc.yaml from the stage registry")
     p.add_argument("--check", action="store_true", help="exit 1 if dvc.yaml is not current")
@@ -160,7 +162,7 @@ def _run_stage(args) -> int:
     _remove_stale_temps(stage, cfg, getattr(args, "road", None))
     started = time.time()
     if stage.name == "predict":
-        stage.run(cfg, args.images, args.out, args.adapt, args.labelled)
+        stage.run(cfg, args.images, args.out, args.adapt, args.labelled, args.readout)
     elif stage.per_road:
         stage.run(cfg, args.road)
     else:

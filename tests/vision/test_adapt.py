@@ -126,6 +126,8 @@ def test_predict_adapt_stats_fits_the_readout_on_the_originals_and_standardises_
     statistics, saved beside the predictions; it reads the photos better than chance (the untrained CNN's texture
     statistics tell the generator's roads apart), the same run to run, the trained model untouched; without the
     originals a one-line refusal; a later run without it removes the file."""
+    import pandas as pd
+
     from roadsense.vision.head import Head
 
     args = ["roadsense", "predict", "--images", "photos", "--out", "results/stats", "--adapt", "stats", *OVER,
@@ -149,6 +151,10 @@ def test_predict_adapt_stats_fits_the_readout_on_the_originals_and_standardises_
     digest = hashlib.sha256((out / "readout_adapted.json").read_bytes()).hexdigest()
     run(args, project)
     assert hashlib.sha256((out / "readout_adapted.json").read_bytes()).hexdigest() == digest
+    before = pd.read_csv(out / "predictions.csv")          # the read-out applied again: the same probabilities
+    run(["roadsense", "predict", "--images", "photos", "--out", "results/stats-again", "--readout",
+         "results/stats/readout_adapted.json", *OVER], project)
+    pd.testing.assert_frame_equal(pd.read_csv(project / "results/stats-again/predictions.csv"), before)
     run(args[:6] + OVER, project)
     assert not (out / "readout_adapted.json").exists() and not (out / "confusion_unadapted.png").exists()
 
@@ -269,6 +275,15 @@ def test_predict_labelled_fits_a_head_on_other_photos_and_reads_out_the_images_w
     run(["roadsense", "predict", "--images", "photos", "--out", "results/head", *OVER, "predict.labelled=labelled"],
         project)
     assert Head.load(out / "head.json") == h                       # the same, run to run (and from the param)
+    # the fitted head applied again, from the folder it is in: the same probabilities, and the file kept
+    before = pd.read_csv(out / "predictions.csv")
+    proc = run(["roadsense", "predict", "--images", "photos", "--out", "results/head", "--readout",
+                "results/head/head.json", *OVER], project)
+    again = pd.read_csv(out / "predictions.csv")
+    pd.testing.assert_frame_equal(again, before)
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["readout"] == {"file": "results/head/head.json", "heads": 1, "blocks": [h.block]}
+    assert Head.load(out / "head.json") == h and "read out by results/head/head.json" in proc.stdout
     run(["roadsense", "predict", "--images", "photos", "--out", "results/head", *OVER], project)
     assert not (out / "head.json").exists() and not (out / "confusion_cnn.png").exists()   # not this run's
 
@@ -283,6 +298,12 @@ def test_predict_labelled_fits_a_head_on_other_photos_and_reads_out_the_images_w
     (["--labelled", "nothing"], "--labelled nothing: not a folder of photos"),
     (["predict.labelled=labelled", "predict.adapt=bn"], "predict: adapt is bn and labelled is set: they are "
                                                         "alternatives"),
+    (["--readout", "labelled/asphalt/0.png"], "--readout labelled/asphalt/0.png: not a head.json or "
+                                              "readout_adapted.json of roadsense predict"),
+    (["--readout", "head2.json"], "--readout head2.json: fitted on another model (roads ['asphalt', 'cement'], "
+                                   "block 1 of 1 statistics)"),
+    (["--readout", "head2.json", "--labelled", "labelled"], "--readout applies a read-out already fitted; it goes "
+                                                             "without --adapt and --labelled"),
 ])
 def test_predict_labelled_refuses_the_scored_photos_twins_loose_photos_and_adaptation(project, args, expect):
     import shutil
@@ -296,6 +317,9 @@ def test_predict_labelled_refuses_the_scored_photos_twins_loose_photos_and_adapt
                                   ("twice", "labelled/asphalt/0.png", "concrete/x.png")):
             shutil.copytree(project / "labelled", project / name)
             shutil.copy(project / extra, project / name / dest)
+        (project / "head2.json").write_text(json.dumps(   # a head of two roads: another model's
+            {"classes": ["asphalt", "cement"], "block": 1, "c": 1.0, "mean": [0.0], "scale": [1.0],
+             "coef": [[0.0], [0.0]], "intercept": [0.0, 0.0], "cv": [], "views": ["identity"]}))
     proc = run(["roadsense", "predict", "--images", "photos", "--out", "results/refused_head", *args, *OVER], project,
                check=False)
     errors = [line for line in proc.stderr.splitlines() if "%|" not in line and line.strip()]

@@ -61,10 +61,11 @@ def _table4_currents(classes: list[str]) -> dict[str, float] | None:
 
 
 def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | Path | None = None, log=print,
-                method: str = "none", labelled_dir: str | Path | None = None) -> dict:
+                method: str = "none", labelled_dir: str | Path | None = None, readout: str | Path | None = None) -> dict:
     """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png),
     the CNN adapted to them first when `method` (vision/adapt.py) is not none, or read out by a head fitted on the
-    photos of `labelled_dir` (vision/head.py); returns the metrics written."""
+    photos of `labelled_dir` (vision/head.py), or by the `readout` file an earlier run fitted; returns the metrics
+    written."""
     from ..plots import vision as plots
     from ..vision.head import stats_and_probabilities, view_stats
     from ..vision.models import Recogniser
@@ -75,6 +76,9 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     if method != "none" and labelled_dir is not None:
         raise InputError(f"predict: --adapt {method} and --labelled are alternatives (a head is fitted on the "
                          "trained CNN's statistics); give one")
+    if readout is not None and (method != "none" or labelled_dir is not None):
+        raise InputError("predict: --readout applies a read-out already fitted; it goes without --adapt and --labelled")
+    heads = _readout(readout) if readout is not None else None
     if method == "stats" and not all(Path(paths.ORIGINALS, f).is_file() for f in ("images.npy", "labels.npy", "meta.json")):
         raise InputError(f"predict: --adapt stats reads the training originals ({paths.ORIGINALS}); run the images "
                          "stage first")
@@ -82,7 +86,8 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         (ADAPTED_MODEL,) if method not in ("bn", "tent") else ()) + ((ADAPTED_READOUT,) if method != "stats" else ()) + (
         (HEAD, CONFUSION_CNN) if labelled_dir is None else ())
     for name in stale:                           # an earlier run's into this folder: not this run's result
-        (out / name).unlink(missing_ok=True)
+        if readout is None or (out / name).resolve() != Path(readout).resolve():   # (but the read-out applied)
+            (out / name).unlink(missing_ok=True)
     recogniser = Recogniser(cfg, cfg.classifier.seed)
     classes = recogniser.classes
     files, truth, other = _labelled_files(root, cfg.data.class_roads, classes)
@@ -93,7 +98,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
                          f"{cfg.predict.adapt_min_images} photos for their statistics, got {len(files)}")
     inputs = recogniser.cnn_inputs(images, progress=True)
     identity = None   # the trained CNN's block statistics of the photos, for the read-outs on them
-    if method == "stats" or labelled_dir is not None:
+    if method == "stats" or labelled_dir is not None or heads is not None:
         identity, probs = stats_and_probabilities(recogniser, inputs, progress=True, desc="recognising")
     else:
         probs = recogniser.probabilities(inputs, progress=True)
@@ -110,6 +115,9 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         stats = view_stats(recogniser, images, head.views, identity)
         probs = head.probabilities(stats)
         uncalibrated = replace(head, temperature=1.0).probabilities(stats)
+    if heads is not None:
+        before = probs
+        probs = _applied(recogniser, heads, images, identity, readout)
     pred = probs.argmax(1)
     kinds = sorted({o for o in other if o is not None})
     if kinds:
@@ -128,12 +136,14 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     y = np.array([classes.index(t) for t in np.asarray(truth, object)[labelled]], int)
     metrics: dict = {"n_images": len(files), "n_skipped": len(skipped), "skipped": skipped, "classes": classes,
                      "adapt": method, **_scores(pred, labelled, y, classes),
-                     **_calibration(probs[labelled], y, camera_temperature=head is None and method != "stats")}
+                     **_calibration(probs[labelled], y, camera_temperature=before is None or method in ("bn", "tent"))}
     if head is not None:
         metrics["head"] = {"labelled": str(labelled_dir), "file": str(out / HEAD), "block": head.block, "c": head.c,
                            "cv_accuracy": head.cv_accuracy, "temperature": head.temperature}
         if labelled.any():
             metrics["head"]["ece_uncalibrated"] = _calibration(uncalibrated[labelled], y, False)["ece"]
+    if heads is not None:
+        metrics["readout"] = {"file": str(readout), "heads": len(heads), "blocks": [h.block for h in heads]}
     if kinds:   # per folder of another kind: how many photos the recogniser reads as each road
         folder = np.asarray(other, object)
         metrics["other_folders"] = {name: {c: int(((folder == name) & (pred == k)).sum()) for k, c in enumerate(classes)}
@@ -141,11 +151,12 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     figure = Path(figure or out / "confusion.png")
     title = f"Predictions on {root.name}"
     if before is not None:   # the trained recogniser's own reading, beside the adapted one or the head's
-        key, name, label = (("before_head", CONFUSION_CNN, "the CNN's own read-out") if head is not None
+        key, name, label = (("before_head", CONFUSION_CNN, "the CNN's own read-out") if method == "none"
                             else ("before_adapt", CONFUSION_UNADAPTED, "unadapted"))
         metrics[key] = _scores(before.argmax(1), labelled, y, classes)
         plots.confusion_frame(_counts(before.argmax(1), truth, other, classes), out / name, title=f"{title}, {label}")
-        title += f", head fitted on {Path(labelled_dir).name}" if head is not None else f", adapted ({method})"
+        title += (f", head fitted on {Path(labelled_dir).name}" if head is not None else
+                  f", read out by {Path(readout).name}" if heads is not None else f", adapted ({method})")
     write_json(out / "metrics.json", metrics)
     plots.confusion_frame(_counts(pred, truth, other, classes), figure, title=title)
     return metrics
@@ -250,6 +261,35 @@ def _adapted(cfg, recogniser, inputs, method: str, out: Path, log) -> np.ndarray
     return recogniser.probabilities(inputs, progress=True)
 
 
+def _readout(path: str | Path) -> list[Head]:
+    """The heads of a read-out file: a head.json (one head) or a readout_adapted.json ({"heads": [...]})."""
+    from ..vision.head import Head
+
+    try:
+        data = read_json(Path(path))
+        heads = [Head(**h) for h in data["heads"]] if "heads" in data else [Head(**data)]
+    except (OSError, ValueError, TypeError, KeyError) as e:
+        raise InputError(f"predict: --readout {path}: not a head.json or readout_adapted.json of roadsense predict "
+                         f"({type(e).__name__}: {e})") from None
+    if not heads or any(h.views != heads[0].views for h in heads):
+        raise InputError(f"predict: --readout {path}: its heads read different views (or none)")
+    return heads
+
+
+def _applied(recogniser, heads: list[Head], images: np.ndarray, identity: list[np.ndarray], path) -> np.ndarray:
+    """The probabilities of the read-out `heads` (its file: `path`) on the photos; refuses one fitted on another
+    model (other roads, or statistics of other widths)."""
+    from ..vision.head import ensemble, view_stats
+
+    for h in heads:
+        if h.classes != list(recogniser.classes) or h.block > len(identity) or \
+                len(h.mean) != identity[h.block - 1].shape[1]:
+            raise InputError(f"predict: --readout {path}: fitted on another model (roads {h.classes}, block {h.block} of "
+                             f"{len(h.mean)} statistics) than {paths.CNN_MODEL} (roads {recogniser.classes}, "
+                             f"{len(identity)} blocks)")
+    return ensemble(heads, view_stats(recogniser, images, heads[0].views, identity))
+
+
 def _read(cfg, recogniser, files: list[Path], root: Path, log):
     """The photos as the recogniser reads them (data.source's reader, bad-file rules and crop): read_images' result."""
     from ..vision.crop import from_cfg
@@ -317,8 +357,11 @@ def summary(metrics: dict) -> str:
             head += f", ECE {metrics['ece']:.3f} ({metrics['ece_calibrated']:.3f} at the camera's temperature)"
         if "before_adapt" in metrics:
             head += f" (adapted: {metrics['adapt']}; unadapted {metrics['before_adapt']['accuracy']:.4f})"
-        if "before_head" in metrics:
+        if "head" in metrics:
             head += (f" (head on block {metrics['head']['block']}; the CNN's own read-out "
+                     f"{metrics['before_head']['accuracy']:.4f})")
+        if "readout" in metrics:
+            head += (f" (read out by {metrics['readout']['file']}; the CNN's own read-out "
                      f"{metrics['before_head']['accuracy']:.4f})")
     if "other_folders" in metrics:
         n = sum(sum(c.values()) for c in metrics["other_folders"].values())
@@ -327,10 +370,10 @@ def summary(metrics: dict) -> str:
 
 
 def cli(cfg, images: str | None = None, out: str | None = None, adapt: str | None = None,
-        labelled: str | None = None) -> None:
-    """`roadsense predict`: --images/--out/--adapt/--labelled, by default predict.images into results/predict/ (the
-    DAG stage, whose figure goes to reports/figures/) adapted as predict.adapt says, read out by a head on
-    predict.labelled when set; logged as a `predict` MLflow run."""
+        labelled: str | None = None, readout: str | None = None) -> None:
+    """`roadsense predict`: --images/--out/--adapt/--labelled/--readout, by default predict.images into
+    results/predict/ (the DAG stage, whose figure goes to reports/figures/) adapted as predict.adapt says, read out
+    by a head on predict.labelled when set; logged as a `predict` MLflow run."""
     from ..run_record import stage_run
 
     images = images or cfg.predict.images
@@ -341,9 +384,9 @@ def cli(cfg, images: str | None = None, out: str | None = None, adapt: str | Non
     adapt = adapt or cfg.predict.adapt
     labelled = labelled or cfg.predict.labelled
     params = {**cfg.subtree("predict", "data.class_roads"), "images": images, "predict.adapt": adapt,
-              "predict.labelled": labelled}
+              "predict.labelled": labelled, "readout": readout}
     with stage_run("predict", cfg, None, params) as run:
-        metrics = run_predict(cfg, images, out, figure, method=adapt, labelled_dir=labelled)
+        metrics = run_predict(cfg, images, out, figure, method=adapt, labelled_dir=labelled, readout=readout)
         run.log_metrics({k: metrics[k] for k in ("n_images", "n_skipped", "accuracy", "macro_f1", "ece",
                                                  "ece_calibrated") if k in metrics})
         before = metrics.get("before_adapt", {})
