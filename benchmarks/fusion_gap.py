@@ -8,6 +8,10 @@ check, on the same validation routes (the fit's criterion of that one weighting)
               is the worse branch (its clean and mild-corruption rows drop a camera that still works)
   conf@Q      the camera's own confidence: its running mean of the top probability over 2 s, full weight above the
               clean validation routes' Q quantile of it, falling linearly to 0 at their lowest (Q = --quantiles)
+  tv@Ws,Q     the camera's disagreement with the response over the route rather than the frame: the total-variation
+              distance between the running means (over W s, --tv-windows) of the camera's probabilities and of the
+              response-only filter's posteriors; full weight up to the clean validation routes' Q quantile of it
+              (--tv-quantiles), falling linearly to 0 at twice that
 
     python benchmarks/fusion_gap.py --project /tmp/r        # after `snakemake -j2 results/fusion/metrics.json` there
 
@@ -30,21 +34,36 @@ from roadsense.fusion import route as fr
 from roadsense.stages.fusion import inputs, summarise
 
 
+def running_mean(x: np.ndarray, frames: float) -> np.ndarray:
+    """(frames, K) exponential average over ~`frames` frames of the rows of x; a row with NaN (a gated frame, no
+    response window yet) keeps the last value, NaN before the first."""
+    out, cur, g = np.full(x.shape, np.nan), None, 1.0 / max(frames, 1.0)
+    for i, row in enumerate(x):
+        if not np.isnan(row).any():
+            cur = row.copy() if cur is None else cur + g * (row - cur)
+        if cur is not None:
+            out[i] = cur
+    return out
+
+
 def running_confidence(cam: np.ndarray, frames: float) -> np.ndarray:
     """(frames,) exponential average over ~`frames` frames of the camera's top probability (gated frames keep it)."""
     top = np.where(np.isnan(cam).any(axis=1), np.nan, np.nan_to_num(cam).max(axis=1))
-    out, cur, g = np.full(len(top), np.nan), np.nan, 1.0 / max(frames, 1.0)
-    for i, x in enumerate(top):
-        if not np.isnan(x):
-            cur = x if np.isnan(cur) else cur + g * (x - cur)
-        out[i] = cur
-    return out
+    return running_mean(top[:, None], frames)[:, 0]
+
+
+def disagreement(cam: np.ndarray, ref: np.ndarray, frames: float) -> np.ndarray:
+    """(frames,) total-variation distance between the running means of the camera's probabilities and of the
+    response reference's posteriors."""
+    return 0.5 * np.abs(running_mean(cam, frames) - running_mean(ref, frames)).sum(axis=1)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--project", type=Path, default=Path("."), help="a project where the fusion stage has run")
     ap.add_argument("--quantiles", default="0.10,0.05", help="conf@Q variants")
+    ap.add_argument("--tv-windows", default="5,10", help="tv variants' averaging times, s")
+    ap.add_argument("--tv-quantiles", default="0.5,0.75", help="tv variants' clean quantiles")
     ap.add_argument("--conditions", default="fog/2,fog/5,dirt/5,motion_blur/3,overexposure/1")
     ap.add_argument("overrides", nargs="*", help="the params overrides the project's run used")
     args = ap.parse_args()
@@ -63,8 +82,17 @@ def main() -> None:
         return lambda cam, d, photos: np.clip((np.nan_to_num(running_confidence(cam, window), nan=hi) - lo) / (hi - lo),
                                               0.0, 1.0)
 
+    def route_level(window_s, q):
+        frames = window_s * cfg.control.frame_rate_hz
+        clean_tv = np.concatenate([disagreement(c, d.ref, frames)[d.scored] for c, d in zip(cams, drives)])
+        lo = float(np.nanquantile(clean_tv, q))
+        return lambda cam, d, photos: np.clip((2 * lo - np.nan_to_num(disagreement(cam, d.ref, frames), nan=0.0)) / lo,
+                                              0.0, 1.0)
+
     variants = {"fitted": None, "oracle": lambda cam, d, photos: (~d.bad).astype(float)}
     variants |= {f"conf@{q}": confidence(float(q)) for q in args.quantiles.split(",")}
+    variants |= {f"tv@{w}s,{q}": route_level(float(w), float(q)) for w in args.tv_windows.split(",")
+                 for q in args.tv_quantiles.split(",")}
     wanted = args.conditions.split(",")
     for name, factor in variants.items():
         weighting, clean, rows = fr.fit(cfg, val, val_labels, classes, recognise, currents, factor=factor)

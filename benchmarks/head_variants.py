@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import random
 from pathlib import Path
 
 import numpy as np
+from sim_to_real import permutations
 
 from roadsense import config
 from roadsense.sources import class_dirs, image_files
@@ -82,10 +82,9 @@ def main() -> None:
         if k > args.kmax:
             raise SystemExit(f"--few {k} is more than --kmax {args.kmax}: the labelled photos would be scored")
         accs: dict[str, list[float]] = {v: [] for v in variants}
-        for split in range(args.splits):
+        for drawn in permutations(per_class, args.splits):
             tr, te = [], []
-            for fs in per_class.values():
-                perm = random.Random(split).sample(fs, len(fs))
+            for perm in drawn.values():
                 tr += [index[f] for f in perm[:k]]
                 te += [index[f] for f in perm[args.kmax:]]
             tr, te = np.array(tr), np.array(te)

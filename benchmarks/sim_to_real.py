@@ -116,12 +116,17 @@ def part_adapt(project, env, folder, tmp):
               + f"; the guard {'refuses it' if guard.returncode == 2 else 'lets it through'}", flush=True)
 
 
+def permutations(per_class: dict, splits: int) -> list[dict]:
+    """Per split, each class's photos in that split's seeded order (the few and head parts, and head_variants.py,
+    draw the first k of them)."""
+    return [{c: random.Random(split).sample(files, len(files)) for c, files in per_class.items()}
+            for split in range(splits)]
+
+
 def _draws(folder, splits, kmax, tmp):
     """Per split a permutation of each class's photos, and a folder of the photos after its first `kmax` (the
     first kmax photos of each class's permutation are drawn from, never scored)."""
-    classes = {d.name: image_files(d) for d in class_dirs(folder)}
-    drawn = [{c: random.Random(split).sample(files, len(files)) for c, files in classes.items()}
-             for split in range(splits)]
+    drawn = permutations({d.name: image_files(d) for d in class_dirs(folder)}, splits)
     held = [_links(tmp / f"held-{split}-{kmax}", {c: f[kmax:] for c, f in d.items()}) for split, d in enumerate(drawn)]
     return drawn, held
 

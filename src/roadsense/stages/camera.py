@@ -17,7 +17,7 @@ from ..run_record import stage_run
 from ..suspension.intervals import share_interval
 from ..vision.corrupt import corrupt
 from ..vision.quality import FeatureGate, Gate
-from .vision import read_originals
+from .vision import originals_for
 
 
 def scores(prob: np.ndarray, y: np.ndarray, ok: np.ndarray, confidence: float) -> dict:
@@ -36,14 +36,11 @@ def robustness(cfg) -> None:
 
     c, conf_level = cfg.camera, cfg.verdict.confidence
     with stage_run("camera", cfg) as run_:
-        imgs, labels, meta = read_originals()
+        recogniser = Recogniser(cfg, cfg.classifier.seed)
+        imgs, labels, meta = originals_for(recogniser)
         val, test = (np.asarray(meta.get(k, []), dtype=int) for k in ("val", "test"))
         if test.size == 0:
             raise InputError("data.test_fraction is 0: the camera's corruption study needs test originals (set it > 0)")
-        recogniser = Recogniser(cfg, cfg.classifier.seed)
-        if list(recogniser.classes) != list(meta["classes"]):
-            raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} differ from {paths.ORIGINALS}'s "
-                             f"{meta['classes']}: rerun the vision stages")
         use_features = c.feature_gate_quantile is not None
 
         def look(frames):

@@ -67,8 +67,9 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     photos of `labelled_dir` (vision/head.py), or by the `readout` file an earlier run fitted; returns the metrics
     written."""
     from ..plots import vision as plots
-    from ..vision.head import stats_and_probabilities, view_stats
+    from ..vision.head import ensemble, stats_and_probabilities, view_stats
     from ..vision.models import Recogniser
+    from .vision import originals_ready
 
     root, out = resolve(images_dir), Path(out_dir)
     if not root.is_dir():
@@ -78,8 +79,8 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
                          "trained CNN's statistics); give one")
     if readout is not None and (method != "none" or labelled_dir is not None):
         raise InputError("predict: --readout applies a read-out already fitted; it goes without --adapt and --labelled")
-    heads = _readout(readout) if readout is not None else None
-    if method == "stats" and not all(Path(paths.ORIGINALS, f).is_file() for f in ("images.npy", "labels.npy", "meta.json")):
+    heads = _readout(readout) if readout is not None else None     # the read-out applied, when one is
+    if method == "stats" and not originals_ready():
         raise InputError(f"predict: --adapt stats reads the training originals ({paths.ORIGINALS}); run the images "
                          "stage first")
     stale = ((CONFUSION_UNADAPTED,) if method == "none" else ()) + (
@@ -97,27 +98,27 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
                          f"{cfg.predict.adapt_min_images} photos for their statistics, got {len(files)}")
     inputs = recogniser.cnn_inputs(images, progress=True)
-    identity = None   # the trained CNN's block statistics of the photos, for the read-outs on them
-    if method == "stats" or labelled_dir is not None or heads is not None:
+    read_out = method == "stats" or labelled_dir is not None or heads is not None   # heads read the CNN's statistics
+    if read_out:
         identity, probs = stats_and_probabilities(recogniser, inputs, progress=True, desc="recognising")
     else:
         probs = recogniser.probabilities(inputs, progress=True)
-    before = None
+    before = probs if method != "none" or read_out else None    # the trained CNN's own reading, kept beside
     if method != "none":
-        before = probs
         _refuse_one_road(cfg, probs, recogniser.classes, method)
-        probs = (_aligned(cfg, recogniser, images, identity, out, log) if method == "stats"
-                 else _adapted(cfg, recogniser, inputs, method, out, log))
     head = None
     if labelled_dir is not None:
-        before = probs
         head = _fitted_head(cfg, recogniser, labelled_dir, files, images, out, log)
-        stats = view_stats(recogniser, images, head.views, identity)
-        probs = head.probabilities(stats)
-        uncalibrated = replace(head, temperature=1.0).probabilities(stats)
-    if heads is not None:
-        before = probs
-        probs = _applied(recogniser, heads, images, identity, readout)
+        heads = [head]
+    elif heads is not None:
+        _refuse_other_model(recogniser, heads, identity, readout)
+    if read_out:
+        stats = view_stats(recogniser, images, heads[0].views if heads else cfg.predict.head_views, identity)
+        if method == "stats":
+            heads = _aligned(cfg, recogniser, stats, out, log)
+        probs = ensemble(heads, stats)
+    elif method != "none":
+        probs = _adapted(cfg, recogniser, inputs, method, out, log)
     pred = probs.argmax(1)
     kinds = sorted({o for o in other if o is not None})
     if kinds:
@@ -141,8 +142,9 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         metrics["head"] = {"labelled": str(labelled_dir), "file": str(out / HEAD), "block": head.block, "c": head.c,
                            "cv_accuracy": head.cv_accuracy, "temperature": head.temperature}
         if labelled.any():
+            uncalibrated = replace(head, temperature=1.0).probabilities(stats)
             metrics["head"]["ece_uncalibrated"] = _calibration(uncalibrated[labelled], y, False)["ece"]
-    if heads is not None:
+    if readout is not None:
         metrics["readout"] = {"file": str(readout), "heads": len(heads), "blocks": [h.block for h in heads]}
     if kinds:   # per folder of another kind: how many photos the recogniser reads as each road
         folder = np.asarray(other, object)
@@ -156,7 +158,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         metrics[key] = _scores(before.argmax(1), labelled, y, classes)
         plots.confusion_frame(_counts(before.argmax(1), truth, other, classes), out / name, title=f"{title}, {label}")
         title += (f", head fitted on {Path(labelled_dir).name}" if head is not None else
-                  f", read out by {Path(readout).name}" if heads is not None else f", adapted ({method})")
+                  f", read out by {Path(readout).name}" if readout is not None else f", adapted ({method})")
     write_json(out / "metrics.json", metrics)
     plots.confusion_frame(_counts(pred, truth, other, classes), figure, title=title)
     return metrics
@@ -216,30 +218,24 @@ def _refuse_one_road(cfg, probs: np.ndarray, classes: list[str], method: str) ->
                          f"adaptation needs a mix of roads (a folder of one road is normalised into another)")
 
 
-def _aligned(cfg, recogniser, images: np.ndarray, identity: list[np.ndarray], out: Path, log) -> np.ndarray:
+def _aligned(cfg, recogniser, stats: list[list[np.ndarray]], out: Path, log) -> list[Head]:
     """--adapt stats: the label-free read-out (vision/head.py aligned) fitted on the project's training originals
-    (C chosen on its validation originals), standardised by these photos' statistics, saved as out/ADAPTED_READOUT;
-    its probabilities."""
-    from dataclasses import asdict
+    (C chosen on its validation originals), standardised by these photos' statistics (view_stats of
+    predict.head_views), saved as out/ADAPTED_READOUT."""
+    from ..vision.head import aligned, block_stats, save_all
+    from .vision import originals_for
 
-    from ..vision.head import aligned, block_stats, ensemble, view_stats
-    from .vision import read_originals
-
-    originals, labels, meta = read_originals()
-    if list(meta["classes"]) != list(recogniser.classes) or int(meta["image_size"]) != recogniser.image_size:
-        raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} at {recogniser.image_size} px differ from "
-                         f"{paths.ORIGINALS}'s {meta['classes']} at {meta['image_size']} px: rerun the vision stages")
+    originals, labels, meta = originals_for(recogniser)
     train, val = (np.asarray(meta[k], dtype=int) for k in ("train", "val"))
     source, held = (block_stats(recogniser, recogniser.cnn_inputs(originals[i], progress=True), progress=True)
                     for i in (train, val))
     pc = cfg.predict
-    stats = view_stats(recogniser, images, pc.head_views, identity)
     heads = aligned(source, labels[train], held, labels[val], stats, recogniser.classes, pc.head_views, pc.head_c)
-    write_json(out / ADAPTED_READOUT, {"heads": [asdict(h) for h in heads]})
+    save_all(heads, out / ADAPTED_READOUT)
     log(f"predict: read-out fitted on {len(train)} training originals (C per block "
         f"{', '.join(f'{h.c:g}' for h in heads)}, chosen on {len(val)} validation originals), each block standardised "
-        f"by these {len(images)} photos' statistics -> {out / ADAPTED_READOUT}")
-    return ensemble(heads, stats)
+        f"by these {len(stats[0][0])} photos' statistics -> {out / ADAPTED_READOUT}")
+    return heads
 
 
 def _adapted(cfg, recogniser, inputs, method: str, out: Path, log) -> np.ndarray:
@@ -262,12 +258,11 @@ def _adapted(cfg, recogniser, inputs, method: str, out: Path, log) -> np.ndarray
 
 
 def _readout(path: str | Path) -> list[Head]:
-    """The heads of a read-out file: a head.json (one head) or a readout_adapted.json ({"heads": [...]})."""
-    from ..vision.head import Head
+    """The heads of a read-out file: a head.json (one head) or a readout_adapted.json (several)."""
+    from ..vision.head import load_all
 
     try:
-        data = read_json(Path(path))
-        heads = [Head(**h) for h in data["heads"]] if "heads" in data else [Head(**data)]
+        heads = load_all(Path(path))
     except (OSError, ValueError, TypeError, KeyError) as e:
         raise InputError(f"predict: --readout {path}: not a head.json or readout_adapted.json of roadsense predict "
                          f"({type(e).__name__}: {e})") from None
@@ -276,18 +271,15 @@ def _readout(path: str | Path) -> list[Head]:
     return heads
 
 
-def _applied(recogniser, heads: list[Head], images: np.ndarray, identity: list[np.ndarray], path) -> np.ndarray:
-    """The probabilities of the read-out `heads` (its file: `path`) on the photos; refuses one fitted on another
-    model (other roads, or statistics of other widths)."""
-    from ..vision.head import ensemble, view_stats
-
+def _refuse_other_model(recogniser, heads: list[Head], identity: list[np.ndarray], path) -> None:
+    """Refuses read-out `heads` (its file: `path`) fitted on another model than `recogniser`: other roads, or
+    statistics of other widths than the photos' (`identity`: their block_stats)."""
     for h in heads:
         if h.classes != list(recogniser.classes) or h.block > len(identity) or \
                 len(h.mean) != identity[h.block - 1].shape[1]:
             raise InputError(f"predict: --readout {path}: fitted on another model (roads {h.classes}, block {h.block} of "
                              f"{len(h.mean)} statistics) than {paths.CNN_MODEL} (roads {recogniser.classes}, "
                              f"{len(identity)} blocks)")
-    return ensemble(heads, view_stats(recogniser, images, heads[0].views, identity))
 
 
 def _read(cfg, recogniser, files: list[Path], root: Path, log):
@@ -357,12 +349,10 @@ def summary(metrics: dict) -> str:
             head += f", ECE {metrics['ece']:.3f} ({metrics['ece_calibrated']:.3f} at the camera's temperature)"
         if "before_adapt" in metrics:
             head += f" (adapted: {metrics['adapt']}; unadapted {metrics['before_adapt']['accuracy']:.4f})"
-        if "head" in metrics:
-            head += (f" (head on block {metrics['head']['block']}; the CNN's own read-out "
-                     f"{metrics['before_head']['accuracy']:.4f})")
-        if "readout" in metrics:
-            head += (f" (read out by {metrics['readout']['file']}; the CNN's own read-out "
-                     f"{metrics['before_head']['accuracy']:.4f})")
+        if "before_head" in metrics:
+            by = (f"head on block {metrics['head']['block']}" if "head" in metrics
+                  else f"read out by {metrics['readout']['file']}")
+            head += f" ({by}; the CNN's own read-out {metrics['before_head']['accuracy']:.4f})"
     if "other_folders" in metrics:
         n = sum(sum(c.values()) for c in metrics["other_folders"].values())
         head += f"; {n} in folders of no road it knows ({', '.join(metrics['other_folders'])}), not scored"

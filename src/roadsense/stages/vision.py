@@ -5,12 +5,13 @@ atomically and logs one MLflow run."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .. import paths
-from ..io import atomic_path, file_sha256, read_json, sha256_of, write_csv, write_json, write_text
+from ..io import InputError, atomic_path, file_sha256, read_json, sha256_of, write_csv, write_json, write_text
 from ..run_record import stage_run
 from ..sources import SYNTHETIC, resolve
 from ..vision.shards import ShardDataset, write_shards
@@ -44,9 +45,25 @@ def images(cfg) -> None:
               f"{len(train_idx)} train / {len(val_idx)} val / {len(test_idx)} test (the closed loop's camera)")
 
 
+ORIGINALS_FILES = ("images.npy", "labels.npy", "meta.json")
+
+
 def read_originals() -> tuple[np.ndarray, np.ndarray, dict]:
     return (np.load(f"{paths.ORIGINALS}/images.npy"), np.load(f"{paths.ORIGINALS}/labels.npy"),
             read_json(f"{paths.ORIGINALS}/meta.json"))
+
+
+def originals_ready() -> bool:
+    return all(Path(paths.ORIGINALS, f).is_file() for f in ORIGINALS_FILES)
+
+
+def originals_for(recogniser) -> tuple[np.ndarray, np.ndarray, dict]:
+    """read_originals(), refused when the trained recogniser was trained on other roads or another image size."""
+    imgs, labels, meta = read_originals()
+    if list(meta["classes"]) != list(recogniser.classes) or int(meta["image_size"]) != recogniser.image_size:
+        raise InputError(f"{paths.CNN_MODEL}: classes {recogniser.classes} at {recogniser.image_size} px differ from "
+                         f"{paths.ORIGINALS}'s {meta['classes']} at {meta['image_size']} px: rerun the vision stages")
+    return imgs, labels, meta
 
 
 def _ranges(cfg):
@@ -172,8 +189,6 @@ def train_cnn(cfg, cnn_input: str, device, tag: str = "", init: bool = False):
     checkpoint (keyed by config, start and data, so an interrupted run picks up where it stopped).
     Returns (model, history rows, training set, training seconds, checkpoint): the caller removes the
     checkpoint only once everything else, the MLflow write included, is done."""
-    from pathlib import Path
-
     from ..vision.train import train_classifier
 
     from ..vision import pretrained

@@ -87,7 +87,7 @@ def view_stats(recogniser, images_u8, views: list[str], identity=None) -> list[l
     return [stats(v) for v in views]
 
 
-MAX_TEMPERATURE = 100.0   # softer than this is uniform to float32's precision
+MAX_TEMPERATURE = 100.0   # a bound, not a fit: see fit()
 
 
 @dataclass
@@ -134,6 +134,17 @@ class Head:
         return Head(**read_json(path))
 
 
+def save_all(heads: list[Head], path: Path) -> None:
+    """Several heads read together (aligned()'s): {"heads": [...]}."""
+    write_json(path, {"heads": [asdict(h) for h in heads]})
+
+
+def load_all(path: Path) -> list[Head]:
+    """The heads of a file Head.save (one head) or save_all wrote."""
+    data = read_json(path)
+    return [Head(**h) for h in data["heads"]] if "heads" in data else [Head(**data)]
+
+
 def fit(stats: list[list[np.ndarray]], y: np.ndarray, classes: list[str], views: list[str], cs: list[float],
         folds: int, seed: int, source: str = "the labelled photos") -> Head:
     """The block and C with the best `folds`-fold stratified cross-validated accuracy on (stats, y) (stats:
@@ -162,7 +173,8 @@ def fit(stats: list[list[np.ndarray]], y: np.ndarray, classes: list[str], views:
     head.cv = cv
     # Softened only: where every held-out photo is right, the out-of-fold NLL falls without limit as T -> 0, and a
     # few photos cannot say how much sharper the head should be. At most MAX_TEMPERATURE: where nearly all are
-    # wrong it grows without limit too, and float32 probabilities that near uniform would tie.
+    # wrong the fit runs away too (1e7 on a toy case), and the float32 probabilities, all but uniform, could tie
+    # (test_head checks the ranking kept at the bound).
     t = temperature(log_probs(oof[best["block"] - 1, best["c"]]), y)
     head.temperature = float(np.clip(t, 1.0, MAX_TEMPERATURE))
     return head
