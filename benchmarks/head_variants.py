@@ -11,6 +11,9 @@ on the rest:
   head, 5 views     the same, each photo also as its mirror images and quarter turns (predict.head_views' default)
   untrained, 1 view the head on a CNN of freshly initialised weights (the same autoencoder): what the synthetic
                     training is worth
+  blocks 2+3        the head on blocks 2 and 3's statistics side by side (one candidate block), 5 views
+  raw, 1 view       the head on the photos as they are, not decoded by the autoencoder (--raw-sizes: at the
+                    model's size and larger; the conv blocks read any size, and their statistics are means)
 
     python benchmarks/head_variants.py --project /tmp/r      # a project where the default preset's vision ran
 
@@ -42,6 +45,33 @@ def _linear(x_train, y_train, x_test):
     return make_pipeline(StandardScaler(), LogisticRegression(C=1.0, max_iter=5000)).fit(x_train, y_train).predict(x_test)
 
 
+def _raw_stats(rec, files, px, cfg) -> list[np.ndarray]:
+    """The photos' block statistics read at `px` a side without the autoencoder: the CNN's fully connected layers
+    (which need the model's size) are swapped for a stand-in while the conv blocks run."""
+    import torch
+
+    from roadsense.vision.crop import from_cfg
+    from roadsense.vision.data import limits
+    from roadsense.vision.folder import read_images
+    from roadsense.vision.head import block_stats
+
+    class Blocks(torch.nn.Module):
+        def __init__(self, n):
+            super().__init__()
+            self.out = torch.nn.Linear(1, n)     # block_stats reads the class count from the last Linear
+
+        def forward(self, x):
+            return torch.zeros(len(x), self.out.out_features)
+
+    images = read_images(files, px, limits(cfg), False, print, desc=f"reading at {px} px", crop=from_cfg(cfg.data))[0]
+    ae, fc = rec.ae, rec.cnn.classifier
+    rec.ae, rec.cnn.classifier = None, Blocks(len(rec.classes))
+    try:
+        return block_stats(rec, images)
+    finally:
+        rec.ae, rec.cnn.classifier = ae, fc
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--project", type=Path, required=True, help="a project whose results/ hold the trained models")
@@ -49,6 +79,7 @@ def main() -> None:
     ap.add_argument("--few", default="10,50", help="labelled photos per class")
     ap.add_argument("--kmax", type=int, default=50, help="photos per class never scored")
     ap.add_argument("--splits", type=int, default=5)
+    ap.add_argument("--raw-sizes", default="", help="raw-input variants' photo sides, px (e.g. 64,128; none by default)")
     args = ap.parse_args()
     from roadsense.vision.crop import from_cfg
     from roadsense.vision.data import limits
@@ -75,8 +106,11 @@ def main() -> None:
     rec.cnn = build_classifier(cfg.classifier, len(classes), rec.image_size).to(rec.device).eval()
     untrained = view_stats(rec, images, ["identity"])
     rec.cnn = trained_cnn
+    pair = [[np.concatenate([s[1], s[2]], 1)] for s in stats]
+    raw = {int(px): _raw_stats(rec, files, int(px), cfg) for px in args.raw_sizes.split(",") if px}
     variants = {"last layer": None, **{f"block {b + 1}": b for b in range(len(stats[0]))},
-                "head, 1 view": "one", "head, 5 views": "all", "untrained, 1 view": "untrained"}
+                "head, 1 view": "one", "head, 5 views": "all", "untrained, 1 view": "untrained",
+                "blocks 2+3": "pair", **{f"raw {px} px, 1 view": f"raw{px}" for px in raw}}
     pc = cfg.predict
     for k in [int(k) for k in args.few.split(",")]:
         if k > args.kmax:
@@ -95,7 +129,8 @@ def main() -> None:
                     pred = _linear(stats[0][how][tr], y[tr], stats[0][how][te])
                 else:
                     src, views = {"one": (stats[:1], ALL_VIEWS[:1]), "all": (stats, ALL_VIEWS),
-                                  "untrained": (untrained, ALL_VIEWS[:1])}[how]
+                                  "untrained": (untrained, ALL_VIEWS[:1]), "pair": (pair, ALL_VIEWS),
+                                  **{f"raw{px}": ([r], ALL_VIEWS[:1]) for px, r in raw.items()}}[how]
                     head = fit([[b[tr] for b in s] for s in src], y[tr], classes, views, pc.head_c, pc.head_folds,
                                pc.seed)
                     pred = head.probabilities([[b[te] for b in s] for s in src]).argmax(1)
