@@ -504,7 +504,7 @@ def load(overrides: list[str] | tuple[str, ...] = (), params_file: str | Path | 
         raise InputError(f"override rejected: {one_line(exc)}") from None
     data = OmegaConf.to_container(composed, resolve=True)
     data["preset"] = preset
-    return validate(data, source=path.name)
+    return validate(data, source=path.name, overridden={o.lstrip("+~").split("=", 1)[0] for o in overrides})
 
 
 def _leaves(d, prefix: str = "") -> dict[str, Any]:
@@ -538,11 +538,13 @@ def check_not_shadowed(preset: str) -> None:
                              f"there, or use a key the preset leaves alone")
 
 
-def validate(data: dict, source: str = "params.yaml") -> Config:
+def validate(data: dict, source: str = "params.yaml", overridden: set[str] = frozenset()) -> Config:
+    """The Config of `data` (read from `source`); a key in `overridden` is blamed on the override, not the file."""
     try:
         return Config.model_validate(data)
     except ValidationError as exc:
-        raise InputError(_one_line(exc, source)) from None
+        key = ".".join(str(p) for p in exc.errors()[0]["loc"])
+        raise InputError(_one_line(exc, "override" if key in overridden else source)) from None
 
 
 def _read_params(path: Path) -> dict:

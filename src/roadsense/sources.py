@@ -14,6 +14,8 @@ from . import repo_root
 
 SYNTHETIC = "synthetic"
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
+MAP_HINT = ("map it in params.yaml's data.class_roads ({folder}: <road>), or on the command line with "
+            "'+data.class_roads.{folder}=<road>'")
 
 
 def as_list(source: str | list[str]) -> list[str]:
@@ -46,8 +48,13 @@ def listing(root: Path) -> list[Path]:
     return image_files(root) + [p for d in class_dirs(root) for p in image_files(d)]
 
 
-def road_of(class_name: str, class_roads: dict[str, str]) -> str:
-    return class_roads.get(class_name, class_name)
+def road_of(class_name: str, class_roads: dict[str, str], roads) -> str:
+    """The road a class folder's name stands for: its data.class_roads entry, else itself; folder names and roads
+    are matched regardless of case (`Asphalt/`, `CONCRETE/`), because photo folders come named by people and cameras.
+    A name that is no road comes back as it is (the caller says so)."""
+    fold = {k.casefold(): v for k, v in class_roads.items()}
+    road = class_roads.get(class_name, fold.get(class_name.casefold(), class_name))
+    return road if road in roads else {r.casefold(): r for r in roads}.get(road.casefold(), road)
 
 
 def check(source: str | list[str], class_roads: dict[str, str], roads: list[str], needed: list[str]) -> None:
@@ -60,11 +67,11 @@ def check(source: str | list[str], class_roads: dict[str, str], roads: list[str]
             raise ValueError(f"data.source: '{entry}' is not a folder (expected '{SYNTHETIC}' or a folder "
                              "<root>/<class>/<image>)")
         for d in class_dirs(root):
-            road = road_of(d.name, class_roads)
+            road = road_of(d.name, class_roads, roads)
             if road not in roads:
                 via = f" (data.class_roads maps it to '{road}')" if d.name in class_roads else ""
                 raise ValueError(f"data.source: class folder '{d.name}' in {entry} maps to no road{via}; roads: "
-                                 f"{', '.join(roads)} (map it with data.class_roads: {{{d.name}: <road>}})")
+                                 f"{', '.join(roads)} ({MAP_HINT.format(folder=d.name)})")
             covered.add(road)
     missing = [r for r in needed if r not in covered]
     if missing:

@@ -3,6 +3,7 @@
 before/after in metrics.json, and the guards' one-line refusals."""
 
 import hashlib
+import shutil
 import json
 import os
 
@@ -289,9 +290,10 @@ def test_predict_labelled_fits_a_head_on_other_photos_and_reads_out_the_images_w
 
 
 @pytest.mark.parametrize("args, expect", [
-    (["--labelled", "photos"], "24 of the photos predicted are also among its photos; the read-out must not be "
-                               "fitted on the photos it is scored on"),
-    (["--labelled", "overlap"], "1 of the photos predicted are also among its photos"),      # renamed, other class
+    (["--labelled", "photos"], ("is also predicted (", "and 23 more photo(s) like it; the read-out must not be "
+                                "fitted on the photos it is scored on")),
+    (["--labelled", "overlap"], ("--labelled overlap: asphalt/z.jpg is also predicted (",   # renamed, other class
+                                 "photos/gravel/3.jpg); the read-out")),
     (["--labelled", "twice"], "twice: concrete/x.png and asphalt/0.png are the same photo; keep one"),
     (["--labelled", "labelled", "--adapt", "bn"], "--adapt bn and --labelled are alternatives"),
     (["--labelled", "loose"], "--labelled loose: x.png is not in a class folder of a road the recogniser knows"),
@@ -302,6 +304,8 @@ def test_predict_labelled_fits_a_head_on_other_photos_and_reads_out_the_images_w
                                               "readout_adapted.json of roadsense predict"),
     (["--readout", "head2.json"], "--readout head2.json: fitted on another model (roads ['asphalt', 'cement'], "
                                    "block 1 of 1 statistics)"),
+    (["--readout", "head3.json"], "--readout head3.json: not a head.json or readout_adapted.json of roadsense predict "
+                                   "(ValueError: views ['spin']: expected one or more of identity, hflip"),
     (["--readout", "head2.json", "--labelled", "labelled"], "--readout applies a read-out already fitted; it goes "
                                                              "without --adapt and --labelled"),
 ])
@@ -320,8 +324,75 @@ def test_predict_labelled_refuses_the_scored_photos_twins_loose_photos_and_adapt
         (project / "head2.json").write_text(json.dumps(   # a head of two roads: another model's
             {"classes": ["asphalt", "cement"], "block": 1, "c": 1.0, "mean": [0.0], "scale": [1.0],
              "coef": [[0.0], [0.0]], "intercept": [0.0, 0.0], "cv": [], "views": ["identity"]}))
+        (project / "head3.json").write_text(json.dumps(   # views that are no view: a file edited by hand
+            {"classes": ["asphalt", "cement"], "block": 1, "c": 1.0, "mean": [0.0], "scale": [1.0],
+             "coef": [[0.0], [0.0]], "intercept": [0.0, 0.0], "cv": [], "views": ["spin"]}))
     proc = run(["roadsense", "predict", "--images", "photos", "--out", "results/refused_head", *args, *OVER], project,
                check=False)
     errors = [line for line in proc.stderr.splitlines() if "%|" not in line and line.strip()]
-    assert proc.returncode == 2 and len(errors) == 1 and expect in errors[0], proc.stderr
+    assert proc.returncode == 2 and len(errors) == 1 and all(e in errors[0] for e in (expect if isinstance(expect, tuple) else (expect,))), \
+        proc.stderr
     assert not (project / "results/refused_head/head.json").exists()
+
+
+def _one_error(proc) -> str:
+    errors = [line for line in proc.stderr.splitlines() if "%|" not in line and line.strip()]
+    assert proc.returncode == 2 and len(errors) == 1, proc.stderr
+    return errors[0]
+
+
+def test_predict_refuses_an_out_it_cannot_use_and_a_folder_with_no_readable_photo(project):
+    (project / "results/a_file").write_text("")
+    for out, expect in (("results/a_file", "--out results/a_file: is a file; a folder is expected"),
+                        ("photos/predicted", "--out photos/predicted lies inside --images photos")):
+        proc = run(["roadsense", "predict", "--images", "photos", "--out", out, *OVER], project, check=False)
+        assert expect in _one_error(proc)
+    assert not (project / "photos/predicted").exists()
+    (project / "only_bad/asphalt").mkdir(parents=True)
+    (project / "only_bad/asphalt/empty.png").write_bytes(b"")
+    proc = run(["roadsense", "predict", "--images", "only_bad", "--out", "results/only_bad", *OVER,
+                "data.skip_bad_files=true"], project, check=False)
+    assert "--images only_bad: no photo could be read (1 bad file(s) skipped" in _one_error(proc)
+    assert not (project / "results/only_bad/predictions.csv").exists()
+
+
+def test_a_refused_predict_run_leaves_the_earlier_runs_outputs_as_they_were(project):
+    out = project / "results/earlier"
+    out.mkdir(parents=True)
+    for name in ("head.json", "confusion_cnn.png", "readout_adapted.json", "predictions.csv"):
+        (out / name).write_text("an earlier run's")
+    bad = project / "bad_photos"
+    shutil.copytree(project / "photos", bad)
+    (bad / "gravel/cut.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    proc = run(["roadsense", "predict", "--images", "bad_photos", "--out", "results/earlier", *OVER], project,
+               check=False)
+    assert "cut.png" in _one_error(proc)
+    assert sorted(p.name for p in out.iterdir()) == ["confusion_cnn.png", "head.json", "predictions.csv",
+                                                      "readout_adapted.json"]
+    assert all(p.read_text() == "an earlier run's" for p in out.iterdir())
+
+
+def test_predict_matches_class_folders_regardless_of_case_and_says_what_it_does_not_read(project):
+    """Photo folders come named by people and cameras (Asphalt/, GRAVEL/); a file of another type and a folder below
+    a class folder are named in the log, not dropped in silence."""
+    caps = project / "caps"
+    for name in ("asphalt", "concrete", "gravel", "cobblestone"):
+        shutil.copytree(project / "photos" / name, caps / name.capitalize() if name != "gravel" else caps / "GRAVEL")
+    (caps / "Asphalt/scan.tif").write_bytes(b"II*\x00")
+    shutil.copytree(project / "photos/gravel", caps / "GRAVEL/2024")
+    run(["roadsense", "predict", "--images", "photos", "--out", "results/lower", *OVER], project)
+    proc = run(["roadsense", "predict", "--images", "caps", "--out", "results/caps", *OVER], project)
+    lower, m = (json.loads((project / f"results/{d}/metrics.json").read_text()) for d in ("lower", "caps"))
+    assert m["n_labelled"] == 24 and m["accuracy"] == lower["accuracy"] and m["confusion"] == lower["confusion"]
+    assert "not read: 1 file(s) of other types (.tif)" in proc.stdout
+    assert "not read: 1 folder(s) below the class folders (GRAVEL/2024)" in proc.stdout
+
+
+def test_predict_adapt_refuses_class_folders_of_one_road(project):
+    one = project / "one_road"
+    shutil.copytree(project / "photos/gravel", one / "gravel")
+    shutil.copytree(project / "photos/gravel", one / "gravel_more")
+    proc = run(["roadsense", "predict", "--images", "one_road", "--out", "results/one_road", "--adapt", "bn", *OVER,
+                "+data.class_roads.gravel_more=gravel", "predict.adapt_max_share=0.9"], project, check=False)
+    assert "the class folders put 100% of the photos on gravel (more than predict.adapt_max_share = 0.9)" in \
+        _one_error(proc)

@@ -118,7 +118,7 @@ def _huge(path):
 BAD = {"zero.png": (_zero_byte, "empty file"), "half.png": (_truncated_png, "damaged"),
        "cut.jpg": (_truncated_jpeg, "damaged"), "notes.jpg": (_text_as_jpeg, "not an image"),
        "dot.png": (_one_pixel, "1x1 px, smaller than data.min_side_px"),
-       "huge.png": (_huge, "52 megapixels, over data.max_megapixels = 50")}
+       "huge.png": (_huge, "51.8 megapixels, over data.max_megapixels = 50")}
 
 
 def test_opencv_decodes_a_truncated_jpeg_silently(tmp_path):

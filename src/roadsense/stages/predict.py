@@ -13,6 +13,7 @@ training input path (models.recognise). As a DAG stage it runs on predict.images
 
 from __future__ import annotations
 
+import os
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,7 +23,7 @@ import pandas as pd
 
 from .. import paths
 from ..io import InputError, read_json, write_csv, write_json
-from ..sources import IMAGE_EXTS, class_dirs, listing, resolve, road_of
+from ..sources import IMAGE_EXTS, MAP_HINT, class_dirs, listing, resolve, road_of
 
 if TYPE_CHECKING:
     from ..vision.head import Head
@@ -34,22 +35,57 @@ HEAD = "head.json"                   # beside the predictions: the read-out --la
 CONFUSION_UNADAPTED, CONFUSION_CNN = "confusion_unadapted.png", "confusion_cnn.png"   # the trained CNN's own reading
 
 
-def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str]
+def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str], option: str, log=print
                     ) -> tuple[list[Path], list[str | None], list[str | None]]:
-    """Every photo of `root`, its true road (None for loose photos at the top and in a class folder of no road in
-    `known`) and the name of such a folder of another kind (None elsewhere)."""
+    """Every photo of `root` (given as `option`), its true road (None for loose photos at the top and in a class
+    folder of no road in `known`) and the name of such a folder of another kind (None elsewhere). What is there and
+    not read (files of other types, folders below the class folders) is logged, not dropped in silence."""
     files = listing(root)
     truth: list[str | None] = []
     other: list[str | None] = []
     for p in files:
-        road = None if p.parent == root else road_of(p.parent.name, class_roads)
+        road = None if p.parent == root else road_of(p.parent.name, class_roads, known)
         truth.append(road if road in known else None)
         other.append(p.parent.name if road is not None and road not in known else None)
     if not files:
         empty = [d.name for d in class_dirs(root)]
-        raise InputError(f"{root}: no photos ({', '.join(IMAGE_EXTS)}) in it"
+        raise InputError(f"predict: {option} {root}: no photos ({', '.join(IMAGE_EXTS)}) in it"
                          + (f" or its class folders ({', '.join(empty)})" if empty else ""))
+    _log_not_read(root, option, log)
     return files, truth, other
+
+
+def _log_not_read(root: Path, option: str, log) -> None:
+    """One line each for the files of other types beside the photos and the folders below the class folders."""
+    tops = [root, *class_dirs(root)]
+    others = sorted({p.suffix.lower() or p.name for d in tops for p in d.iterdir()
+                     if p.is_file() and not p.name.startswith(".") and p.suffix.lower() not in IMAGE_EXTS})
+    n_other = sum(1 for d in tops for p in d.iterdir()
+                  if p.is_file() and not p.name.startswith(".") and p.suffix.lower() not in IMAGE_EXTS)
+    if n_other:
+        log(f"predict: {option} {root}: not read: {n_other} file(s) of other types ({', '.join(others)}); "
+            f"photos are {', '.join(IMAGE_EXTS)}")
+    deeper = [d for c in class_dirs(root) for d in class_dirs(c)]
+    if deeper:
+        log(f"predict: {option} {root}: not read: {len(deeper)} folder(s) below the class folders "
+            f"({', '.join(d.relative_to(root).as_posix() for d in deeper[:5])}{', ...' if len(deeper) > 5 else ''}); "
+            "a photo folder is <class>/<photo>")
+
+
+def _checked_out(out: Path, root: Path, images_dir) -> None:
+    """Refuses an --out that is a file, cannot be made, or lies inside --images (a later run would read this run's
+    figures as photos); makes it, so that nothing fails to be written after the photos were read."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"predict: --out {out}: is a file; a folder is expected")
+    if out.resolve() == root.resolve() or root.resolve() in out.resolve().parents:
+        raise InputError(f"predict: --out {out} lies inside --images {images_dir}: a later run would read the predictions' "
+                         "figures as photos; give a folder outside it")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"predict: --out {out}: cannot be made ({e.strerror})") from None
+    if not os.access(out, os.W_OK):
+        raise InputError(f"predict: --out {out}: not writable")
 
 
 def _table4_currents(classes: list[str]) -> dict[str, float] | None:
@@ -73,7 +109,8 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
 
     root, out = resolve(images_dir), Path(out_dir)
     if not root.is_dir():
-        raise InputError(f"{images_dir}: not a folder of photos")
+        raise InputError(f"predict: --images {images_dir}: " + ("not a folder" if root.exists() else "no such folder"))
+    _checked_out(out, root, images_dir)
     if method != "none" and labelled_dir is not None:
         raise InputError(f"predict: --adapt {method} and --labelled are alternatives (a head is fitted on the "
                          "trained CNN's statistics); give one")
@@ -83,16 +120,13 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     if method == "stats" and not originals_ready():
         raise InputError(f"predict: --adapt stats reads the training originals ({paths.ORIGINALS}); run the images "
                          "stage first")
-    stale = ((CONFUSION_UNADAPTED,) if method == "none" else ()) + (
-        (ADAPTED_MODEL,) if method not in ("bn", "tent") else ()) + ((ADAPTED_READOUT,) if method != "stats" else ()) + (
-        (HEAD, CONFUSION_CNN) if labelled_dir is None else ())
-    for name in stale:                           # an earlier run's into this folder: not this run's result
-        if readout is None or (out / name).resolve() != Path(readout).resolve():   # (but the read-out applied)
-            (out / name).unlink(missing_ok=True)
     recogniser = Recogniser(cfg, cfg.classifier.seed)
     classes = recogniser.classes
-    files, truth, other = _labelled_files(root, cfg.data.class_roads, classes)
+    files, truth, other = _labelled_files(root, cfg.data.class_roads, classes, "--images", log)
     images, ok, skipped = _read(cfg, recogniser, files, root, log)
+    if not ok:
+        raise InputError(f"predict: --images {images_dir}: no photo could be read ({len(skipped)} bad file(s) "
+                         "skipped, data.skip_bad_files)")
     files, truth, other = [files[k] for k in ok], [truth[k] for k in ok], [other[k] for k in ok]
     if method != "none" and len(files) < cfg.predict.adapt_min_images:
         raise InputError(f"predict: --adapt {method} needs at least predict.adapt_min_images = "
@@ -105,7 +139,7 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
         probs = recogniser.probabilities(inputs, progress=True)
     before = probs if method != "none" or read_out else None    # the trained CNN's own reading, kept beside
     if method != "none":
-        _refuse_one_road(cfg, probs, recogniser.classes, method)
+        _refuse_one_road(cfg, probs, truth, recogniser.classes, method)
     head = None
     if labelled_dir is not None:
         head = _fitted_head(cfg, recogniser, labelled_dir, files, images, out, log)
@@ -123,7 +157,13 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     kinds = sorted({o for o in other if o is not None})
     if kinds:
         log(f"predict: class folder(s) {', '.join(kinds)} of no road the recogniser knows "
-            f"({', '.join(classes)}): predicted, not scored (map one with data.class_roads: {{<folder>: <road>}})")
+            f"({', '.join(classes)}): predicted, not scored ({MAP_HINT.format(folder='<folder>')})")
+    stale = ((CONFUSION_UNADAPTED,) if method == "none" else ()) + (
+        (ADAPTED_MODEL,) if method not in ("bn", "tent") else ()) + ((ADAPTED_READOUT,) if method != "stats" else ()) + (
+        (HEAD, CONFUSION_CNN) if labelled_dir is None else ())
+    for name in stale:       # an earlier run's into this folder, not this one's (removed once this run has its result)
+        if readout is None or (out / name).resolve() != Path(readout).resolve():   # (but the read-out applied)
+            (out / name).unlink(missing_ok=True)
     frame = pd.DataFrame({"file": [p.relative_to(root).as_posix() for p in files],
                           "true": [t or "" for t in truth], "predicted": [classes[k] for k in pred]})
     for k, c in enumerate(classes):
@@ -207,11 +247,20 @@ def _calibration(probs: np.ndarray, y: np.ndarray, camera_temperature: bool = Tr
     return out
 
 
-def _refuse_one_road(cfg, probs: np.ndarray, classes: list[str], method: str) -> None:
-    """Refuses a folder the trained model reads as mostly one road (run_predict refuses too few): statistics of one
-    road normalise that road's look away, and adaptation then hurts (docs/own-data.md)."""
+def _refuse_one_road(cfg, probs: np.ndarray, truth: list[str | None], classes: list[str], method: str) -> None:
+    """Refuses a folder the trained model reads as mostly one road, or whose class folders put most photos on one
+    road (`truth`; run_predict refuses too few): statistics of one road normalise that road's look away, and
+    adaptation then hurts (docs/own-data.md)."""
+    limit = cfg.predict.adapt_max_share
+    known = [t for t in truth if t is not None]
+    if known:
+        road, n = max(((c, known.count(c)) for c in classes), key=lambda x: x[1])
+        if n / len(probs) > limit:
+            raise InputError(f"predict: --adapt {method} refused: the class folders put {n / len(probs):.0%} of the "
+                             f"photos on {road} (more than predict.adapt_max_share = {limit}); adaptation needs a mix "
+                             "of roads (a folder of one road is normalised into another)")
     share = np.bincount(probs.argmax(1), minlength=len(classes)) / len(probs)
-    top, limit = int(share.argmax()), cfg.predict.adapt_max_share
+    top = int(share.argmax())
     if share[top] > limit:
         raise InputError(f"predict: --adapt {method} refused: the trained model reads {share[top]:.0%} of the photos "
                          f"as {classes[top]} (more than predict.adapt_max_share = {limit}); "
@@ -312,7 +361,7 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
     if not root.is_dir():
         raise InputError(f"predict: --labelled {labelled_dir}: not a folder of photos")
     classes = recogniser.classes
-    files, truth, _ = _labelled_files(root, cfg.data.class_roads, classes)
+    files, truth, _ = _labelled_files(root, cfg.data.class_roads, classes, "--labelled", log)
     loose = [f for f, t in zip(files, truth) if t is None]
     if loose:
         raise InputError(f"predict: --labelled {labelled_dir}: {loose[0].relative_to(root)} is not in a class folder "
@@ -327,10 +376,13 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
             raise InputError(f"predict: --labelled {labelled_dir}: {f.relative_to(root)} and {twin.relative_to(root)} "
                              "are the same photo; keep one (a photo twice would sit on both sides of a fold)")
         seen |= dict.fromkeys(digests, f)
-    shared = sum(bool(d & seen.keys()) for d in _digests(scored, scored_images))
-    if shared:
-        raise InputError(f"predict: --labelled {labelled_dir}: {shared} of the photos predicted are also among its "
-                         "photos; the read-out must not be fitted on the photos it is scored on")
+    twins = [(f, seen[next(iter(d & seen.keys()))]) for f, d in zip(scored, _digests(scored, scored_images))
+             if d & seen.keys()]
+    if twins:
+        (f, twin), more = twins[0], len(twins) - 1
+        raise InputError(f"predict: --labelled {labelled_dir}: {twin.relative_to(root)} is also predicted ({f})"
+                         + (f", and {more} more photo(s) like it" if more else "")
+                         + "; the read-out must not be fitted on the photos it is scored on")
     pc = cfg.predict
     head = fit(view_stats(recogniser, images, pc.head_views), y, classes, pc.head_views, pc.head_c, pc.head_folds,
                pc.seed, source=f"predict: --labelled {labelled_dir}")
@@ -342,7 +394,7 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
 
 
 def summary(metrics: dict) -> str:
-    head = f"{metrics['n_images']} photos"
+    head = f"{metrics['n_images']} photo{'s' if metrics['n_images'] != 1 else ''}"
     if "accuracy" in metrics:
         head += f", accuracy {metrics['accuracy']:.4f}, macro F1 {metrics['macro_f1']:.4f} on {metrics['n_labelled']} in class folders"
         if "ece_calibrated" in metrics:

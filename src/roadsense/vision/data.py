@@ -41,7 +41,7 @@ def load_originals(cfg, log=print) -> tuple[np.ndarray, np.ndarray, list[str], d
         root = resolve(entry)
         images, labels, names, bad = folder.load_folder(root, d.image_size, min_per_class=1, skip_bad=d.skip_bad_files,
                                                         log=log, limits=limits(cfg), crop=crop)
-        mapped = [road_of(n, d.class_roads) for n in names]
+        mapped = [road_of(n, d.class_roads, roads) for n in names]
         parts.append((images, np.asarray(mapped)[labels]))
         skipped += bad
         meta_sources.append({"source": entry, "path": str(root), "n_images": len(labels),
@@ -82,7 +82,7 @@ def crop_examples(cfg, classes: list[str], max_width: int = 480) -> dict[str, np
             names, files = folder.list_folder(resolve(entry))
             found = {}
             for name, class_files in zip(names, files):
-                road = road_of(name, d.class_roads)
+                road = road_of(name, d.class_roads, classes)
                 for path in class_files:
                     try:
                         found.setdefault(road, folder.read_rgb8(path, limits(cfg)))

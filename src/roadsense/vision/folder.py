@@ -63,7 +63,7 @@ def read_rgb8(path: Path, limits: ReadLimits = ReadLimits()) -> np.ndarray:
             with Image.open(path) as im:
                 w, h = im.size
                 if w * h > limits.max_megapixels * 1e6:
-                    raise BadImage(f"{w}x{h} px = {w * h / 1e6:.0f} megapixels, over data.max_megapixels = "
+                    raise BadImage(f"{w}x{h} px = {w * h / 1e6:.1f} megapixels, over data.max_megapixels = "
                                    f"{limits.max_megapixels:g}")
                 if min(w, h) < limits.min_side_px:
                     raise BadImage(f"{w}x{h} px, smaller than data.min_side_px = {limits.min_side_px} a side")
