@@ -34,6 +34,12 @@ def test_bad_param(project):
     ("distance_m,elevation_m\n0,0\n1,NaN\n", "missing or non-numeric value"),
     ("distance_m,elevation_m\n0,0\n2,0\n1,0\n", "strictly increasing"),
     ("distance_m,elevation_m\n0,0\n", "at least 2 points"),
+    ("distance_m,elevation_m\n" + "".join(f"{i * 0.5},{0.001 * (i % 3)}\n" for i in range(400)),   # a coarse survey
+     "points every 0.5 m (median); the ISO 8608 band up to 2.83 cycles/m needs them every 0.177 m or closer"),
+    ("distance_m,elevation_m\n" + "".join(f"{i * 0.01:.2f},0\n" for i in range(10)), "10 points; a road needs at "
+                                                                                     "least 22"),
+    ("distance_m,elevation_m\n" + "".join(f"{i * 0.05:.2f},{(i * 7919) % 97 - 48}\n" for i in range(16000)),   # mm
+     "beyond ISO 8608's roughest class (H, up to 0.524288 m^3); is elevation_m in m (not mm or cm)?"),
 ])
 def test_bad_road_csv(project, text, expect):
     csv = project / "measured.csv"
@@ -61,10 +67,13 @@ def test_short_measured_road_with_repeat_is_tiled(project):
 
 def test_good_road_csv_is_used(project):
     csv = project / "measured_ok.csv"
-    csv.write_text("distance_m,elevation_m\n" + "".join(f"{i * 0.5},{0.001 * (i % 3)}\n" for i in range(200)))
+    csv.write_text("distance_m,elevation_m\n" + "".join(f"{i * 0.05:.2f},{0.001 * (i % 3) + 0.05 * i * 0.05}\n"
+                                                         for i in range(2000)))         # on a 5 % grade
     run(["roadsense", "road", "--road", "gravel", "preset=tiny", "roads.gravel.source=csv", f"roads.gravel.csv={csv}"],
         project)
     assert (project / "results/roads/gravel.csv").read_text().startswith("distance_m,elevation_m")
+    meta = json.loads((project / "results/roads/gravel.json").read_text())
+    assert meta["grade_removed"] == pytest.approx(0.05, rel=1e-3)
 
 
 @pytest.mark.parametrize("fmt", ["KRBI", "LDFI"])
@@ -77,7 +86,11 @@ def test_an_opencrg_road_is_read_at_the_wheel_tracks_offset(project, fmt):
     meta = json.loads((project / "results/roads/gravel.json").read_text())
     prof = np.loadtxt(project / "results/roads/gravel.csv", delimiter=",", skiprows=1)
     assert meta["source"] == "crg" and meta["crg_lateral_m"] == 0.5 and not meta["repeated"]
-    np.testing.assert_allclose(prof[:, 1], 0.01 * np.sin(2 * np.pi * prof[:, 0] / 5.0) + 0.001, atol=2e-5)
+    u = np.arange(0.0, 60.0 + 1e-9, 0.05)                   # the file's long section at v = 0.5 m, detrended
+    z = 0.011 * np.sin(2 * np.pi * u / 5.0) + 0.001
+    z -= np.polyval(np.polyfit(u, z, 1), u)
+    np.testing.assert_allclose(prof[:, 1], np.interp(prof[:, 0], u, z), atol=2e-5)
+    assert abs(meta["grade_removed"]) < 1e-3
 
 
 def test_bad_opencrg_roads_get_one_line(project):

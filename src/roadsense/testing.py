@@ -144,14 +144,15 @@ def write_photo_folder(root: Path, names=("asphalt", "concrete", "gravel", "cobb
 
 
 def write_crg_road(path: Path, fmt: str = "KRBI", length_m: float = 60.0, amplitude_m: float = 0.01) -> Path:
-    """An OpenCRG road written with pyopencrg: a 5 m sine of `amplitude_m` along it (u, 0.05 m steps) and a cross
-    slope of 2 mm per m of v (3 m wide, 0.5 m steps), so the wheel track's lateral offset shows in the heights."""
+    """An OpenCRG road written with pyopencrg: a 5 m sine along it (u, 0.05 m steps) of `amplitude_m` x (1 + 0.2 v),
+    and a cross slope of 2 mm per m of v (3 m wide, 0.5 m steps), so the wheel track's lateral offset shows in the
+    heights (in the sine's amplitude too, which the road stage's detrending keeps)."""
     import numpy as np
     import pyopencrg
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    pyopencrg.generate.from_function(lambda u, v: amplitude_m * np.sin(2 * np.pi * u / 5.0) + 0.002 * v, length_m,
-                                     3.0, 0.05, 0.5).save(str(path), fmt=fmt)
+    pyopencrg.generate.from_function(lambda u, v: amplitude_m * (1 + 0.2 * v) * np.sin(2 * np.pi * u / 5.0) + 0.002 * v,
+                                     length_m, 3.0, 0.05, 0.5).save(str(path), fmt=fmt)
     return Path(path)
 
 

@@ -75,6 +75,7 @@ def test_a_higher_sample_rate_is_brought_down_to_the_models(trained, tmp_path):
     ("short", "one window needs 2 s"),
     ("gap", "a gap of"),
     ("text", "column speed_m_s has a missing or non-numeric value at data row 3"),
+    ("reversing", "speed_m_s is negative at row 2 ("),
 ])
 def test_each_fault_of_a_signals_csv_is_one_line(trained, tmp_path, capsys, case, message):
     cfg, model, _, sig = trained
@@ -92,6 +93,8 @@ def test_each_fault_of_a_signals_csv_is_one_line(trained, tmp_path, capsys, case
             frame.loc[10, "time_s"] = frame.loc[8, "time_s"]
         elif case == "gap":
             frame = frame.drop(index=range(300, 400))
+        elif case == "reversing":
+            frame["speed_m_s"] = -frame["speed_m_s"]
         else:
             frame["speed_m_s"] = frame["speed_m_s"].astype(object)
             frame.loc[2, "speed_m_s"] = "fast"
@@ -118,3 +121,36 @@ def test_a_road_profile_is_driven_through_the_car(trained, tmp_path, capsys):
     assert _cli("--profile", tmp_path / "road.csv", "--speed", 10, "--out", tmp_path / "x",
                 "--model", tmp_path / "none.pt") == 2
     assert "no trained response recogniser" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--speed", "nan"], "--profile needs --speed (m/s, a number of at least 1"),
+    (["--speed", "0.5"], "--profile needs --speed (m/s, a number of at least 1"),
+    (["--speed", "10", "--model", "road.csv"], "road.csv: not a response recogniser of roadsense"),
+    (["--speed", "10", "--model", "nothing.pt"], "nothing.pt: no trained response recogniser; --model takes a model.pt"),
+    (["--speed", "10", "--out", "road.csv"], "--out road.csv: is a file; a folder is expected"),
+])
+def test_a_profile_drive_refuses_a_speed_a_model_or_an_out_it_cannot_use(trained, tmp_path, capsys, monkeypatch,
+                                                                          args, message):
+    cfg, model, _, _ = trained
+    d, z = iso8608.synthesize(120.0, 0.05, cfg.iso8608.gd_n0_m3["D"], cfg.iso8608.band_cycles_per_m, 3)
+    pd.DataFrame({"distance_m": d, "elevation_m": z}).to_csv(tmp_path / "road.csv", index=False)
+    monkeypatch.chdir(tmp_path)
+    given = dict(zip(args[::2], args[1::2]))
+    assert _cli("--profile", "road.csv", "--out", given.pop("--out", "out"), "--model", given.pop("--model", model),
+                *[x for kv in given.items() for x in kv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_signals_a_profile_drive_writes_read_back_to_the_same_windows(trained, tmp_path):
+    """The last window is kept: the time stamps' rounding does not cost the last sample."""
+    cfg, model, _, _ = trained
+    d, z = iso8608.synthesize(120.0, 0.05, cfg.iso8608.gd_n0_m3["D"], cfg.iso8608.band_cycles_per_m, 3)
+    pd.DataFrame({"distance_m": d, "elevation_m": z}).to_csv(tmp_path / "road.csv", index=False)
+    assert _cli("--profile", tmp_path / "road.csv", "--speed", 10, "--out", tmp_path / "a", "--model", model) == 0
+    assert _cli("--signals", tmp_path / "a/signals.csv", "--out", tmp_path / "b", "--model", model) == 0
+    a, b = (pd.read_csv(tmp_path / f / "predictions.csv") for f in "ab")
+    assert len(a) == len(b) and list(a["predicted"]) == list(b["predicted"])
+    assert not (tmp_path / "b/signals.csv").exists()

@@ -63,7 +63,8 @@ def test_a_measured_road_is_driven_over_one_stretch_of_its_profile_per_split(tmp
     assert cut["train"][0][-1] <= cut["val"][0][0] and cut["val"][0][-1] <= cut["test"][0][0]
     d, h = S.measured_drive(cut["test"], 30.0, 0.01, seed=3, where="gravel")
     assert cut["test"][0][0] <= d[0] and d[-1] <= cut["test"][0][-1] and len(d) == 3000
-    np.testing.assert_allclose(h, np.interp(d, x, z), atol=1e-6)                  # a piece of the test stretch
+    level = z - np.polyval(np.polyfit(x, z, 1), x)                                # detrended as the road stage does
+    np.testing.assert_allclose(h, np.interp(d, x, level), atol=1e-6)              # a piece of the test stretch
     short = S.measured_drive((cut["test"][0][:200], cut["test"][1][:200]), 30.0, 0.01, seed=3, where="gravel")
     assert len(short[1]) == 3000 and np.isfinite(short[1]).all()                   # tiled
     drives, sig = S.simulate_all(c, CURRENTS)

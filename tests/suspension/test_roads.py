@@ -120,3 +120,22 @@ def test_a_repeated_section_runs_on_without_a_step_or_kink_and_keeps_its_roughne
             assert np.abs(np.diff(tiled, order)).max() <= 1.05 * own
         assert 0.85 < tiled.std() / flat.std() < 1.15
     assert np.abs(np.diff(np.tile(flat, 20), 2)).max() > 2 * np.abs(np.diff(flat, 2)).max()  # what the seams avoid
+
+
+def test_a_measured_profile_is_detrended_and_refused_where_too_coarse_or_too_few():
+    """A grade does not move a quarter car but dominates a PSD: ISO 8608's analysis removes it, and so does the
+    road stage. Two points per shortest wavelength of the band at least (a coarser survey lost the roughness)."""
+    band = (0.011, 2.83)
+    d, z = iso8608.synthesize(200.0, 0.05, 2.56e-4, band, seed=4)
+    flat = measured.prepared(d, z, "road.csv", band)
+    graded = measured.prepared(d, z + 0.05 * d + 3.0, "road.csv", band)
+    assert graded[2] == pytest.approx(flat[2] + 0.05, abs=1e-12)
+    np.testing.assert_allclose(graded[1], flat[1], atol=1e-9)
+    assert iso8608.fitted_gd_n0(graded[1], 0.05, band) == pytest.approx(iso8608.fitted_gd_n0(flat[1], 0.05, band))
+    with pytest.raises(InputError, match=r"road.csv: points every 0.2 m \(median\); the ISO 8608 band up to 2.83 "):
+        measured.prepared(d[::4], z[::4], "road.csv", band)
+    with pytest.raises(InputError, match="road.csv: 21 points; a road needs at least 22"):
+        measured.prepared(d[:21], z[:21], "road.csv", band)
+    measured.check_roughness(iso8608.fitted_gd_n0(z, 0.05, band), "road.csv")              # class C: a road
+    with pytest.raises(InputError, match="is elevation_m in m"):
+        measured.check_roughness(iso8608.fitted_gd_n0(1000 * z, 0.05, band), "road.csv")   # the same in mm

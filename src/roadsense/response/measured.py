@@ -34,11 +34,16 @@ def read_signals(path: str | Path, signals: list[str], fs: float, window_s: floa
     if dt[gap] > 3.0 * step:
         raise InputError(f"{path}: a gap of {dt[gap]:.4g} s in time_s at row {gap + 3} (sampled every {step:.4g} s "
                          "otherwise); split the file at the gap")
+    speed = data["speed_m_s"]
+    if np.any(speed < 0):
+        row = int(np.argmax(speed < 0)) + 2
+        raise InputError(f"{path}: speed_m_s is negative at row {row} ({speed[row - 2]:g}); expected the car's speed, "
+                         "0 or more (is its sign flipped?)")
     need_s = F.WARMUP_S + window_s
     if t[-1] - t[0] < need_s:
         raise InputError(f"{path}: {t[-1] - t[0]:.3g} s of signal; one window needs {need_s:g} s "
                          f"({F.WARMUP_S:g} s of filter start-up + response.window_s)")
-    grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fs)) + 1) / fs
+    grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * fs + 1e-3)) + 1) / fs   # (t's rounding: keep the last sample)
     out = []
     for c in need[1:]:
         x = data[c]

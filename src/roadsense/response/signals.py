@@ -74,7 +74,7 @@ def decimate(x: np.ndarray, factor: int) -> np.ndarray:
 
 def stretches(cfg, name: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Measured road `name`'s profile cut into one stretch per split, in proportion to the split's realisations."""
-    d, z = profile.measured_profile(cfg, name)
+    d, z, _ = profile.measured_profile(cfg, name)
     share = np.array([getattr(cfg.response.realisations, s) for s in SPLITS], dtype=float)
     edges = d[0] + (d[-1] - d[0]) * np.r_[0.0, np.cumsum(share) / share.sum()]
     return {s: (d[(d >= lo) & (d <= hi)], z[(d >= lo) & (d <= hi)]) for s, lo, hi in zip(SPLITS, edges[:-1], edges[1:])}

@@ -23,6 +23,33 @@ def read_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 SEAM_SHARE = 0.1  # of a repeated section, cross-faded into the next copy
+MIN_POINTS = 22   # a section's own points: the seams (SEAM_SHARE each side, >= 2 samples) must not meet
+ISO_H_UPPER_M3 = 524288e-6   # ISO 8608's roughest class (H) ends at Gd(n0) = 2 x its 262144e-6 m^3
+
+
+def prepared(distance: np.ndarray, elevation: np.ndarray, path, band: tuple[float, float]
+             ) -> tuple[np.ndarray, np.ndarray, float]:
+    """A measured profile made fit to drive and to fit a PSD to, or a one-line error: its points dense enough for
+    the ISO 8608 band (at least two per shortest wavelength: a coarser survey has lost the roughness the band fit
+    and the car read, and one in millimetres reads as a survey every few metres), and at least MIN_POINTS; its
+    linear trend (the grade) removed, as ISO 8608's analysis removes it: a constant grade does not move a quarter
+    car, but it dominates a PSD. Returns distance, the detrended elevation and the grade removed (rise / run)."""
+    step = float(np.median(np.diff(distance)))
+    finest = 1.0 / (2.0 * band[1])
+    if step > finest * (1 + 1e-9):
+        raise InputError(f"{path}: points every {step:.3g} m (median); the ISO 8608 band up to {band[1]:g} cycles/m "
+                         f"needs them every {finest:.3g} m or closer (iso8608.band_cycles_per_m; is distance_m in m?)")
+    if len(distance) < MIN_POINTS:
+        raise InputError(f"{path}: {len(distance)} points; a road needs at least {MIN_POINTS}")
+    grade, offset = np.polyfit(distance, elevation, 1)
+    return distance, elevation - (grade * distance + offset), float(grade)
+
+
+def check_roughness(gd_n0_m3: float, path) -> None:
+    """Refuses a profile rougher than ISO 8608's roughest class, H: heights in mm or cm, not m."""
+    if gd_n0_m3 > ISO_H_UPPER_M3:
+        raise InputError(f"{path}: roughness Gd(n0) = {gd_n0_m3:.3g} m^3, beyond ISO 8608's roughest class (H, up to "
+                         f"{ISO_H_UPPER_M3:g} m^3); is elevation_m in m (not mm or cm)?")
 
 
 def covers(distance: np.ndarray, dx_m: float, length_m: float) -> bool:

@@ -21,12 +21,20 @@ def synthesise(cfg, name: str, seed: int, dx: float | None = None) -> tuple[np.n
                               iso.n0_cycles_per_m, iso.waviness)
 
 
-def measured_profile(cfg, name: str) -> tuple[np.ndarray, np.ndarray]:
-    """Distance and elevation of measured road `name` as its file gives them (source csv or crg)."""
+def measured_profile(cfg, name: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """Distance and elevation of measured road `name` (source csv or crg), checked and detrended, and the grade
+    removed (measured.prepared)."""
     road = cfg.road(name)
     if road.source == "csv":
-        return measured.read_profile(road.csv)
-    return crg.read_profile(road.crg, road.crg_lateral_m, f"roads.{name}.crg")
+        dist, elev = measured.read_profile(road.csv)
+    else:
+        dist, elev = crg.read_profile(road.crg, road.crg_lateral_m, f"roads.{name}.crg")
+    return measured.prepared(dist, elev, road.measured_file, cfg.iso8608.band_cycles_per_m)
+
+
+def fitted_gd_n0(cfg, elevation: np.ndarray, dx: float) -> float:
+    iso = cfg.iso8608
+    return iso8608.fitted_gd_n0(elevation, dx, iso.band_cycles_per_m, iso.n0_cycles_per_m, iso.waviness)
 
 
 def build(cfg, name: str) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -37,7 +45,7 @@ def build(cfg, name: str) -> tuple[np.ndarray, np.ndarray, dict]:
     meta = {"road": name, "source": road.source, "iso_class": road.iso_class, "speed_m_s": road.speed_m_s,
             "length_m": road.length_m, "dx_m": dx}
     if road.measured_file:
-        dist, elev = measured_profile(cfg, name)
+        dist, elev, meta["grade_removed"] = measured_profile(cfg, name)
         if road.source == "crg":
             meta["crg_lateral_m"] = road.crg_lateral_m
         elevation = measured.resample(dist, elev, dx, road.length_m, road.measured_file, road.repeat)
@@ -47,8 +55,9 @@ def build(cfg, name: str) -> tuple[np.ndarray, np.ndarray, dict]:
         _, elevation = synthesise(cfg, name, road.seed, dx)
         meta["gd_n0_target_m3"] = iso.gd_n0_m3[road.iso_class]
     distance = np.arange(len(elevation)) * dx
-    meta["gd_n0_fitted_m3"] = iso8608.fitted_gd_n0(elevation, dx, iso.band_cycles_per_m, iso.n0_cycles_per_m,
-                                                    iso.waviness)
+    meta["gd_n0_fitted_m3"] = fitted_gd_n0(cfg, elevation, dx)
+    if road.measured_file:
+        measured.check_roughness(meta["gd_n0_fitted_m3"], road.measured_file)
     meta["rms_elevation_m"] = float(np.sqrt(np.mean(elevation**2)))
     return distance, elevation, meta
 

@@ -18,12 +18,24 @@ from ..response import models as M
 from ..response.signals import sense
 
 
+CHECKPOINT_KEYS = ("kind", "signals", "sample_rate_hz", "window_s", "classes", "temperature")
+
+
 def load(path: str = paths.RESPONSE_MODEL) -> dict:
     import torch
 
     if not Path(path).is_file():
-        raise InputError(f"{path}: no trained response recogniser; run `snakemake -j2 {path}` or `dvc repro response`")
-    return torch.load(path, weights_only=False)
+        how = (f"run `snakemake -j2 {path}` or `dvc repro response`" if str(path) == paths.RESPONSE_MODEL
+               else "--model takes a model.pt of the response stage")
+        raise InputError(f"{path}: no trained response recogniser; {how}")
+    try:
+        ckpt = torch.load(path, weights_only=False)
+    except Exception as exc:   # not a torch file at all (a CSV, a truncated download)
+        raise InputError(f"{path}: not a response recogniser of roadsense ({type(exc).__name__})") from None
+    if not isinstance(ckpt, dict) or any(k not in ckpt for k in CHECKPOINT_KEYS):
+        raise InputError(f"{path}: not a response recogniser of roadsense (a model.pt of the response stage has "
+                         f"{', '.join(CHECKPOINT_KEYS)}; the camera's model is results/classifier/model.pt)")
+    return ckpt
 
 
 def classify(ckpt: dict, sig: np.ndarray, t0: float) -> pd.DataFrame:
@@ -46,12 +58,15 @@ def run(cfg, signals_csv: str | None, profile_csv: str | None, speed_m_s: float 
         out: str, model: str = paths.RESPONSE_MODEL) -> None:
     from ..plots import response as plots  # lazy: matplotlib
 
+    out_dir = Path(out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"predict-response: --out {out}: is a file; a folder is expected")
     ckpt = load(model)
     used, fs = ckpt["signals"], ckpt["sample_rate_hz"]
-    out_dir = Path(out)
     if signals_csv:
         sig, t0 = measured.read_signals(signals_csv, used, fs, ckpt["window_s"])
         source = signals_csv
+        (out_dir / "signals.csv").unlink(missing_ok=True)     # an earlier --profile run's, not these signals
     else:
         sig, t0 = _drive(cfg, profile_csv, speed_m_s, current_a, used, ckpt)
         source = f"{profile_csv} at {speed_m_s:g} m/s, {current_a:g} A"
@@ -70,20 +85,25 @@ def _drive(cfg, profile_csv: str, speed_m_s: float | None, current_a: float, use
     from ..roads import measured as road_csv
     from ..roads import profile
 
-    if speed_m_s is None or speed_m_s <= 0:
-        raise InputError("--profile needs --speed (m/s, > 0): the speed the profile is driven at")
+    if speed_m_s is None or not np.isfinite(speed_m_s) or speed_m_s < measured.MIN_SPEED_M_S:
+        raise InputError(f"--profile needs --speed (m/s, a number of at least {measured.MIN_SPEED_M_S:g}: slower is "
+                         "the car standing): the speed the profile is driven at")
     if not 0.0 <= current_a <= 2.0:
         raise InputError(f"--current {current_a:g}: the MR damper takes 0-2 A")
     if cfg.response.sample_rate_hz != ckpt["sample_rate_hz"]:
         raise InputError(f"response.sample_rate_hz = {cfg.response.sample_rate_hz:g} but the trained recogniser reads "
                          f"{ckpt['sample_rate_hz']:g} Hz: rerun the response stages")
-    dist, elev = road_csv.read_profile(profile_csv)
+    dist, elev, _ = road_csv.prepared(*road_csv.read_profile(profile_csv), profile_csv, cfg.iso8608.band_cycles_per_m)
+    dx = profile.spacing_m(speed_m_s, cfg.simulation.dt_s)
+    road_csv.check_roughness(profile.fitted_gd_n0(cfg, np.interp(np.arange(dist[0], dist[-1], dx), dist, elev), dx),
+                             profile_csv)
     road_half = profile.time_signal(dist, elev, speed_m_s, cfg.simulation.dt_s)
     need_s = cfg.simulation.settle_s + F.WARMUP_S + ckpt["window_s"]
     if (len(road_half) - 1) / 2 * cfg.simulation.dt_s < need_s:
         raise InputError(f"{profile_csv}: {dist[-1] - dist[0]:.3g} m is {(dist[-1] - dist[0]) / speed_m_s:.3g} s at "
                          f"{speed_m_s:g} m/s; one window needs {need_s:g} s (simulation.settle_s + 1 s of filter "
-                         f"start-up + response.window_s): {need_s * speed_m_s:.3g} m, or `repeat: true` in a road")
+                         f"start-up + response.window_s): {need_s * speed_m_s:.3g} m (a road of the DAG can tile a shorter "
+                         "section: repeat: true)")
     n_steps = (len(road_half) - 1) // 2
     s = sense(cfg, road_half, speed_m_s, np.full(n_steps, current_a), cfg.response.seed)
     return np.stack([s[n] for n in used] + [s["speed"]]), cfg.simulation.settle_s
