@@ -154,3 +154,14 @@ def test_the_signals_a_profile_drive_writes_read_back_to_the_same_windows(traine
     a, b = (pd.read_csv(tmp_path / f / "predictions.csv") for f in "ab")
     assert len(a) == len(b) and list(a["predicted"]) == list(b["predicted"])
     assert not (tmp_path / "b/signals.csv").exists()
+
+
+def test_speeds_the_recogniser_never_saw_are_named(trained, tmp_path, capsys):
+    """km/h read as m/s: the windows are still classified, and the command says they lie outside training."""
+    cfg, model, _, sig = trained
+    fast = sig.copy()
+    fast[3] *= 3.6
+    assert _cli("--signals", _signals_csv(tmp_path / "kmh.csv", fast, cfg.response.sample_rate_hz), "--out",
+                tmp_path / "kmh", "--model", model) == 0
+    lo, hi = min(cfg.response.speeds_m_s), max(cfg.response.speeds_m_s)
+    assert f"at speeds outside the {lo:g}-{hi:g} m/s the recogniser was trained on" in capsys.readouterr().out

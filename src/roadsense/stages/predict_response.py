@@ -76,6 +76,12 @@ def run(cfg, signals_csv: str | None, profile_csv: str | None, speed_m_s: float 
     frame = classify(ckpt, sig, t0)
     write_csv(out_dir / "predictions.csv", frame)
     plots.measured(sig, t0, fs, used, frame, ckpt["classes"], source, out_dir / "predictions.png")
+    lo, hi = ckpt.get("speed_range_m_s", (0.0, np.inf))     # (older checkpoints do not say)
+    outside = int(((frame["speed_m_s"] >= measured.MIN_SPEED_M_S)
+                   & ((frame["speed_m_s"] < 0.9 * lo) | (frame["speed_m_s"] > 1.1 * hi))).sum())
+    if outside:
+        print(f"predict-response: {outside} window(s) at speeds outside the {lo:g}-{hi:g} m/s the recogniser was "
+              "trained on: read with care (is speed_m_s in m/s, not km/h?)")
     counts = frame["predicted"].replace("", "standing").value_counts()
     print(f"predict-response: {len(frame)} windows of {ckpt['window_s']:g} s from {source}: "
           + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; {out_dir / 'predictions.csv'}")

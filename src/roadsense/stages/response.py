@@ -54,7 +54,8 @@ def checkpoint(cfg, chosen: study.Scored, train: study.Windows, names: list[str]
     r = cfg.response
     return {"kind": r.model, "state_dict": chosen.model.state_dict(), "temperature": chosen.temperature,
             "classes": names, "signals": list(r.signals), "window_s": window_s, "sample_rate_hz": r.sample_rate_hz,
-            "n_features": train.feats.shape[1], "n_channels": train.raw.shape[1] - 1}
+            "n_features": train.feats.shape[1], "n_channels": train.raw.shape[1] - 1,
+            "speed_range_m_s": [min(r.speeds_m_s), max(r.speeds_m_s)]}
 
 
 def recogniser(cfg) -> None:
