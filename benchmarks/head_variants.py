@@ -30,7 +30,7 @@ import numpy as np
 from sim_to_real import permutations
 
 from roadsense import config
-from roadsense.sources import class_dirs, image_files
+from roadsense.sources import class_dirs, image_files, road_of
 from roadsense.testing import REPO
 
 DEV = REPO.parent / "shared/data/pavement-photos-dev"
@@ -46,8 +46,8 @@ def _linear(x_train, y_train, x_test):
 
 
 def _raw_stats(rec, files, px, cfg) -> list[np.ndarray]:
-    """The photos' block statistics read at `px` a side without the autoencoder: the CNN's fully connected layers
-    (which need the model's size) are swapped for a stand-in while the conv blocks run."""
+    """The photos' block statistics read at `px` a side, not decoded by the autoencoder: the CNN's fully connected
+    layers (which need the model's size) are swapped for a stand-in while the conv blocks run."""
     import torch
 
     from roadsense.vision.crop import from_cfg
@@ -64,12 +64,12 @@ def _raw_stats(rec, files, px, cfg) -> list[np.ndarray]:
             return torch.zeros(len(x), self.out.out_features)
 
     images = read_images(files, px, limits(cfg), False, print, desc=f"reading at {px} px", crop=from_cfg(cfg.data))[0]
-    ae, fc = rec.ae, rec.cnn.classifier
-    rec.ae, rec.cnn.classifier = None, Blocks(len(rec.classes))
+    fc = rec.cnn.classifier
+    rec.cnn.classifier = Blocks(len(rec.classes))
     try:
-        return block_stats(rec, images)
+        return block_stats(rec, images)      # the images as they are: block_stats does not decode
     finally:
-        rec.ae, rec.cnn.classifier = ae, fc
+        rec.cnn.classifier = fc
 
 
 def main() -> None:
@@ -98,7 +98,7 @@ def main() -> None:
     images, ok, _ = read_images(files, rec.image_size, limits(cfg), False, print, desc="reading", crop=from_cfg(cfg.data))
     if len(ok) != len(files):
         raise SystemExit(f"{folder}: {len(files) - len(ok)} photos could not be read")
-    y = np.array([classes.index(cfg.data.class_roads.get(c, c)) for c, fs in per_class.items() for _ in fs])
+    y = np.array([classes.index(road_of(c, cfg.data.class_roads, classes)) for c, fs in per_class.items() for _ in fs])
     index = {f: i for i, f in enumerate(files)}
     stats = view_stats(rec, images, ALL_VIEWS)
     last = rec.with_features(images)[1]

@@ -65,3 +65,30 @@ def test_subtree_is_plain_dicts():
     sub = cfg.subtree("ga", "roads.asphalt.weights")
     assert sub["ga"]["population"] == 200 and sub["roads.asphalt.weights"] == [0.7, 0.3]
     assert cfg.params_hash() == config.load().params_hash() != config.load(["ga.seed=1"]).params_hash()
+
+
+def test_a_class_folder_maps_to_a_road_exactly_first_then_regardless_of_case():
+    from roadsense.sources import road_of
+
+    roads = ["asphalt", "cement", "gravel", "pebble"]
+    assert road_of("gravel", {"Gravel": "pebble"}, roads) == "gravel"        # an exact road beats a folded key
+    assert road_of("Gravel", {"Gravel": "pebble"}, roads) == "pebble"        # the exact key first
+    assert road_of("GRAVEL", {}, roads) == "gravel"
+    assert road_of("Concrete", {"concrete": "cement"}, roads) == "cement"
+    assert road_of("snow", {"concrete": "cement"}, roads) == "snow"          # no road: as it is
+
+
+def test_a_bad_override_is_blamed_on_the_override_not_the_params_file():
+    with pytest.raises(InputError, match=r"^override: roads.gravel.weights"):
+        config.load(["roads.gravel.weights=[0.4,-1]"])
+    with pytest.raises(InputError, match=r"^params.yaml: "):
+        config.load(["ga.population=100"], params_file=_broken_params())
+
+
+def _broken_params():
+    import tempfile
+    from pathlib import Path
+
+    p = Path(tempfile.mkdtemp()) / "params.yaml"
+    p.write_text(re.sub(r"^(  elites:).*$", r"\1 -3", config.params_path().read_text(), count=1, flags=re.M))
+    return p

@@ -544,7 +544,8 @@ def validate(data: dict, source: str = "params.yaml", overridden: set[str] = fro
         return Config.model_validate(data)
     except ValidationError as exc:
         key = ".".join(str(p) for p in exc.errors()[0]["loc"])
-        raise InputError(_one_line(exc, "override" if key in overridden else source)) from None
+        given = any(key == o or key.startswith(o + ".") or o.startswith(key + ".") for o in overridden)
+        raise InputError(_one_line(exc, "override" if given else source)) from None
 
 
 def _read_params(path: Path) -> dict:

@@ -15,7 +15,7 @@ from . import repo_root
 SYNTHETIC = "synthetic"
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp")
 MAP_HINT = ("map it in params.yaml's data.class_roads ({folder}: <road>), or on the command line with "
-            "'+data.class_roads.{folder}=<road>'")
+            "'++data.class_roads.{folder}=<road>'")
 
 
 def as_list(source: str | list[str]) -> list[str]:
@@ -49,12 +49,23 @@ def listing(root: Path) -> list[Path]:
 
 
 def road_of(class_name: str, class_roads: dict[str, str], roads) -> str:
-    """The road a class folder's name stands for: its data.class_roads entry, else itself; folder names and roads
-    are matched regardless of case (`Asphalt/`, `CONCRETE/`), because photo folders come named by people and cameras.
-    A name that is no road comes back as it is (the caller says so)."""
-    fold = {k.casefold(): v for k, v in class_roads.items()}
-    road = class_roads.get(class_name, fold.get(class_name.casefold(), class_name))
+    """The road a class folder's name stands for: its data.class_roads entry, else itself; an exact match first
+    (entry, then road), then regardless of case (`Asphalt/`, `CONCRETE/`), because photo folders come named by
+    people and cameras. A name that is no road comes back as it is (the caller says so)."""
+    if class_name in class_roads:
+        return class_roads[class_name]
+    if class_name in roads:
+        return class_name
+    key = mapped_key(class_name, class_roads)
+    road = class_roads[key] if key is not None else class_name
     return road if road in roads else {r.casefold(): r for r in roads}.get(road.casefold(), road)
+
+
+def mapped_key(class_name: str, class_roads: dict[str, str]) -> str | None:
+    """The data.class_roads key a class folder's name matches (exactly, else regardless of case), or None."""
+    if class_name in class_roads:
+        return class_name
+    return next((k for k in class_roads if k.casefold() == class_name.casefold()), None)
 
 
 def check(source: str | list[str], class_roads: dict[str, str], roads: list[str], needed: list[str]) -> None:
@@ -69,7 +80,7 @@ def check(source: str | list[str], class_roads: dict[str, str], roads: list[str]
         for d in class_dirs(root):
             road = road_of(d.name, class_roads, roads)
             if road not in roads:
-                via = f" (data.class_roads maps it to '{road}')" if d.name in class_roads else ""
+                via = f" (data.class_roads maps it to '{road}')" if mapped_key(d.name, class_roads) else ""
                 raise ValueError(f"data.source: class folder '{d.name}' in {entry} maps to no road{via}; roads: "
                                  f"{', '.join(roads)} ({MAP_HINT.format(folder=d.name)})")
             covered.add(road)

@@ -75,7 +75,7 @@ def test_a_higher_sample_rate_is_brought_down_to_the_models(trained, tmp_path):
     ("short", "one window needs 2 s"),
     ("gap", "a gap of"),
     ("text", "column speed_m_s has a missing or non-numeric value at data row 3"),
-    ("reversing", "speed_m_s is negative at row 2 ("),
+    ("reversing", "speed_m_s is -"),
 ])
 def test_each_fault_of_a_signals_csv_is_one_line(trained, tmp_path, capsys, case, message):
     cfg, model, _, sig = trained
@@ -141,7 +141,7 @@ def test_a_profile_drive_refuses_a_speed_a_model_or_an_out_it_cannot_use(trained
                 *[x for kv in given.items() for x in kv]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err, err
-    assert not (tmp_path / "out").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["road.csv"]          # nothing written
 
 
 def test_the_signals_a_profile_drive_writes_read_back_to_the_same_windows(trained, tmp_path):
@@ -153,7 +153,24 @@ def test_the_signals_a_profile_drive_writes_read_back_to_the_same_windows(traine
     assert _cli("--signals", tmp_path / "a/signals.csv", "--out", tmp_path / "b", "--model", model) == 0
     a, b = (pd.read_csv(tmp_path / f / "predictions.csv") for f in "ab")
     assert len(a) == len(b) and list(a["predicted"]) == list(b["predicted"])
-    assert not (tmp_path / "b/signals.csv").exists()
+    assert (tmp_path / "a/signals.csv").is_file()            # not removed when it is what --signals reads ...
+    assert _cli("--signals", tmp_path / "a/signals.csv", "--out", tmp_path / "a", "--model", model) == 0
+    assert (tmp_path / "a/signals.csv").is_file()
+    assert _cli("--signals", tmp_path / "b/../a/signals.csv", "--out", tmp_path / "a", "--model", model) == 0
+    assert (tmp_path / "a/signals.csv").is_file()
+    (tmp_path / "a/signals.csv").rename(tmp_path / "mine.csv")      # ... but an earlier --profile run's is
+    (tmp_path / "a/signals.csv").write_text("an earlier --profile run's")
+    assert _cli("--signals", tmp_path / "mine.csv", "--out", tmp_path / "a", "--model", model) == 0
+    assert not (tmp_path / "a/signals.csv").exists()
+
+
+def test_a_profile_too_short_for_one_window_is_one_line(trained, tmp_path, capsys):
+    cfg, model, _, _ = trained
+    d, z = iso8608.synthesize(3.0, 0.05, cfg.iso8608.gd_n0_m3["D"], cfg.iso8608.band_cycles_per_m, 3)
+    pd.DataFrame({"distance_m": d, "elevation_m": z}).to_csv(tmp_path / "scan.csv", index=False)
+    assert _cli("--profile", tmp_path / "scan.csv", "--speed", 10, "--out", tmp_path / "out", "--model", model) == 2
+    err = capsys.readouterr().err.strip()
+    assert "one window needs" in err and "\n" not in err, err
 
 
 def test_speeds_the_recogniser_never_saw_are_named(trained, tmp_path, capsys):

@@ -353,7 +353,7 @@ def test_predict_refuses_an_out_it_cannot_use_and_a_folder_with_no_readable_phot
     proc = run(["roadsense", "predict", "--images", "only_bad", "--out", "results/only_bad", *OVER,
                 "data.skip_bad_files=true"], project, check=False)
     assert "--images only_bad: no photo could be read (1 bad file(s) skipped" in _one_error(proc)
-    assert not (project / "results/only_bad/predictions.csv").exists()
+    assert not (project / "results/only_bad").exists()                 # the folder it made, removed again
 
 
 def test_a_refused_predict_run_leaves_the_earlier_runs_outputs_as_they_were(project):

@@ -35,10 +35,10 @@ def read_signals(path: str | Path, signals: list[str], fs: float, window_s: floa
         raise InputError(f"{path}: a gap of {dt[gap]:.4g} s in time_s at row {gap + 3} (sampled every {step:.4g} s "
                          "otherwise); split the file at the gap")
     speed = data["speed_m_s"]
-    if np.any(speed < 0):
-        row = int(np.argmax(speed < 0)) + 2
-        raise InputError(f"{path}: speed_m_s is negative at row {row} ({speed[row - 2]:g}); expected the car's speed, "
-                         "0 or more (is its sign flipped?)")
+    if np.any(speed <= -MIN_SPEED_M_S):   # a standing car's sensor may read a little below 0: that is standing
+        row = int(np.argmax(speed <= -MIN_SPEED_M_S)) + 2
+        raise InputError(f"{path}: speed_m_s is {speed[row - 2]:g} at row {row}; expected the car's speed, 0 or more "
+                         "(is its sign flipped?)")
     need_s = F.WARMUP_S + window_s
     if t[-1] - t[0] < need_s:
         raise InputError(f"{path}: {t[-1] - t[0]:.3g} s of signal; one window needs {need_s:g} s "

@@ -23,7 +23,7 @@ def read_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 SEAM_SHARE = 0.1  # of a repeated section, cross-faded into the next copy
-MIN_POINTS = 22   # a section's own points: the seams (SEAM_SHARE each side, >= 2 samples) must not meet
+MIN_POINTS = 22   # a floor on the points a measured road is made of (fewer describe no surface)
 ISO_H_UPPER_M3 = 524288e-6   # ISO 8608's roughest class (H) ends at Gd(n0) = 2 x its 262144e-6 m^3
 
 

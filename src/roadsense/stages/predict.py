@@ -57,13 +57,11 @@ def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str], o
 
 def _log_not_read(root: Path, option: str, log) -> None:
     """One line each for the files of other types beside the photos and the folders below the class folders."""
-    tops = [root, *class_dirs(root)]
-    others = sorted({p.suffix.lower() or p.name for d in tops for p in d.iterdir()
-                     if p.is_file() and not p.name.startswith(".") and p.suffix.lower() not in IMAGE_EXTS})
-    n_other = sum(1 for d in tops for p in d.iterdir()
-                  if p.is_file() and not p.name.startswith(".") and p.suffix.lower() not in IMAGE_EXTS)
-    if n_other:
-        log(f"predict: {option} {root}: not read: {n_other} file(s) of other types ({', '.join(others)}); "
+    others = [p for d in (root, *class_dirs(root)) for p in d.iterdir()
+              if p.is_file() and not p.name.startswith(".") and p.suffix.lower() not in IMAGE_EXTS]
+    if others:
+        kinds = sorted({p.suffix.lower() or p.name for p in others})
+        log(f"predict: {option} {root}: not read: {len(others)} file(s) of other types ({', '.join(kinds)}); "
             f"photos are {', '.join(IMAGE_EXTS)}")
     deeper = [d for c in class_dirs(root) for d in class_dirs(c)]
     if deeper:
@@ -72,20 +70,23 @@ def _log_not_read(root: Path, option: str, log) -> None:
             "a photo folder is <class>/<photo>")
 
 
-def _checked_out(out: Path, root: Path, images_dir) -> None:
+def _checked_out(out: Path, root: Path, images_dir) -> bool:
     """Refuses an --out that is a file, cannot be made, or lies inside --images (a later run would read this run's
-    figures as photos); makes it, so that nothing fails to be written after the photos were read."""
+    figures as photos); makes it, so that nothing fails to be written after the photos were read. Whether it was
+    made here (run_predict removes it again, empty, when the run stops on an error)."""
     if out.exists() and not out.is_dir():
         raise InputError(f"predict: --out {out}: is a file; a folder is expected")
     if out.resolve() == root.resolve() or root.resolve() in out.resolve().parents:
         raise InputError(f"predict: --out {out} lies inside --images {images_dir}: a later run would read the predictions' "
                          "figures as photos; give a folder outside it")
+    made = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise InputError(f"predict: --out {out}: cannot be made ({e.strerror})") from None
     if not os.access(out, os.W_OK):
         raise InputError(f"predict: --out {out}: not writable")
+    return made
 
 
 def _table4_currents(classes: list[str]) -> dict[str, float] | None:
@@ -101,16 +102,25 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png),
     the CNN adapted to them first when `method` (vision/adapt.py) is not none, or read out by a head fitted on the
     photos of `labelled_dir` (vision/head.py), or by the `readout` file an earlier run fitted; returns the metrics
-    written."""
+    written. A run that stops on an error leaves `out_dir` as it was (made here, it is removed again if empty)."""
+    root, out = resolve(images_dir), Path(out_dir)
+    if not root.is_dir():
+        raise InputError(f"predict: --images {images_dir}: " + ("not a folder" if root.exists() else "no such folder"))
+    made = _checked_out(out, root, images_dir)
+    try:
+        return _predict(cfg, root, images_dir, out, figure, log, method, labelled_dir, readout)
+    except BaseException:
+        if made and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+        raise
+
+
+def _predict(cfg, root: Path, images_dir, out: Path, figure, log, method: str, labelled_dir, readout) -> dict:
     from ..plots import vision as plots
     from ..vision.head import ensemble, stats_and_probabilities, view_stats
     from ..vision.models import Recogniser
     from .vision import originals_ready
 
-    root, out = resolve(images_dir), Path(out_dir)
-    if not root.is_dir():
-        raise InputError(f"predict: --images {images_dir}: " + ("not a folder" if root.exists() else "no such folder"))
-    _checked_out(out, root, images_dir)
     if method != "none" and labelled_dir is not None:
         raise InputError(f"predict: --adapt {method} and --labelled are alternatives (a head is fitted on the "
                          "trained CNN's statistics); give one")

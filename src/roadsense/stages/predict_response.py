@@ -66,7 +66,6 @@ def run(cfg, signals_csv: str | None, profile_csv: str | None, speed_m_s: float 
     if signals_csv:
         sig, t0 = measured.read_signals(signals_csv, used, fs, ckpt["window_s"])
         source = signals_csv
-        (out_dir / "signals.csv").unlink(missing_ok=True)     # an earlier --profile run's, not these signals
     else:
         sig, t0 = _drive(cfg, profile_csv, speed_m_s, current_a, used, ckpt)
         source = f"{profile_csv} at {speed_m_s:g} m/s, {current_a:g} A"
@@ -75,6 +74,9 @@ def run(cfg, signals_csv: str | None, profile_csv: str | None, speed_m_s: float 
              "speed_m_s": sig[-1]}))
     frame = classify(ckpt, sig, t0)
     write_csv(out_dir / "predictions.csv", frame)
+    stale = out_dir / "signals.csv"      # an earlier --profile run's, not these signals (unless they are its own)
+    if signals_csv and stale.resolve() != Path(signals_csv).resolve():
+        stale.unlink(missing_ok=True)
     plots.measured(sig, t0, fs, used, frame, ckpt["classes"], source, out_dir / "predictions.png")
     lo, hi = ckpt.get("speed_range_m_s", (0.0, np.inf))     # (older checkpoints do not say)
     outside = int(((frame["speed_m_s"] >= measured.MIN_SPEED_M_S)
@@ -100,9 +102,6 @@ def _drive(cfg, profile_csv: str, speed_m_s: float | None, current_a: float, use
         raise InputError(f"response.sample_rate_hz = {cfg.response.sample_rate_hz:g} but the trained recogniser reads "
                          f"{ckpt['sample_rate_hz']:g} Hz: rerun the response stages")
     dist, elev, _ = road_csv.prepared(*road_csv.read_profile(profile_csv), profile_csv, cfg.iso8608.band_cycles_per_m)
-    dx = profile.spacing_m(speed_m_s, cfg.simulation.dt_s)
-    road_csv.check_roughness(profile.fitted_gd_n0(cfg, np.interp(np.arange(dist[0], dist[-1], dx), dist, elev), dx),
-                             profile_csv)
     road_half = profile.time_signal(dist, elev, speed_m_s, cfg.simulation.dt_s)
     need_s = cfg.simulation.settle_s + F.WARMUP_S + ckpt["window_s"]
     if (len(road_half) - 1) / 2 * cfg.simulation.dt_s < need_s:
@@ -110,6 +109,12 @@ def _drive(cfg, profile_csv: str, speed_m_s: float | None, current_a: float, use
                          f"{speed_m_s:g} m/s; one window needs {need_s:g} s (simulation.settle_s + 1 s of filter "
                          f"start-up + response.window_s): {need_s * speed_m_s:.3g} m (a road of the DAG can tile a shorter "
                          "section: repeat: true)")
+    try:   # road_half is the profile every spacing_m(speed) (time_signal's half steps)
+        gd = profile.fitted_gd_n0(cfg, road_half, profile.spacing_m(speed_m_s, cfg.simulation.dt_s))
+    except ValueError:
+        gd = None  # too short for a PSD inside the band: its roughness cannot be told, nor checked
+    if gd is not None:
+        road_csv.check_roughness(gd, profile_csv)
     n_steps = (len(road_half) - 1) // 2
     s = sense(cfg, road_half, speed_m_s, np.full(n_steps, current_a), cfg.response.seed)
     return np.stack([s[n] for n in used] + [s["speed"]]), cfg.simulation.settle_s
