@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from roadsense.testing import write_crg_road
+from roadsense.testing import crg_road_heights, write_crg_road
 from tests.conftest import copy_project, run
 
 
@@ -86,10 +86,7 @@ def test_an_opencrg_road_is_read_at_the_wheel_tracks_offset(project, fmt):
     meta = json.loads((project / "results/roads/gravel.json").read_text())
     prof = np.loadtxt(project / "results/roads/gravel.csv", delimiter=",", skiprows=1)
     assert meta["source"] == "crg" and meta["crg_lateral_m"] == 0.5 and not meta["repeated"]
-    u = np.arange(0.0, 60.0 + 1e-9, 0.05)                   # the file's long section at v = 0.5 m, detrended
-    z = 0.011 * np.sin(2 * np.pi * u / 5.0) + 0.001
-    z -= np.polyval(np.polyfit(u, z, 1), u)
-    np.testing.assert_allclose(prof[:, 1], np.interp(prof[:, 0], u, z), atol=2e-5)
+    np.testing.assert_allclose(prof[:, 1], crg_road_heights(prof[:, 0], 0.5), atol=2e-5)   # at v = 0.5 m, detrended
     assert abs(meta["grade_removed"]) < 1e-3
 
 

@@ -143,16 +143,31 @@ def write_photo_folder(root: Path, names=("asphalt", "concrete", "gravel", "cobb
     return root
 
 
+def _crg_height(u, v, amplitude_m: float):
+    import numpy as np
+
+    return amplitude_m * (1 + 0.2 * v) * np.sin(2 * np.pi * u / 5.0) + 0.002 * v
+
+
+def crg_road_heights(distance_m, lateral_m: float, length_m: float = 60.0, amplitude_m: float = 0.01):
+    """What the road stage makes of write_crg_road's file at `lateral_m`, at `distance_m`: the long section there,
+    detrended over the file's whole length (roads/measured.prepared)."""
+    import numpy as np
+
+    u = np.arange(0.0, length_m + 1e-9, 0.05)
+    z = _crg_height(u, lateral_m, amplitude_m)
+    return np.interp(distance_m, u, z - np.polyval(np.polyfit(u, z, 1), u))
+
+
 def write_crg_road(path: Path, fmt: str = "KRBI", length_m: float = 60.0, amplitude_m: float = 0.01) -> Path:
     """An OpenCRG road written with pyopencrg: a 5 m sine along it (u, 0.05 m steps) of `amplitude_m` x (1 + 0.2 v),
     and a cross slope of 2 mm per m of v (3 m wide, 0.5 m steps), so the wheel track's lateral offset shows in the
     heights (in the sine's amplitude too, which the road stage's detrending keeps)."""
-    import numpy as np
     import pyopencrg
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    pyopencrg.generate.from_function(lambda u, v: amplitude_m * (1 + 0.2 * v) * np.sin(2 * np.pi * u / 5.0) + 0.002 * v,
-                                     length_m, 3.0, 0.05, 0.5).save(str(path), fmt=fmt)
+    pyopencrg.generate.from_function(lambda u, v: _crg_height(u, v, amplitude_m), length_m, 3.0, 0.05, 0.5).save(
+        str(path), fmt=fmt)
     return Path(path)
 
 

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from roadsense.testing import write_crg_road, write_photo_folder
+from roadsense.testing import crg_road_heights, write_crg_road, write_photo_folder
 from tests.conftest import copy_project, run
 from tests.e2e.conftest import job_counts, ran_stages
 
@@ -85,7 +85,7 @@ def test_snakemake_road_csv_edit_reruns_that_road_only(smk_photos):
 def test_snakemake_opencrg_edit_reruns_that_road_only(smk_photos):
     project, env, ov = smk_photos
     prof = np.loadtxt(project / "results/roads/cement.csv", delimiter=",", skiprows=1)
-    np.testing.assert_allclose(prof[:, 1], 0.01 * np.sin(2 * np.pi * prof[:, 0] / 5.0) + 0.001, atol=2e-5)
+    np.testing.assert_allclose(prof[:, 1], crg_road_heights(prof[:, 0], 0.5), atol=2e-5)
     _smk(project, env, "suspension_report", overrides=ov)      # what an earlier test left stale (its CSV edit)
     assert _dry(project, env, ov, "suspension_report") == {}
     write_crg_road(project / CRG, amplitude_m=0.02)
@@ -222,7 +222,7 @@ def test_dvc_opencrg_edit_reruns_that_road_only(dvc_own):
     ran = ran_stages(run(["dvc", "repro", "suspension_report"], project, env=env).stdout)
     assert ran == {"road@cement", "ga@cement", "simulate@cement", "suspension_report"}
     prof = np.loadtxt(project / "results/roads/cement.csv", delimiter=",", skiprows=1)
-    np.testing.assert_allclose(prof[:, 1], 0.015 * np.sin(2 * np.pi * prof[:, 0] / 5.0) + 0.001, atol=2e-5)
+    np.testing.assert_allclose(prof[:, 1], crg_road_heights(prof[:, 0], 0.5, amplitude_m=0.015), atol=2e-5)
 
 
 def test_stale_dvc_yaml_is_refused_under_dvc(dvc_own):
