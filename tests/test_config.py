@@ -78,17 +78,10 @@ def test_a_class_folder_maps_to_a_road_exactly_first_then_regardless_of_case():
     assert road_of("snow", {"concrete": "cement"}, roads) == "snow"          # no road: as it is
 
 
-def test_a_bad_override_is_blamed_on_the_override_not_the_params_file():
+def test_a_bad_override_is_blamed_on_the_override_not_the_params_file(tmp_path):
     with pytest.raises(InputError, match=r"^override: roads.gravel.weights"):
         config.load(["roads.gravel.weights=[0.4,-1]"])
+    broken = tmp_path / "params.yaml"
+    broken.write_text(re.sub(r"^(  elites:).*$", r"\1 -3", config.params_path().read_text(), count=1, flags=re.M))
     with pytest.raises(InputError, match=r"^params.yaml: "):
-        config.load(["ga.population=100"], params_file=_broken_params())
-
-
-def _broken_params():
-    import tempfile
-    from pathlib import Path
-
-    p = Path(tempfile.mkdtemp()) / "params.yaml"
-    p.write_text(re.sub(r"^(  elites:).*$", r"\1 -3", config.params_path().read_text(), count=1, flags=re.M))
-    return p
+        config.load(["ga.population=100"], params_file=broken)

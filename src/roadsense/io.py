@@ -64,6 +64,29 @@ def _new_temp(path: Path, suffix: str | None) -> Path:
     return Path(tmp)
 
 
+@contextlib.contextmanager
+def out_folder(path: str | os.PathLike, option: str) -> Iterator[Path]:
+    """A command's output folder (`option`: how the user named it, for the errors): a file there, or a folder that
+    cannot be made, is a one-line error before any work; made here, it is removed again if still empty when the
+    block raises, so a refused run leaves the disk as it was."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{option} {path}: is a file; a folder is expected")
+    made = not path.exists()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"{option} {path}: cannot be made ({e.strerror})") from None
+    if not os.access(path, os.W_OK):
+        raise InputError(f"{option} {path}: not writable")
+    try:
+        yield path
+    except BaseException:
+        if made and path.is_dir() and not any(path.iterdir()):
+            path.rmdir()
+        raise
+
+
 def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
     """Delete the temps that atomic_path(path) left behind when its process was killed (kill -9, power
     loss): at paper size a shard folder's temp is GBs. Only the writer of `path` may call this."""

@@ -129,9 +129,9 @@ def test_a_measured_profile_is_detrended_and_refused_where_too_coarse_or_too_few
     d, z = iso8608.synthesize(200.0, 0.05, 2.56e-4, band, seed=4)
     flat = measured.prepared(d, z, "road.csv", band)
     graded = measured.prepared(d, z + 0.05 * d + 3.0, "road.csv", band)
-    assert graded[2] == pytest.approx(flat[2] + 0.05, abs=1e-12)
-    np.testing.assert_allclose(graded[1], flat[1], atol=1e-9)
-    assert iso8608.fitted_gd_n0(graded[1], 0.05, band) == pytest.approx(iso8608.fitted_gd_n0(flat[1], 0.05, band))
+    assert graded[1] == pytest.approx(flat[1] + 0.05, abs=1e-12)
+    np.testing.assert_allclose(graded[0], flat[0], atol=1e-9)
+    assert iso8608.fitted_gd_n0(graded[0], 0.05, band) == pytest.approx(iso8608.fitted_gd_n0(flat[0], 0.05, band))
     with pytest.raises(InputError, match=r"road.csv: points every 0.2 m \(median\); the ISO 8608 band up to 2.83 "):
         measured.prepared(d[::4], z[::4], "road.csv", band)
     with pytest.raises(InputError, match="road.csv: 21 points; a road needs at least 22"):

@@ -168,8 +168,7 @@ def test_predict_adapt_stats_fits_the_readout_on_the_originals_and_standardises_
 def test_predict_adapt_refuses_too_few_photos_and_a_folder_read_as_one_road(project, over, expect):
     proc = run(["roadsense", "predict", "--images", "photos", "--out", "results/refused", "--adapt", "tent", *OVER,
                 *over], project, check=False)
-    errors = [line for line in proc.stderr.splitlines() if "recognising" not in line and line.strip()]
-    assert proc.returncode == 2 and len(errors) == 1 and expect in errors[0], proc.stderr   # (progress bars aside)
+    assert expect in _one_error(proc)                                   # (progress bars aside)
     assert not (project / "results/refused/model_adapted.pt").exists()
 
 
@@ -329,9 +328,8 @@ def test_predict_labelled_refuses_the_scored_photos_twins_loose_photos_and_adapt
              "coef": [[0.0], [0.0]], "intercept": [0.0, 0.0], "cv": [], "views": ["spin"]}))
     proc = run(["roadsense", "predict", "--images", "photos", "--out", "results/refused_head", *args, *OVER], project,
                check=False)
-    errors = [line for line in proc.stderr.splitlines() if "%|" not in line and line.strip()]
-    assert proc.returncode == 2 and len(errors) == 1 and all(e in errors[0] for e in (expect if isinstance(expect, tuple) else (expect,))), \
-        proc.stderr
+    error = _one_error(proc)
+    assert all(e in error for e in (expect if isinstance(expect, tuple) else (expect,))), error
     assert not (project / "results/refused_head/head.json").exists()
 
 

@@ -27,13 +27,12 @@ MIN_POINTS = 22   # a floor on the points a measured road is made of (fewer desc
 ISO_H_UPPER_M3 = 524288e-6   # ISO 8608's roughest class (H) ends at Gd(n0) = 2 x its 262144e-6 m^3
 
 
-def prepared(distance: np.ndarray, elevation: np.ndarray, path, band: tuple[float, float]
-             ) -> tuple[np.ndarray, np.ndarray, float]:
+def prepared(distance: np.ndarray, elevation: np.ndarray, path, band: tuple[float, float]) -> tuple[np.ndarray, float]:
     """A measured profile made fit to drive and to fit a PSD to, or a one-line error: its points dense enough for
     the ISO 8608 band (at least two per shortest wavelength: a coarser survey has lost the roughness the band fit
     and the car read, and one in millimetres reads as a survey every few metres), and at least MIN_POINTS; its
     linear trend (the grade) removed, as ISO 8608's analysis removes it: a constant grade does not move a quarter
-    car, but it dominates a PSD. Returns distance, the detrended elevation and the grade removed (rise / run)."""
+    car, but it dominates a PSD. Returns the detrended elevation and the grade removed (rise / run)."""
     step = float(np.median(np.diff(distance)))
     finest = 1.0 / (2.0 * band[1])
     if step > finest * (1 + 1e-9):
@@ -42,7 +41,7 @@ def prepared(distance: np.ndarray, elevation: np.ndarray, path, band: tuple[floa
     if len(distance) < MIN_POINTS:
         raise InputError(f"{path}: {len(distance)} points; a road needs at least {MIN_POINTS}")
     grade, offset = np.polyfit(distance, elevation, 1)
-    return distance, elevation - (grade * distance + offset), float(grade)
+    return elevation - (grade * distance + offset), float(grade)
 
 
 def check_roughness(gd_n0_m3: float, path) -> None:

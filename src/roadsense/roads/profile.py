@@ -29,7 +29,7 @@ def measured_profile(cfg, name: str) -> tuple[np.ndarray, np.ndarray, float]:
         dist, elev = measured.read_profile(road.csv)
     else:
         dist, elev = crg.read_profile(road.crg, road.crg_lateral_m, f"roads.{name}.crg")
-    return measured.prepared(dist, elev, road.measured_file, cfg.iso8608.band_cycles_per_m)
+    return (dist, *measured.prepared(dist, elev, road.measured_file, cfg.iso8608.band_cycles_per_m))
 
 
 def fitted_gd_n0(cfg, elevation: np.ndarray, dx: float) -> float:

@@ -13,7 +13,6 @@ training input path (models.recognise). As a DAG stage it runs on predict.images
 
 from __future__ import annotations
 
-import os
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from .. import paths
-from ..io import InputError, read_json, write_csv, write_json
+from ..io import InputError, out_folder, read_json, write_csv, write_json
 from ..sources import IMAGE_EXTS, MAP_HINT, class_dirs, listing, resolve, road_of
 
 if TYPE_CHECKING:
@@ -41,10 +40,11 @@ def _labelled_files(root: Path, class_roads: dict[str, str], known: list[str], o
     folder of no road in `known`) and the name of such a folder of another kind (None elsewhere). What is there and
     not read (files of other types, folders below the class folders) is logged, not dropped in silence."""
     files = listing(root)
+    roads = {d.name: road_of(d.name, class_roads, known) for d in class_dirs(root)}   # per folder, not per photo
     truth: list[str | None] = []
     other: list[str | None] = []
     for p in files:
-        road = None if p.parent == root else road_of(p.parent.name, class_roads, known)
+        road = None if p.parent == root else roads[p.parent.name]
         truth.append(road if road in known else None)
         other.append(p.parent.name if road is not None and road not in known else None)
     if not files:
@@ -70,25 +70,6 @@ def _log_not_read(root: Path, option: str, log) -> None:
             "a photo folder is <class>/<photo>")
 
 
-def _checked_out(out: Path, root: Path, images_dir) -> bool:
-    """Refuses an --out that is a file, cannot be made, or lies inside --images (a later run would read this run's
-    figures as photos); makes it, so that nothing fails to be written after the photos were read. Whether it was
-    made here (run_predict removes it again, empty, when the run stops on an error)."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"predict: --out {out}: is a file; a folder is expected")
-    if out.resolve() == root.resolve() or root.resolve() in out.resolve().parents:
-        raise InputError(f"predict: --out {out} lies inside --images {images_dir}: a later run would read the predictions' "
-                         "figures as photos; give a folder outside it")
-    made = not out.exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"predict: --out {out}: cannot be made ({e.strerror})") from None
-    if not os.access(out, os.W_OK):
-        raise InputError(f"predict: --out {out}: not writable")
-    return made
-
-
 def _table4_currents(classes: list[str]) -> dict[str, float] | None:
     """Each road's GA current (Table 4), when every recognised road has a GA result."""
     found = {c: Path(paths.fill(paths.GA_RESULT, road=c)) for c in classes}
@@ -102,17 +83,15 @@ def run_predict(cfg, images_dir: str | Path, out_dir: str | Path, figure: str | 
     """Predict every photo of `images_dir` into `out_dir` (the figure: `figure`, default out_dir/confusion.png),
     the CNN adapted to them first when `method` (vision/adapt.py) is not none, or read out by a head fitted on the
     photos of `labelled_dir` (vision/head.py), or by the `readout` file an earlier run fitted; returns the metrics
-    written. A run that stops on an error leaves `out_dir` as it was (made here, it is removed again if empty)."""
+    written. A run that stops on an error leaves `out_dir` as it was (io.out_folder)."""
     root, out = resolve(images_dir), Path(out_dir)
     if not root.is_dir():
         raise InputError(f"predict: --images {images_dir}: " + ("not a folder" if root.exists() else "no such folder"))
-    made = _checked_out(out, root, images_dir)
-    try:
+    if out.resolve() == root.resolve() or root.resolve() in out.resolve().parents:
+        raise InputError(f"predict: --out {out} lies inside --images {images_dir}: a later run would read the "
+                         "predictions' figures as photos; give a folder outside it")
+    with out_folder(out, "predict: --out"):   # checked and made before the photos are read
         return _predict(cfg, root, images_dir, out, figure, log, method, labelled_dir, readout)
-    except BaseException:
-        if made and out.is_dir() and not any(out.iterdir()):
-            out.rmdir()
-        raise
 
 
 def _predict(cfg, root: Path, images_dir, out: Path, figure, log, method: str, labelled_dir, readout) -> dict:
@@ -257,24 +236,24 @@ def _calibration(probs: np.ndarray, y: np.ndarray, camera_temperature: bool = Tr
     return out
 
 
+ONE_ROAD = "adaptation needs a mix of roads (a folder of one road is normalised into another)"
+
+
 def _refuse_one_road(cfg, probs: np.ndarray, truth: list[str | None], classes: list[str], method: str) -> None:
-    """Refuses a folder the trained model reads as mostly one road, or whose class folders put most photos on one
-    road (`truth`; run_predict refuses too few): statistics of one road normalise that road's look away, and
+    """Refuses a folder whose class folders put most photos on one road (`truth`), or that the trained model reads
+    as mostly one road (run_predict refuses too few): statistics of one road normalise that road's look away, and
     adaptation then hurts (docs/own-data.md)."""
     limit = cfg.predict.adapt_max_share
     known = [t for t in truth if t is not None]
-    if known:
-        road, n = max(((c, known.count(c)) for c in classes), key=lambda x: x[1])
-        if n / len(probs) > limit:
-            raise InputError(f"predict: --adapt {method} refused: the class folders put {n / len(probs):.0%} of the "
-                             f"photos on {road} (more than predict.adapt_max_share = {limit}); adaptation needs a mix "
-                             "of roads (a folder of one road is normalised into another)")
+    road, n = max(((c, known.count(c)) for c in classes), key=lambda x: x[1])
+    if n / len(probs) > limit:
+        raise InputError(f"predict: --adapt {method} refused: the class folders put {n / len(probs):.0%} of the "
+                         f"photos on {road} (more than predict.adapt_max_share = {limit}); {ONE_ROAD}")
     share = np.bincount(probs.argmax(1), minlength=len(classes)) / len(probs)
     top = int(share.argmax())
     if share[top] > limit:
         raise InputError(f"predict: --adapt {method} refused: the trained model reads {share[top]:.0%} of the photos "
-                         f"as {classes[top]} (more than predict.adapt_max_share = {limit}); "
-                         f"adaptation needs a mix of roads (a folder of one road is normalised into another)")
+                         f"as {classes[top]} (more than predict.adapt_max_share = {limit}); {ONE_ROAD}")
 
 
 def _aligned(cfg, recogniser, stats: list[list[np.ndarray]], out: Path, log) -> list[Head]:

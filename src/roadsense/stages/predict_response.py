@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from .. import paths
-from ..io import InputError, write_csv
+from ..io import InputError, out_folder, write_csv
 from ..response import features as F
 from ..response import measured
 from .. import calibration as C
@@ -56,11 +56,13 @@ def classify(ckpt: dict, sig: np.ndarray, t0: float) -> pd.DataFrame:
 
 def run(cfg, signals_csv: str | None, profile_csv: str | None, speed_m_s: float | None, current_a: float,
         out: str, model: str = paths.RESPONSE_MODEL) -> None:
+    with out_folder(out, "predict-response: --out") as out_dir:
+        _run(cfg, signals_csv, profile_csv, speed_m_s, current_a, out_dir, model)
+
+
+def _run(cfg, signals_csv, profile_csv, speed_m_s, current_a, out_dir: Path, model) -> None:
     from ..plots import response as plots  # lazy: matplotlib
 
-    out_dir = Path(out)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"predict-response: --out {out}: is a file; a folder is expected")
     ckpt = load(model)
     used, fs = ckpt["signals"], ckpt["sample_rate_hz"]
     if signals_csv:
@@ -101,7 +103,8 @@ def _drive(cfg, profile_csv: str, speed_m_s: float | None, current_a: float, use
     if cfg.response.sample_rate_hz != ckpt["sample_rate_hz"]:
         raise InputError(f"response.sample_rate_hz = {cfg.response.sample_rate_hz:g} but the trained recogniser reads "
                          f"{ckpt['sample_rate_hz']:g} Hz: rerun the response stages")
-    dist, elev, _ = road_csv.prepared(*road_csv.read_profile(profile_csv), profile_csv, cfg.iso8608.band_cycles_per_m)
+    dist, elev = road_csv.read_profile(profile_csv)
+    elev, _ = road_csv.prepared(dist, elev, profile_csv, cfg.iso8608.band_cycles_per_m)
     road_half = profile.time_signal(dist, elev, speed_m_s, cfg.simulation.dt_s)
     need_s = cfg.simulation.settle_s + F.WARMUP_S + ckpt["window_s"]
     if (len(road_half) - 1) / 2 * cfg.simulation.dt_s < need_s:

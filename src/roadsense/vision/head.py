@@ -131,7 +131,26 @@ class Head:
 
     @staticmethod
     def load(path: Path) -> "Head":
-        return Head(**read_json(path))
+        return Head.checked(read_json(path))
+
+    @staticmethod
+    def checked(fields: dict) -> "Head":
+        """A head from its saved fields; ValueError (one line) where its parts do not fit together (a file edited
+        by hand or cut short)."""
+        h = Head(**fields)
+        k, d = len(h.classes), len(h.mean)
+        unknown = [v for v in h.views if v not in VIEWS]
+        if not h.views or unknown:
+            raise ValueError(f"views {h.views}: expected one or more of {', '.join(VIEWS)}")
+        if not (isinstance(h.block, int) and h.block >= 1):
+            raise ValueError(f"block {h.block!r}: expected a conv block number from 1")
+        if len(h.scale) != d or np.shape(h.coef) != (k, d) or len(h.intercept) != k:
+            raise ValueError(f"{k} roads and {d} statistics need coef {k} x {d}, scale {d} and intercept {k}; got "
+                             f"coef {' x '.join(map(str, np.shape(h.coef)))}, scale {len(h.scale)}, intercept "
+                             f"{len(h.intercept)}")
+        if not h.temperature > 0:
+            raise ValueError(f"temperature {h.temperature!r}: expected > 0")
+        return h
 
 
 def save_all(heads: list[Head], path: Path) -> None:
@@ -140,27 +159,9 @@ def save_all(heads: list[Head], path: Path) -> None:
 
 
 def load_all(path: Path) -> list[Head]:
-    """The heads of a file Head.save (one head) or save_all wrote; ValueError (one line) for a head whose parts do
-    not fit together (a file edited by hand or cut short)."""
+    """The heads of a file Head.save (one head) or save_all wrote, each checked (Head.checked)."""
     data = read_json(path)
-    heads = [Head(**h) for h in data["heads"]] if "heads" in data else [Head(**data)]
-    for h in heads:
-        _check(h)
-    return heads
-
-
-def _check(h: Head) -> None:
-    k, d = len(h.classes), len(h.mean)
-    unknown = [v for v in h.views if v not in VIEWS]
-    if not h.views or unknown:
-        raise ValueError(f"views {h.views}: expected one or more of {', '.join(VIEWS)}")
-    if not (isinstance(h.block, int) and h.block >= 1):
-        raise ValueError(f"block {h.block!r}: expected a conv block number from 1")
-    if len(h.scale) != d or np.shape(h.coef) != (k, d) or len(h.intercept) != k:
-        raise ValueError(f"{k} roads and {d} statistics need coef {k} x {d}, scale {d} and intercept {k}; got coef "
-                         f"{' x '.join(map(str, np.shape(h.coef)))}, scale {len(h.scale)}, intercept {len(h.intercept)}")
-    if not h.temperature > 0:
-        raise ValueError(f"temperature {h.temperature!r}: expected > 0")
+    return [Head.checked(h) for h in data["heads"]] if "heads" in data else [Head.checked(data)]
 
 
 def fit(stats: list[list[np.ndarray]], y: np.ndarray, classes: list[str], views: list[str], cs: list[float],
