@@ -7,7 +7,10 @@ import numpy as np
 
 
 def temperature(val_logits: np.ndarray, y: np.ndarray) -> float:
-    """The T > 0 that minimises the validation NLL of softmax(logits / T) (L-BFGS on log T)."""
+    """The T > 0 that minimises the validation NLL of softmax(logits / T) (L-BFGS on log T), but never sharper than
+    a mean validation confidence of 1 - 1/(N + 2), Laplace's estimate of the accuracy when all N are right: where
+    every validation sample is right the NLL falls without limit as T -> 0 (T = 0.065 on separable toy logits,
+    probabilities of 1 - 1e-30 that no filter downstream could outweigh), and N samples cannot support more."""
     import torch
     from torch import nn
 
@@ -22,7 +25,23 @@ def temperature(val_logits: np.ndarray, y: np.ndarray) -> float:
         return loss
 
     opt.step(closure)
-    return float(log_t.detach().exp())
+    return _no_sharper(np.asarray(val_logits, dtype=np.float64), float(log_t.detach().exp()), 1.0 - 1.0 / (len(y) + 2))
+
+
+def _no_sharper(z: np.ndarray, t: float, cap: float) -> float:
+    """t, or the smallest T above it whose mean top probability is at most `cap` (it falls as T grows)."""
+    def conf(t_):
+        return float(softmax(z, t_).max(axis=1).mean())
+
+    if not len(z) or conf(t) <= cap:
+        return t
+    lo, hi = t, 2.0 * t
+    while conf(hi) > cap:
+        lo, hi = hi, 2.0 * hi
+    for _ in range(60):       # bisection on log T
+        mid = float(np.sqrt(lo * hi))
+        lo, hi = (mid, hi) if conf(mid) > cap else (lo, mid)
+    return hi
 
 
 def log_probs(prob: np.ndarray) -> np.ndarray:

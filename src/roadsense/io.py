@@ -168,7 +168,7 @@ def read_columns(path: str | os.PathLike, columns, what: str, min_rows: int = 2)
 
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"{path}: no such file (expected {what})")
+        raise InputError(f"{path}: {'a folder' if path.is_dir() else 'no such file'} (expected {what})")
     try:
         frame = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:

@@ -166,3 +166,18 @@ def test_bad_response_params_get_one_line(override, message):
     with pytest.raises(InputError, match=message) as err:
         config.load(["preset=tiny", *override])
     assert "\n" not in str(err.value)
+
+
+def test_temperature_never_sharpens_past_what_all_right_validation_supports():
+    """Separable validation logits: the NLL falls without limit as T -> 0; the fit stops where the mean confidence
+    reaches Laplace's 1 - 1/(N + 2) (a fit with errors stays at its NLL optimum: the test above)."""
+    rng = np.random.default_rng(3)
+    y = rng.integers(0, 4, 300)
+    z = rng.normal(0, 0.3, (300, 4))
+    z[np.arange(300), y] += 2.0                              # every sample right, by a margin
+    t = C.temperature(z, y)
+    conf = C.softmax(z, t).max(axis=1).mean()
+    assert conf == pytest.approx(1 - 1 / 302, abs=1e-6) and t > 0.1
+    def nll(t_):
+        return -np.log(C.softmax(z, t_)[np.arange(300), y]).mean()
+    assert nll(t / 2) < nll(t)                               # the NLL alone would have gone sharper

@@ -65,6 +65,14 @@ def test_bad_profile_csv_is_one_line_error_naming_the_file(tmp_path, text, expec
     assert str(p) in msg and expect in msg and "\n" not in msg
 
 
+@pytest.mark.parametrize("make, expect", [(lambda p: p.mkdir(), "a folder"), (lambda p: None, "no such file")])
+def test_profile_path_that_is_no_file_says_what_it_is(tmp_path, make, expect):
+    p = tmp_path / "road.csv"
+    make(p)
+    with pytest.raises(InputError, match=f"road.csv: {expect} \\(expected a road profile CSV\\)$"):
+        measured.read_profile(p)
+
+
 def test_profile_too_short_for_the_road(tmp_path):
     with pytest.raises(InputError, match="covers 1.00 m but the road needs"):
         measured.resample(np.array([0.0, 1.0]), np.zeros(2), 0.01, 50.0, "x.csv")

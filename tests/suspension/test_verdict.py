@@ -124,6 +124,15 @@ def test_tiny_study_runs_tunes_every_law_and_judges_with_intervals(cfg):
     # the one gain of a law is one gain on every road
     one = tuned[tuned["tuning"] == "one"].groupby(["set", "strategy"])["gain"].nunique()
     assert (one == 1).all()
+    # ... and its tuning objective on a road is that road's own at that gain (the best law of a road is chosen
+    # by it), not the mean over every road it was tuned on
+    s0 = study.sets[0]
+    for row in tuned[(tuned["set"] == 0) & (tuned["tuning"] == "one") & (tuned["strategy"] == "skyhook")].itertuples():
+        own = np.mean([study.score(s0, row.road, seed, study.simulate(s0.setup, study.road(row.road, seed),
+                                                                      {"skyhook": [row.gain]})["skyhook"]["rms"])["objective"]
+                       for seed in study.tune_seeds[row.road]])
+        assert row.tune_objective == pytest.approx(own, rel=1e-9)
+    assert tuned[(tuned["tuning"] == "one")].groupby(["set", "strategy"])["tune_objective"].nunique().gt(1).all()
 
 
 def test_route_study_over_realisations_with_recognition_errors(cfg):

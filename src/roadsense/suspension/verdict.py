@@ -182,6 +182,8 @@ class Study:
         """Each law at its gains on one road, in one kernel call: per law the closed-loop results."""
         t, kx, k0_out = setup
         laws = [law for law in gains if len(gains[law])]
+        if not laws:      # every gain asked for is cached already
+            return {}
         settings = sa.Settings.concat([sa.Settings.of(law, gains[law]) for law in laws])
         # the kernel splits its settings into one contiguous block per thread: interleave the cheap on-off laws
         # and the costly force-inverting ones so that each thread gets its share of both
@@ -243,14 +245,20 @@ class Study:
                 return out
 
             found = bracket(objectives, problems, self.cfg.verdict.refine_rounds)
+            n = len(self.roads) + 1      # rows per set: each road's tuning objective, then their mean
+            # the one gain's objective on each road alone (the simulations are cached): a road's best law is
+            # chosen by its own tuning objective, and the mean over every road is no objective of that road
+            one = {law: [res[k * n + n - 1][0] for k in range(len(ids))] for law, res in found.items()}
+            at_one = objectives(one)
             for law, res in found.items():
                 for k, j in enumerate(ids):
-                    part = res[k * (len(self.roads) + 1):(k + 1) * (len(self.roads) + 1)]
+                    part = res[k * n:(k + 1) * n]
                     for name, (gain, obj, state) in zip([*self.roads, None], part):
-                        for road in ([name] if name else self.roads):
+                        for r, road in enumerate([name] if name else self.roads):
                             rows.append({"set": j, **self.sets[j].row(), "strategy": law,
                                          "tuning": "scheduled" if name else "one", "road": road, "gain": gain,
-                                         "tune_objective": obj, "bracket": state})
+                                         "tune_objective": obj if name else float(at_one[law][k * n + r, k]),
+                                         "bracket": state})
             if progress:
                 progress()
         return pd.DataFrame(rows)
