@@ -88,6 +88,25 @@ def test_the_best_law_is_chosen_on_the_tuning_realisations_not_the_judged_ones()
     assert best["strategy"].tolist() == ["skyhook"] and best["table4_gain"].tolist() == [0.2]
 
 
+def test_a_law_is_judged_against_the_references_own_objective_past_the_travel_limit():
+    """At a tight travel limit the reference car's objective carries its own penalty: a law at half of it beats it,
+    though its objective is above 1."""
+    keys = dict(set=0, response_time_s=0.02, reference="table3", stiffness_term=True, travel_limit_m=0.03, road="pebble")
+    rows = []
+    for seed, ref in enumerate([4.0, 5.0, 6.0, 7.0]):
+        common = {**keys, "seed": seed, "constraint_excess": 0.0, "tyre_tension_share": 0.0}
+        rows += [{**common, "strategy": "reference", "tuning": "—", "gain": np.nan, "objective": ref, "mean_current_a": 0.0},
+                 {**common, "strategy": "skyhook", "tuning": "one", "gain": 1.0, "objective": ref / 2 + 0.01 * seed,
+                  "mean_current_a": 0.5},
+                 {**common, "strategy": "constant", "tuning": "scheduled", "gain": 0.2, "objective": ref, "mean_current_a": 0.2}]
+    tuned = pd.DataFrame([{"set": 0, "road": "pebble", "strategy": s, "tuning": t, "bracket": "interior",
+                           "tune_objective": 1.0} for s, t in [("skyhook", "one"), ("constant", "scheduled")]])
+    summary = V.summarise(pd.DataFrame(rows), tuned, 0.95).set_index("strategy")
+    assert summary.loc["reference", "mean"] == pytest.approx(1.0) and summary.loc["reference", "verdict"] == "no difference"
+    assert summary.loc["skyhook", "mean"] == pytest.approx(np.mean([0.5 + 0.01 * s / r for s, r in enumerate([4, 5, 6, 7])]))
+    assert summary.loc["skyhook", "verdict"] == "beats" and summary.loc["constant", "vs_table4_mean"] == pytest.approx(1.0)
+
+
 def test_recogniser_rows_from_a_confusion_and_the_fallback():
     rec = rv.recogniser(["asphalt", "gravel", "other"], [[8, 2, 0], [0, 0, 0], [1, 1, 1]], ["asphalt", "gravel"], 0.6)
     np.testing.assert_allclose(rec.sum(1), 1.0)
@@ -148,6 +167,17 @@ def test_route_study_over_realisations_with_recognition_errors(cfg):
     assert set(summary.loc["skyhook"].index) == {"one gain", "true road", "perfect", "coin"}
     # the routes differ: each is a fresh realisation
     assert rows[(rows["strategy"] == "constant") & (rows["by"] == "true road")]["objective"].nunique() == len(set(rows["route"]))
+
+
+def test_a_photos_frames_share_its_recognition():
+    """One draw per photo: every frame showing a photo reads the same road, and over many photos the confusion's
+    accuracy holds."""
+    conf = rv.recogniser([], None, ["a", "b", "c", "d"], 0.6)
+    photo = np.repeat(np.arange(2000), 3)
+    truth = np.repeat(np.random.default_rng(0).integers(0, 4, 2000), 3)
+    pred = rv.recognised_frames(conf, truth, photo, np.random.default_rng(1))
+    assert (pred.reshape(-1, 3) == pred.reshape(-1, 3)[:, :1]).all()
+    assert np.mean(pred == truth) == pytest.approx(0.6, abs=0.03)
 
 
 def test_shared_optimal_current_scans_equal_one_scan_per_set(cfg):

@@ -40,6 +40,15 @@ def recogniser(labels: list[str], matrix, roads: list[str], fallback_accuracy: f
     return out
 
 
+def recognised_frames(confusion: np.ndarray, truth: np.ndarray, photo: np.ndarray, rng) -> np.ndarray:
+    """Per frame the recognised road: one draw per photo from its road's row of the confusion, shared by every frame
+    showing that photo (a photo's error repeats on each of its frames, as in the control and fusion stages; drawn
+    per frame, the vote would average errors away that a camera repeats)."""
+    _, first, back = np.unique(photo, return_index=True, return_inverse=True)
+    draws = np.array([rng.choice(confusion.shape[1], p=confusion[truth[i]]) for i in first], dtype=int)
+    return draws[back.ravel()]
+
+
 ROUTE_COLUMNS = ["route", "strategy", "by", "objective", "mean_current_a", "frame_accuracy"]
 
 
@@ -71,10 +80,11 @@ def route_study(cfg, tuned: pd.DataFrame, recognisers: dict[str, np.ndarray], pr
         true_road = np.array(route.roads)[rs.segment]
         f_t = rt.frame_times(route, c.frame_rate_hz)
         f_true = np.array([used.index(route.roads[j]) for j in rt.seen_segments(route, f_t, c.preview_m)])
+        photo, _ = rt.photo_stretches(route, f_t, c.preview_m, c.photo_every_m)
         rng = np.random.default_rng(seed)
         seen, accuracy = {"true road": true_road}, {"true road": 1.0}
-        for name, conf in recognisers.items():   # frames recognised from the confusion, then voted
-            pred = np.array([rng.choice(len(used), p=conf[k]) for k in f_true])
+        for name, conf in recognisers.items():   # recognised from the confusion, then the frames voted
+            pred = recognised_frames(conf, f_true, photo, rng)
             cmd = rt.majority_vote(pred, c.vote_frames)
             seen[name] = np.array(used)[rt.schedule(rs.t, f_t, cmd)]
             accuracy[name] = float(np.mean(pred == f_true))

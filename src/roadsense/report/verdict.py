@@ -97,7 +97,8 @@ def markdown(cfg, summary: pd.DataFrame, best: pd.DataFrame, reached: pd.DataFra
              "`verdict_route` stages (`snakemake -j2 reports/verdict.md` or `dvc repro verdict_route`).", "",
              paragraph(cfg, best, reached), "",
              "Objective: eq. 4.1 with the road's Table 4 weights against the set's reference car, plus the GA's "
-             "travel penalty (the reference's own eq. 4.1 is 1, plus its own penalty where it exceeds the travel limit). Each law's gain is tuned on the tuning realisations by a "
+             "travel penalty (the reference's own eq. 4.1 is 1, plus its own penalty where it exceeds the travel limit); "
+             "every figure is a strategy's objective over the reference's on the same realisation. Each law's gain is tuned on the tuning realisations by a "
              "bracketed sweep, both as one gain for every road and per road; the best law of a road is chosen on "
              "the tuning realisations and judged on the others. ✓ / **beats**: the interval lies below 1; worse: "
              "above 1.", "",

@@ -109,7 +109,9 @@ def control(cfg) -> None:
                              "frames": int(in_seg.sum()),
                              "recognition_accuracy": float(f_ok[in_seg].mean()) if in_seg.any() else np.nan})
             whole = {f"rms_{m}": float(np.sqrt(np.mean(traces[s][col][keep] ** 2))) for m, col in rt.RMS_KEYS.items()}
-            totals[s] = {**whole, "objective": objective, "constraint_excess": rt.time_mean(excess, dur),
+            # the route's objective as RouteSetup.score (the GA's, the vote grid's, the baselines'): with the travel penalty
+            totals[s] = {**whole, "objective": objective + g.penalty * rt.time_mean(excess, dur),
+                         "constraint_excess": rt.time_mean(excess, dur),
                          "wrong_current_s": float(np.sum(wrong[keep]) * dt)}
         summary = {"route_length_m": float(route.start_m[-1]), "duration_s": route.duration_s,
                    "n_frames": int(len(f_t)), "n_photos": int(len(photo)), "recognition_accuracy": float(f_ok.mean()),

@@ -337,15 +337,20 @@ class Study:
 
 
 def summarise(judged: pd.DataFrame, tuned: pd.DataFrame, confidence: float) -> pd.DataFrame:
-    """Per set, road, strategy and tuning: the mean paired ratio to the reference with its interval and verdict,
-    and the paired ratio to Table 4 (constant, scheduled) on the same realisations."""
-    t4 = judged[(judged["strategy"] == "constant") & (judged["tuning"] == "scheduled")]
-    t4 = t4.set_index(["set", "road", "seed"])["objective"]
+    """Per set, road, strategy and tuning: the mean paired ratio of its objective to the reference car's on the
+    same realisation, with its interval and verdict, and the paired ratio to Table 4 (constant, scheduled). The
+    reference's own objective is 1 only while it keeps inside the travel limit: past it, its penalty counts too,
+    and a law is judged against that, not against 1 (at 30 mm the passive car's mean objective on pebble is 7.2)."""
+    def objective_of(strategy, tuning=None):
+        rows_ = judged[(judged["strategy"] == strategy) & ((judged["tuning"] == tuning) if tuning else True)]
+        return rows_.set_index(["set", "road", "seed"])["objective"]
+
+    ref, t4 = objective_of("reference"), objective_of("constant", "scheduled")
     rows = []
     group = ["set", *KEYS, "road", "strategy", "tuning"]
     for key, g in judged.groupby(group, sort=False):
-        m, lo, hi = interval(g["objective"], confidence)
         idx = g.set_index(["set", "road", "seed"]).index
+        m, lo, hi = interval(g["objective"].to_numpy() / ref.reindex(idx).to_numpy(), confidence)
         tm, tlo, thi = interval(g["objective"].to_numpy() / t4.reindex(idx).to_numpy(), confidence)
         rows.append({**dict(zip(group, key)), "n": len(g), "gain": g["gain"].iloc[0],
                      "mean": m, "lo": lo, "hi": hi, "verdict": call(lo, hi),
