@@ -209,7 +209,7 @@ def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, cu
     f, c = cfg.fusion, cfg.control
     drives, photos, cams = validation_drives(cfg, camera, labels, classes, recognise, currents, progress)
     clean = trust.clean_agreement(cams, [d.ref for d in drives])
-    rng = np.random.default_rng([f.seed, VALIDATION])
+    rng = np.random.default_rng([f.seed, VALIDATION, 2])   # not [seed, VALIDATION]: validation route 0's roughness
     conds = {"clean": cams} | {kind: [generic_failure(kind, cam, ph, d.bad, camera["clean"], labels, rng)
                                       for cam, ph, d in zip(cams, photos, drives)] for kind in FAILURES}
 
