@@ -83,9 +83,12 @@ def test_the_best_law_is_chosen_on_the_tuning_realisations_not_the_judged_ones()
         {**keys, "strategy": "add", "tuning": "one", "tune_objective": 0.99, "mean": 0.90, "lo": 0.88, "hi": 0.92,
          "verdict": "beats", "gain": 1.0},
         {**keys, "strategy": "constant", "tuning": "scheduled", "tune_objective": 1.0, "mean": 1.0, "lo": 1.0, "hi": 1.0,
-         "verdict": "no difference", "gain": 0.2}])
+         "verdict": "no difference", "gain": 0.2},
+        {**keys, "strategy": "reference", "tuning": "—", "tune_objective": np.nan, "mean": 1.0, "lo": 1.0, "hi": 1.0,
+         "verdict": "no difference", "gain": np.nan, "max_constraint_excess": 0.004}])
     best = V.best_semi_active(summary)
     assert best["strategy"].tolist() == ["skyhook"] and best["table4_gain"].tolist() == [0.2]
+    assert best["reference_excess"].tolist() == [0.004]
 
 
 def test_a_law_is_judged_against_the_references_own_objective_past_the_travel_limit():

@@ -78,9 +78,18 @@ def paragraph(cfg, best: pd.DataFrame, reached: pd.DataFrame) -> str:
     lines.append(f"Over the {len(counts)} assumption sets, semi-active control pays on every road under {len(every)}"
                  f"{listed(every)}, on no road under {len(none)}{listed(none)}, and on some roads under the other "
                  f"{len(counts) - len(every) - len(none)}.")
-    if not gain.empty:
-        lines.append(f"Where it pays, the gain is {1 - gain['mean'].max():.1%} to {1 - gain['mean'].min():.1%} of the "
-                     "reference's objective.")
+    inside = gain[gain["reference_excess"] <= 0]
+    if not inside.empty:
+        lines.append(f"Where it pays, the gain is {1 - inside['mean'].max():.1%} to {1 - inside['mean'].min():.1%} of "
+                     "the reference's objective" + ("." if len(inside) == len(gain) else " where the reference keeps "
+                                                    "inside the travel limit."))
+    over = gain[gain["reference_excess"] > 0]
+    if not over.empty:   # there the reference's own travel penalty is most of what the ratio measures
+        lines.append(f"Where the reference exceeds the travel limit ({len(over)} (set, road) pairs: "
+                     + ", ".join(f"{r.road} at {r.travel_limit_m * 1000:g} mm" for r in over.drop_duplicates(
+                         ["road", "travel_limit_m"]).itertuples())
+                     + f"), the best law's ratio is {over['mean'].min():.3f} to {over['mean'].max():.3f}: "
+                     "mostly the reference's travel penalty, which the semi-active car avoids.")
     ok = reached[reached["all_inside"]]
     lines.append("The paper's four Table 4 currents all lie inside the 5–95 % bands of the per-realisation optimal "
                  "current under " + (f"{len(ok)} set(s): " + "; ".join(_set_label(r) for r in ok.itertuples())

@@ -365,9 +365,10 @@ def summarise(judged: pd.DataFrame, tuned: pd.DataFrame, confidence: float) -> p
 
 def best_semi_active(summary: pd.DataFrame) -> pd.DataFrame:
     """Per set and road: the semi-active law and tuning with the best TUNING objective (chosen before judging),
-    with its judged interval, next to Table 4 (constant, scheduled)."""
+    with its judged interval, next to Table 4 (constant, scheduled), and the reference car's travel excess."""
     laws = summary[~summary["strategy"].isin(["constant", "reference"])]
     pick = laws.loc[laws.groupby(["set", "road"], sort=False)["tune_objective"].idxmin()]
     t4 = summary[(summary["strategy"] == "constant") & (summary["tuning"] == "scheduled")]
     t4 = t4.set_index(["set", "road"])[["gain", "mean", "lo", "hi", "verdict"]].add_prefix("table4_")
-    return pick.join(t4, on=["set", "road"]).reset_index(drop=True)
+    ref = summary[summary["strategy"] == "reference"].set_index(["set", "road"])["max_constraint_excess"]
+    return pick.join(t4, on=["set", "road"]).join(ref.rename("reference_excess"), on=["set", "road"]).reset_index(drop=True)
