@@ -110,10 +110,10 @@ def _external(cfg) -> list[str]:
     adapted = (f" after adaptation (`predict.adapt` = {m['adapt']}; unadapted {m['before_adapt']['accuracy']:.4f})"
                if "before_adapt" in m else "")
     if "before_head" in m:
-        adapted = (f" read out by a head fitted on `predict.labelled` = `{m['head']['labelled']}` (block "
-                   f"{m['head']['block']}, the best candidate's cross-validated accuracy {m['head']['cv_accuracy']:.3f}; the "
-                   "CNN's own read-out "
-                   f"{m['before_head']['accuracy']:.4f})")
+        by = (f"a head fitted on `predict.labelled` = `{m['head']['labelled']}` (block {m['head']['block']}, the best "
+              f"candidate's cross-validated accuracy {m['head']['cv_accuracy']:.3f}" if "head" in m
+              else f"the read-out file `{m['readout']['file']}` (blocks {m['readout']['blocks']}")
+        adapted = f" read out by {by}; the CNN's own read-out {m['before_head']['accuracy']:.4f})"
     ece = (f" ECE {m['ece']:.3f}, {m['ece_calibrated']:.3f} at the camera's temperature ({m['temperature']:.2f}, fitted "
            "on synthetic validation photos)." if "ece_calibrated" in m else
            f" ECE {m['ece']:.3f} at the head's temperature ({m['head']['temperature']:.2f}, fitted on its out-of-fold "
