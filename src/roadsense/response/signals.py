@@ -99,7 +99,7 @@ def simulate(cfg, drive: Drive, currents: np.ndarray, stretch=None) -> dict[str,
     """One drive's sensor signals (SIGNALS, each at response.sample_rate_hz over drive_s) and its speed reading.
     stretch: for a measured road, its split's stretch of the profile (`stretches`)."""
     r, dt, iso = cfg.response, cfg.simulation.dt_s, cfg.iso8608
-    length, dx = drive.speed_m_s * (cfg.simulation.settle_s + r.drive_s) + 1.0, profile.spacing_m(drive.speed_m_s, dt)
+    length, dx = drive_length_m(cfg, drive.speed_m_s), profile.spacing_m(drive.speed_m_s, dt)
     if stretch is not None:
         d, z = measured_drive(stretch, length, dx, drive.seed, f"roads.{drive.road} ({drive.split} drives)")
     else:
@@ -134,11 +134,43 @@ def sense(cfg, road_half: np.ndarray, speed_m_s, schedule: np.ndarray, seed: int
     return out
 
 
+def drive_length_m(cfg, speed_m_s: float) -> float:
+    """The road a drive covers: its settling and its recorded time at its speed, and a metre to spare."""
+    return speed_m_s * (cfg.simulation.settle_s + cfg.response.drive_s) + 1.0
+
+
+def repeated_stretches(cfg, drives: list[Drive], cut: dict) -> list[str]:
+    """Per measured road and split whose stretch of the profile is shorter than some of its drives: a line saying
+    that those drives repeat one stretch (tiled from its start), so their windows are not independent samples."""
+    out = []
+    for (road, split), group in _by_road_split(drives).items():
+        if road not in cut:
+            continue
+        d = cut[road][split][0]
+        span = float(d[-1] - d[0]) if len(d) > 1 else 0.0
+        tiled = [x for x in group if drive_length_m(cfg, x.speed_m_s) > span]
+        if tiled:
+            out.append(f"roads.{road}: its {split} stretch of the profile is {span:.0f} m, shorter than {len(tiled)} of "
+                       f"its {len(group)} {split} drives (up to {max(drive_length_m(cfg, x.speed_m_s) for x in tiled):.0f} "
+                       "m): those drives repeat one stretch, so their windows are not independent samples of the road "
+                       "and intervals over them are narrower than the road's")
+    return out
+
+
+def _by_road_split(drives: list[Drive]) -> dict[tuple[str, str], list[Drive]]:
+    groups: dict[tuple[str, str], list[Drive]] = {}
+    for x in drives:
+        groups.setdefault((x.road, x.split), []).append(x)
+    return groups
+
+
 def simulate_all(cfg, currents: np.ndarray, progress=None) -> tuple[list[Drive], np.ndarray]:
     """Every planned drive: the drives and their signals, shape (drives, len(SIGNALS) + 1, samples) (the last
     channel is the speed reading)."""
     drives = plan(cfg)
     cut = {name: stretches(cfg, name) for name in dict.fromkeys(d.road for d in drives) if cfg.road(name).measured_file}
+    for line in repeated_stretches(cfg, drives, cut):
+        print(f"response_data: warning: {line}", flush=True)
     rows = []
     for drive in drives:
         s = simulate(cfg, drive, currents, cut[drive.road][drive.split] if drive.road in cut else None)
