@@ -65,6 +65,16 @@ def test_interval_and_verdict():
     assert call(*interval([1.1, 1.12, 1.11], 0.95)[1:]) == "worse"
 
 
+def test_a_share_that_is_1_on_every_sample_keeps_an_interval():
+    from roadsense.suspension.intervals import share_interval
+    m, lo, hi = share_interval(np.ones(12), 0.95)
+    assert (m, hi) == (1.0, 1.0) and lo == pytest.approx(0.025 ** (1 / 12)) and 0.7 < lo < 0.75
+    m, lo, hi = share_interval(np.zeros(12), 0.95)
+    assert (m, lo) == (0.0, 0.0) and hi == pytest.approx(1 - 0.025 ** (1 / 12))
+    m, lo, hi = share_interval([0.9, 1.0, 0.95], 0.95)
+    assert lo < m < hi == 1.0                                   # clipped to the share's range
+
+
 def test_sets_cover_the_axes_and_put_params_yaml_first(cfg):
     sets = V.verdict_sets(cfg)
     assert sets[0] == V.headline_set(cfg)

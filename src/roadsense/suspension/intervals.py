@@ -18,8 +18,15 @@ def interval(values, confidence: float) -> tuple[float, float, float]:
 
 
 def share_interval(values, confidence: float) -> tuple[float, float, float]:
-    """interval() of a mean share (an accuracy over drives, photos, routes), clipped to [0, 1], which it cannot leave."""
-    m, lo, hi = interval(values, confidence)
+    """interval() of a mean share (an accuracy over drives, photos, routes), clipped to [0, 1], which it cannot leave.
+    Where every sample is 1 (or 0) the t-interval has no width, as if n samples made the share certain; a share in
+    [0, 1] with mean p gives n ones with probability at most p^n, so the bound is the p where that is the
+    two-sided tail: ((1 - confidence) / 2)^(1/n) (12 drives all right: 0.74)."""
+    v = np.asarray(values, dtype=float)
+    m, lo, hi = interval(v, confidence)
+    if len(v) and (np.all(v == 1.0) or np.all(v == 0.0)):
+        edge = ((1.0 - confidence) / 2.0) ** (1.0 / len(v))
+        return (m, edge, 1.0) if m == 1.0 else (m, 0.0, 1.0 - edge)
     return m, max(lo, 0.0), min(hi, 1.0)
 
 
