@@ -150,7 +150,15 @@ def test_predict_adapt_stats_fits_the_readout_on_the_originals_and_standardises_
     assert (out / "confusion_unadapted.png").stat().st_size > 5000 and not (out / "model_adapted.pt").exists()
     assert (project / "results/classifier/model.pt").read_bytes() == trained
     digest = hashlib.sha256((out / "readout_adapted.json").read_bytes()).hexdigest()
-    run(args, project)
+    cached = "predict: the originals' statistics from results/cache/originals-stats-"
+    assert len(list((project / "results/cache").glob("originals-stats-*.npz"))) == 1
+    again = run(args, project)                              # the originals' statistics read back: the same heads
+    assert cached in again.stdout + again.stderr
+    assert hashlib.sha256((out / "readout_adapted.json").read_bytes()).hexdigest() == digest
+    meta = project / "data/originals/meta.json"             # other originals' bytes: computed again, not read back
+    meta.write_text(json.dumps(json.loads(meta.read_text())))
+    fresh = run(args, project)
+    assert cached not in fresh.stdout + fresh.stderr and len(list((project / "results/cache").glob("*.npz"))) == 2
     assert hashlib.sha256((out / "readout_adapted.json").read_bytes()).hexdigest() == digest
     before = pd.read_csv(out / "predictions.csv")          # the read-out applied again: the same probabilities
     run(["roadsense", "predict", "--images", "photos", "--out", "results/stats-again", "--readout",

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from .. import paths
-from ..io import InputError, out_folder, read_json, write_csv, write_json
+from ..io import InputError, atomic_path, file_sha256, out_folder, read_json, sha256_of, write_csv, write_json
 from ..sources import IMAGE_EXTS, MAP_HINT, class_dirs, listing, resolve, road_of
 
 if TYPE_CHECKING:
@@ -265,8 +265,11 @@ def _aligned(cfg, recogniser, stats: list[list[np.ndarray]], out: Path, log) -> 
 
     originals, labels, meta = originals_for(recogniser)
     train, val = (np.asarray(meta[k], dtype=int) for k in ("train", "val"))
-    source, held = (block_stats(recogniser, recogniser.cnn_inputs(originals[i], progress=True), progress=True)
-                    for i in (train, val))
+
+    def compute():
+        return [block_stats(recogniser, recogniser.cnn_inputs(originals[i], progress=True), progress=True)
+                for i in (train, val)]
+    source, held = _cached_originals_stats(recogniser, compute, log)
     pc = cfg.predict
     heads = aligned(source, labels[train], held, labels[val], stats, recogniser.classes, pc.head_views, pc.head_c)
     save_all(heads, out / ADAPTED_READOUT)
@@ -274,6 +277,36 @@ def _aligned(cfg, recogniser, stats: list[list[np.ndarray]], out: Path, log) -> 
         f"{', '.join(f'{h.c:g}' for h in heads)}, chosen on {len(val)} validation originals), each block standardised "
         f"by these {len(stats[0][0])} photos' statistics -> {out / ADAPTED_READOUT}")
     return heads
+
+
+STATS_CACHE = "results/cache"   # the originals' block statistics for --adapt stats, one file per model and originals
+
+
+def _cached_originals_stats(recogniser, compute, log) -> list[list[np.ndarray]]:
+    """compute() -> [train, val] block statistics of the originals, kept under STATS_CACHE by a digest of what they
+    depend on (the trained models' and the originals' bytes, the precisions): most of an --adapt stats run is
+    reading the originals, and they are the same from one folder of photos to the next."""
+    from .vision import ORIGINALS_FILES
+
+    files = [paths.CNN_MODEL, *([paths.AE_MODEL] if recogniser.ae is not None else []),
+             *(Path(paths.ORIGINALS, n) for n in ORIGINALS_FILES)]
+    import torch
+
+    key = sha256_of([recogniser.precision, recogniser.ae_precision, recogniser.image_size, str(recogniser.device),
+                     torch.__version__, *map(file_sha256, files)])
+    path = Path(STATS_CACHE, f"originals-stats-{key[:20]}.npz")
+    if path.is_file():
+        with np.load(path) as z:
+            parts = [[z[f"{part}/{b}"] for b in range(int(z[f"{part}/blocks"]))] for part in ("train", "val")]
+        log(f"predict: the originals' statistics from {path} (the same models and originals as when it was written)")
+        return parts
+    parts = compute()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path, ".npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **{f"{part}/{b}": x for part, stats in zip(("train", "val"), parts) for b, x in enumerate(stats)},
+                     **{f"{part}/blocks": len(stats) for part, stats in zip(("train", "val"), parts)})
+    return parts
 
 
 def _adapted(cfg, recogniser, inputs, method: str, out: Path, log) -> np.ndarray:
