@@ -175,3 +175,25 @@ def test_a_model_file_that_is_not_only_weights_is_refused(tmp_path, monkeypatch,
         with pytest.raises(InputError, match=r"model.pt: not a roadsense model file \(refused by the weights-only"):
             load(torch.device("cpu"))
     assert "unpickled code ran" not in capsys.readouterr().out
+
+
+def test_the_loop_refuses_a_classifier_whose_classes_are_in_another_order(tmp_path, monkeypatch):
+    """The closed loop compares the CNN's outputs with the frames' truth by index: a model whose class order is not
+    the originals' is refused before anything is simulated, not scored against the wrong roads."""
+    import numpy as np
+
+    from roadsense import config
+    from roadsense.io import InputError
+    from roadsense.stages import control, vision
+    from roadsense.vision import models
+
+    class Reversed:
+        def __init__(self, cfg, seed):
+            self.classes, self.image_size = ["gravel", "asphalt"], 32
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(models, "Recogniser", Reversed)
+    monkeypatch.setattr(vision, "read_originals", lambda: (np.zeros((2, 32, 32, 3), np.uint8), np.array([0, 1]),
+                                                         {"classes": ["asphalt", "gravel"], "image_size": 32}))
+    with pytest.raises(InputError, match=r"classes \['gravel', 'asphalt'\] at 32 px differ from .*\['asphalt', 'gravel'\]"):
+        control.control(config.load(["preset=tiny"]))

@@ -14,7 +14,7 @@ from ..suspension import quarter_car as qc
 from ..control import route as rt
 from ..run_record import stage_run
 from .routes import route_setup
-from .vision import read_originals
+from .vision import originals_for
 
 STRATEGIES = ("passive", "fixed", "recognition", "oracle")
 
@@ -25,15 +25,13 @@ def control(cfg) -> None:
     c, dt = cfg.control, cfg.simulation.dt_s
     with stage_run("control", cfg) as run:
         used = sorted({s.road for s in c.route})
-        rs = route_setup(cfg)
-        route, road_half, t, segment, keep = rs.route, rs.road_half, rs.t, rs.segment, rs.keep
-
         # camera -> autoencoder -> CNN -> switching rule, on test originals only (never trained on, never used
         # to choose a param), one photo per photo_every_m shifted across as the car moves
         from ..vision.augment import NEUTRAL, apply_params
         from ..vision.models import Recogniser
 
-        imgs, labels, meta = read_originals()
+        recogniser = Recogniser(cfg, cfg.control.seed)
+        imgs, labels, meta = originals_for(recogniser)   # the frames' truth and the CNN's outputs in one class order
         classes, test = meta["classes"], np.asarray(meta.get("test", []), dtype=int)
         missing = [r for r in used if r not in classes]
         if missing:
@@ -41,6 +39,8 @@ def control(cfg) -> None:
                              f"(its classes: {classes}); control needs image classes named like the roads")
         if test.size == 0:
             raise InputError("data.test_fraction is 0: the closed loop's camera needs test originals (set it > 0)")
+        rs = route_setup(cfg)
+        route, road_half, t, segment, keep = rs.route, rs.road_half, rs.t, rs.segment, rs.keep
         f_t = rt.frame_times(route, c.frame_rate_hz)
         f_seg = rt.seen_segments(route, f_t, c.preview_m)
         f_true = np.array([classes.index(route.roads[j]) for j in f_seg])
@@ -53,7 +53,6 @@ def control(cfg) -> None:
         shift_px = c.frame_shift_px * meta["image_size"] / 228.0
         frames_img = np.stack([apply_params(imgs[i], {**NEUTRAL, "shift_y_px": a * shift_px})
                                for i, a in zip(pick, along)])
-        recogniser = Recogniser(cfg, cfg.control.seed)
         probs, cnn_classes = recogniser(frames_img), recogniser.classes
         f_pred = probs.argmax(1)
         f_cmd = rt.majority_vote(f_pred, c.vote_frames)
