@@ -138,7 +138,9 @@ def _baselines(cfg, ctl) -> list[str]:
              f"Current limited to {list(cfg.ga.current_bounds_a)} A, {act.Actuator.of(cfg).label} "
              "of the current, measured signals only (body and wheel velocities, deflection and its rate, body "
              "acceleration). One gain per controller for every road, tuned by the verdict stage on other realisations "
-             "(tuned once, as a car is). Objective: eq. 4.1 with the road's Table 4 weights plus the GA's travel "
+             "(tuned once, as a car is); the 'our GA' row is the current optimised on this very realisation, as the paper's "
+             "Table 4 is (in-sample: the table favours it; the verdict tunes every strategy, Table 4's included, on "
+             "other realisations). Objective: eq. 4.1 with the road's Table 4 weights plus the GA's travel "
              "penalty (passive = 1; lower is better); the route row uses each segment's weights, as the control stage "
              "does. One realisation per road: which differences are beyond the noise is in [verdict.md](verdict.md).", "",
              "| strategy | gain | " + " | ".join(roads) + " |", "|---|---|" + "---|" * len(roads)]
