@@ -85,7 +85,10 @@ def failing(cfg, f_t: np.ndarray, duration_s: float) -> np.ndarray:
 
 
 def voted(prob: np.ndarray, k: int) -> np.ndarray:
-    """The loop's switching rule on one branch's argmax (a frame with no output keeps the last command)."""
+    """The loop's switching rule on one branch's argmax (a frame with no output keeps the last command). Frames
+    before the branch's first output take that output: the response's first window ends `response_window_s` into
+    the route, inside the start-up transient (`simulation.settle_s`) that the route objective leaves out, so this
+    reaches into the future only where nothing is scored but the state the car enters the scored part with."""
     pred = np.where(np.isnan(prob).any(axis=1), -1, np.nan_to_num(prob).argmax(axis=1))
     first = np.argmax(pred >= 0) if (pred >= 0).any() else len(pred)
     pred[:first] = pred[first] if first < len(pred) else 0
