@@ -6,6 +6,8 @@ check, on the same validation routes (the fit's criterion of that one weighting)
   oracle      told where the camera fails: its weight 0 inside the failing stretch (the response counted whole
               there), 1 elsewhere, under every condition: what a perfect failure check would give where the camera
               is the worse branch (its clean and mild-corruption rows drop a camera that still works)
+  oracle+Ds   the same check D s late at both ends of the failing stretch (D = --delays): what a perfect check
+              that needs D s of evidence to see the camera fail, and as long to see it back, would give
   conf@Q      the camera's own confidence: its running mean of the top probability over 2 s, full weight above the
               clean validation routes' Q quantile of it, falling linearly to 0 at their lowest (Q = --quantiles)
   tv@Ws,Q     the camera's disagreement with the response over the route rather than the frame: the total-variation
@@ -58,12 +60,20 @@ def disagreement(cam: np.ndarray, ref: np.ndarray, frames: float) -> np.ndarray:
     return 0.5 * np.abs(running_mean(cam, frames) - running_mean(ref, frames)).sum(axis=1)
 
 
+def delayed(bad: np.ndarray, frames: int) -> np.ndarray:
+    """(frames,) the failing-stretch mask `bad` seen `frames` frames late: on and off that much later."""
+    out = np.zeros_like(bad)
+    out[frames:] = bad[:len(bad) - frames] if frames else bad
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--project", type=Path, default=Path("."), help="a project where the fusion stage has run")
     ap.add_argument("--quantiles", default="0.10,0.05", help="conf@Q variants")
     ap.add_argument("--tv-windows", default="5,10", help="tv variants' averaging times, s")
     ap.add_argument("--tv-quantiles", default="0.5,0.75", help="tv variants' clean quantiles")
+    ap.add_argument("--delays", default="", help="oracle+Ds variants' delays, s (e.g. 0.5,1,2)")
     ap.add_argument("--conditions", default="fog/2,fog/5,dirt/5,motion_blur/3,overexposure/1")
     ap.add_argument("overrides", nargs="*", help="the params overrides the project's run used")
     args = ap.parse_args()
@@ -90,9 +100,11 @@ def main() -> None:
                                               0.0, 1.0)
 
     variants = {"fitted": None, "oracle": lambda cam, d, photos: (~d.bad).astype(float)}
-    variants |= {f"conf@{q}": confidence(float(q)) for q in args.quantiles.split(",")}
-    variants |= {f"tv@{w}s,{q}": route_level(float(w), float(q)) for w in args.tv_windows.split(",")
-                 for q in args.tv_quantiles.split(",")}
+    variants |= {f"oracle+{dl}s": (lambda n: lambda cam, d, photos: (~delayed(d.bad, n)).astype(float))(
+        int(round(float(dl) * cfg.control.frame_rate_hz))) for dl in filter(None, args.delays.split(","))}
+    variants |= {f"conf@{q}": confidence(float(q)) for q in filter(None, args.quantiles.split(","))}
+    variants |= {f"tv@{w}s,{q}": route_level(float(w), float(q)) for w in filter(None, args.tv_windows.split(","))
+                 for q in filter(None, args.tv_quantiles.split(","))}
     wanted = args.conditions.split(",")
     for name, factor in variants.items():
         weighting, clean, rows = fr.fit(cfg, val, val_labels, classes, recognise, currents, factor=factor)

@@ -75,6 +75,20 @@ def test_a_share_that_is_1_on_every_sample_keeps_an_interval():
     assert lo < m < hi == 1.0                                   # clipped to the share's range
 
 
+def test_a_share_of_right_or_wrong_photos_gets_the_exact_binomial_interval():
+    """0/1 samples: Clopper-Pearson (scipy's exact binomial interval), so one more error never raises the lower
+    bound (the clipped t-interval put 239 of 240 right above 240 of 240)."""
+    from scipy.stats import binomtest
+
+    from roadsense.suspension.intervals import share_interval
+    for k, n in ((231, 240), (239, 240), (3, 40), (0, 40)):
+        m, lo, hi = share_interval(np.r_[np.ones(k), np.zeros(n - k)], 0.95)
+        exact = binomtest(k, n).proportion_ci(0.95, method="exact")
+        assert m == pytest.approx(k / n) and (lo, hi) == pytest.approx((exact.low, exact.high), abs=1e-9)
+    lows = [share_interval(np.r_[np.ones(240 - e), np.zeros(e)], 0.95)[1] for e in range(4)]
+    assert lows == sorted(lows, reverse=True)
+
+
 def test_sets_cover_the_axes_and_put_params_yaml_first(cfg):
     sets = V.verdict_sets(cfg)
     assert sets[0] == V.headline_set(cfg)

@@ -18,15 +18,20 @@ def interval(values, confidence: float) -> tuple[float, float, float]:
 
 
 def share_interval(values, confidence: float) -> tuple[float, float, float]:
-    """interval() of a mean share (an accuracy over drives, photos, routes), clipped to [0, 1], which it cannot leave.
-    Where every sample is 1 (or 0) the t-interval has no width, as if n samples made the share certain; a share in
-    [0, 1] with mean p gives n ones with probability at most p^n, so the bound is the p where that is the
-    two-sided tail: ((1 - confidence) / 2)^(1/n) (12 drives all right: 0.74)."""
+    """(mean, low, high) of a mean share (an accuracy over photos, drives, routes), inside [0, 1].
+    Samples that are each 0 or 1 (right or wrong per photo) are a binomial count: the exact Clopper-Pearson
+    interval. The t-interval's normal approximation covers too little near 0 and 1 (0.92 at n = 240, p = 0.97; one
+    error gave a higher lower bound than none) and has no width where every sample is 1 (12 drives all right:
+    [0.74, 1] here). Shares strictly between (an accuracy per drive): interval(), clipped to [0, 1]."""
+    from scipy.special import betaincinv
+
     v = np.asarray(values, dtype=float)
+    n, tail = len(v), (1.0 - confidence) / 2.0
+    if n and np.all((v == 0.0) | (v == 1.0)):
+        k, m = int(v.sum()), float(v.mean())
+        return (m, float(betaincinv(k, n - k + 1, tail)) if k else 0.0,
+                float(betaincinv(k + 1, n - k, 1.0 - tail)) if k < n else 1.0)
     m, lo, hi = interval(v, confidence)
-    if len(v) and (np.all(v == 1.0) or np.all(v == 0.0)):
-        edge = ((1.0 - confidence) / 2.0) ** (1.0 / len(v))
-        return (m, edge, 1.0) if m == 1.0 else (m, 0.0, 1.0 - edge)
     return m, max(lo, 0.0), min(hi, 1.0)
 
 
