@@ -84,18 +84,23 @@ def failing(cfg, f_t: np.ndarray, duration_s: float) -> np.ndarray:
     return (f_t >= lo) & (f_t < lo + f.failure_share * duration_s)
 
 
+UNKNOWN = -1   # a strategy's road before its branch's first output: no recognition yet
+
+
 def voted(prob: np.ndarray, k: int) -> np.ndarray:
-    """The loop's switching rule on one branch's argmax (a frame with no output keeps the last command). Frames
-    before the branch's first output take that output: the response's first window ends `response_window_s` into
-    the route, inside the start-up transient (`simulation.settle_s`) that the route objective leaves out, so this
-    reaches into the future only where nothing is scored but the state the car enters the scored part with."""
+    """The loop's switching rule on one branch's argmax (a frame with no output keeps the last command; before the
+    branch's first output, UNKNOWN: the response's first window ends settle_s + its warm-up + the window into the
+    route, inside the scored part, and taking that output there would see the future)."""
     pred = np.where(np.isnan(prob).any(axis=1), -1, np.nan_to_num(prob).argmax(axis=1))
-    first = np.argmax(pred >= 0) if (pred >= 0).any() else len(pred)
-    pred[:first] = pred[first] if first < len(pred) else 0
-    for i in range(first, len(pred)):
+    for i in range(1, len(pred)):
         if pred[i] < 0:
             pred[i] = pred[i - 1]
     return rt.majority_vote(pred, k)
+
+
+def commanded(pred: np.ndarray, current_of: np.ndarray) -> np.ndarray:
+    """The current each frame's road calls for; UNKNOWN: the mean of the roads' currents (no road is more likely)."""
+    return np.where(pred == UNKNOWN, current_of.mean(), current_of[np.maximum(pred, 0)])
 
 
 def switch_times(route: rt.Route, f_t: np.ndarray, truth: np.ndarray, pred: np.ndarray) -> list[float]:
@@ -291,7 +296,7 @@ def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, 
                     "objective": d.rs.score(cfg, tr)[1]}
 
         def by_frames(pred: np.ndarray) -> dict:
-            return score(pred, rt.schedule(d.rs.t, d.f_t, current_of[pred]))
+            return score(pred, rt.schedule(d.rs.t, d.f_t, commanded(pred, current_of)))
 
         # the response and the oracle never see the camera: driven once, the same row under every condition
         same = {"response": by_frames(voted(d.resp, c.vote_frames)), "oracle": score(d.truth, current_of[d.under])}
