@@ -61,15 +61,20 @@ def softmax(z: np.ndarray, t: float = 1.0) -> np.ndarray:
 
 
 def reliability(prob: np.ndarray, y: np.ndarray, bins: int = 15) -> tuple[float, list[dict]]:
-    """ECE (sum over bins of |accuracy - confidence| x share of windows) and the per-bin table behind it."""
-    conf, pred = prob.max(axis=1), prob.argmax(axis=1)
+    """ECE (sum over bins of |accuracy - confidence| x share of windows) and the per-bin table behind it. A row whose
+    top probability is shared (a frame with no evidence: uniform) is a guess among the tied roads, right 1 / (ties)
+    of the time when the truth is one of them: argmax's tie-break to the first road would count it right exactly when
+    the truth is road 0."""
+    conf = prob.max(axis=1)
+    top = prob == conf[:, None]
+    hit = top[np.arange(len(y)), y] / top.sum(axis=1)
     edges = np.linspace(0.0, 1.0, bins + 1)
     which = np.clip(np.digitize(conf, edges[1:-1]), 0, bins - 1)
     rows, ece = [], 0.0
     for b in range(bins):
         sel = which == b
         if sel.any():
-            acc, c = float((pred[sel] == y[sel]).mean()), float(conf[sel].mean())
+            acc, c = float(hit[sel].mean()), float(conf[sel].mean())
             ece += sel.mean() * abs(acc - c)
             rows.append({"bin_lo": edges[b], "bin_hi": edges[b + 1], "n": int(sel.sum()), "accuracy": acc,
                          "confidence": c})

@@ -142,6 +142,17 @@ def test_temperature_scaling_recovers_an_overconfident_models_temperature():
     assert sum(r["n"] for r in rows) == len(y)
 
 
+def test_a_frame_without_evidence_is_a_guess_among_the_roads_not_a_vote_for_the_first():
+    """Uniform probabilities (a frame the camera's gate refused) say 1/K and are right 1/K of the time, whatever the
+    road: calibrated. Scored by argmax's tie-break they were right exactly on road 0 (ECE 0.75 on that road, 0.25
+    on the others)."""
+    uniform = np.full((8, 4), 0.25)
+    for road in range(4):
+        assert C.reliability(uniform, np.full(8, road))[0] == pytest.approx(0.0)
+    two = np.array([[0.5, 0.5, 0.0], [0.5, 0.5, 0.0]])       # a tie between two roads: half right if one is true
+    assert C.reliability(two, np.array([1, 2]))[1][0]["accuracy"] == pytest.approx(0.25)
+
+
 def test_linear_model_learns_separable_classes_and_its_interval_stays_in_0_1():
     rng = np.random.default_rng(1)
     y = np.repeat(np.arange(3), 200)
