@@ -314,6 +314,10 @@ class ResponseCfg(Strict):
         longest = max(self.window_s, *self.window_grid_s)
         if self.drive_s < longest + 1.0:  # features.WARMUP_S of filter start-up, then one window
             raise ValueError(f"drive_s = {self.drive_s:g} must be at least the longest window ({longest:g} s) + 1 s")
+        both = sorted(set(self.speeds_m_s) & set(self.test_speeds_m_s))
+        if both:   # the report calls test_speeds_m_s 'never trained on'
+            raise ValueError(f"test_speeds_m_s {both} are also in speeds_m_s: test speeds must be speeds never "
+                             f"trained on")
         return self
 
 

@@ -178,6 +178,7 @@ def test_cnn_trains_deterministically(cfg):
     (["response.sample_rate_hz=300"], "response.sample_rate_hz = 300 must divide"),
     (["response.drive_s=2.5"], "must be at least the longest window"),
     (["response.roads=[asphalt,tarmac]"], "response.roads: 'tarmac' is not a configured road"),
+    (["response.test_speeds_m_s=[10.0,15.0]"], r"test_speeds_m_s \[10.0\] are also in speeds_m_s"),
     (["fusion.response_window_s=3.5"], "fusion.response_window_s = 3.5 must be at most response.drive_s - 1 s"),
 ])
 def test_bad_response_params_get_one_line(override, message):
