@@ -70,13 +70,16 @@ def test_a_measured_road_is_driven_over_one_stretch_of_its_profile_per_split(tmp
     drives, sig = S.simulate_all(c, CURRENTS)
     gravel = [j for j, dr in enumerate(drives) if dr.road == "gravel"]
     assert gravel and all(np.isnan(drives[j].gd_n0_m3) for j in gravel) and np.isfinite(sig[gravel]).all()
-    # a split whose stretch is shorter than its drives is named: those drives repeat it (not independent samples)
+    # a split whose drives together cover more road than its stretch is named: they drive the same road again
     lines = S.repeated_stretches(c, drives, {"gravel": cut})
-    longest = max(S.drive_length_m(c, dr.speed_m_s) for dr in drives)
-    assert [ln.startswith(f"roads.gravel: its {s} stretch") for ln in lines] == [True] * len(lines)
-    assert len(lines) == sum(lengths[s] < longest for s in S.SPLITS) and all("not independent" in ln for ln in lines)
-    half = {s: (d[: len(d) // 8], h[: len(h) // 8]) for s, (d, h) in cut.items()}
-    assert len(S.repeated_stretches(c, drives, {"gravel": half})) == 3
+    covered = {s: sum(S.drive_length_m(c, dr.speed_m_s) for dr in drives if dr.road == "gravel" and dr.split == s)
+               for s in S.SPLITS}
+    named = [s for s in S.SPLITS if covered[s] > lengths[s]]
+    assert named and [ln.split(" drives cover")[0] for ln in lines] == [
+        f"roads.gravel: its {sum(dr.road == 'gravel' and dr.split == s for dr in drives)} {s}" for s in named]
+    assert all("not independent" in ln for ln in lines)
+    roomy = {s: (d * 100.0, h) for s, (d, h) in cut.items()}        # every split 100 times longer: room for all
+    assert S.repeated_stretches(c, drives, {"gravel": roomy}) == []
 
 
 def test_a_drive_is_reproducible_and_its_noise_and_bias_are_the_params(cfg):

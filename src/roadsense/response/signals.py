@@ -140,20 +140,23 @@ def drive_length_m(cfg, speed_m_s: float) -> float:
 
 
 def repeated_stretches(cfg, drives: list[Drive], cut: dict) -> list[str]:
-    """Per measured road and split whose stretch of the profile is shorter than some of its drives: a line saying
-    that those drives repeat one stretch (tiled from its start), so their windows are not independent samples."""
+    """Per measured road and split whose drives cover more road than the split's stretch of the profile (each drive
+    starts at a seeded offset inside it, tiled from its start where the stretch is shorter than the drive): a line
+    saying that the drives cover the same road more than once, so their windows are not independent samples of the
+    road and intervals over drives are narrower than the road's."""
     out = []
     for (road, split), group in _by_road_split(drives).items():
         if road not in cut:
             continue
         d = cut[road][split][0]
         span = float(d[-1] - d[0]) if len(d) > 1 else 0.0
-        tiled = [x for x in group if drive_length_m(cfg, x.speed_m_s) > span]
-        if tiled:
-            out.append(f"roads.{road}: its {split} stretch of the profile is {span:.0f} m, shorter than {len(tiled)} of "
-                       f"its {len(group)} {split} drives (up to {max(drive_length_m(cfg, x.speed_m_s) for x in tiled):.0f} "
-                       "m): those drives repeat one stretch, so their windows are not independent samples of the road "
-                       "and intervals over them are narrower than the road's")
+        total = sum(drive_length_m(cfg, x.speed_m_s) for x in group)
+        if total > span:
+            times = f"{total / span:.1f} times over" if span > 0 else "over and over"
+            out.append(f"roads.{road}: its {len(group)} {split} drives cover {total:.0f} m of road on a {span:.0f} m "
+                       f"stretch of the profile, the same road {times}: their windows are not independent samples "
+                       "of the road and intervals over them are narrower than the road's (a longer profile, or fewer "
+                       "response.realisations, keeps them apart)")
     return out
 
 
