@@ -24,7 +24,7 @@ def trained(tmp_path_factory):
     split = {s: study.windows(cfg, drives, sig, names, s, cfg.response.window_s) for s in S.SPLITS}
     scored = study.train_and_score(cfg, "linear", split, len(names))
     path = tmp_path_factory.mktemp("model") / "model.pt"
-    torch.save(stage.checkpoint(cfg, scored, split["train"], names, cfg.response.window_s), path)
+    torch.save(stage.checkpoint(cfg, scored, split["train"], names, cfg.response.window_s, list(CURRENTS)), path)
     test = next(j for j, d in enumerate(drives) if d.split == "test" and d.road == "pebble")
     return cfg, path, drives[test], sig[test]
 
@@ -115,7 +115,11 @@ def test_a_road_profile_is_driven_through_the_car(trained, tmp_path, capsys):
     assert len(pred) >= 8 and (pred["predicted"] == "pebble").mean() >= 0.5
     sensed = pd.read_csv(tmp_path / "out" / "signals.csv")
     assert list(sensed.columns) == ["time_s", "body_accel_m_s2", "wheel_accel_m_s2", "deflection_m", "speed_m_s"]
-    capsys.readouterr()
+    assert "the recogniser's drives switched between" not in capsys.readouterr().out    # 0.3 A: a trained current
+    assert _cli("--profile", tmp_path / "road.csv", "--speed", 10, "--current", 1.5, "--out", tmp_path / "hi",
+                "--model", model) == 0
+    assert ("--current 1.5 A is outside the 0.05-0.3 A the recogniser's drives switched between"
+            in capsys.readouterr().out)
     assert _cli("--profile", tmp_path / "road.csv", "--out", tmp_path / "x", "--model", model) == 2
     assert "--profile needs --speed" in capsys.readouterr().err
     assert _cli("--profile", tmp_path / "road.csv", "--speed", 10, "--out", tmp_path / "x",
@@ -182,3 +186,30 @@ def test_speeds_the_recogniser_never_saw_are_named(trained, tmp_path, capsys):
                 tmp_path / "kmh", "--model", model) == 0
     lo, hi = min(cfg.response.speeds_m_s), max(cfg.response.speeds_m_s)
     assert f"at speeds outside the {lo:g}-{hi:g} m/s the recogniser was trained on" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("rows, scale, says", [
+    ([2], 1000.0, "deflection disagrees with the other signals (without it they look like training windows): check "
+                  "the units of deflection_m, or of the others"),
+    ([0], 1 / 9.81, "body_accel disagrees with the other signals"),
+    ([0, 1], 1 / 9.81, "deflection disagrees with the other signals")])   # two in g against one in m: it is named
+def test_signals_unlike_any_training_window_are_named(trained, tmp_path, capsys, rows, scale, says):
+    """A column in other units (deflection in mm, accelerations in g) moves its band powers by log(scale^2) against
+    the others', which one car's roughness and speed move together: the windows are still classified, the command
+    says they are unlike every training window and which signal (when one alone) makes them so, and
+    predictions.csv marks them; the same drive in SI units passes without the line. A rough road's body acceleration
+    in g lies inside the trained range of each band power: only their joint distance sees it."""
+    cfg, model, _, sig = trained
+    fs = cfg.response.sample_rate_hz
+    assert _cli("--signals", _signals_csv(tmp_path / "si.csv", sig, fs), "--out", tmp_path / "si", "--model",
+                model) == 0
+    assert "unlike every training window" not in capsys.readouterr().out
+    assert not pd.read_csv(tmp_path / "si" / "predictions.csv")["unseen"].any()
+    odd = sig.copy()
+    odd[rows] *= scale
+    assert _cli("--signals", _signals_csv(tmp_path / "odd.csv", odd, fs), "--out", tmp_path / "odd", "--model",
+                model) == 0
+    out = capsys.readouterr().out
+    pred = pd.read_csv(tmp_path / "odd" / "predictions.csv")
+    assert pred["unseen"].all() and f"{len(pred)} of {len(pred)} window(s) are unlike every training window" in out
+    assert says in out

@@ -39,6 +39,52 @@ def window_starts(n_samples: int, fs: float, window_s: float, hop_s: float) -> n
     return np.arange(first, n_samples - w + 1, hop)
 
 
+def feature_names(signals: list[str], fs: float) -> list[str]:
+    """window_features' columns: each signal x band, then the speed."""
+    return [f"{name} {lo:g}-{hi:g} Hz" for name in signals for lo, hi in bands(fs)] + ["speed"]
+
+
+UNSEEN_FACTOR = 2.0   # a window is unlike training past this x the farthest training window's distance
+
+
+def typical(feats: np.ndarray, signals: list[str]) -> dict:
+    """What training windows look like, for telling a window unlike all of them (`unseen`): the band powers' mean
+    and covariance (shrunk 10 % toward its mean variance, as the camera's feature gate), and the largest Mahalanobis
+    distance of a training window from it, over all signals and with each signal left out. The band powers of one
+    car move together with the road's roughness and speed; a signal in other units (mm, g) moves them apart, which
+    the joint distance sees and a range per feature does not (a rough road's body acceleration in g reads as a
+    smooth road's in m/s^2). A damper current far from the trained ones mostly does not leave it (at the default
+    preset 2 A put 5 % of test windows past it): predict-response checks --current on its own."""
+    x = feats[:, :-1]                                     # the speed has its own check
+    cov = np.atleast_2d(np.cov(x.T))
+    cov = 0.9 * cov + 0.1 * np.eye(len(cov)) * np.trace(cov) / len(cov)
+    out = {"mean": x.mean(axis=0).tolist(), "cov": cov.tolist(), "signals": list(signals), "limit": {}}
+    for name in [None, *signals] if len(signals) > 1 else [None]:
+        out["limit"][name or ""] = float(_distance(x, out, name).max())
+    return out
+
+
+def _distance(x: np.ndarray, t: dict, without: str | None) -> np.ndarray:
+    """Mahalanobis distance of each row of x (band powers) from the training windows, leaving out one signal's."""
+    per = x.shape[1] // len(t["signals"])
+    keep = np.array([j for j in range(x.shape[1]) if without is None or t["signals"][j // per] != without])
+    mu, cov = np.asarray(t["mean"])[keep], np.asarray(t["cov"])[np.ix_(keep, keep)]
+    r = x[:, keep] - mu
+    return np.sqrt(np.einsum("ij,ij->i", r, np.linalg.solve(cov, r.T).T))
+
+
+def unseen(feats: np.ndarray, t: dict) -> tuple[np.ndarray, str | None]:
+    """Windows unlike every training window (distance past UNSEEN_FACTOR x the training windows' largest), and the
+    signal that makes them so: the one without which they look like training windows again (None: no single one)."""
+    x = feats[:, :-1]
+    far = _distance(x, t, None) > UNSEEN_FACTOR * t["limit"][""]
+    if not far.any():
+        return far, None
+    ratio = {name: float(np.median(_distance(x[far], t, name))) / lim for name, lim in t["limit"].items() if name}
+    odd = min(ratio, key=ratio.get) if ratio else None
+    return far, (odd if odd and ratio[odd] <= UNSEEN_FACTOR else None)
+
+
 def window_features(power: np.ndarray, speed: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
     """Per window: log mean band power - log speed for each channel x band, then log speed: (windows, features)."""
     csum = np.concatenate([np.zeros(power.shape[:-1] + (1,)), np.cumsum(power, axis=-1)], axis=-1)

@@ -40,7 +40,8 @@ def load(path: str = paths.RESPONSE_MODEL) -> dict:
 
 def classify(ckpt: dict, sig: np.ndarray, t0: float) -> pd.DataFrame:
     """Per disjoint window of sig ((signals + speed, samples) at the model's rate): its time, mean speed, the
-    calibrated probabilities and the prediction (none while the car stands)."""
+    calibrated probabilities, the prediction (none while the car stands), and `unseen`: unlike every training
+    window (features.unseen; the prediction there is an extrapolation)."""
     fs, w, classes = ckpt["sample_rate_hz"], ckpt["window_s"], ckpt["classes"]
     feats, raw, starts = F.windows_of(sig, fs, w, w, list(range(len(ckpt["signals"]))))
     model = M.from_checkpoint(ckpt)
@@ -51,7 +52,23 @@ def classify(ckpt: dict, sig: np.ndarray, t0: float) -> pd.DataFrame:
                           "predicted": np.where(moving, np.array(classes)[prob.argmax(1)], "")})
     for k, c in enumerate(classes):
         frame[f"p_{c}"] = np.where(moving, prob[:, k], np.nan)
+    if "typical" in ckpt and len(feats):   # (older checkpoints do not say)
+        far, odd = F.unseen(feats, ckpt["typical"])
+        frame["unseen"] = far & moving
+        frame.attrs["odd_signal"] = odd
     return frame
+
+
+def unseen_note(frame: pd.DataFrame) -> str | None:
+    """One line when windows are unlike every training window: how many, and the signal that makes them so."""
+    if "unseen" not in frame or not frame["unseen"].any():
+        return None
+    odd = frame.attrs.get("odd_signal")
+    which = (f"{odd} disagrees with the other signals (without it they look like training windows): check the units "
+             f"of {measured.COLUMNS[odd]}, or of the others" if odd
+             else "check the units (m/s^2, m), the damper current and the sensors")
+    return (f"predict-response: {int(frame['unseen'].sum())} of {len(frame)} window(s) are unlike every training "
+            f"window, so their predictions are extrapolations: {which}")
 
 
 def run(cfg, signals_csv: str | None, profile_csv: str | None, speed_m_s: float | None, current_a: float,
@@ -86,6 +103,9 @@ def _run(cfg, signals_csv, profile_csv, speed_m_s, current_a, out_dir: Path, mod
     if outside:
         print(f"predict-response: {outside} window(s) at speeds outside the {lo:g}-{hi:g} m/s the recogniser was "
               "trained on: read with care (is speed_m_s in m/s, not km/h?)")
+    note = unseen_note(frame)
+    if note:
+        print(note)
     counts = frame["predicted"].replace("", "standing").value_counts()
     print(f"predict-response: {len(frame)} windows of {ckpt['window_s']:g} s from {source}: "
           + ", ".join(f"{k} {v}" for k, v in counts.items()) + f"; {out_dir / 'predictions.csv'}")
@@ -100,6 +120,11 @@ def _drive(cfg, profile_csv: str, speed_m_s: float | None, current_a: float, use
                          "the car standing): the speed the profile is driven at")
     if not 0.0 <= current_a <= 2.0:
         raise InputError(f"--current {current_a:g}: the MR damper takes 0-2 A")
+    lo, hi = ckpt.get("current_range_a", (0.0, 2.0))     # (older checkpoints do not say)
+    if not lo - 0.05 <= current_a <= hi + 0.05:
+        print(f"predict-response: --current {current_a:g} A is outside the {lo:.3g}-{hi:.3g} A the recogniser's drives "
+              "switched between (the roads' GA currents): the damper moves the band powers as much as a road class "
+              "does, so read the predictions with care")
     if cfg.response.sample_rate_hz != ckpt["sample_rate_hz"]:
         raise InputError(f"response.sample_rate_hz = {cfg.response.sample_rate_hz:g} but the trained recogniser reads "
                          f"{ckpt['sample_rate_hz']:g} Hz: rerun the response stages")

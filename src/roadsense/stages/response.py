@@ -10,6 +10,7 @@ from tqdm import tqdm
 from .. import paths
 from ..io import InputError, atomic_path, read_json, write_csv, write_json
 from .. import calibration as C
+from ..response import features as F
 from ..response import signals as S
 from ..response import study
 from ..run_record import stage_run
@@ -49,13 +50,22 @@ def load_drives(path=paths.RESPONSE_DRIVES) -> tuple[list[S.Drive], np.ndarray]:
     return drives, d["signals"]
 
 
-def checkpoint(cfg, chosen: study.Scored, train: study.Windows, names: list[str], window_s: float) -> dict:
-    """What predict-response needs to rebuild and run the recogniser (models.from_checkpoint)."""
+def drive_currents(path=paths.RESPONSE_DRIVES) -> list[float]:
+    """The damper currents the drives switched between (the roads' GA currents)."""
+    return [float(a) for a in np.load(path)["currents_a"]]
+
+
+def checkpoint(cfg, chosen: study.Scored, train: study.Windows, names: list[str], window_s: float,
+               currents: list[float]) -> dict:
+    """What predict-response needs to rebuild and run the recogniser (models.from_checkpoint) and to tell input unlike
+    its training drives (currents: the damper currents they switched between)."""
     r = cfg.response
     return {"kind": r.model, "state_dict": chosen.model.state_dict(), "temperature": chosen.temperature,
             "classes": names, "signals": list(r.signals), "window_s": window_s, "sample_rate_hz": r.sample_rate_hz,
             "n_features": train.feats.shape[1], "n_channels": train.raw.shape[1] - 1,
-            "speed_range_m_s": [min(r.speeds_m_s), max(r.speeds_m_s)]}
+            "speed_range_m_s": [min(r.speeds_m_s), max(r.speeds_m_s)],
+            "typical": F.typical(train.feats, list(r.signals)),
+            "current_range_a": [min(currents), max(currents)]}
 
 
 def recogniser(cfg) -> None:
@@ -103,7 +113,7 @@ def recogniser(cfg) -> None:
             rel += [{"probabilities": label, **row} for row in C.reliability(prob, chosen.test.label)[1]]
         write_csv(paths.RESPONSE_RELIABILITY, pd.DataFrame(rel))
         for path, w in ((paths.RESPONSE_MODEL, r.window_s), (paths.RESPONSE_ROUTE_MODEL, route_w)):
-            save(checkpoint(cfg, at[w][1], at[w][0]["train"], names, w), path)   # bytes that depend on it only
+            save(checkpoint(cfg, at[w][1], at[w][0]["train"], names, w, drive_currents()), path)   # bytes that depend on it only
         diff = study.paired_difference(scored["linear"], scored["cnn"], conf_level)
         result = {"model": r.model, **{f"{k}.{key}": v for k, m in metrics.items() for key, v in m.items()},
                   **dict(zip(("linear_minus_cnn", "linear_minus_cnn_lo", "linear_minus_cnn_hi"), diff))}
