@@ -64,6 +64,21 @@ def test_adabn_takes_the_first_layers_statistics_from_the_photos_and_nothing_els
     assert all(torch.equal(v, again.state_dict()[k]) for k, v in after.items())   # deterministic
 
 
+def test_adabn_weighs_each_batch_by_its_photos():
+    """A short last batch (4 photos after two of 16) counts as its 4 photos: the running mean is the photos' own
+    channel mean, not the mean of the three batches' means."""
+    g = torch.Generator().manual_seed(2)
+    data = [torch.rand(16, 3, 32, 32, generator=g), torch.rand(16, 3, 32, 32, generator=g),
+            torch.rand(4, 3, 32, 32, generator=g) + 1.0]
+    model = _model()
+    first_conv = next(m for m in model.modules() if isinstance(m, nn.Conv2d))
+    first_bn = next(m for m in model.modules() if isinstance(m, nn.BatchNorm2d))
+    with torch.no_grad():
+        feats = torch.cat([first_conv(x) for x in data])
+    adapt.adabn(model, lambda: iter(data), _no_autocast)
+    torch.testing.assert_close(first_bn.running_mean, feats.mean((0, 2, 3)), rtol=1e-5, atol=1e-6)
+
+
 def test_tent_moves_only_the_batchnorm_affine_parameters_and_lowers_the_entropy():
     batches = _batches()
     bn_only = adapt.adabn(_model(), batches, _no_autocast)

@@ -36,14 +36,19 @@ def _bn_train_only(model: nn.Module) -> list[nn.modules.batchnorm._BatchNorm]:
 
 @torch.no_grad()
 def adabn(model: nn.Module, batches: Callable[[], Iterable[torch.Tensor]], autocast) -> nn.Module:
-    """Re-estimate every BN layer's running mean and variance on `batches()` (CNN inputs); returns the model in
-    eval mode. The momentum is restored afterwards, so the model saves and trains as before."""
+    """Re-estimate every BN layer's running mean and variance on `batches()` (CNN inputs): the batches' statistics
+    averaged with weights of their sizes (torch's momentum None weighs every batch alike: 100 photos at a batch of 64
+    gave the last 36 half the weight); returns the model in eval mode. The momentum is restored afterwards, so the
+    model saves and trains as before."""
     bns = _bn_train_only(model)
     momenta = [m.momentum for m in bns]
     for m in bns:
         m.reset_running_stats()
-        m.momentum = None          # cumulative average: the mean of the batches' statistics
+    seen = 0
     for x in batches():
+        seen += len(x)
+        for m in bns:              # a running mean weighted by batch size: a short last batch counts as its photos
+            m.momentum = len(x) / seen
         with autocast():
             model(x)
     for m, mom in zip(bns, momenta):
