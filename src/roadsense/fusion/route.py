@@ -91,9 +91,9 @@ def voted(prob: np.ndarray, k: int) -> np.ndarray:
     """The loop's switching rule on one branch's argmax (a frame with no output keeps the last command; before the
     branch's first output, UNKNOWN: the response's first window ends settle_s + its warm-up + the window into the
     route, inside the scored part, and taking that output there would see the future)."""
-    pred = np.where(np.isnan(prob).any(axis=1), -1, np.nan_to_num(prob).argmax(axis=1))
+    pred = np.where(np.isnan(prob).any(axis=1), UNKNOWN, np.nan_to_num(prob).argmax(axis=1))
     for i in range(1, len(pred)):
-        if pred[i] < 0:
+        if pred[i] == UNKNOWN:
             pred[i] = pred[i - 1]
     return rt.majority_vote(pred, k)
 
