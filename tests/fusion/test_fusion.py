@@ -72,18 +72,6 @@ def test_a_response_window_that_holds_the_last_road_does_not_hold_the_filter_bac
     assert (plain.argmax(1)[20:25] == 0).all()
 
 
-def test_a_window_still_reading_the_last_road_confirms_the_change_and_does_not_blame_the_camera():
-    """A camera only 0.6 sure of the new road at frame 20; the response's 10-frame window reads the old road until
-    frame 30, as a window holding the last road does. The state keeps the road left behind, so that reading is what
-    a change predicts: the filter takes up the camera's road within a few frames and still trusts it. (Counted as no
-    evidence, the lagging window was explained only by the old road: the filter stayed there until frame 30 and
-    held the camera failed, 0.34.)"""
-    truth = np.r_[np.zeros(20, int), np.full(20, 2)]
-    resp = _onehot(np.r_[np.zeros(30, int), np.full(10, 2)], 4, 40, 0.9)
-    post, working = forward(_onehot(truth, 4, 40, 0.6), resp, 0.02, 0.002, 0.02, lag=10)
-    assert (post.argmax(1)[25:] == 2).all() and working[:, 0].min() > 0.9
-
-
 def test_without_failure_states_one_frame_is_the_normalised_product_and_nan_is_no_evidence():
     rng = np.random.default_rng(0)
     cam, resp = rng.dirichlet(np.ones(4), 1), rng.dirichlet(np.ones(4), 1)

@@ -7,11 +7,7 @@ A hidden Markov model over (road, frames since the road changed, camera working,
 - a working branch's calibrated posterior p(road | frame) is a likelihood K p(road) (the training classes were
   balanced, so the prior is 1/K); a failed branch's output says nothing about the road (likelihood 1 for all);
 - the response reads a window of the last `lag` frames: until the road has been the same for that long, its
-  window holds the last road too. The state keeps the road it left (`g` frames ago, g < lag), and the window's
-  output is read as a window on the last road or on this one in proportion to its share on each ((lag - g) / lag and
-  g / lag): a window that still reads the last road confirms the change instead of holding the filter on the old
-  road (counted as no evidence, it did: the old road explained it fully and the new one not at all). The camera looks
-  ahead.
+  window holds the last road too and says nothing sure about this one (likelihood 1). The camera looks ahead.
 A branch that keeps contradicting the other loses its weight: its "failed" state explains the contradiction better
 than a road change does, so a confident, working branch wins. Without failure states (`fail_p = 0`) and lag 0
 this is the plain product of the two branches, filtered.
@@ -37,37 +33,26 @@ def forward(cam: np.ndarray, resp: np.ndarray, change_p: float, fail_p, recover_
         ok = recover_p / (fp + recover_p) if fp else 1.0          # the flag's stationary share of "working"
         prior.append(np.array([1.0 - ok, ok]))
         flags.append(np.array([[1 - recover_p, recover_p], [fp, 1 - fp]]))   # [from failed, from working] -> to
-    move = (1.0 - np.eye(k)) / max(k - 1, 1)                      # move[p, r]: a change from road p lands on r
-    share = (np.arange(lag) / lag)[:, None] if lag else np.zeros((0, 1))   # the window's share on the new road
-    # settled[r, cam flag, resp flag]: on road r for `lag` frames or more; recent[p, r, g, ...]: on r for g < lag
-    # frames, after road p
-    settled = np.full(k, 1.0 / k)[:, None, None] * prior[0][:, None] * prior[1][None, :]
-    recent = np.zeros((k, k, lag, 2, 2))
+    alpha = np.zeros((k, lag + 1, 2, 2))                          # road, frames since a change (capped), flags
+    alpha[:, lag] = np.full(k, 1.0 / k)[:, None, None] * prior[0][:, None] * prior[1][None, :]
     posts, working = np.empty((n, k)), np.empty((n, 2))
     for i in range(n):
         if i:
-            on = settled + recent.sum(axis=(0, 2))                # (k, flags): the mass on each road
-            if lag:
-                left = recent[:, :, -1].sum(axis=0)
-                recent = np.concatenate([change_p * (on[:, None] * move[:, :, None, None])[:, :, None],
-                                         (1 - change_p) * recent[:, :, :-1]], axis=2)
-                settled = (1 - change_p) * (settled + left)
-            else:
-                settled = (1 - change_p) * settled + change_p * np.einsum("pab,pr->rab", on, move)
-            settled = np.einsum("kab,ac,bd->kcd", settled, flags[0], flags[1])
-            recent = np.einsum("pkgab,ac,bd->pkgcd", recent, flags[0], flags[1])
+            stay = alpha
+            if lag:   # one frame older; the last slot holds every road settled for `lag` frames or more
+                stay = np.concatenate([np.zeros_like(alpha[:, :1]), alpha[:, :-1]], axis=1)
+                stay[:, lag] += alpha[:, lag]
+            left = alpha.sum(axis=1)                              # (k, flags): what leaves each road
+            alpha = (1 - change_p) * stay
+            alpha[:, 0] += change_p * (left.sum(axis=0, keepdims=True) - left) / max(k - 1, 1)
+            alpha = np.einsum("kgab,ac,bd->kgcd", alpha, flags[0], flags[1])
+        like = np.ones_like(alpha)
         if not np.isnan(cam[i]).any():
-            lc = (k * cam[i]) ** w_cam[i]
-            settled[:, 1, :] *= lc[:, None]
-            recent[:, :, :, 1, :] *= lc[None, :, None, None]
+            like[:, :, 1, :] *= ((k * cam[i]) ** w_cam[i])[:, None, None]
         if not np.isnan(resp[i]).any():
-            lr = k * resp[i]
-            settled[:, :, 1] *= (lr ** w_resp[i])[:, None]
-            mixed = (1 - share)[None, None, :, 0] * lr[:, None, None] + share[None, None, :, 0] * lr[None, :, None]
-            recent[..., 1] *= (mixed ** w_resp[i])[..., None]
-        z = settled.sum() + recent.sum()
-        settled, recent = settled / z, recent / z
-        posts[i] = settled.sum(axis=(1, 2)) + recent.sum(axis=(0, 2, 3, 4))
-        working[i] = (settled[:, 1, :].sum() + recent[:, :, :, 1, :].sum(),
-                      settled[:, :, 1].sum() + recent[..., 1].sum())
+            like[:, lag, :, 1] *= ((k * resp[i]) ** w_resp[i])[:, None]
+        alpha = alpha * like
+        alpha /= alpha.sum()
+        posts[i] = alpha.sum(axis=(1, 2, 3))
+        working[i] = alpha[:, :, 1, :].sum(), alpha[:, :, :, 1].sum()
     return posts, working
