@@ -6,11 +6,13 @@ from __future__ import annotations
 import numpy as np
 
 
-def temperature(val_logits: np.ndarray, y: np.ndarray) -> float:
+def temperature(val_logits: np.ndarray, y: np.ndarray, independent: int | None = None) -> float:
     """The T > 0 that minimises the validation NLL of softmax(logits / T) (L-BFGS on log T), but never sharper than
     a mean validation confidence of 1 - 1/(N + 2), Laplace's estimate of the accuracy when all N are right: where
     every validation sample is right the NLL falls without limit as T -> 0 (T = 0.065 on separable toy logits,
-    probabilities of 1 - 1e-30 that no filter downstream could outweigh), and N samples cannot support more."""
+    probabilities of 1 - 1e-30 that no filter downstream could outweigh), and N samples cannot support more.
+    independent: N when the rows are not independent samples (the windows of a drive share its road: N = drives);
+    default, the rows."""
     import torch
     from torch import nn
 
@@ -25,7 +27,8 @@ def temperature(val_logits: np.ndarray, y: np.ndarray) -> float:
         return loss
 
     opt.step(closure)
-    return _no_sharper(np.asarray(val_logits, dtype=np.float64), float(log_t.detach().exp()), 1.0 - 1.0 / (len(y) + 2))
+    n = len(y) if independent is None else independent
+    return _no_sharper(np.asarray(val_logits, dtype=np.float64), float(log_t.detach().exp()), 1.0 - 1.0 / (n + 2))
 
 
 def _no_sharper(z: np.ndarray, t: float, cap: float) -> float:

@@ -203,3 +203,6 @@ def test_temperature_never_sharpens_past_what_all_right_validation_supports():
     def nll(t_):
         return -np.log(C.softmax(z, t_)[np.arange(300), y]).mean()
     assert nll(t / 2) < nll(t)                               # the NLL alone would have gone sharper
+    # the same 300 rows as the windows of 12 drives: 12 independent samples support 1 - 1/14, no more
+    t12 = C.temperature(z, y, independent=12)
+    assert C.softmax(z, t12).max(axis=1).mean() == pytest.approx(1 - 1 / 14, abs=1e-6) and t12 > t

@@ -82,7 +82,7 @@ class Scored:
 def train_and_score(cfg, kind: str, split_windows: dict[str, Windows], n_classes: int, progress=None) -> Scored:
     model = fit(cfg, kind, split_windows["train"], n_classes, progress)
     val = split_windows["val"]
-    t = C.temperature(M.logits(model, inputs(kind, val)), val.label)
+    t = C.temperature(M.logits(model, inputs(kind, val)), val.label, independent=len(np.unique(val.drive)))
     test = split_windows["test"]
     return Scored(model, t, M.logits(model, inputs(kind, test)), test)
 
