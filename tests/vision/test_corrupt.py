@@ -27,9 +27,14 @@ def smooth():
     return (out / 4 * 200 + 25).astype(np.uint8)
 
 
-@pytest.mark.parametrize("kind", CORRUPTIONS)
-def test_each_corruption_grows_with_severity_and_is_reproducible(smooth, kind):
-    frames, change = smooth, []
+@pytest.mark.parametrize("kind, size", [(k, 64) for k in CORRUPTIONS]
+                         + [("motion_blur", 32)])      # its kernel scales with the frame: at 32 px 1 and 2 were one
+def test_each_corruption_grows_with_severity_and_is_reproducible(smooth, kind, size):
+    import cv2
+
+    frames = smooth if size == 64 else np.stack([cv2.resize(f, (size, size), interpolation=cv2.INTER_AREA)
+                                                 for f in smooth])
+    change = []
     for sev in SEVERITIES:
         out = corrupt(frames, kind, sev, seed=3)
         assert out.shape == frames.shape and out.dtype == np.uint8

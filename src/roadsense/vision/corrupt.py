@@ -46,7 +46,7 @@ def corrupt(images: np.ndarray, kind: str, severity: int, seed: int) -> np.ndarr
         a = _FOG[s] * (0.7 + 0.3 * density)
         x = x * (1 - a) + 0.8 * a
     elif kind == "motion_blur":
-        k = max(3, int(round(_BLUR[s] * h)) | 1)
+        k = max(3 + 2 * s, int(round(_BLUR[s] * h)) | 1)   # odd, and longer at each severity at any image size
         kernel = np.full((k, 1), 1.0 / k, np.float32)     # vertical: the road moves down the frame
         x = np.stack([cv2.filter2D(img, -1, kernel, borderType=cv2.BORDER_REFLECT) for img in x])
     elif kind == "dirt":
