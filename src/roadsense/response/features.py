@@ -45,6 +45,7 @@ def feature_names(signals: list[str], fs: float) -> list[str]:
 
 
 UNSEEN_FACTOR = 2.0   # a window is unlike training past this x the farthest training window's distance
+UNSEEN_MARGIN = 1.0   # ... or with a band power past every training window's by this much in log (a factor e)
 
 
 def typical(feats: np.ndarray, signals: list[str]) -> dict:
@@ -53,12 +54,16 @@ def typical(feats: np.ndarray, signals: list[str]) -> dict:
     distance of a training window from it, over all signals and with each signal left out. The band powers of one
     car move together with the road's roughness and speed; a signal in other units (mm, g) moves them apart, which
     the joint distance sees and a range per feature does not (a rough road's body acceleration in g reads as a
-    smooth road's in m/s^2). A damper current far from the trained ones mostly does not leave it (at the default
-    preset 2 A put 5 % of test windows past it): predict-response checks --current on its own."""
+    smooth road's in m/s^2). A road rougher (or smoother) than every trained one moves them together, along the
+    direction roughness spreads them most, and the distance misses it: so each band power's training range is kept
+    too (16 x the roughest class read as it, unflagged, before). A damper current far from the trained ones mostly
+    leaves neither (at the default preset 2 A put 5 % of test windows past the distance): predict-response checks
+    --current on its own."""
     x = feats[:, :-1]                                     # the speed has its own check
     cov = np.atleast_2d(np.cov(x.T))
     cov = 0.9 * cov + 0.1 * np.eye(len(cov)) * np.trace(cov) / len(cov)
-    out = {"mean": x.mean(axis=0).tolist(), "cov": cov.tolist(), "signals": list(signals), "limit": {}}
+    out = {"mean": x.mean(axis=0).tolist(), "cov": cov.tolist(), "signals": list(signals), "limit": {},
+           "lo": x.min(axis=0).tolist(), "hi": x.max(axis=0).tolist()}
     for name in [None, *signals] if len(signals) > 1 else [None]:
         out["limit"][name or ""] = float(_distance(x, out, name).max())
     return out
@@ -73,16 +78,24 @@ def _distance(x: np.ndarray, t: dict, without: str | None) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", r, np.linalg.solve(cov, r.T).T))
 
 
-def unseen(feats: np.ndarray, t: dict) -> tuple[np.ndarray, str | None]:
-    """Windows unlike every training window (distance past UNSEEN_FACTOR x the training windows' largest), and the
-    signal that makes them so: the one without which they look like training windows again (None: no single one)."""
+def unseen(feats: np.ndarray, t: dict) -> tuple[np.ndarray, str | None, str | None]:
+    """Windows unlike every training window: their distance past UNSEEN_FACTOR x the training windows' largest, or a
+    band power past the training range by UNSEEN_MARGIN. Also the signal that makes them so (the one without which
+    they are near training windows again; None: no single one), and the side ("above", "below") where most of them
+    leave the range (None: inside it)."""
     x = feats[:, :-1]
-    far = _distance(x, t, None) > UNSEEN_FACTOR * t["limit"][""]
+    excess = np.maximum(x - np.asarray(t["hi"]), 0.0) - np.maximum(np.asarray(t["lo"]) - x, 0.0)
+    beyond = (np.abs(excess) > UNSEEN_MARGIN).any(axis=1)
+    far = (_distance(x, t, None) > UNSEEN_FACTOR * t["limit"][""]) | beyond
     if not far.any():
-        return far, None
+        return far, None, None
+    side = None
+    if beyond.any():
+        up = (excess[beyond] > UNSEEN_MARGIN).sum()
+        side = "above" if up >= (excess[beyond] < -UNSEEN_MARGIN).sum() else "below"
     ratio = {name: float(np.median(_distance(x[far], t, name))) / lim for name, lim in t["limit"].items() if name}
     odd = min(ratio, key=ratio.get) if ratio else None
-    return far, (odd if odd and ratio[odd] <= UNSEEN_FACTOR else None)
+    return far, (odd if odd and ratio[odd] <= UNSEEN_FACTOR else None), side
 
 
 def window_features(power: np.ndarray, speed: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:

@@ -53,9 +53,9 @@ def classify(ckpt: dict, sig: np.ndarray, t0: float) -> pd.DataFrame:
     for k, c in enumerate(classes):
         frame[f"p_{c}"] = np.where(moving, prob[:, k], np.nan)
     if "typical" in ckpt and len(feats):   # (older checkpoints do not say)
-        far, odd = F.unseen(feats, ckpt["typical"])
+        far, odd, side = F.unseen(feats, ckpt["typical"])
         frame["unseen"] = far & moving
-        frame.attrs["odd_signal"] = odd
+        frame.attrs["odd_signal"], frame.attrs["side"] = odd, side
     return frame
 
 
@@ -63,10 +63,16 @@ def unseen_note(frame: pd.DataFrame) -> str | None:
     """One line when windows are unlike every training window: how many, and the signal that makes them so."""
     if "unseen" not in frame or not frame["unseen"].any():
         return None
-    odd = frame.attrs.get("odd_signal")
-    which = (f"{odd} disagrees with the other signals (without it they look like training windows): check the units "
-             f"of {measured.COLUMNS[odd]}, or of the others" if odd
-             else "check the units (m/s^2, m), the damper current and the sensors")
+    odd, side = frame.attrs.get("odd_signal"), frame.attrs.get("side")
+    if odd:
+        which = (f"{odd} disagrees with the other signals (without it they look like training windows): check the "
+                 f"units of {measured.COLUMNS[odd]}, or of the others")
+    elif side:
+        rough, most = ("rougher", "roughest") if side == "above" else ("smoother", "smoothest")
+        which = (f"their band powers lie {side} every training window's (a road {rough} than every trained road "
+                 f"reads as the {most} one; or signals in other units)")
+    else:
+        which = "check the units (m/s^2, m), the damper current and the sensors"
     return (f"predict-response: {int(frame['unseen'].sum())} of {len(frame)} window(s) are unlike every training "
             f"window, so their predictions are extrapolations: {which}")
 
