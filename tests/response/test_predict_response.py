@@ -189,10 +189,10 @@ def test_speeds_the_recogniser_never_saw_are_named(trained, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("rows, scale, says", [
-    ([2], 1000.0, "deflection disagrees with the other signals (without it they look like training windows): check "
-                  "the units of deflection_m, or of the others"),
+    ([2], 1000.0, "deflection disagrees with the other signals (it alone leaves what training saw): check the "
+                  "units of deflection_m, or of the others"),
     ([0], 1 / 9.81, "body_accel disagrees with the other signals"),
-    ([0, 1], 1 / 9.81, "deflection disagrees with the other signals")])   # two in g against one in m: it is named
+    ([0, 1], 1 / 9.81, "accel disagrees with the other signals")])   # both in g: the one that leaves the range
 def test_signals_unlike_any_training_window_are_named(trained, tmp_path, capsys, rows, scale, says):
     """A column in other units (deflection in mm, accelerations in g) moves its band powers by log(scale^2) against
     the others', which one car's roughness and speed move together: the windows are still classified, the command
@@ -213,3 +213,20 @@ def test_signals_unlike_any_training_window_are_named(trained, tmp_path, capsys,
     pred = pd.read_csv(tmp_path / "odd" / "predictions.csv")
     assert pred["unseen"].all() and f"{len(pred)} of {len(pred)} window(s) are unlike every training window" in out
     assert says in out
+
+
+def test_a_road_rougher_than_every_trained_one_is_named(trained, tmp_path, capsys):
+    """16 x the roughest class's Gd(n0): every signal's band powers rise together, along the direction roughness
+    spreads the training windows most, so only the per-band range sees it; the line says so instead of blaming a
+    signal's units. The roughest class itself passes."""
+    cfg, model, _, _ = trained
+    for name, factor in (("D", 1.0), ("past_D", 16.0)):
+        d, z = iso8608.synthesize(120.0, 0.05, cfg.iso8608.gd_n0_m3["D"] * factor, cfg.iso8608.band_cycles_per_m, 5)
+        pd.DataFrame({"distance_m": d, "elevation_m": z}).to_csv(tmp_path / f"{name}.csv", index=False)
+        assert _cli("--profile", tmp_path / f"{name}.csv", "--speed", 15, "--current", 0.1, "--out",
+                    tmp_path / name, "--model", model) == 0
+        out = capsys.readouterr().out
+        if factor == 1.0:
+            assert "unlike every training window" not in out
+        else:
+            assert "lie above every training window's (a road rougher than every trained road" in out

@@ -80,22 +80,25 @@ def _distance(x: np.ndarray, t: dict, without: str | None) -> np.ndarray:
 
 def unseen(feats: np.ndarray, t: dict) -> tuple[np.ndarray, str | None, str | None]:
     """Windows unlike every training window: their distance past UNSEEN_FACTOR x the training windows' largest, or a
-    band power past the training range by UNSEEN_MARGIN. Also the signal that makes them so (the one without which
-    they are near training windows again; None: no single one), and the side ("above", "below") where most of them
-    leave the range (None: inside it)."""
+    band power past the training range by UNSEEN_MARGIN. Also what makes them so: the side ("above", "below") when
+    two or more signals leave the range that way (the road, not a signal: all of them move with the roughness), else
+    the one signal that leaves it, or without which they are near training windows again (None: no single one)."""
     x = feats[:, :-1]
     excess = np.maximum(x - np.asarray(t["hi"]), 0.0) - np.maximum(np.asarray(t["lo"]) - x, 0.0)
     beyond = (np.abs(excess) > UNSEEN_MARGIN).any(axis=1)
     far = (_distance(x, t, None) > UNSEEN_FACTOR * t["limit"][""]) | beyond
     if not far.any():
         return far, None, None
-    side = None
-    if beyond.any():
-        up = (excess[beyond] > UNSEEN_MARGIN).sum()
-        side = "above" if up >= (excess[beyond] < -UNSEEN_MARGIN).sum() else "below"
+    per, names = x.shape[1] // len(t["signals"]), t["signals"]
+    for side, sign in (("above", 1.0), ("below", -1.0)):
+        out = {names[j // per] for j in np.flatnonzero((sign * excess[far] > UNSEEN_MARGIN).any(axis=0))}
+        if len(out) >= 2:
+            return far, None, side
+        if len(out) == 1:
+            return far, out.pop(), None
     ratio = {name: float(np.median(_distance(x[far], t, name))) / lim for name, lim in t["limit"].items() if name}
     odd = min(ratio, key=ratio.get) if ratio else None
-    return far, (odd if odd and ratio[odd] <= UNSEEN_FACTOR else None), side
+    return far, (odd if odd and ratio[odd] <= UNSEEN_FACTOR else None), None
 
 
 def window_features(power: np.ndarray, speed: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:

@@ -65,8 +65,8 @@ def unseen_note(frame: pd.DataFrame) -> str | None:
         return None
     odd, side = frame.attrs.get("odd_signal"), frame.attrs.get("side")
     if odd:
-        which = (f"{odd} disagrees with the other signals (without it they look like training windows): check the "
-                 f"units of {measured.COLUMNS[odd]}, or of the others")
+        which = (f"{odd} disagrees with the other signals (it alone leaves what training saw): check the units of "
+                 f"{measured.COLUMNS[odd]}, or of the others")
     elif side:
         rough, most = ("rougher", "roughest") if side == "above" else ("smoother", "smoothest")
         which = (f"their band powers lie {side} every training window's (a road {rough} than every trained road "
