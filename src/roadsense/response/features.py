@@ -39,18 +39,13 @@ def window_starts(n_samples: int, fs: float, window_s: float, hop_s: float) -> n
     return np.arange(first, n_samples - w + 1, hop)
 
 
-def feature_names(signals: list[str], fs: float) -> list[str]:
-    """window_features' columns: each signal x band, then the speed."""
-    return [f"{name} {lo:g}-{hi:g} Hz" for name in signals for lo, hi in bands(fs)] + ["speed"]
-
-
 UNSEEN_FACTOR = 2.0   # a window is unlike training past this x the farthest training window's distance
 UNSEEN_MARGIN = 1.0   # ... or with a band power past every training window's by this much in log (a factor e)
 
 
 def typical(feats: np.ndarray, signals: list[str]) -> dict:
     """What training windows look like, for telling a window unlike all of them (`unseen`): the band powers' mean
-    and covariance (shrunk 10 % toward its mean variance, as the camera's feature gate), and the largest Mahalanobis
+    and covariance (shrunk toward its mean variance as the camera's feature gate's: quality.shrunk), and the largest Mahalanobis
     distance of a training window from it, over all signals and with each signal left out. The band powers of one
     car move together with the road's roughness and speed; a signal in other units (mm, g) moves them apart, which
     the joint distance sees and a range per feature does not (a rough road's body acceleration in g reads as a
@@ -59,9 +54,10 @@ def typical(feats: np.ndarray, signals: list[str]) -> dict:
     too (16 x the roughest class read as it, unflagged, before). A damper current far from the trained ones mostly
     leaves neither (at the default preset 2 A put 5 % of test windows past the distance): predict-response checks
     --current on its own."""
+    from ..vision.quality import shrunk
+
     x = feats[:, :-1]                                     # the speed has its own check
-    cov = np.atleast_2d(np.cov(x.T))
-    cov = 0.9 * cov + 0.1 * np.eye(len(cov)) * np.trace(cov) / len(cov)
+    cov = shrunk(np.atleast_2d(np.cov(x.T)))
     out = {"mean": x.mean(axis=0).tolist(), "cov": cov.tolist(), "signals": list(signals), "limit": {},
            "lo": x.min(axis=0).tolist(), "hi": x.max(axis=0).tolist()}
     for name in [None, *signals] if len(signals) > 1 else [None]:

@@ -67,6 +67,11 @@ class Gate:
 SHRINK = 0.1   # covariance shrinkage toward its mean variance: dead ReLU units make the sample covariance singular
 
 
+def shrunk(cov: np.ndarray) -> np.ndarray:
+    """cov moved SHRINK of the way toward its mean variance times the identity (invertible, as estimated)."""
+    return (1 - SHRINK) * cov + SHRINK * np.trace(cov) / len(cov) * np.eye(len(cov))
+
+
 @dataclass(frozen=True)
 class FeatureGate:
     means: np.ndarray       # (K, D) class means of the training features
@@ -81,7 +86,7 @@ class FeatureGate:
         means = np.stack([train[labels == k].mean(axis=0) for k in classes]).astype(np.float64)
         centred = train - means[np.searchsorted(classes, labels)]
         cov = centred.T @ centred / max(len(centred) - len(classes), 1)
-        cov = (1 - SHRINK) * cov + SHRINK * np.trace(cov) / len(cov) * np.eye(len(cov))
+        cov = shrunk(cov)
         vals, vecs = np.linalg.eigh(cov)
         whiten = (vecs / np.sqrt(np.maximum(vals, 1e-12 * vals.max()))).T
         gate = FeatureGate(means, whiten, np.inf)
