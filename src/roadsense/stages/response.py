@@ -112,8 +112,9 @@ def recogniser(cfg) -> None:
                             (f"temperature {chosen.temperature:.2f}", chosen.prob)):
             rel += [{"probabilities": label, **row} for row in C.reliability(prob, chosen.test.label)[1]]
         write_csv(paths.RESPONSE_RELIABILITY, pd.DataFrame(rel))
+        currents = drive_currents()
         for path, w in ((paths.RESPONSE_MODEL, r.window_s), (paths.RESPONSE_ROUTE_MODEL, route_w)):
-            save(checkpoint(cfg, at[w][1], at[w][0]["train"], names, w, drive_currents()), path)   # bytes that depend on it only
+            save(checkpoint(cfg, at[w][1], at[w][0]["train"], names, w, currents), path)   # bytes that depend on it only
         diff = study.paired_difference(scored["linear"], scored["cnn"], conf_level)
         result = {"model": r.model, **{f"{k}.{key}": v for k, m in metrics.items() for key, v in m.items()},
                   **dict(zip(("linear_minus_cnn", "linear_minus_cnn_lo", "linear_minus_cnn_hi"), diff))}
