@@ -53,16 +53,16 @@ def control(cfg) -> None:
         shift_px = c.frame_shift_px * meta["image_size"] / 228.0
         frames_img = np.stack([apply_params(imgs[i], {**NEUTRAL, "shift_y_px": a * shift_px})
                                for i, a in zip(pick, along)])
-        probs, cnn_classes = recogniser(frames_img), recogniser.classes
+        probs = recogniser(frames_img)   # columns in `classes` order (originals_for)
         f_pred = probs.argmax(1)
         f_cmd = rt.majority_vote(f_pred, c.vote_frames)
 
         table4 = {r: float(read_json(paths.fill(paths.GA_RESULT, road=r))["best_current_a"]) for r in cfg.roads}
-        unknown = sorted({cnn_classes[k] for k in f_cmd} - set(table4))
+        unknown = sorted({classes[k] for k in f_cmd} - set(table4))
         if unknown:
             raise InputError(f"classifier predicted class(es) {unknown} with no road in params.yaml roads "
                              f"({sorted(table4)}): no Table 4 current to apply")
-        class_current = np.array([table4.get(name, np.nan) for name in cnn_classes])
+        class_current = np.array([table4.get(name, np.nan) for name in classes])
         seg_current = np.array([table4[r] for r in route.roads])
         actuator = act.Actuator.of(cfg)
         current = {"recognition": act.apply(rt.schedule(t, f_t, class_current[f_cmd]), dt, actuator),
@@ -125,9 +125,9 @@ def control(cfg) -> None:
             for m, col in rt.RMS_KEYS.items():
                 series[f"{m}_{s}"] = traces[s][col][::step]
         frames = pd.DataFrame({"time_s": f_t, "seen_m": np.minimum(route.position(f_t) + c.preview_m, route.start_m[-1]),
-                               "true": [classes[k] for k in f_true], "predicted": [cnn_classes[k] for k in f_pred],
+                               "true": [classes[k] for k in f_true], "predicted": [classes[k] for k in f_pred],
                                "probability": probs[np.arange(len(f_pred)), f_pred],
-                               "commanded": [cnn_classes[k] for k in f_cmd], "photo": stretch, "original_index": pick,
+                               "commanded": [classes[k] for k in f_cmd], "photo": stretch, "original_index": pick,
                                "shift_px": along * shift_px})
         write_csv(paths.CONTROL_TIMESERIES, pd.DataFrame(series))
         write_csv(paths.CONTROL_FRAMES, frames)
