@@ -224,3 +224,17 @@ def test_before_its_first_output_a_branch_commands_no_road_and_never_a_later_one
     gated = prob.copy()
     gated[4] = np.nan                                           # a frame without output keeps the last command
     assert fr.voted(gated, 1).tolist() == [fr.UNKNOWN] * 3 + [2, 2, 1]
+
+
+def test_the_fused_filter_names_no_road_before_either_branch_says_one():
+    """Before the camera's first ungated frame and the response's first window the posterior is flat: the fused
+    car knows no road (UNKNOWN, as voted()), not the first road that argmax of a flat row would give."""
+    from types import SimpleNamespace
+
+    cfg = config.load(["preset=tiny"])
+    cam = _onehot(np.full(10, 2), 4, 10)
+    cam[:3] = np.nan                                            # gated
+    resp = np.full((10, 4), np.nan)
+    d = SimpleNamespace(resp=resp, ref=resp)
+    pred = fr.fused(cfg, trust.Weighting(0.25, None, 2.0), cam, d, np.arange(10), 0.6)
+    assert pred.tolist() == [fr.UNKNOWN] * 3 + [2] * 7

@@ -266,8 +266,11 @@ def fused(cfg, weighting: trust.Weighting, cam: np.ndarray, d: Drive, photos: np
     """The fused filter's road per frame on drive d, the camera's frames `cam` (NaN: gated) showing `photos`;
     factor(cam, d, photos) -> an extra weight per camera frame (trust.Weighting.fuse's camera_factor), or None."""
     rates_, lag = _rates_lag(cfg)
-    return weighting.fuse(cam, d.resp, d.ref, photos, rates_, lag, cfg.control.frame_rate_hz, cfg.fusion.camera_evidence,
+    pred = weighting.fuse(cam, d.resp, d.ref, photos, rates_, lag, cfg.control.frame_rate_hz, cfg.fusion.camera_evidence,
                           clean, factor(cam, d, photos) if factor else None).argmax(axis=1)
+    evidence = ~np.isnan(cam).any(axis=1) | ~np.isnan(d.resp).any(axis=1)
+    pred[np.cumsum(evidence) == 0] = UNKNOWN      # as voted(): no road before either branch says one (not road 0)
+    return pred
 
 
 def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
