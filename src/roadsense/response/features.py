@@ -52,8 +52,8 @@ def typical(feats: np.ndarray, signals: list[str]) -> dict:
     smooth road's in m/s^2). A road rougher (or smoother) than every trained one moves them together, along the
     direction roughness spreads them most, and the distance misses it: so each band power's training range is kept
     too (16 x the roughest class read as it, unflagged, before). A damper current far from the trained ones mostly
-    leaves neither (at the default preset 2 A put 5 % of test windows past the distance): predict-response checks
-    --current on its own."""
+    leaves neither (at the default preset a constant 2 A marks a quarter of the test windows:
+    benchmarks/response_unseen.py): predict-response checks --current on its own."""
     from ..vision.quality import shrunk
 
     x = feats[:, :-1]                                     # the speed has its own check
