@@ -72,6 +72,18 @@ def test_a_response_window_that_holds_the_last_road_does_not_hold_the_filter_bac
     assert (plain.argmax(1)[20:25] == 0).all()
 
 
+def test_a_window_still_reading_the_last_road_holds_a_weak_camera_back():
+    """What the lag model costs (docs/science.md, 'The response's window on the route'): a camera only 0.6 sure of
+    the new road at frame 20, the response's 10-frame window still reading the old road until frame 30. Read as no
+    evidence under 'changed' but in full under 'still on the old road', the window votes against the change: the
+    filter stays on the old road until the window has passed and holds the camera failed meanwhile."""
+    truth = np.r_[np.zeros(20, int), np.full(20, 2)]
+    resp = _onehot(np.r_[np.zeros(30, int), np.full(10, 2)], 4, 40, 0.9)
+    post, working = forward(_onehot(truth, 4, 40, 0.6), resp, 0.02, 0.002, 0.02, lag=10)
+    assert (post.argmax(1)[20:30] == 0).all() and (post.argmax(1)[32:] == 2).all()
+    assert working[20:32, 0].min() < 0.4
+
+
 def test_without_failure_states_one_frame_is_the_normalised_product_and_nan_is_no_evidence():
     rng = np.random.default_rng(0)
     cam, resp = rng.dirichlet(np.ones(4), 1), rng.dirichlet(np.ones(4), 1)

@@ -89,6 +89,17 @@ def test_a_share_of_right_or_wrong_photos_gets_the_exact_binomial_interval():
     assert lows == sorted(lows, reverse=True)
 
 
+def test_the_exact_interval_covers_an_accuracy_near_1_where_the_t_interval_does_not():
+    """240 photos at a true accuracy of 0.97, 2000 draws: the Clopper-Pearson interval holds 0.97 at least 95 % of the
+    time; the clipped t-interval (interval()) about 92 %, which is why 0/1 samples do not get it."""
+    from roadsense.suspension.intervals import interval, share_interval
+    rng = np.random.default_rng(0)
+    draws = rng.random((2000, 240)) < 0.97
+    exact = np.mean([lo <= 0.97 <= hi for _, lo, hi in (share_interval(d.astype(float), 0.95) for d in draws)])
+    t = np.mean([lo <= 0.97 <= hi for _, lo, hi in (interval(d.astype(float), 0.95) for d in draws)])
+    assert exact >= 0.95 and t < 0.935
+
+
 def test_sets_cover_the_axes_and_put_params_yaml_first(cfg):
     sets = V.verdict_sets(cfg)
     assert sets[0] == V.headline_set(cfg)

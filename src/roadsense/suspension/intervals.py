@@ -20,7 +20,8 @@ def interval(values, confidence: float) -> tuple[float, float, float]:
 def share_interval(values, confidence: float) -> tuple[float, float, float]:
     """(mean, low, high) of a mean share (an accuracy over photos, drives, routes), inside [0, 1].
     Samples that are each 0 or 1 (right or wrong per photo) are a binomial count: the exact Clopper-Pearson
-    interval. The t-interval's normal approximation covers too little near 0 and 1 (0.92 at n = 240, p = 0.97; one
+    interval. The t-interval's normal approximation covers too little near 0 and 1 (0.93 at n = 240, p = 0.97 in a
+    simulation of tests/suspension/test_verdict.py, against 0.96 for this one; one
     error gave a higher lower bound than none) and has no width where every sample is 1 (12 drives all right:
     [0.74, 1] here). Shares strictly between (an accuracy per drive): interval(), clipped to [0, 1]."""
     from scipy.special import betaincinv
