@@ -609,6 +609,7 @@ stages:
     - src/roadsense/threads.py
     - src/roadsense/__init__.py
     - src/roadsense/calibration.py
+    - src/roadsense/covariance.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/plots
@@ -637,6 +638,7 @@ stages:
     - src/roadsense/config.py
     - src/roadsense/threads.py
     - src/roadsense/calibration.py
+    - src/roadsense/covariance.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/plots
@@ -666,6 +668,7 @@ stages:
     - src/roadsense/config.py
     - src/roadsense/threads.py
     - src/roadsense/calibration.py
+    - src/roadsense/covariance.py
     - src/roadsense/io.py
     - src/roadsense/paths.py
     - src/roadsense/plots
@@ -709,6 +712,7 @@ stages:
     - src/roadsense/threads.py
     - src/roadsense/calibration.py
     - src/roadsense/control
+    - src/roadsense/covariance.py
     - src/roadsense/fusion
     - src/roadsense/io.py
     - src/roadsense/paths.py

@@ -6,7 +6,8 @@ import torch
 
 from roadsense import config
 from roadsense.vision.corrupt import corrupt
-from roadsense.vision.quality import SHRINK, FeatureGate, Gate, stats
+from roadsense.covariance import SHRINK
+from roadsense.vision.quality import FeatureGate, Gate, stats
 
 
 MIX = np.random.default_rng(9).normal(size=(12, 12)) / np.sqrt(12)

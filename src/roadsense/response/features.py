@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal as sps
 
+from ..covariance import shrunk
+
 BAND_EDGES_HZ = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)   # octaves across the body (1.1 Hz) and wheel (11 Hz) modes
 WARMUP_S = 1.0
 
@@ -45,7 +47,7 @@ UNSEEN_MARGIN = 1.0   # ... or with a band power past every training window's by
 
 def typical(feats: np.ndarray, signals: list[str]) -> dict:
     """What training windows look like, for telling a window unlike all of them (`unseen`): the band powers' mean
-    and covariance (shrunk toward its mean variance as the camera's feature gate's: quality.shrunk), and the largest Mahalanobis
+    and covariance (covariance.shrunk, as the camera's feature gate), and the largest Mahalanobis
     distance of a training window from it, over all signals and with each signal left out. The band powers of one
     car move together with the road's roughness and speed; a signal in other units (mm, g) moves them apart, which
     the joint distance sees and a range per feature does not (a rough road's body acceleration in g reads as a
@@ -54,8 +56,6 @@ def typical(feats: np.ndarray, signals: list[str]) -> dict:
     too (16 x the roughest class read as it, unflagged, before). A damper current far from the trained ones mostly
     leaves neither (at the default preset a constant 2 A marks a quarter of the test windows:
     benchmarks/response_unseen.py): predict-response checks --current on its own."""
-    from ..vision.quality import shrunk
-
     x = feats[:, :-1]                                     # the speed has its own check
     cov = shrunk(np.atleast_2d(np.cov(x.T)))
     out = {"mean": x.mean(axis=0).tolist(), "cov": cov.tolist(), "signals": list(signals), "limit": {},

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..covariance import shrunk
+
 STATS = ("brightness", "contrast", "sharpness", "anisotropy")
 QUANTILES = (0.005, 0.995)
 _EPS = 1e-4   # gradient energy of a flat frame: a dead sensor's anisotropy is 0, not nan
@@ -64,12 +66,6 @@ class Gate:
         return np.all((s >= self.lo) & (s <= self.hi), axis=1)
 
 
-SHRINK = 0.1   # covariance shrinkage toward its mean variance: dead ReLU units make the sample covariance singular
-
-
-def shrunk(cov: np.ndarray) -> np.ndarray:
-    """cov moved SHRINK of the way toward its mean variance times the identity (invertible, as estimated)."""
-    return (1 - SHRINK) * cov + SHRINK * np.trace(cov) / len(cov) * np.eye(len(cov))
 
 
 @dataclass(frozen=True)
