@@ -176,8 +176,8 @@ stages:
     - src/roadsense/vision
     params:
     - results/config.yaml: [data.source, data.crop, data.road_region, data.scene, data.class_roads, data.image_size, data.originals_per_class,
-        data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels,
-        data.seed, stage_threads]
+        data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.auto_contrast, data.min_side_px,
+        data.max_megapixels, data.seed, stage_threads]
     outs:
     - data/originals
   augment:
@@ -197,7 +197,7 @@ stages:
     - results/config.yaml: [augment.train_per_class, augment.val_per_class, augment.rotation_deg, augment.crop_angle_deg,
         augment.shift_px, augment.brightness, augment.hflip_p, augment.vflip_p, augment.mode, augment.camera_p, augment.camera_min_scale,
         augment.camera_blur_px, augment.camera_colour, augment.camera_noise, augment.camera_jpeg_quality, augment.shard_size,
-        augment.seed, data.real_weight, stage_threads]
+        augment.seed, data.real_weight, data.auto_contrast, stage_threads]
     outs:
     - results/vision/augmented/train
     - results/vision/augmented/val
@@ -317,12 +317,13 @@ stages:
     - src/roadsense/vision
     params:
     - results/config.yaml: [data.source, data.crop, data.road_region, data.scene, data.class_roads, data.image_size, data.originals_per_class,
-        data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels,
-        data.seed, augment.train_per_class, augment.val_per_class, augment.rotation_deg, augment.crop_angle_deg, augment.shift_px,
-        augment.brightness, augment.hflip_p, augment.vflip_p, augment.mode, augment.camera_p, augment.camera_min_scale, augment.camera_blur_px,
-        augment.camera_colour, augment.camera_noise, augment.camera_jpeg_quality, augment.shard_size, augment.seed, autoencoder.hidden,
-        classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size,
-        classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision]
+        data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.auto_contrast, data.min_side_px,
+        data.max_megapixels, data.seed, augment.train_per_class, augment.val_per_class, augment.rotation_deg, augment.crop_angle_deg,
+        augment.shift_px, augment.brightness, augment.hflip_p, augment.vflip_p, augment.mode, augment.camera_p, augment.camera_min_scale,
+        augment.camera_blur_px, augment.camera_colour, augment.camera_noise, augment.camera_jpeg_quality, augment.shard_size,
+        augment.seed, autoencoder.hidden, classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout,
+        classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
+        classifier.precision]
     outs:
     - reports/figures/crop.png
     - reports/figures/contact_sheet.png
@@ -820,11 +821,11 @@ stages:
         roads.pebble.weights, roads.pebble.paper_current_a, ga.population, ga.generations, ga.elites, ga.crossover_p, ga.mutation_p,
         ga.mutation_sigma_a, ga.tournament_size, ga.current_bounds_a, ga.seed, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty,
         data.source, data.crop, data.road_region, data.scene, data.class_roads, data.image_size, data.originals_per_class,
-        data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.min_side_px, data.max_megapixels,
-        data.seed, autoencoder.hidden, autoencoder.init, autoencoder.init_samples, autoencoder.weight_decay, autoencoder.epochs,
-        autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision, classifier.input, classifier.init,
-        classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr,
-        classifier.val_every, classifier.seed, classifier.device, classifier.precision, control.route, control.frame_rate_hz,
+        data.val_fraction, data.test_fraction, data.skip_bad_files, data.real_weight, data.auto_contrast, data.min_side_px,
+        data.max_megapixels, data.seed, autoencoder.hidden, autoencoder.init, autoencoder.init_samples, autoencoder.weight_decay,
+        autoencoder.epochs, autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision, classifier.input,
+        classifier.init, classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size,
+        classifier.lr, classifier.val_every, classifier.seed, classifier.device, classifier.precision, control.route, control.frame_rate_hz,
         control.preview_m, control.vote_frames, control.actuator, control.response_time_s, control.photo_every_m, control.frame_shift_px,
         control.vote_grid, control.delay_grid_s, control.fixed_grid, control.seed, semi_active, assumptions.seeds, assumptions.seed0,
         assumptions.speeds_m_s, assumptions.roughness, assumptions.stiffness_term, assumptions.spring_n_per_m, assumptions.passive,

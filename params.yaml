@@ -127,6 +127,11 @@ data:
   # 1 = every original alike. A handful of real photos among 900 synthetic ones per class is ~1 % of the
   # training samples at 1 (benchmarks/sim_to_real.py --parts few --real-weights 1,20)
   real_weight: 1.0
+  # The camera's auto exposure and contrast (vision/exposure.py): true maps every image the recogniser trains on
+  # or reads to one grey mean and spread first (the gain at most 8x), as a camera's ISP does. Haze and exposure
+  # are affine in the grey levels, so the camera stays right under fog; the price is the brightness and contrast
+  # that tell the roads apart on clean frames (docs/science.md). false: the images as they come (the paper)
+  auto_contrast: false
   min_side_px: 16                 # a photo smaller than this a side is a bad file (a 1x1 px image says nothing)
   max_megapixels: 50              # a photo larger than this is a bad file (refused before it is decoded)
   seed: 7

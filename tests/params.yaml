@@ -127,6 +127,7 @@ data:
   # 1 = every original alike. A handful of real photos among 900 synthetic ones per class is ~1 % of the
   # training samples at 1 (benchmarks/sim_to_real.py --parts few --real-weights 1,20)
   real_weight: 1.0
+  auto_contrast: false
   min_side_px: 16                 # a photo smaller than this a side is a bad file (a 1x1 px image says nothing)
   max_megapixels: 50              # a photo larger than this is a bad file (refused before it is decoded)
   seed: 7

@@ -154,6 +154,7 @@ class DataCfg(Strict):
     test_fraction: Annotated[float, Field(ge=0, lt=1)]   # originals only the closed loop's camera sees
     skip_bad_files: bool
     real_weight: Positive       # a folder's (real) training original drawn this often against a synthetic one
+    auto_contrast: bool         # each image mapped to one grey mean and spread before the recogniser (vision/exposure.py)
     min_side_px: Annotated[int, Field(ge=1)]
     max_megapixels: Positive
     seed: Annotated[int, Field(ge=0)]

@@ -147,7 +147,7 @@ STAGES.update({s.name: s for s in [
           per_road=False,
           deps=(paths.ORIGINALS,),
           outs=(paths.AUG_TRAIN, paths.AUG_VAL, paths.FIG7_SAMPLES),
-          params=("augment", "data.real_weight"),
+          params=("augment", "data.real_weight", "data.auto_contrast"),
           parallel=True,   # holds the second core for the autoencoder (see images); its own work is one thread
           mem_mb=2000,
           runtime_min=30),

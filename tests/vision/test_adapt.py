@@ -107,7 +107,7 @@ def project(tmp_path_factory):
     here = os.getcwd()
     os.chdir(proj)
     try:
-        save_classifier(_model(), ["asphalt", "cement", "gravel", "pebble"], 32, "raw")
+        save_classifier(_model(), ["asphalt", "cement", "gravel", "pebble"], 32, "raw", False)
     finally:
         os.chdir(here)
     write_photo_folder(proj / "photos", per_class=6)

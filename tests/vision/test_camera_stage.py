@@ -30,8 +30,9 @@ def project(tmp_path_factory):
         env={"ROADSENSE_THREADS": "1"})
     with contextlib.chdir(proj):
         torch.manual_seed(0)
-        save_classifier(build_classifier(config.load(["preset=tiny"]).classifier, 4, 32).eval(),
-                        list(synth.ROAD_TYPES), 32, "raw")
+        cfg = config.load(["preset=tiny"])
+        save_classifier(build_classifier(cfg.classifier, 4, 32).eval(), list(synth.ROAD_TYPES), 32, "raw",
+                        cfg.data.auto_contrast)
     return proj
 
 

@@ -90,8 +90,8 @@ def test_bf16_training_is_bitwise_identical_run_to_run_with_fp32_weights(shards,
     # the recogniser (control, predict) runs the decode stage's and evaluate's bf16 path, batch for batch
     monkeypatch.chdir(tmp_path)
     save_autoencoder(a)
-    save_classifier(m1, shards["train"].classes, 32, "decoded")
-    over = ["preset=tiny", "classifier.precision=bf16", "autoencoder.precision=bf16", "classifier.device=cpu"]
+    save_classifier(m1, shards["train"].classes, 32, "decoded", False)   # the decode stage's input as it is
+    over = ["preset=tiny", "data.auto_contrast=false", "classifier.precision=bf16", "autoencoder.precision=bf16", "classifier.device=cpu"]
     recognise = Recogniser(config.load(over), 0)
     images = np.stack([shards["val"][i][0] for i in range(len(shards["val"]))])
     decoded = list(decode_stream(a, shards["val"], 64, CPU, "bf16"))

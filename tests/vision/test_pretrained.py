@@ -25,7 +25,7 @@ def _trained(tmp_path, monkeypatch, cfg, classes=CLASSES, seed=3):
     with torch.no_grad():
         for p in cnn.parameters():
             p.add_(torch.randn_like(p))
-    save_classifier(cnn, classes, cfg.data.image_size, cfg.classifier.input)
+    save_classifier(cnn, classes, cfg.data.image_size, cfg.classifier.input, cfg.data.auto_contrast)
     size = cfg.data.image_size
     ae = TiedAutoencoder(size * size * 3, cfg.autoencoder.hidden, init_seed=seed + 1)
     save_autoencoder(ae)

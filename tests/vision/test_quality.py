@@ -73,7 +73,7 @@ def test_recogniser_features_are_what_its_last_layer_reads(tmp_path, monkeypatch
     monkeypatch.chdir(tmp_path)
     torch.manual_seed(0)
     model = build_classifier(cfg.classifier, 4, 32).eval()
-    save_classifier(model, ["asphalt", "cement", "gravel", "pebble"], 32, "raw")
+    save_classifier(model, ["asphalt", "cement", "gravel", "pebble"], 32, "raw", cfg.data.auto_contrast)
     recognise = Recogniser(cfg, 0)
     images = np.random.default_rng(4).integers(0, 256, size=(70, 32, 32, 3), dtype=np.uint8)   # > one batch
     probs, feats = recognise.with_features(images)

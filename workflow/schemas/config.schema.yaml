@@ -568,6 +568,9 @@ $defs:
         exclusiveMinimum: 0
         title: Real Weight
         type: number
+      auto_contrast:
+        title: Auto Contrast
+        type: boolean
       min_side_px:
         minimum: 1
         title: Min Side Px
@@ -592,6 +595,7 @@ $defs:
     - test_fraction
     - skip_bad_files
     - real_weight
+    - auto_contrast
     - min_side_px
     - max_megapixels
     - seed

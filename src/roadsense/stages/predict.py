@@ -323,7 +323,8 @@ def _adapted(cfg, recogniser, inputs, method: str, out: Path, log) -> np.ndarray
         gen = np.random.default_rng(pc.seed)
         adapt.tent(model, recogniser.batches(inputs, order=lambda: gen.permutation(len(inputs))),
                    recogniser.autocast, pc.tent_epochs, pc.tent_lr, log, final=recogniser.batches(inputs))
-    save_classifier(model, recogniser.classes, recogniser.image_size, cfg.classifier.input, out / ADAPTED_MODEL)
+    save_classifier(model, recogniser.classes, recogniser.image_size, cfg.classifier.input, cfg.data.auto_contrast,
+                    out / ADAPTED_MODEL)
     log(f"predict: adapted ({method}) on {len(inputs)} photos -> {out / ADAPTED_MODEL}")
     return recogniser.probabilities(inputs, progress=True)
 

@@ -90,6 +90,7 @@ def _from_folders(meta: dict) -> np.ndarray:
 def augment(cfg) -> None:
     """Table 2 augmentation of each side of the split separately, streamed into shards."""
     from ..vision.augment import augment_to_count, fig7_variants
+    from ..vision.exposure import auto_contrast
 
     a = cfg.augment
     with stage_run("augment", cfg) as run:
@@ -102,6 +103,8 @@ def augment(cfg) -> None:
             weights = np.where(real[idx], cfg.data.real_weight, 1.0) if split == "train" else None
             stream = augment_to_count(imgs[idx], labels[idx], per_class, a.seed + k, ranges,
                                       camera=_camera(cfg) if split == "train" else None, mode=a.mode, weights=weights)
+            if cfg.data.auto_contrast:   # after augmentation and the camera model: the ISP sees the camera's frame
+                stream = ((auto_contrast(img), y) for img, y in stream)
             write_shards(AUGMENTED[split], stream, per_class * len(classes), (size, size, 3),
                          a.shard_size, classes)
         rng = np.random.default_rng(a.seed)
@@ -225,7 +228,7 @@ def classifier(cfg) -> None:
         device = setup(cc.seed, cc.device)
         print(f"classifier precision: {describe(cc.precision, device)}")
         model, history, train, wall, ckpt = train_cnn(cfg, cc.input, device, init=True)
-        save_classifier(model, train.classes, train.image_shape[0], cc.input)
+        save_classifier(model, train.classes, train.image_shape[0], cc.input, cfg.data.auto_contrast)
         run.log_model(model, "classifier", "roadsense-classifier")
         frame = pd.DataFrame(history)
         write_csv(paths.CNN_HISTORY, frame)

@@ -36,8 +36,10 @@ def load_autoencoder(device) -> TiedAutoencoder:
     return model.eval()
 
 
-def save_classifier(model, classes: list[str], image_size: int, cnn_input: str, path=paths.CNN_MODEL) -> None:
-    save({"state": model.state_dict(), "classes": classes, "image_size": image_size, "input": cnn_input}, path)
+def save_classifier(model, classes: list[str], image_size: int, cnn_input: str, auto_contrast: bool,
+                    path=paths.CNN_MODEL) -> None:
+    save({"state": model.state_dict(), "classes": classes, "image_size": image_size, "input": cnn_input,
+          "auto_contrast": bool(auto_contrast)}, path)
 
 
 def load_classifier(cfg, device):
@@ -49,6 +51,9 @@ def load_classifier(cfg, device):
     if state["input"] != cfg.classifier.input:
         raise InputError(f"{paths.CNN_MODEL} was trained on {state['input']} images but classifier.input = "
                          f"{cfg.classifier.input}; run the classifier stage again")
+    if state.get("auto_contrast", False) != cfg.data.auto_contrast:   # models saved before the key: images as they came
+        raise InputError(f"{paths.CNN_MODEL} was trained with data.auto_contrast = {state.get('auto_contrast', False)} "
+                         f"but it is {cfg.data.auto_contrast}: pass that, or run the vision stages again")
     model = build_classifier(cfg.classifier, len(state["classes"]), state["image_size"]).to(device)
     try:
         model.load_state_dict(state["state"])
@@ -74,16 +79,21 @@ class Recogniser:
         self.ae_precision, self.precision = cfg.autoencoder.precision, cfg.classifier.precision
         self.cnn, self.classes, self.image_size = load_classifier(cfg, self.device)
         self.ae = load_autoencoder(self.device) if cfg.classifier.input == "decoded" else None
+        self.auto_contrast = cfg.data.auto_contrast   # load_classifier checked the model was trained so
 
     @torch.no_grad()
     def cnn_inputs(self, images_u8, progress: bool = False):
-        """uint8 images as the CNN sees them: decoded by the autoencoder (8-bit, as in the decode stage) when
-        classifier.input = decoded, else as they are."""
+        """uint8 images as the CNN sees them: mapped to one mean and spread when data.auto_contrast (as the
+        augment stage maps the training images), then decoded by the autoencoder (8-bit, as in the decode stage)
+        when classifier.input = decoded."""
         import numpy as np
         from tqdm import tqdm
 
+        from .exposure import auto_contrast
         from .train import decode_uint8
 
+        if self.auto_contrast:
+            images_u8 = auto_contrast(images_u8)
         if self.ae is None:
             return images_u8
         out = [decode_uint8(self.ae, images_u8[lo: lo + BATCH], self.device, self.ae_precision)

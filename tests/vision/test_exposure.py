@@ -1,0 +1,90 @@
+"""The camera's auto contrast (vision/exposure.py): one mean and spread per frame, a veil undone, flat frames
+capped, and a model trained the other way refused."""
+
+import contextlib
+
+import numpy as np
+import pytest
+import torch
+
+from roadsense import config
+from roadsense.io import InputError
+from roadsense.vision.exposure import MAX_GAIN, MEAN, SPREAD, auto_contrast
+from roadsense.vision.models import Recogniser, save_classifier
+from roadsense.vision.train import build_classifier
+
+
+@pytest.fixture
+def frames():
+    rng = np.random.default_rng(0)
+    base = rng.normal(0.4, 0.12, size=(5, 48, 48, 3)) * rng.uniform(0.5, 1.5, size=(5, 1, 1, 1))
+    return (np.clip(base, 0, 1) * 255 + 0.5).astype(np.uint8)
+
+
+def test_each_frame_gets_the_one_mean_and_spread(frames):
+    out = auto_contrast(frames)
+    assert out.dtype == np.uint8 and out.shape == frames.shape
+    f = out.astype(np.float64) / 255
+    np.testing.assert_allclose(f.mean(axis=(1, 2, 3)), MEAN, atol=0.005)
+    np.testing.assert_allclose(f.std(axis=(1, 2, 3)), SPREAD, atol=0.005)
+    np.testing.assert_array_equal(auto_contrast(frames[2]), out[2])      # one frame as in a batch
+
+
+def test_a_veil_of_haze_is_undone(frames):
+    """A uniform veil (the light scaled by 0.4, airlight 0.8 added) maps to within a few grey levels of the clean
+    frame's map (the quantisation of the flattened frame is what is left), where the frames as they came differ by
+    a third of the range."""
+    veiled = (np.clip(frames / 255 * 0.4 + 0.8 * 0.6, 0, 1) * 255 + 0.5).astype(np.uint8)
+    raw_gap = np.abs(veiled.astype(int) - frames).mean()
+    gap = np.abs(auto_contrast(veiled).astype(int) - auto_contrast(frames)).mean()
+    assert raw_gap > 60 and gap < 2.5, (raw_gap, gap)
+
+
+def test_a_flat_frame_is_not_stretched_into_its_noise():
+    rng = np.random.default_rng(1)
+    flat = np.clip(120 + rng.normal(0, 0.3, size=(2, 32, 32, 3)), 0, 255).astype(np.uint8)   # std ~0.002
+    dead = np.zeros((1, 32, 32, 3), np.uint8)
+    f_in, f_out = flat / 255, auto_contrast(flat) / 255
+    assert (f_out.std(axis=(1, 2, 3)) <= MAX_GAIN * f_in.std(axis=(1, 2, 3)) + 1e-3).all()
+    np.testing.assert_allclose(f_out.mean(axis=(1, 2, 3)), MEAN, atol=0.005)
+    assert (auto_contrast(dead) == round(MEAN * 255)).all()                # a dead sensor: mid-grey, no nan
+
+
+@pytest.mark.parametrize("trained_with", [True, False])
+def test_a_model_trained_the_other_way_is_refused(tmp_path, trained_with):
+    def cfg(auto):
+        return config.load(["preset=tiny", "classifier.input=raw", f"data.auto_contrast={str(auto).lower()}"])
+    same, other = cfg(trained_with), cfg(not trained_with)      # read params.yaml before leaving the root
+    with contextlib.chdir(tmp_path):
+        torch.manual_seed(0)
+        save_classifier(build_classifier(same.classifier, 4, 32).eval(), ["asphalt", "cement", "gravel", "pebble"], 32,
+                        "raw", trained_with)
+        with pytest.raises(InputError, match=f"trained with data.auto_contrast = {trained_with} but it is {not trained_with}"):
+            Recogniser(other, 0)
+        assert Recogniser(same, 0)(np.full((2, 32, 32, 3), 90, np.uint8)).shape == (2, 4)
+
+
+def test_the_augment_stage_maps_the_images_it_writes(tmp_path):
+    """data.auto_contrast=true: every augmented image (both splits) has the one mean and spread the recogniser's
+    frames get (a flat one its spread times the gain cap); false: the images as they come, whose spreads vary."""
+    from roadsense.vision.shards import ShardDataset
+
+    from tests.conftest import copy_project, run
+
+    proj = copy_project(tmp_path)
+    over = ["preset=tiny", "data.originals_per_class=8", "augment.train_per_class=12", "augment.val_per_class=6"]
+    run(["roadsense", "images", *over], proj, env={"ROADSENSE_THREADS": "1"})
+    spreads = {}
+    for auto in (True, False):
+        run(["roadsense", "augment", *over, f"data.auto_contrast={str(auto).lower()}"], proj,
+            env={"ROADSENSE_THREADS": "1"})
+        for split in ("train", "val"):
+            data = ShardDataset(proj / f"results/vision/augmented/{split}")
+            f = np.stack([data[i][0] for i in range(len(data))]).astype(np.float64) / 255
+            spreads[auto, split] = f.std(axis=(1, 2, 3))
+            if auto:
+                np.testing.assert_allclose(f.mean(axis=(1, 2, 3)), MEAN, atol=0.01)
+    for split in ("train", "val"):   # the same seeds: image i is the same draw in both runs
+        raw = spreads[False, split]
+        assert np.ptp(raw) > 0.03, raw
+        np.testing.assert_allclose(spreads[True, split], np.minimum(SPREAD, MAX_GAIN * raw), atol=0.01)
