@@ -73,6 +73,8 @@ def test_other_classes_start_the_last_layer_afresh_and_other_shapes_are_refused(
         pretrained.start_classifier(wide, state, CLASSES, cfg)
     with pytest.raises(InputError, match="its CNN was trained on decoded images, classifier.input = raw"):
         pretrained.start_classifier(fresh, state, CLASSES, config.load(["preset=tiny", init, "classifier.input=raw"]))
+    with pytest.raises(InputError, match="its CNN was trained with data.auto_contrast = False, this run has True"):
+        pretrained.start_classifier(fresh, state, CLASSES, config.load(["preset=tiny", init, "data.auto_contrast=true"]))
     ae = TiedAutoencoder(32 * 32 * 3, 16)
     with pytest.raises(InputError, match=r"its autoencoder is 3072 -> 32, this one 3072 -> 16"):
         pretrained.start_autoencoder(ae, pretrained.init_state(cfg, "autoencoder", "cpu"), cfg)

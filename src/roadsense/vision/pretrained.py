@@ -45,6 +45,9 @@ def start_classifier(model, state: dict, classes: list[str], cfg, log=print) -> 
     if state["input"] != cfg.classifier.input:
         raise InputError(f"classifier.init = {cfg.classifier.init}: its CNN was trained on {state['input']} images, "
                          f"classifier.input = {cfg.classifier.input}")
+    if state.get("auto_contrast", False) != cfg.data.auto_contrast:   # its features read other grey levels
+        raise InputError(f"classifier.init = {cfg.classifier.init}: its CNN was trained with data.auto_contrast = "
+                         f"{state.get('auto_contrast', False)}, this run has {cfg.data.auto_contrast}")
     own = model.state_dict()
     head = list(own)[-2:]   # the final Linear's weight and bias
     weights = dict(state["state"])
