@@ -219,7 +219,7 @@ stages:
     params:
     - results/config.yaml: [autoencoder.hidden, autoencoder.init, autoencoder.init_samples, autoencoder.weight_decay, autoencoder.epochs,
         autoencoder.batch_size, autoencoder.lr, autoencoder.seed, autoencoder.precision, classifier.device, classifier.init,
-        stage_threads]
+        data.auto_contrast, stage_threads]
     outs:
     - results/vision/autoencoder/model.pt
     - results/vision/autoencoder/history.csv
@@ -265,7 +265,7 @@ stages:
     params:
     - results/config.yaml: [classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout,
         classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
-        classifier.precision, stage_threads]
+        classifier.precision, data.auto_contrast, stage_threads]
     outs:
     - results/classifier/model.pt
     - results/classifier/history.csv
@@ -287,7 +287,7 @@ stages:
     params:
     - results/config.yaml: [classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout,
         classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
-        classifier.precision, stage_threads]
+        classifier.precision, data.auto_contrast, stage_threads]
     outs:
     - results/classifier/confusion.csv
     - results/classifier/per_class.csv
@@ -402,8 +402,8 @@ stages:
         roads.pebble.repeat, roads.pebble.crg, roads.pebble.crg_lateral_m, roads.pebble.weights, roads.pebble.paper_current_a,
         car, simulation.dt_s, simulation.settle_s, simulation.welch_segment_s, mr_damper, classifier.input, classifier.init,
         classifier.width, classifier.fc_width, classifier.dropout, classifier.epochs, classifier.batch_size, classifier.lr,
-        classifier.val_every, classifier.seed, classifier.device, classifier.precision, autoencoder.precision, ga.current_bounds_a,
-        ga.travel_limit_m, ga.deflection_sigmas, ga.penalty]
+        classifier.val_every, classifier.seed, classifier.device, classifier.precision, autoencoder.precision, data.auto_contrast,
+        ga.current_bounds_a, ga.travel_limit_m, ga.deflection_sigmas, ga.penalty]
     outs:
     - results/control/route_timeseries.csv
     - results/control/frames.csv
@@ -622,7 +622,7 @@ stages:
     params:
     - results/config.yaml: [camera, classifier.input, classifier.init, classifier.width, classifier.fc_width, classifier.dropout,
         classifier.epochs, classifier.batch_size, classifier.lr, classifier.val_every, classifier.seed, classifier.device,
-        classifier.precision, autoencoder.precision, verdict.confidence]
+        classifier.precision, autoencoder.precision, data.auto_contrast, verdict.confidence]
     outs:
     - results/camera/corruption.csv
     - results/camera/probabilities.npz

@@ -326,6 +326,8 @@ def test_predict_labelled_fits_a_head_on_other_photos_and_reads_out_the_images_w
                                               "readout_adapted.json of roadsense predict"),
     (["--readout", "head2.json"], "--readout head2.json: fitted on another model (roads ['asphalt', 'cement'], "
                                    "block 1 of 1 statistics)"),
+    (["--readout", "head4.json"], "--readout head4.json: fitted through a recogniser of data.auto_contrast = True, "
+                                   "results/classifier/model.pt has False"),
     (["--readout", "head3.json"], "--readout head3.json: not a head.json or readout_adapted.json of roadsense predict "
                                    "(ValueError: views ['spin']: expected one or more of identity, hflip"),
     (["--readout", "head2.json", "--labelled", "labelled"], "--readout applies a read-out already fitted; it goes "
@@ -349,6 +351,9 @@ def test_predict_labelled_refuses_the_scored_photos_twins_loose_photos_and_adapt
         (project / "head3.json").write_text(json.dumps(   # views that are no view: a file edited by hand
             {"classes": ["asphalt", "cement"], "block": 1, "c": 1.0, "mean": [0.0], "scale": [1.0],
              "coef": [[0.0], [0.0]], "intercept": [0.0, 0.0], "cv": [], "views": ["spin"]}))
+        (project / "head4.json").write_text(json.dumps(   # fitted through a recogniser of the other mapping
+            {"classes": ["asphalt", "cement"], "block": 1, "c": 1.0, "mean": [0.0], "scale": [1.0],
+             "coef": [[0.0], [0.0]], "intercept": [0.0, 0.0], "cv": [], "views": ["identity"], "auto_contrast": True}))
     proc = run(["roadsense", "predict", "--images", "photos", "--out", "results/refused_head", *args, *OVER], project,
                check=False)
     error = _one_error(proc)

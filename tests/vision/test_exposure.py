@@ -41,6 +41,12 @@ def test_a_veil_of_haze_is_undone(frames):
 
 
 def test_a_flat_frame_is_not_stretched_into_its_noise():
+    """A frame flatter than SPREAD / MAX_GAIN gets the capped gain exactly: a checkerboard of grey 118 and 122
+    (std 2/255) comes out 0.47 +- 8 x 2/255."""
+    board = np.where((np.add.outer(np.arange(32), np.arange(32)) % 2)[None, :, :, None], 122, 118)
+    board = np.repeat(board, 3, axis=3).astype(np.uint8)
+    out = auto_contrast(board).astype(np.float64) / 255
+    np.testing.assert_allclose(out.std(), MAX_GAIN * 2 / 255, atol=1 / 255)
     rng = np.random.default_rng(1)
     flat = np.clip(120 + rng.normal(0, 0.3, size=(2, 32, 32, 3)), 0, 255).astype(np.uint8)   # std ~0.002
     dead = np.zeros((1, 32, 32, 3), np.uint8)
@@ -61,7 +67,20 @@ def test_a_model_trained_the_other_way_is_refused(tmp_path, trained_with):
                         "raw", trained_with)
         with pytest.raises(InputError, match=f"trained with data.auto_contrast = {trained_with} but it is {not trained_with}"):
             Recogniser(other, 0)
-        assert Recogniser(same, 0)(np.full((2, 32, 32, 3), 90, np.uint8)).shape == (2, 4)
+        frames = np.random.default_rng(2).integers(40, 200, size=(3, 32, 32, 3), dtype=np.uint8)
+        recogniser = Recogniser(same, 0)
+        np.testing.assert_array_equal(recogniser.cnn_inputs(frames), auto_contrast(frames) if trained_with else frames)
+        assert recogniser(frames).shape == (3, 4)
+
+
+def test_every_stage_that_reads_the_option_declares_it():
+    """Snakemake hands a stage only the overrides of the keys it declares: a stage that reads data.auto_contrast
+    (the augment stage's map, the checkpoint's flag, the recogniser's check) without declaring it would run with
+    params.yaml's value under --config overrides."""
+    from roadsense import dag
+
+    for name in ("augment", "autoencoder", "classifier", "evaluate", "control", "predict", "camera"):
+        assert dag._touches("data.auto_contrast=true", dag.stage_keys(dag.STAGES[name], None)), name
 
 
 def test_the_augment_stage_maps_the_images_it_writes(tmp_path):

@@ -89,7 +89,7 @@ def test_bf16_training_is_bitwise_identical_run_to_run_with_fp32_weights(shards,
 
     # the recogniser (control, predict) runs the decode stage's and evaluate's bf16 path, batch for batch
     monkeypatch.chdir(tmp_path)
-    save_autoencoder(a)
+    save_autoencoder(a, False)
     save_classifier(m1, shards["train"].classes, 32, "decoded", False)   # the decode stage's input as it is
     over = ["preset=tiny", "data.auto_contrast=false", "classifier.precision=bf16", "autoencoder.precision=bf16", "classifier.device=cpu"]
     recognise = Recogniser(config.load(over), 0)

@@ -28,7 +28,7 @@ def _trained(tmp_path, monkeypatch, cfg, classes=CLASSES, seed=3):
     save_classifier(cnn, classes, cfg.data.image_size, cfg.classifier.input, cfg.data.auto_contrast)
     size = cfg.data.image_size
     ae = TiedAutoencoder(size * size * 3, cfg.autoencoder.hidden, init_seed=seed + 1)
-    save_autoencoder(ae)
+    save_autoencoder(ae, cfg.data.auto_contrast)
     return cnn, ae, pretrained.export(tmp_path / "init")
 
 
@@ -75,6 +75,9 @@ def test_other_classes_start_the_last_layer_afresh_and_other_shapes_are_refused(
         pretrained.start_classifier(fresh, state, CLASSES, config.load(["preset=tiny", init, "classifier.input=raw"]))
     with pytest.raises(InputError, match="its CNN was trained with data.auto_contrast = False, this run has True"):
         pretrained.start_classifier(fresh, state, CLASSES, config.load(["preset=tiny", init, "data.auto_contrast=true"]))
+    with pytest.raises(InputError, match="its autoencoder was trained with data.auto_contrast = False, this run has True"):
+        pretrained.start_autoencoder(TiedAutoencoder(32 * 32 * 3, 32), pretrained.init_state(cfg, "autoencoder", "cpu"),
+                                     config.load(["preset=tiny", init, "data.auto_contrast=true"]))
     ae = TiedAutoencoder(32 * 32 * 3, 16)
     with pytest.raises(InputError, match=r"its autoencoder is 3072 -> 32, this one 3072 -> 16"):
         pretrained.start_autoencoder(ae, pretrained.init_state(cfg, "autoencoder", "cpu"), cfg)

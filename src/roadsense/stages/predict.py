@@ -272,6 +272,8 @@ def _aligned(cfg, recogniser, stats: list[list[np.ndarray]], out: Path, log) -> 
     source, held = _cached_originals_stats(recogniser, compute, log)
     pc = cfg.predict
     heads = aligned(source, labels[train], held, labels[val], stats, recogniser.classes, pc.head_views, pc.head_c)
+    for h in heads:
+        h.auto_contrast = recogniser.auto_contrast
     save_all(heads, out / ADAPTED_READOUT)
     log(f"predict: read-out fitted on {len(train)} training originals (C per block "
         f"{', '.join(f'{h.c:g}' for h in heads)}, chosen on {len(val)} validation originals), each block standardised "
@@ -345,8 +347,11 @@ def _readout(path: str | Path) -> list[Head]:
 
 def _refuse_other_model(recogniser, heads: list[Head], identity: list[np.ndarray], path) -> None:
     """Refuses read-out `heads` (its file: `path`) fitted on another model than `recogniser`: other roads, or
-    statistics of other widths than the photos' (`identity`: their block_stats)."""
+    statistics of other widths than the photos' (`identity`: their block_stats), or with the other data.auto_contrast."""
     for h in heads:
+        if h.auto_contrast != recogniser.auto_contrast:
+            raise InputError(f"predict: --readout {path}: fitted through a recogniser of data.auto_contrast = "
+                             f"{h.auto_contrast}, {paths.CNN_MODEL} has {recogniser.auto_contrast}")
         if h.classes != list(recogniser.classes) or h.block > len(identity) or \
                 len(h.mean) != identity[h.block - 1].shape[1]:
             raise InputError(f"predict: --readout {path}: fitted on another model (roads {h.classes}, block {h.block} of "
@@ -409,6 +414,7 @@ def _fitted_head(cfg, recogniser, labelled_dir: str | Path, scored: list[Path], 
     pc = cfg.predict
     head = fit(view_stats(recogniser, images, pc.head_views), y, classes, pc.head_views, pc.head_c, pc.head_folds,
                pc.seed, source=f"predict: --labelled {labelled_dir}")
+    head.auto_contrast = recogniser.auto_contrast
     head.save(out / HEAD)
     log(f"predict: head fitted on {len(y)} labelled photos: block {head.block}, C {head.c:g}, its cross-validated "
         f"accuracy {head.cv_accuracy:.3f} (the best of {len(head.cv)} candidates: optimistic), temperature "

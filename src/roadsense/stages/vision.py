@@ -146,7 +146,7 @@ def autoencoder(cfg) -> None:
                 val_psnr = psnr(x, model(x).float())
                 shown = np.linspace(0, len(x) - 1, 8).astype(int)
                 recon = to_uint8(model(x[shown]).float())
-        save_autoencoder(model)
+        save_autoencoder(model, cfg.data.auto_contrast)
         run.log_model(model, "autoencoder", "roadsense-autoencoder")
         write_csv(paths.AE_HISTORY, pd.DataFrame(history))
         with atomic_path(paths.AE_SAMPLES) as tmp:
@@ -204,7 +204,9 @@ def train_cnn(cfg, cnn_input: str, device, tag: str = "", init: bool = False):
     key = sha256_of({"cfg": cc.model_dump(mode="json"),
                      "init": file_sha256(resolve(pretrained.init_files(cfg)["classifier"])) if state else None,
                      "data": [json.loads(Path(d, "index.json").read_text()) for d in (train_dir, val_dir)],
-                     "labels": [train.labels.tolist(), val.labels.tolist()]})[:16]
+                     "labels": [train.labels.tolist(), val.labels.tolist()],
+                     # shards of the other mapping have the same index and labels; the key as before when off
+                     **({"auto_contrast": True} if cfg.data.auto_contrast else {})})[:16]
     ckpt = Path(paths.CNN_CHECKPOINTS) / f"{tag}{key}.pt"
     model, history = train_classifier(cc, train, val, device, ckpt, start=start)
     return model, history, train, history[-1]["elapsed_s"], ckpt   # elapsed: includes the runs it resumed

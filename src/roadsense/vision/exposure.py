@@ -6,7 +6,8 @@ Why: haze is an affine veil on the scene (Koschmieder's law, I = J t + A (1 - t)
 the transmission t, plus the airlight), so is a change of exposure, and a camera's ISP undoes both with its gain and
 black level before anything downstream looks. A recogniser trained on frames as they come reads a fogged asphalt
 frame (bright, flat) as cement, confidently (the camera study). Mapped to one mean and spread, the texture is what is
-left to read. The map is per frame, over all pixels and channels (colour ratios kept); its gain is capped at
+left to read. The map is per frame, one offset and gain over all pixels and channels (the channels' differences
+scaled alike); its gain is capped at
 MAX_GAIN, as an auto-gain's range is, so a nearly flat frame (a dead sensor, a plain surface) is not stretched into
 its quantisation noise. The constants are a camera's, not fitted to any corruption: the spread is about the
 generator's median photo contrast (0.10 grey std), the mean mid-grey, the cap 18 dB.
@@ -21,8 +22,10 @@ _CHUNK = 256   # frames mapped at a time (float32 copies of a chunk only)
 
 
 def auto_contrast(images_u8: np.ndarray) -> np.ndarray:
-    """uint8 RGB frames (N, H, W, 3) (or one (H, W, 3)), each mapped to grey mean MEAN and std SPREAD (the gain at
-    most MAX_GAIN), clipped to [0, 1]; the same shape and dtype."""
+    """uint8 RGB frames (N, H, W, 3) (or one (H, W, 3)), each mapped to mean MEAN and std SPREAD over its pixels and
+    channels (the gain at most MAX_GAIN; clipped to [0, 1], so both hold only nearly); the same shape and dtype."""
+    if images_u8.dtype != np.uint8:
+        raise TypeError(f"auto_contrast maps uint8 frames, got {images_u8.dtype}")
     one = images_u8.ndim == 3
     x = images_u8[None] if one else images_u8
     out = np.empty_like(x)

@@ -103,6 +103,7 @@ class Head:
     cv: list[dict]               # every candidate: block, c, accuracy (cross-validated; aligned(): on validation)
     views: list[str]
     temperature: float = 1.0     # >= 1, fitted on the chosen candidate's out-of-fold probabilities (fit)
+    auto_contrast: bool = False  # read through a recogniser of data.auto_contrast = true (its statistics differ)
 
     @property
     def cv_accuracy(self) -> float:
@@ -126,8 +127,15 @@ class Head:
         p = np.mean([one(x) for x in xs], axis=0)
         return (p if self.temperature == 1.0 else rescaled(p, self.temperature)).astype(np.float32)
 
+    def fields(self) -> dict:
+        """What save writes: auto_contrast only when on (a head of the images as they come is saved as before)."""
+        out = asdict(self)
+        if not out["auto_contrast"]:
+            del out["auto_contrast"]
+        return out
+
     def save(self, path: Path) -> None:
-        write_json(path, asdict(self))
+        write_json(path, self.fields())
 
     @staticmethod
     def load(path: Path) -> "Head":
@@ -155,7 +163,7 @@ class Head:
 
 def save_all(heads: list[Head], path: Path) -> None:
     """Several heads read together (aligned()'s): {"heads": [...]}."""
-    write_json(path, {"heads": [asdict(h) for h in heads]})
+    write_json(path, {"heads": [h.fields() for h in heads]})
 
 
 def load_all(path: Path) -> list[Head]:

@@ -25,8 +25,9 @@ def load_weights(path, device) -> dict:
                          f"{one_line(exc, 200)})") from None
 
 
-def save_autoencoder(model: TiedAutoencoder) -> None:
-    save({"state": model.state_dict(), "n_input": model.n_input, "hidden": model.n_hidden}, paths.AE_MODEL)
+def save_autoencoder(model: TiedAutoencoder, auto_contrast: bool) -> None:
+    save({"state": model.state_dict(), "n_input": model.n_input, "hidden": model.n_hidden,
+          **({"auto_contrast": True} if auto_contrast else {})}, paths.AE_MODEL)   # as save_classifier
 
 
 def load_autoencoder(device) -> TiedAutoencoder:
@@ -38,13 +39,14 @@ def load_autoencoder(device) -> TiedAutoencoder:
 
 def save_classifier(model, classes: list[str], image_size: int, cnn_input: str, auto_contrast: bool,
                     path=paths.CNN_MODEL) -> None:
+    # the key only when on: a model saved with the option off is byte for byte what it was before the option
     save({"state": model.state_dict(), "classes": classes, "image_size": image_size, "input": cnn_input,
-          "auto_contrast": bool(auto_contrast)}, path)
+          **({"auto_contrast": True} if auto_contrast else {})}, path)
 
 
 def load_classifier(cfg, device):
-    """(model in eval mode, class names, image side in px); refuses a model trained on the other input
-    (by-hand runs only: in the DAG the classifier reruns first)."""
+    """(model in eval mode, class names, image side in px); refuses a model trained on the other input or with
+    the other data.auto_contrast (by-hand runs only: in the DAG the classifier reruns first)."""
     if not Path(paths.CNN_MODEL).is_file():
         raise InputError(f"{paths.CNN_MODEL}: no trained recogniser; run the pipeline first (snakemake -j2 evaluate)")
     state = load_weights(paths.CNN_MODEL, device)
@@ -69,8 +71,9 @@ BATCH = 64    # images per forward pass of the recogniser (and of adaptation's s
 
 class Recogniser:
     """The trained autoencoder and CNN, loaded once: class probabilities for uint8 RGB images of the model's
-    size (`image_size`), through exactly the CNN's training input path — the autoencoder, then 8-bit
-    quantisation as in the decode stage, when classifier.input = decoded. Used by the closed loop and predict."""
+    size (`image_size`), through exactly the CNN's training input path — the auto contrast map when
+    data.auto_contrast, then the autoencoder and 8-bit quantisation as in the decode stage when
+    classifier.input = decoded. Used by the camera stage, the closed loop and predict."""
 
     def __init__(self, cfg, seed: int):
         from .torch_utils import setup

@@ -32,6 +32,9 @@ def init_state(cfg, which: str, device) -> dict | None:
 
 
 def start_autoencoder(model, state: dict, cfg) -> None:
+    if state.get("auto_contrast", False) != cfg.data.auto_contrast:   # checked here, before minutes of training
+        raise InputError(f"classifier.init = {cfg.classifier.init}: its autoencoder was trained with "
+                         f"data.auto_contrast = {state.get('auto_contrast', False)}, this run has {cfg.data.auto_contrast}")
     if (state["n_input"], state["hidden"]) != (model.n_input, model.n_hidden):
         raise InputError(f"classifier.init = {cfg.classifier.init}: its autoencoder is {state['n_input']} -> "
                          f"{state['hidden']}, this one {model.n_input} -> {model.n_hidden} (data.image_size, "
