@@ -53,6 +53,7 @@ def _raw_stats(rec, files, px, cfg) -> list[np.ndarray]:
     from roadsense.vision.crop import from_cfg
     from roadsense.vision.data import limits
     from roadsense.vision.folder import read_images
+    from roadsense.vision.exposure import auto_contrast
     from roadsense.vision.head import block_stats
 
     class Blocks(torch.nn.Module):
@@ -67,7 +68,8 @@ def _raw_stats(rec, files, px, cfg) -> list[np.ndarray]:
     fc = rec.cnn.classifier
     rec.cnn.classifier = Blocks(len(rec.classes))
     try:
-        return block_stats(rec, images)      # the images as they are: block_stats does not decode
+        # not decoded (block_stats does not decode), but mapped as every frame the recogniser reads is
+        return block_stats(rec, auto_contrast(images) if rec.auto_contrast else images)
     finally:
         rec.cnn.classifier = fc
 
