@@ -356,6 +356,13 @@ camera:                           # how the camera fails (vision/corrupt.py): it
   # (0.99 refuses about 1 clean frame in 100 by construction). Off (null): at the default preset it let 0.99 of the
   # fog/5 frames through and changed no fused figure by a point (docs/science.md).
   feature_gate_quantile: null
+  # The camera read twice for the fused filter: each frame as it comes and auto-contrast mapped (vision/exposure.py,
+  # with the model trained on frames as they come: no second training), each view a branch of the filter with its
+  # own failure state and its own temperature (fitted on the mapped validation photos). A veil (fog, glare) misleads
+  # the frame as it comes, the mapped view reads the texture under it; the camera-only strategy, its average with
+  # the response, and the camera study's accuracies read the frame as it comes. Off when data.auto_contrast is on
+  # (the recogniser already reads every frame mapped). docs/science.md.
+  mapped_view: true
   seed: 17
 
 fusion:                           # camera + response along control.route (src/roadsense/fusion/)

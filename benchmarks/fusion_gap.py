@@ -48,8 +48,14 @@ def running_mean(x: np.ndarray, frames: float) -> np.ndarray:
     return out
 
 
+def as_it_comes(cam: np.ndarray) -> np.ndarray:
+    """(frames, K): the camera's frames as they come, of its views (frames, views, K) (fusion.mapped_view)."""
+    return cam[:, 0] if cam.ndim == 3 else cam
+
+
 def running_confidence(cam: np.ndarray, frames: float) -> np.ndarray:
     """(frames,) exponential average over ~`frames` frames of the camera's top probability (gated frames keep it)."""
+    cam = as_it_comes(cam)
     top = np.where(np.isnan(cam).any(axis=1), np.nan, np.nan_to_num(cam).max(axis=1))
     return running_mean(top[:, None], frames)[:, 0]
 
@@ -57,7 +63,7 @@ def running_confidence(cam: np.ndarray, frames: float) -> np.ndarray:
 def disagreement(cam: np.ndarray, ref: np.ndarray, frames: float) -> np.ndarray:
     """(frames,) total-variation distance between the running means of the camera's probabilities and of the
     response reference's posteriors."""
-    return 0.5 * np.abs(running_mean(cam, frames) - running_mean(ref, frames)).sum(axis=1)
+    return 0.5 * np.abs(running_mean(as_it_comes(cam), frames) - running_mean(ref, frames)).sum(axis=1)
 
 
 def delayed(bad: np.ndarray, frames: int) -> np.ndarray:

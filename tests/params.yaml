@@ -343,6 +343,7 @@ camera:                           # how the camera fails (vision/corrupt.py): it
   # (0.99 refuses about 1 clean frame in 100 by construction). Off (null): at the default preset it let 0.99 of the
   # fog/5 frames through and changed no fused figure by a point (docs/science.md).
   feature_gate_quantile: null
+  mapped_view: true
   seed: 17
 
 fusion:                           # camera + response along control.route (src/roadsense/fusion/)

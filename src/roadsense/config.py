@@ -240,6 +240,7 @@ class CameraCfg(Strict):
     gate_margin: Annotated[float, Field(ge=0)]   # the quality gate's range: clean photos' 0.5-99.5 % +- this x it
     gate_stats: list[Literal["brightness", "contrast", "sharpness", "anisotropy"]] = Field(min_length=1)
     feature_gate_quantile: Annotated[float, Field(gt=0, le=1)] | None   # the feature gate's threshold; null: off
+    mapped_view: bool   # each frame also read auto-contrast mapped: the fused filter's second camera view
     seed: Annotated[int, Field(ge=0)]
 
 

@@ -206,7 +206,7 @@ def test_route_study_scores_every_strategy_and_a_blind_camera_leaves_the_respons
     currents = dict(zip(names, (0.05, 0.1, 0.2, 0.3)))
     weighting, clean, fit_rows = fr.fit(cfg, {k: camera[k] for k in ("clean", "ok/clean")}, labels, names, recognise,
                                         currents)
-    assert len(fit_rows) == len(fr.candidates(cfg.fusion.fit)) == 2 and 0.25 < clean <= 1.0
+    assert len(fit_rows) == len(fr.candidates(cfg.fusion.fit)) == 2 and len(clean) == 1 and 0.25 < clean[0] <= 1.0
     assert max(r["criterion"] for r in fit_rows) == next(r["criterion"] for r in fit_rows
                                                          if r["trust_scale"] == weighting.trust_scale)
     rows = pd.DataFrame(fr.study(cfg, camera, labels, names, recognise, currents, weighting, clean))
@@ -223,6 +223,32 @@ def test_route_study_scores_every_strategy_and_a_blind_camera_leaves_the_respons
     summary = summarise(rows, 0.95)
     assert set(summary["strategy"]) == set(fr.STRATEGIES)
     assert (summary.loc[summary["camera"] == "blackout/5", "better_branch"] == "response").all()
+
+
+def test_a_second_view_that_stays_right_carries_the_fused_filter_where_the_first_is_fooled(tiny):
+    """A veil the gate lets through: the frame as it comes reads "asphalt" for every photo (0.95), the mapped view
+    reads each photo's road (0.8). The camera-only car, voting on the frame as it comes, is fooled; the fused filter
+    with both views and the response follows the road, far above the camera and within 5 points of the (here
+    perfect) response; the same study without the mapped view falls more than 10 points below that."""
+    cfg, names, recognise = tiny
+    labels = np.repeat(np.arange(4), 5)
+    n = len(labels)
+    right, fooled = _onehot(labels, 4, n, 0.95), _onehot(np.zeros(n, int), 4, n, 0.95)
+    ok = np.ones(n, bool)
+    camera = {"clean": right, "ok/clean": ok, "mapped/clean": _onehot(labels, 4, n, 0.8),
+              "fog/5": fooled, "ok/fog/5": ok, "mapped/fog/5": _onehot(labels, 4, n, 0.8)}
+    currents = dict(zip(names, (0.05, 0.1, 0.2, 0.3)))
+    val = {k: camera[k] for k in ("clean", "ok/clean", "mapped/clean")}
+    weighting, clean, _ = fr.fit(cfg, val, labels, names, recognise, currents)
+    assert len(clean) == 2 and fr.views(camera, "fog/5").shape == (n, 2, 4) and fr.conditions(camera) == ["clean", "fog/5"]
+    rows = pd.DataFrame(fr.study(cfg, camera, labels, names, recognise, currents, weighting, clean))
+    fog = rows[rows["camera"] == "fog/5"].groupby("strategy")["accuracy_failing"].mean()
+    assert fog["fused"] > fog["camera"] + 0.5 and fog["fused"] >= fog["response"] - 0.05
+    one = {k: v for k, v in camera.items() if not k.startswith("mapped/")}
+    w1, clean1, _ = fr.fit(cfg, {k: one[k] for k in ("clean", "ok/clean")}, labels, names, recognise, currents)
+    alone = pd.DataFrame(fr.study(cfg, one, labels, names, recognise, currents, w1, clean1))
+    without = alone[(alone["camera"] == "fog/5") & (alone["strategy"] == "fused")]["accuracy_failing"].mean()
+    assert without < fog["fused"] - 0.1, (without, fog["fused"])
 
 
 def test_before_its_first_output_a_branch_commands_no_road_and_never_a_later_one():

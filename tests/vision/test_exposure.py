@@ -30,6 +30,16 @@ def test_each_frame_gets_the_one_mean_and_spread(frames):
     np.testing.assert_array_equal(auto_contrast(frames[2]), out[2])      # one frame as in a batch
 
 
+def test_dead_rows_and_clipped_highlights_do_not_move_the_map_of_the_rest(frames):
+    """Metered on the live values only: a frame with its top rows dead (0) and a patch clipped (255) maps its other
+    rows exactly as the frame cut to them does; counted, the dead rows would darken and flatten the rest."""
+    cut = frames.copy()
+    cut[:, 20:24, :8] = 255
+    rest = cut[:, 10:].copy()
+    cut[:, :10] = 0
+    np.testing.assert_array_equal(auto_contrast(cut)[:, 10:], auto_contrast(rest))
+
+
 def test_a_veil_of_haze_is_undone(frames):
     """A uniform veil (the light scaled by 0.4, airlight 0.8 added) maps to within a few grey levels of the clean
     frame's map (the quantisation of the flattened frame is what is left), where the frames as they came differ by
@@ -84,8 +94,8 @@ def test_every_stage_that_reads_the_option_declares_it():
 
 
 def test_the_augment_stage_maps_the_images_it_writes(tmp_path):
-    """data.auto_contrast=true: every augmented image (both splits) has the one mean and spread the recogniser's
-    frames get (a flat one its spread times the gain cap); false: the images as they come, whose spreads vary."""
+    """data.auto_contrast=true: every augmented image (both splits) is the image the run without it writes (the same
+    seeds: the same draw), mapped as the recogniser's frames are; those vary in spread, the mapped ones have one."""
     from roadsense.vision.shards import ShardDataset
 
     from tests.conftest import copy_project, run
@@ -93,17 +103,14 @@ def test_the_augment_stage_maps_the_images_it_writes(tmp_path):
     proj = copy_project(tmp_path)
     over = ["preset=tiny", "data.originals_per_class=8", "augment.train_per_class=12", "augment.val_per_class=6"]
     run(["roadsense", "images", *over], proj, env={"ROADSENSE_THREADS": "1"})
-    spreads = {}
+    images = {}
     for auto in (True, False):
         run(["roadsense", "augment", *over, f"data.auto_contrast={str(auto).lower()}"], proj,
             env={"ROADSENSE_THREADS": "1"})
         for split in ("train", "val"):
             data = ShardDataset(proj / f"results/vision/augmented/{split}")
-            f = np.stack([data[i][0] for i in range(len(data))]).astype(np.float64) / 255
-            spreads[auto, split] = f.std(axis=(1, 2, 3))
-            if auto:
-                np.testing.assert_allclose(f.mean(axis=(1, 2, 3)), MEAN, atol=0.01)
-    for split in ("train", "val"):   # the same seeds: image i is the same draw in both runs
-        raw = spreads[False, split]
-        assert np.ptp(raw) > 0.03, raw
-        np.testing.assert_allclose(spreads[True, split], np.minimum(SPREAD, MAX_GAIN * raw), atol=0.01)
+            images[auto, split] = np.stack([data[i][0] for i in range(len(data))])
+    for split in ("train", "val"):
+        raw = images[False, split]
+        np.testing.assert_array_equal(images[True, split], auto_contrast(raw))
+        assert np.ptp((raw / 255).std(axis=(1, 2, 3))) > 0.03

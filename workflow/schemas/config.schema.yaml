@@ -285,6 +285,9 @@ $defs:
           type: number
         - type: 'null'
         title: Feature Gate Quantile
+      mapped_view:
+        title: Mapped View
+        type: boolean
       seed:
         minimum: 0
         title: Seed
@@ -295,6 +298,7 @@ $defs:
     - gate_margin
     - gate_stats
     - feature_gate_quantile
+    - mapped_view
     - seed
     title: CameraCfg
     type: object

@@ -161,13 +161,14 @@ def generic_failure(kind: str, cam: np.ndarray, photos: np.ndarray, bad: np.ndar
                     labels: np.ndarray, rng) -> np.ndarray:
     """The camera's frames with a failure of no corruption's making inside the failing stretch: "wrong" shows each
     photo's probabilities for a photo of another road, "stuck" for photos of one other road all along (a photo whose
-    first frame is inside, all its frames), "blind" none. cam: the clean frames' probabilities (NaN where gated);
-    probs, labels: the photos'."""
+    first frame is inside, all its frames), "blind" none. cam: the clean frames' probabilities (NaN where gated),
+    (frames, K) or (frames, views, K); probs, labels: the photos' ((photos, K) or (photos, views, K): every view of
+    the frame fails alike)."""
     out = cam.copy()
     if kind == "blind":
         out[bad] = np.nan
         return out
-    k = probs.shape[1]
+    k = probs.shape[-1]
     stuck = int(rng.integers(k))
     runs = trust.photo_runs(photos)
     first = np.r_[True, runs[1:] != runs[:-1]]
@@ -179,12 +180,23 @@ def generic_failure(kind: str, cam: np.ndarray, photos: np.ndarray, bad: np.ndar
     return out
 
 
+def views(camera: dict, cond: str) -> np.ndarray:
+    """(photos, views, K): the camera's probabilities of its photos under `cond`, the frame as it comes and, where
+    the camera stage read it mapped too (fusion.mapped_view: "mapped/<cond>"), mapped."""
+    return np.stack([camera[cond]] + ([camera[f"mapped/{cond}"]] if f"mapped/{cond}" in camera else []), axis=1)
+
+
+def conditions(camera: dict) -> list[str]:
+    """The camera conditions of the camera stage's probabilities: "clean", "<corruption>/<severity>", ..."""
+    return [k for k in camera if not k.startswith(("ok/", "mapped/"))]
+
+
 def _camera(camera: dict, photos: np.ndarray, bad: np.ndarray, cond: str) -> np.ndarray:
-    """Per frame the camera's probabilities under `cond` inside the failing stretch (clean outside), NaN where the
-    quality gate refuses the frame (no evidence from a frame unlike the training photos)."""
-    cam_p, gate = camera["clean"][photos].copy(), camera["ok/clean"][photos].copy()
+    """Per frame the camera's probabilities (frames, views, K) under `cond` inside the failing stretch (clean
+    outside), NaN where the quality gate refuses the frame (no evidence from a frame unlike the training photos)."""
+    cam_p, gate = views(camera, "clean")[photos], camera["ok/clean"][photos].copy()
     if cond != "clean":
-        cam_p[bad], gate[bad] = camera[cond][photos[bad]], camera[f"ok/{cond}"][photos[bad]]
+        cam_p[bad], gate[bad] = views(camera, cond)[photos[bad]], camera[f"ok/{cond}"][photos[bad]]
     cam_p[~gate] = np.nan
     return cam_p
 
@@ -192,7 +204,7 @@ def _camera(camera: dict, photos: np.ndarray, bad: np.ndarray, cond: str) -> np.
 def validation_drives(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
                       progress=None) -> tuple[list[Drive], list[np.ndarray], list[np.ndarray]]:
     """The fusion.fit.routes validation routes driven, the validation photo each frame shows, and the clean camera's
-    probabilities per frame (NaN where gated)."""
+    probabilities per frame and view (NaN where gated)."""
     f = cfg.fusion
     current_of = np.array([currents[r] for r in classes])
     drives, photos, cams = [], [], []
@@ -210,15 +222,17 @@ def validation_drives(cfg, camera: dict, labels: np.ndarray, classes: list[str],
 def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, currents: dict[str, float],
         progress=None, factor=None) -> tuple[trust.Weighting, float, list[dict]]:
     """The fused filter's weighting chosen on fusion.fit.routes validation routes with the validation photos
-    (camera: "clean" and "ok/clean" of those photos, labels): the candidate of fusion.fit whose worst margin is
-    largest, each margin in units of its tolerance — clean: fused - camera frame accuracy (clean_tolerance);
-    each of FAILURES over the failing stretch: fused - the better branch (failing_tolerance). Returns it, the clean
-    camera's agreement with the response, and a row per candidate. factor: as in fused()."""
+    (camera: "clean", "ok/clean" and, with a mapped view, "mapped/clean" of those photos, labels): the candidate of
+    fusion.fit whose worst margin is largest, each margin in units of its tolerance — clean: fused - camera frame
+    accuracy (clean_tolerance); each of FAILURES over the failing stretch: fused - the better branch
+    (failing_tolerance). Returns it, each camera view's clean agreement with the response, and a row per candidate.
+    factor: as in fused()."""
     f, c = cfg.fusion, cfg.control
     drives, photos, cams = validation_drives(cfg, camera, labels, classes, recognise, currents, progress)
-    clean = trust.clean_agreement(cams, [d.ref for d in drives])
+    refs = [d.ref for d in drives]
+    clean = tuple(trust.clean_agreement([cam[:, v] for cam in cams], refs) for v in range(cams[0].shape[1]))
     rng = np.random.default_rng([f.seed, VALIDATION, 2])   # not [seed, VALIDATION]: validation route 0's roughness
-    conds = {"clean": cams} | {kind: [generic_failure(kind, cam, ph, d.bad, camera["clean"], labels, rng)
+    conds = {"clean": cams} | {kind: [generic_failure(kind, cam, ph, d.bad, views(camera, "clean"), labels, rng)
                                       for cam, ph, d in zip(cams, photos, drives)] for kind in FAILURES}
 
     def accuracy(pred, d, failing_only):
@@ -229,7 +243,7 @@ def fit(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, cu
         return float(np.mean([accuracy(p, d, failing_only) for p, d in zip(preds, drives)]))
 
     response = [voted(d.resp, c.vote_frames) for d in drives]
-    branch = {cond: (mean_acc([voted(cam, c.vote_frames) for cam in cams_], cond != "clean"),
+    branch = {cond: (mean_acc([voted(cam[:, 0], c.vote_frames) for cam in cams_], cond != "clean"),
                      mean_acc(response, cond != "clean")) for cond, cams_ in conds.items()}
     rows, best = [], None
     for w in candidates(f.fit):
@@ -263,12 +277,13 @@ def _rates_lag(cfg):
 
 def fused(cfg, weighting: trust.Weighting, cam: np.ndarray, d: Drive, photos: np.ndarray, clean: float,
           factor=None) -> np.ndarray:
-    """The fused filter's road per frame on drive d, the camera's frames `cam` (NaN: gated) showing `photos`;
-    factor(cam, d, photos) -> an extra weight per camera frame (trust.Weighting.fuse's camera_factor), or None."""
+    """The fused filter's road per frame on drive d, the camera's frames `cam` ((frames, views, K); NaN: gated)
+    showing `photos`; `clean`: each view's clean agreement (fit()); factor(cam, d, photos) -> an extra weight per
+    camera frame (trust.Weighting.fuse's camera_factor), or None."""
     rates_, lag = _rates_lag(cfg)
     pred = weighting.fuse(cam, d.resp, d.ref, photos, rates_, lag, cfg.control.frame_rate_hz, cfg.fusion.camera_evidence,
                           clean, factor(cam, d, photos) if factor else None).argmax(axis=1)
-    evidence = ~np.isnan(cam).any(axis=1) | ~np.isnan(d.resp).any(axis=1)
+    evidence = ~np.isnan(cam.reshape(len(cam), -1)).any(axis=1) | ~np.isnan(d.resp).any(axis=1)
     pred[np.cumsum(evidence) == 0] = UNKNOWN      # as voted(): no road before either branch says one (not road 0)
     return pred
 
@@ -277,8 +292,10 @@ def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, 
           weighting: trust.Weighting, clean: float, progress=None, factor=None) -> list[dict]:
     """Rows per realisation x camera condition x strategy: frame accuracy (all scored frames, and inside the
     failing stretch), mean time to switch, the route objective. camera: condition ("clean", or "<corruption>/<severity>")
-    -> (photos, K) calibrated probabilities of the test photos (labels), and "ok/<condition>" -> (photos,) whether
-    each passes the camera's quality gate (a frame that does not gives no camera evidence to any strategy);
+    -> (photos, K) calibrated probabilities of the test photos (labels), "mapped/<condition>" those of the frames
+    mapped (the fused filter's second view, where the camera stage made it), and "ok/<condition>" -> (photos,)
+    whether each passes the camera's quality gate (a frame that does not gives no camera evidence to any strategy);
+    the camera, its average with the response and the votes read the frame as it comes;
     recognise(features, raw windows) -> the response's calibrated probabilities; currents: each road's GA current;
     weighting, clean: the fused filter's (fit()); factor: as in fused()."""
     f, c, dt = cfg.fusion, cfg.control, cfg.simulation.dt_s
@@ -303,14 +320,15 @@ def study(cfg, camera: dict, labels: np.ndarray, classes: list[str], recognise, 
 
         # the response and the oracle never see the camera: driven once, the same row under every condition
         same = {"response": by_frames(voted(d.resp, c.vote_frames)), "oracle": score(d.truth, current_of[d.under])}
-        for cond in (k for k in camera if not k.startswith("ok/")):
-            cam_p = _camera(camera, photos, d.bad, cond)
+        for cond in conditions(camera):
+            cam_v = _camera(camera, photos, d.bad, cond)
+            cam_p = cam_v[:, 0]
             both = np.stack([cam_p, d.resp])
             seen = (~np.isnan(both)).sum(axis=0)
             avg = np.where(seen > 0, np.nansum(both, axis=0) / np.maximum(seen, 1), np.nan)   # one branch if one saw
             results = {"camera": by_frames(voted(cam_p, c.vote_frames)), "response": same["response"],
                        "average": by_frames(voted(avg, c.vote_frames)),
-                       "fused": by_frames(fused(cfg, weighting, cam_p, d, photos, clean, factor)),
+                       "fused": by_frames(fused(cfg, weighting, cam_v, d, photos, clean, factor)),
                        "oracle": same["oracle"]}
             rows += [{"realisation": n, "camera": cond, "strategy": name, **r} for name, r in results.items()]
         if progress:

@@ -9,7 +9,9 @@ Three things the filter's frames do not say by themselves:
   routes when it works and 1/K (chance) when its roads are unrelated to the road. The camera's weight falls linearly
   from 1 at `scale` x the clean agreement's height above chance to 0 at chance (`camera_trust`);
 - the response's windows overlap, so each frame counts a share of one (`response_evidence`) beside a camera frame,
-  and the whole where the camera's gate refused the frame (`response_weight`).
+  and the whole where the camera's gate refused the frame (`response_weight`);
+- a camera read in several views (the frame as it comes, and mapped: camera.mapped_view) gives each view 1 / views
+  of the frame's evidence and its own trust, measured against the clean level of that view.
 """
 
 from __future__ import annotations
@@ -90,19 +92,26 @@ class Weighting:
     agreement_s: float
 
     def fuse(self, cam: np.ndarray, resp: np.ndarray, ref: np.ndarray, photos: np.ndarray, rates, lag: int,
-             frame_rate_hz: float, camera_evidence: float, clean: float, camera_factor=None) -> np.ndarray:
-        """Filtered posteriors (frames, K) of the camera (NaN rows: gated) and the response, the camera's frames
-        weighted per photo and by its trust against `ref` (reference()); `clean`: the clean camera's agreement on
-        validation routes (clean_agreement()). camera_factor: an extra (frames,) weight in [0, 1] on the camera's
-        frames (0: as if gated), for what-if studies of other failure checks (benchmarks/fusion_gap.py)."""
+             frame_rate_hz: float, camera_evidence: float, clean, camera_factor=None) -> np.ndarray:
+        """Filtered posteriors (frames, K) of the camera (frames, K), or its views (frames, views, K) (NaN rows:
+        gated), and the response, the camera's frames weighted per photo and each view by its trust against `ref`
+        (reference()); the views of one frame share its evidence (each counts 1 / views of it: one photo seen twice
+        is one observation). `clean`: each view's clean agreement on validation routes (clean_agreement()), one
+        number for one view. camera_factor: an extra (frames,) weight in [0, 1] on the camera's frames (0: as if
+        gated), for what-if studies of other failure checks (benchmarks/fusion_gap.py)."""
         change_p, fail_p, recover_p = rates
-        seen = ~np.isnan(cam).any(axis=1)   # a gated frame: no camera evidence
+        views = cam[:, None] if cam.ndim == 2 else cam
+        seen = ~np.isnan(views[:, 0]).any(axis=1)   # a gated frame: no camera evidence (the gate is the frame's)
         if camera_factor is not None:
             seen &= camera_factor > 0
-        w_cam = camera_evidence * per_photo(photos) * seen * (1.0 if camera_factor is None else camera_factor)
-        if self.trust_scale is not None:
-            agree = agreement(cam, ref, self.agreement_s * frame_rate_hz)
-            w_cam = w_cam * camera_trust(agree, clean, cam.shape[1], self.trust_scale)
-        post, _ = forward(cam, resp, change_p, fail_p, recover_p, (w_cam, response_weight(self.response_evidence, seen)),
+        w_frame = camera_evidence / views.shape[1] * per_photo(photos) * seen * \
+            (1.0 if camera_factor is None else camera_factor)
+        w_cam = np.empty(views.shape[:2])
+        for v, level in enumerate(np.broadcast_to(np.asarray(clean, dtype=float), views.shape[1:2])):
+            w_cam[:, v] = w_frame
+            if self.trust_scale is not None:
+                agree = agreement(views[:, v], ref, self.agreement_s * frame_rate_hz)
+                w_cam[:, v] *= camera_trust(agree, float(level), views.shape[2], self.trust_scale)
+        post, _ = forward(views, resp, change_p, fail_p, recover_p, (w_cam, response_weight(self.response_evidence, seen)),
                           lag)
         return post

@@ -3,7 +3,10 @@ each corruption of vision/corrupt.py at each severity, with its probabilities ca
 on the clean validation originals, and whether each frame passes the quality gates (vision/quality.py: its
 statistics of camera.gate_stats inside the clean validation photos' range, and, unless
 camera.feature_gate_quantile is null, its CNN features no farther from the nearest road's than that quantile of
-the clean validation photos'). Accuracy intervals are over the test photos (each an independent original)."""
+the clean validation photos'). With camera.mapped_view (and data.auto_contrast off) every frame is read a second
+time auto-contrast mapped (vision/exposure.py), with its own temperature fitted on the mapped validation
+originals: the fused filter's second camera view ("mapped/<condition>"; its accuracy in the table's
+accuracy_mapped). Accuracy intervals are over the test photos (each an independent original)."""
 
 from __future__ import annotations
 
@@ -16,6 +19,7 @@ from ..io import InputError, atomic_path, write_csv, write_json
 from ..run_record import stage_run
 from ..suspension.intervals import share_interval
 from ..vision.corrupt import corrupt
+from ..vision.exposure import auto_contrast
 from ..vision.quality import FeatureGate, Gate
 from .vision import originals_for
 
@@ -67,22 +71,35 @@ def robustness(cfg) -> None:
         raw, ok_clean = seen(imgs[test])        # clean test photos before the temperature: the reliability diagram
         probs = {"clean": C.rescaled(raw, t), "ok/clean": ok_clean}
         clean = scores(probs["clean"], y, ok_clean, conf_level)
+        mapped = c.mapped_view and not cfg.data.auto_contrast    # with auto contrast every frame is read mapped already
+        if mapped:
+            val_mapped = C.log_probs(recogniser(auto_contrast(imgs[val])))
+            t_mapped = C.temperature(val_mapped, labels[val])
+            probs["mapped/clean"] = C.rescaled(recogniser(auto_contrast(imgs[test])), t_mapped)
+
+        def accuracy_mapped(key):
+            return {"accuracy_mapped": float((probs[f"mapped/{key}"].argmax(1) == y).mean())} if mapped else {}
         rows, samples = [], {"clean": imgs[test[0]]}
         for kind in c.corruptions:
             for sev in c.severities:
                 frames = corrupt(imgs[test], kind, sev, c.seed)
                 p, probs[f"ok/{kind}/{sev}"] = seen(frames)
                 probs[f"{kind}/{sev}"] = C.rescaled(p, t)
+                if mapped:
+                    probs[f"mapped/{kind}/{sev}"] = C.rescaled(recogniser(auto_contrast(frames)), t_mapped)
                 rows.append({"corruption": kind, "severity": sev,
-                             **scores(probs[f"{kind}/{sev}"], y, probs[f"ok/{kind}/{sev}"], conf_level)})
+                             **scores(probs[f"{kind}/{sev}"], y, probs[f"ok/{kind}/{sev}"], conf_level),
+                             **accuracy_mapped(f"{kind}/{sev}")})
                 if sev == max(c.severities):
                     samples[f"{kind} {sev}"] = frames[0]
         # the clean validation photos too: the fusion stage fits its filter on them, never on the test photos
         val_cal = C.softmax(val_logp, t)
+        val_probs = {"val/labels": labels[val], "val/clean": val_cal, "val/ok/clean": passes(imgs[val], val_f)}
+        if mapped:
+            val_probs["val/mapped/clean"] = C.softmax(val_mapped, t_mapped)
         with atomic_path(paths.CAMERA_PROBABILITIES, ".npz") as tmp:
             with open(tmp, "wb") as fh:
-                np.savez(fh, labels=y, classes=np.array(meta["classes"]), **probs, **{
-                    "val/labels": labels[val], "val/clean": val_cal, "val/ok/clean": passes(imgs[val], val_f)})
+                np.savez(fh, labels=y, classes=np.array(meta["classes"]), **probs, **val_probs)
         table = pd.DataFrame(rows)
         write_csv(paths.CAMERA_CORRUPTION, table)
         worst = table.loc[table["accuracy"].idxmin()]
@@ -91,6 +108,8 @@ def robustness(cfg) -> None:
                   "worst.corruption": worst["corruption"], "worst.severity": int(worst["severity"]),
                   "worst.accuracy": float(worst["accuracy"]), "max_ece": float(table["ece"].max()),
                   "clean.ece_gated": clean["ece_gated"], "max_ece_gated": float(table["ece_gated"].max())}
+        if mapped:
+            result |= {"mapped.temperature": t_mapped, **{f"clean.{k}": v for k, v in accuracy_mapped("clean").items()}}
         ece_raw, bins_raw = C.reliability(raw, y)
         _, bins_cal = C.reliability(probs["clean"], y)
         result |= {"clean.ece_uncalibrated": ece_raw,

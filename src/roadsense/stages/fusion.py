@@ -44,7 +44,8 @@ def summarise(rows: pd.DataFrame, confidence: float) -> pd.DataFrame:
 
 def inputs(cfg):
     """What the fused filter reads, from the camera, response and GA stages' results: the test photos' camera
-    probabilities and gates per condition, the validation photos' (clean), their labels, the roads, the response
+    probabilities (as the frames come and, where the camera stage read them mapped too, mapped) and gates per
+    condition, the validation photos' (clean), their labels, the roads, the response
     recogniser recognise(features, raw windows) -> calibrated probabilities, and each road's GA current."""
     from ..response import models as M
 
@@ -71,7 +72,10 @@ def inputs(cfg):
         return np.array([classes.index(cam_classes[k]) for k in cam[key]])
 
     probs = {k: columns(k) for k in cam.files if k not in ("labels", "classes") and not k.startswith("val/")}
-    val = {k.removeprefix("val/"): columns(k) for k in ("val/clean", "val/ok/clean")}
+    val = {k.removeprefix("val/"): columns(k) for k in ("val/clean", "val/ok/clean", "val/mapped/clean") if k in cam.files}
+    if any(k.startswith("mapped/") for k in probs) != ("mapped/clean" in val):
+        raise InputError(f"{paths.CAMERA_PROBABILITIES}: the mapped view is there for the test photos or the validation "
+                         "photos only: rerun the camera stage")
     currents = {r: read_json(paths.fill(paths.GA_RESULT, road=r))["best_current_a"] for r in classes}
     return probs, val, relabel("labels"), relabel("val/labels"), classes, recognise, currents
 
@@ -95,7 +99,8 @@ def stage(cfg) -> None:
         result = headline(summary) | {
             "fit.response_evidence": weighting.response_evidence,
             "fit.trust_scale": weighting.trust_scale,
-            "fit.agreement_s": weighting.agreement_s, "fit.clean_agreement": clean,
+            "fit.agreement_s": weighting.agreement_s, "fit.clean_agreement": clean[0],
+            **({"fit.clean_agreement_mapped": clean[1]} if len(clean) > 1 else {}),
             "fit.criterion": max(r["criterion"] for r in fit_rows)}
         write_json(paths.FUSION_METRICS, result)
         plots.fusion(summary, paths.FIG_FUSION)
