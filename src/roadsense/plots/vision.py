@@ -154,8 +154,9 @@ def confusion_frame(cm: pd.DataFrame, out, title: str) -> None:
 
 
 def camera_corruption(table: pd.DataFrame, clean: dict, samples: dict, reliability: pd.DataFrame, out) -> None:
-    """Accuracy (with its interval) and ECE against severity per corruption (dotted: as the fusion receives the
-    frames, those the quality gates refuse uniform), the clean test photos' reliability
+    """Accuracy (with its interval; dashed: each frame read mapped, where the table has it) and ECE against severity
+    per corruption (dotted: as the fusion receives the frames, those the quality gates refuse uniform), the clean
+    test photos' reliability
     diagram before and after the temperature, and one test photo under each corruption."""
     fig = plt.figure(figsize=(15, 6.2))
     rows = fig.add_gridspec(2, 1)
@@ -166,6 +167,10 @@ def camera_corruption(table: pd.DataFrame, clean: dict, samples: dict, reliabili
         acc.fill_between(g["severity"], g["lo"], g["hi"], color=line.get_color(), alpha=0.12)
         ece.plot(g["severity"], g["ece"], marker="o", color=line.get_color(), label=kind)
         ece.plot(g["severity"], g["ece_gated"], ls=":", color=line.get_color())   # refused frames uniform
+        if "accuracy_mapped" in g:    # the fused filter's second view (camera.mapped_view)
+            acc.plot(g["severity"], g["accuracy_mapped"], ls="--", marker=".", color=line.get_color())
+    if "accuracy_mapped" in table:
+        acc.plot([], [], ls="--", marker=".", color="0.3", label="each frame mapped")
     ece.plot([], [], ls=":", color="0.3", label="as fused (refused frames uniform)")
     ece.legend(fontsize=7)
     acc.axhline(clean["accuracy"], color="0.3", ls="--", lw=0.8, label="clean")

@@ -171,12 +171,20 @@ def camera_lines(cfg) -> list[str]:
              "| corruption | " + " | ".join(f"severity {s}" for s in sev)
              + " | interval at the highest | ECE up to | ECE as fused, up to | pass the gates |",
              "|---|" + "---|" * (len(sev) + 4)]
+    mapped = "accuracy_mapped" in table
     for kind, g in table.groupby("corruption", sort=False):
         g = g.set_index("severity")
         top = g.loc[sev[-1]]
         lines.append(f"| {kind} | " + " | ".join(f"{g.loc[s, 'accuracy']:.3f}" for s in sev)
                      + f" | [{top['lo']:.3f}, {top['hi']:.3f}] | {g['ece'].max():.3f} | {g['ece_gated'].max():.3f} "
                      f"| {top['passes_gate']:.3f} |")
+        if mapped:
+            lines.append(f"| {kind}, mapped | " + " | ".join(f"{g.loc[s, 'accuracy_mapped']:.3f}" for s in sev)
+                         + f" | — | {g['ece_mapped'].max():.3f} | — | — |")
+    if mapped:
+        lines += ["", f"The rows \"mapped\": the same model reading each frame auto-contrast mapped (`camera.mapped_view`, "
+                  f"the fused filter's second camera view; its own temperature {m['mapped.temperature']:.2f}, fitted on "
+                  f"the mapped validation photos): clean {m['clean.accuracy_mapped']:.3f}, ECE {m['clean.ece_mapped']:.3f}."]
     return lines + ["", "Chance is 1 / (number of roads). `results/camera/corruption.csv`; "
                         "[the figure](figures/camera_corruption.png).", ""]
 
@@ -201,7 +209,13 @@ def fusion_lines(cfg) -> list[str]:
              f"evidence {m['fit.response_evidence']:g} per frame the camera sees (whole on frames its gate refuses), the camera's trust "
              + ("not checked" if m["fit.trust_scale"] is None else
                 f"falling from {m['fit.trust_scale']:g} x the clean camera's agreement with the response "
-                f"({m['fit.clean_agreement']:.3f}) to chance, averaged over {m['fit.agreement_s']:g} s") + ".", "",
+                f"({m['fit.clean_agreement']:.3f}"
+                + (f"; mapped {m['fit.clean_agreement_mapped']:.3f}" if "fit.clean_agreement_mapped" in m else "")
+                + f") to chance, averaged over {m['fit.agreement_s']:g} s") + "."
+             + (" The fused filter reads the camera twice, each frame as it comes and auto-contrast mapped "
+                "(`camera.mapped_view`), each view a branch with its own failure state and trust, sharing the frame's "
+                "evidence; the camera and the average read the frame as it comes." if "fit.clean_agreement_mapped" in m
+                else ""), "",
              "| camera | strategy | frame accuracy | while failing | − the better branch | time to switch [s] | "
              "objective over the oracle's |", "|---|---|---|---|---|---|---|"]
     shown = s[s["camera"].isin(["clean", *[c for c in s["camera"].unique() if c.endswith(f"/{max(cfg.camera.severities)}")]])]

@@ -78,7 +78,11 @@ def robustness(cfg) -> None:
             probs["mapped/clean"] = C.rescaled(recogniser(auto_contrast(imgs[test])), t_mapped)
 
         def accuracy_mapped(key):
-            return {"accuracy_mapped": float((probs[f"mapped/{key}"].argmax(1) == y).mean())} if mapped else {}
+            """The mapped view's accuracy and ECE (calibrated) under one condition, where there is one."""
+            if not mapped:
+                return {}
+            p = probs[f"mapped/{key}"]
+            return {"accuracy_mapped": float((p.argmax(1) == y).mean()), "ece_mapped": C.reliability(p, y)[0]}
         rows, samples = [], {"clean": imgs[test[0]]}
         for kind in c.corruptions:
             for sev in c.severities:
