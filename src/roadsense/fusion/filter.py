@@ -3,7 +3,7 @@
 A hidden Markov model over (road, frames since the road changed, each camera view working, response working):
 - the road changes between frames with probability `change_p` (to any other road alike);
 - each branch fails with probability `fail_p` a frame (one for both, or (camera, response)) and comes back with
-  `recover_p`; the camera may be read in several views (the frame as it comes, and mapped: fusion.mapped_view),
+  `recover_p`; the camera may be read in several views (the frame as it comes, and mapped: camera.mapped_view),
   each a branch with its own flag at the camera's rate, since a view can fail where another does not (fog
   misleads the frame as it comes, not the mapped one);
 - a working branch's calibrated posterior p(road | frame) is a likelihood K p(road) (the training classes were

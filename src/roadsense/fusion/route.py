@@ -182,7 +182,7 @@ def generic_failure(kind: str, cam: np.ndarray, photos: np.ndarray, bad: np.ndar
 
 def views(camera: dict, cond: str) -> np.ndarray:
     """(photos, views, K): the camera's probabilities of its photos under `cond`, the frame as it comes and, where
-    the camera stage read it mapped too (fusion.mapped_view: "mapped/<cond>"), mapped."""
+    the camera stage read it mapped too (camera.mapped_view: "mapped/<cond>"), mapped."""
     return np.stack([camera[cond]] + ([camera[f"mapped/{cond}"]] if f"mapped/{cond}" in camera else []), axis=1)
 
 
