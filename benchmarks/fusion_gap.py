@@ -49,7 +49,7 @@ def running_mean(x: np.ndarray, frames: float) -> np.ndarray:
 
 
 def as_it_comes(cam: np.ndarray) -> np.ndarray:
-    """(frames, K): the camera's frames as they come, of its views (frames, views, K) (fusion.mapped_view)."""
+    """(frames, K): the camera's frames as they come, of its views (frames, views, K) (camera.mapped_view)."""
     return cam[:, 0] if cam.ndim == 3 else cam
 
 
