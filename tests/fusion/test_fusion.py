@@ -147,9 +147,10 @@ def test_a_camera_confidently_naming_the_wrong_road_loses_its_trust_and_the_resp
 
 def test_with_the_camera_gated_the_response_counts_whole():
     """The response's discount (response_evidence < 1) keeps a working camera from being outvoted by the response's
-    overlapping windows; on frames the camera's gate refuses there is nothing to outvote, so the fused filter there
+    overlapping windows; with the camera's gate refusing every frame there is nothing to outvote, so the fused filter
     is the response-only filter (its evidence counted whole), not a sluggish quarter of it; beside a seen frame the
-    discount holds."""
+    discount holds, and on a gap in a camera that sees most frames the response counts only the share of the span
+    the camera was out."""
     n = 60
     truth = np.r_[np.zeros(20, int), np.full(20, 2), np.full(20, 1)]
     resp = _onehot(truth, 4, n, 0.6)
@@ -158,7 +159,11 @@ def test_with_the_camera_gated_the_response_counts_whole():
     blind = np.full_like(resp, np.nan)
     fused = trust.Weighting(0.25, 1.0, 1.0).fuse(blind, resp, ref, np.arange(n), rates, 0, 10.0, 1.0, clean=0.8)
     np.testing.assert_allclose(fused, forward(blind, resp, *rates, (1.0, 1.0))[0])
-    np.testing.assert_allclose(trust.response_weight(0.25, np.array([False, True])), [1.0, 0.25])
+    np.testing.assert_allclose(trust.response_weight(0.25, np.array([False, True]), 4), [1.0, 0.25])
+    seen = np.array([True, True, True, False, True, True, True, False, False, False, False])
+    np.testing.assert_allclose(trust.response_weight(0.25, seen, 4),
+                               [0.25, 0.25, 0.25, 0.25 + 0.75 / 4, 0.25, 0.25, 0.25, 0.25 + 0.75 / 4,
+                                0.25 + 0.75 / 2, 0.25 + 0.75 * 3 / 4, 1.0])
 
 
 def test_generic_failures_never_show_the_true_road():

@@ -9,7 +9,8 @@ Three things the filter's frames do not say by themselves:
   routes when it works and 1/K (chance) when its roads are unrelated to the road. The camera's weight falls linearly
   from 1 at `scale` x the clean agreement's height above chance to 0 at chance (`camera_trust`);
 - the response's windows overlap, so each frame counts a share of one (`response_evidence`) beside a camera frame,
-  and the whole where the camera's gate refused the frame (`response_weight`);
+  and more on a frame the camera's gate refused, the whole once the camera has given nothing for `agreement_s`
+  (`response_weight`);
 - a camera read in several views (the frame as it comes, and mapped: camera.mapped_view) gives each view 1 / views
   of the frame's evidence and its own trust, measured against the clean level of that view.
 """
@@ -60,13 +61,21 @@ def camera_trust(agree: np.ndarray, clean_agreement: float, k: int, scale: float
     return np.clip((np.nan_to_num(agree, nan=clean_agreement) - 1.0 / k) / height, 0.0, 1.0)
 
 
-def response_weight(evidence: float, seen: np.ndarray) -> np.ndarray:
-    """(frames,) the response's exponent: `evidence` on frames the camera sees, the whole window (1) on frames it
-    gives nothing (gated). The discount keeps a working camera from being outvoted by the response's overlapping
-    windows; with the camera out the response is the only evidence and counts as in the response-only filter
-    (reference()). Counting it whole also where the trust check distrusts the camera was tried: the fit's criterion
-    preferred this (on the clean camera the trust dips whenever the response errs, and the response took over)."""
-    return np.where(seen, evidence, 1.0)
+def response_weight(evidence: float, seen: np.ndarray, frames: float) -> np.ndarray:
+    """(frames,) the response's exponent: `evidence` on frames the camera sees; on a frame it gives nothing (gated),
+    from `evidence` up to the whole window (1) in proportion to the share of the last `frames` frames (this one
+    included; the trust's agreement span) that gave nothing. The discount keeps a working camera from being outvoted
+    by the response's overlapping windows; a camera out for the whole span is no longer there to outvote, and the
+    response counts as in the response-only filter (reference()). A camera gated now and then (a dead band, a glare
+    on one photo in three) is still a working camera whose evidence the filter carries: counted whole on each of its
+    gaps, the response pulled the fused car below the camera (blackout/1, docs/science.md). Counting the response
+    whole also where the trust check distrusts the camera was tried: the fit's criterion preferred not (on the
+    clean camera the trust dips whenever the response errs, and the response took over)."""
+    n = max(int(round(frames)), 1)
+    gone = np.cumsum(~seen, dtype=float)
+    gone[n:] -= gone[:-n].copy()
+    share = gone / np.minimum(np.arange(1, len(seen) + 1), n)
+    return np.where(seen, evidence, evidence + (1.0 - evidence) * share)
 
 
 def reference(resp: np.ndarray, rates, lag: int) -> np.ndarray:
@@ -112,6 +121,6 @@ class Weighting:
             if self.trust_scale is not None:
                 agree = agreement(views[:, v], ref, self.agreement_s * frame_rate_hz)
                 w_cam[:, v] *= camera_trust(agree, float(level), views.shape[2], self.trust_scale)
-        post, _ = forward(views, resp, change_p, fail_p, recover_p, (w_cam, response_weight(self.response_evidence, seen)),
-                          lag)
+        w_resp = response_weight(self.response_evidence, seen, self.agreement_s * frame_rate_hz)
+        post, _ = forward(views, resp, change_p, fail_p, recover_p, (w_cam, w_resp), lag)
         return post
