@@ -369,7 +369,8 @@ fusion:                           # camera + response along control.route (src/r
   # the better branch with the camera failing in three ways no corruption of the camera study makes (a photo's
   # probabilities replaced by another road's photo's, one other road all along, no frames), in failing_tolerance
   # units. response_evidence: the share of a response window's evidence counted per frame the camera sees (consecutive
-  # 0.5 s windows are 80 % the same: 1 counts them as independent; on a frame the gate refuses it counts whole);
+  # 0.5 s windows are 80 % the same: 1 counts them as independent; on a frame the gate refuses it counts more, whole
+  # once the camera has given nothing for agreement_s);
   # trust_scale: the camera counts fully while its agreement with the response is above this share of the clean
   # camera's height above chance, and fades to nothing at chance
   # (null: always fully); agreement_s: the agreement's averaging time.

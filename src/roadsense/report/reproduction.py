@@ -206,7 +206,7 @@ def fusion_lines(cfg) -> list[str]:
              "the route objective is eq. 4.1 per segment against the passive car (oracle = the true road's current). "
              f"The fused filter's weighting was chosen on {f.fit.routes} validation routes with the validation photos "
              "and three camera failures of no corruption's making (`fusion.fit`, `results/fusion/fit.csv`): response "
-             f"evidence {m['fit.response_evidence']:g} per frame the camera sees (whole on frames its gate refuses), the camera's trust "
+             f"evidence {m['fit.response_evidence']:g} per frame the camera sees (on a frame its gate refuses, up to whole as the camera has given nothing over the trust's span), the camera's trust "
              + ("not checked" if m["fit.trust_scale"] is None else
                 f"falling from {m['fit.trust_scale']:g} x the clean camera's agreement with the response "
                 f"({m['fit.clean_agreement']:.3f}"
