@@ -48,3 +48,11 @@ def test_write_copies_every_figure_the_page_shows(tmp_path, monkeypatch):
     assert results_doc.write() == 0
     assert (tmp_path / "docs/figures/verdict_map.png").read_bytes() == b"png"
     assert "](figures/verdict_map.png)" in (tmp_path / results_doc.OUT).read_text()
+
+
+def test_the_machine_is_named_with_its_vector_units():
+    """Trainings on CPUs with other vector units give other models: the page names the units, not just the model."""
+    info = "processor\t: 0\nmodel name\t: Some CPU\nflags\t\t: fpu sse2 avx2 avx512f avx512_bf16\n"
+    assert results_doc.describe(info, 2) == "Some CPU (AVX2, AVX-512, AVX512-BF16), 2 cores"
+    assert results_doc.describe(info.replace(" avx512f avx512_bf16", " amx_bf16"), 4) == "Some CPU (AVX2, AMX-BF16), 4 cores"
+    assert results_doc.describe("flags\t: sse2\n", 1) == "an unknown CPU (no AVX2), 1 core"

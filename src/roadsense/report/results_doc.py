@@ -48,15 +48,29 @@ def render(root: Path, machine: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+# the units a CPU's floating-point sums run on: trainings on CPUs with other units differ in the last bits, and the
+# trained models with them (docs/science.md: the fused margins between two machines' trainings of one commit)
+VECTOR_UNITS = (("avx2", "AVX2"), ("avx512f", "AVX-512"), ("avx512_bf16", "AVX512-BF16"), ("amx_bf16", "AMX-BF16"))
+
+
+def describe(cpuinfo: str, cores: int | None) -> str:
+    """"<model> (<vector units>), <cores> cores" from the text of /proc/cpuinfo."""
+    lines = cpuinfo.splitlines()
+    model = next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), "an unknown CPU")
+    flags = set(next((ln.split(":", 1)[1].split() for ln in lines if ln.startswith("flags")), []))
+    units = [name for flag, name in VECTOR_UNITS if flag in flags]
+    return f"{model} ({', '.join(units) if units else 'no AVX2'}), {cores} core{'' if cores == 1 else 's'}"
+
+
 def machine() -> str:
-    """The CPU model and core count, from /proc/cpuinfo (Linux)."""
+    """The CPU model, its vector units and core count, from /proc/cpuinfo (Linux)."""
     import os
 
     try:
-        model = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
-    except (OSError, StopIteration):
-        model = "an unknown CPU"
-    return f"{model}, {os.cpu_count()} cores"
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        text = ""
+    return describe(text, os.cpu_count())
 
 
 def write() -> int:
