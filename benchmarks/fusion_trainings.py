@@ -8,9 +8,9 @@ The same data, routes and response model; the autoencoder and the CNN retrained 
 
 Training 0 is the project's own results (read, not rerun). Every other training runs in a temp copy of the project
 (its own MLflow store), one after the other, with the current interpreter's `roadsense`. Prints per training the
-CNN's validation accuracy, the fit's criterion, clean fused - camera and fused - the better branch at its worst; then
-per camera condition fused - the better branch in each training, its mean, and in how many trainings it is below
--0.01 (the target); each training's wall time. Writes nothing into the project.
+camera's clean accuracy on its test photos, the fit's criterion, clean fused - camera and fused - the better branch
+at its worst; then per camera condition fused - the better branch in each training, its mean, and in how many
+trainings it is below -0.01 (the target); each training's wall time. Writes nothing into the project.
 """
 
 from __future__ import annotations
@@ -37,7 +37,8 @@ def outcome(results: Path) -> tuple[dict, pd.Series]:
     metrics = json.loads((results / "fusion/metrics.json").read_text())
     summary = pd.read_csv(results / "fusion/summary.csv")
     fused = summary[summary.strategy == "fused"].set_index("camera")
-    head = {"cnn_val_accuracy": json.loads((results / "classifier/metrics.json").read_text())["accuracy"],
+    camera = json.loads((results / "camera/metrics.json").read_text())   # the camera stage's (evaluate's is not rerun)
+    head = {"camera_clean": camera["clean.accuracy"],
             "criterion": metrics["fit.criterion"], "clean": metrics["clean.fused_minus_camera"],
             "worst": metrics["failing.worst_vs_better"], "worst_condition": metrics["failing.worst_vs_better_condition"]}
     return head, fused["vs_better"]
@@ -83,9 +84,9 @@ def main() -> None:
     for k in range(1, args.trainings):
         head, m, wall = retrain(project, args.preset, k, args.overrides)
         heads.append(head), margins.append(m), walls.append(wall)
-    print(f"\n{'training':>8} {'CNN val':>8} {'criterion':>9} {'clean':>7} {'worst':>7}  worst at   wall [s]")
+    print(f"\n{'training':>8} {'camera':>8} {'criterion':>9} {'clean':>7} {'worst':>7}  worst at   wall [s]")
     for k, (h, w) in enumerate(zip(heads, walls)):
-        print(f"{k:>8} {h['cnn_val_accuracy']:>8.4f} {h['criterion']:>9.2f} {h['clean']:>+7.3f} {h['worst']:>+7.3f}  "
+        print(f"{k:>8} {h['camera_clean']:>8.4f} {h['criterion']:>9.2f} {h['clean']:>+7.3f} {h['worst']:>+7.3f}  "
               f"{h['worst_condition']:<10} {w:>8.0f}")
     table = pd.concat(margins, axis=1, keys=[f"t{k}" for k in range(len(margins))]).drop(index="clean")
     table["mean"] = table.mean(axis=1)
