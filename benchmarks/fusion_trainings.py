@@ -27,6 +27,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from roadsense import config
+
 STAGES = ("autoencoder", "decode", "classifier", "camera", "fusion")   # what a camera training moves, in order
 SEED_STEP = 100
 COPY_IGNORE = shutil.ignore_patterns(".venv", "mlruns", "mlflow.db", "logs", "benchmarks")
@@ -46,11 +48,9 @@ def outcome(results: Path) -> tuple[dict, pd.Series]:
 
 def retrain(project: Path, preset: str, k: int, overrides: list[str]) -> tuple[dict, pd.Series, float]:
     """Training k: the camera's models retrained in a temp copy of the project with seeds + SEED_STEP x k."""
-    cfg = json.loads(subprocess.run([sys.executable, "-c", (
-        "import json, sys; from roadsense import config; c = config.load(sys.argv[1:]); "
-        "print(json.dumps([c.autoencoder.seed, c.classifier.seed]))"), f"preset={preset}", *overrides],
-        cwd=project, check=True, capture_output=True, text=True).stdout)
-    seeds = [f"autoencoder.seed={cfg[0] + SEED_STEP * k}", f"classifier.seed={cfg[1] + SEED_STEP * k}"]
+    cfg = config.load([f"preset={preset}", *overrides], params_file=project / "params.yaml")
+    seeds = [f"autoencoder.seed={cfg.autoencoder.seed + SEED_STEP * k}",
+             f"classifier.seed={cfg.classifier.seed + SEED_STEP * k}"]
     roadsense = Path(sys.executable).with_name("roadsense")
     with tempfile.TemporaryDirectory(prefix=f"roadsense-training{k}-") as tmp:
         copy = Path(tmp) / "project"
@@ -78,12 +78,9 @@ def main() -> None:
     project = args.project.resolve()
     if not (project / "results/fusion/summary.csv").is_file():
         sys.exit(f"fusion_trainings: {project / 'results/fusion/summary.csv'} is missing: run the DAG there first")
-    heads, margins, walls = [], [], []
-    head, m = outcome(project / "results")
-    heads.append(head), margins.append(m), walls.append(float("nan"))
-    for k in range(1, args.trainings):
-        head, m, wall = retrain(project, args.preset, k, args.overrides)
-        heads.append(head), margins.append(m), walls.append(wall)
+    runs = [(*outcome(project / "results"), float("nan"))]
+    runs += [retrain(project, args.preset, k, args.overrides) for k in range(1, args.trainings)]
+    heads, margins, walls = zip(*runs)
     print(f"\n{'training':>8} {'camera':>8} {'criterion':>9} {'clean':>7} {'worst':>7}  worst at   wall [s]")
     for k, (h, w) in enumerate(zip(heads, walls)):
         print(f"{k:>8} {h['camera_clean']:>8.4f} {h['criterion']:>9.2f} {h['clean']:>+7.3f} {h['worst']:>+7.3f}  "

@@ -48,8 +48,8 @@ def render(root: Path, machine: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-# the units a CPU's floating-point sums run on: trainings on CPUs with other units differ in the last bits, and the
-# trained models with them (docs/science.md: the fused margins between two machines' trainings of one commit)
+# the units a CPU's floating-point sums run on: one commit, params and seeds trained on CPUs with other units gave
+# other models (docs/science.md: the fused margins between two machines' trainings of one commit)
 VECTOR_UNITS = (("avx2", "AVX2"), ("avx512f", "AVX-512"), ("avx512_bf16", "AVX512-BF16"), ("amx_bf16", "AMX-BF16"))
 
 
